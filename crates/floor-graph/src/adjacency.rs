@@ -1,0 +1,267 @@
+//! The GCN-normalised adjacency `D^-1/2 (A + I) D^-1/2` of a graph, applied without storing it.
+
+use crate::{EdgeWeight, Graph, GraphError};
+
+/// The normalised adjacency `Â = D^-1/2 (A + I) D^-1/2` of a [`Graph`], as PyTorch Geometric's
+/// `gcn_norm` computes it: self-loops of weight 1, `D_ii` the row sum of `A + I`, padding slots
+/// neither counted in degrees nor given any coefficient.
+///
+/// Only `O(N)` numbers are stored (positions, `D^-1/2`, k-NN radii); the `N x N` weights are
+/// recomputed from positions row by row whenever `Â` is applied, so applying it needs no
+/// buffer beyond one row on the stack. [`fill_dense`](Self::fill_dense) and
+/// [`apply_dense`](Self::apply_dense) trade `4 N^2` bytes of caller memory for not recomputing.
+///
+/// Feature matrices are row-major `f32` slices with one row per slot: row `i` starts at
+/// `i * stride` and its first `cols` entries are used. Rows of padding slots are written as zero.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NormalizedAdjacency<const N: usize> {
+    /// Node coordinates in the edge function's unit (pixels, or diagonal units).
+    xs: [f32; N],
+    ys: [f32; N],
+    /// `1 / sqrt(D_ii)`; zero for padding.
+    inv_sqrt_degree: [f32; N],
+    /// Squared distance to the k-th nearest other node (k-NN graphs), else unused.
+    knn_radius_sq: [f32; N],
+    len: usize,
+    weight: EdgeWeight,
+    inv_two_sigma_sq: f32,
+}
+
+impl<const N: usize> NormalizedAdjacency<N> {
+    /// Computes degrees (and k-NN radii) of `graph` under `weight`.
+    ///
+    /// # Errors
+    /// [`GraphError::BadEdgeWeight`] if `weight`'s parameters are out of range.
+    pub fn new(graph: &Graph<N>, weight: EdgeWeight) -> Result<Self, GraphError> {
+        weight.validate()?;
+        let len = graph.len();
+        let scale = if weight.normalises_coordinates() {
+            1.0 / graph.image().diagonal()
+        } else {
+            1.0
+        };
+        let mut adj = Self {
+            xs: [0.0; N],
+            ys: [0.0; N],
+            inv_sqrt_degree: [0.0; N],
+            knn_radius_sq: [f32::INFINITY; N],
+            len,
+            weight,
+            inv_two_sigma_sq: weight.inv_two_sigma_sq(),
+        };
+        for (i, kp) in graph.keypoints().iter().enumerate() {
+            adj.xs[i] = kp.x * scale;
+            adj.ys[i] = kp.y * scale;
+        }
+        let mut row = [0.0f32; N];
+        if let EdgeWeight::Knn { k, .. } = weight {
+            let k = usize::from(k);
+            if k < len.saturating_sub(1) {
+                for i in 0..len {
+                    adj.distances_sq(i, &mut row);
+                    // Row i holds 0 at i itself, so the k-th nearest other node is element k.
+                    let used = &mut row[..len];
+                    let (_, kth, _) = used.select_nth_unstable_by(k, f32::total_cmp);
+                    adj.knn_radius_sq[i] = *kth;
+                }
+            }
+        }
+        for i in 0..len {
+            adj.weight_row(i, &mut row);
+            let degree: f32 = 1.0 + row[..len].iter().sum::<f32>();
+            adj.inv_sqrt_degree[i] = 1.0 / libm::sqrtf(degree);
+        }
+        Ok(adj)
+    }
+
+    /// Number of nodes.
+    pub const fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Always `false` for an adjacency built from a [`Graph`].
+    pub const fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The edge-weight function.
+    pub const fn edge_weight(&self) -> EdgeWeight {
+        self.weight
+    }
+
+    /// The degree `D_ii` of node `i` (including its self-loop); `0` for padding.
+    pub fn degree(&self, i: usize) -> f32 {
+        match self.inv_sqrt_degree.get(i) {
+            Some(&d) if d > 0.0 => 1.0 / (d * d),
+            _ => 0.0,
+        }
+    }
+
+    /// The coefficient `Â_ij`; `0` if either index is padding or out of range.
+    pub fn coefficient(&self, i: usize, j: usize) -> f32 {
+        if i >= self.len || j >= self.len {
+            return 0.0;
+        }
+        let mut row = [0.0f32; N];
+        self.coefficient_row(i, &mut row);
+        row[j]
+    }
+
+    /// Squared distances from node `i` to every slot (padding gets +inf, `i` itself 0).
+    fn distances_sq(&self, i: usize, row: &mut [f32; N]) {
+        let (xi, yi) = (self.xs[i], self.ys[i]);
+        let len = self.len;
+        for ((r, &x), &y) in row[..len]
+            .iter_mut()
+            .zip(&self.xs[..len])
+            .zip(&self.ys[..len])
+        {
+            let (dx, dy) = (x - xi, y - yi);
+            *r = dx * dx + dy * dy;
+        }
+        row[len..].fill(f32::INFINITY);
+    }
+
+    /// The raw weights `w_ij` of row `i` of `A` (no self-loop: `row[i] = 0`; padding 0).
+    fn weight_row(&self, i: usize, row: &mut [f32; N]) {
+        let len = self.len;
+        let (xi, yi) = (self.xs[i], self.ys[i]);
+        let a = self.inv_two_sigma_sq;
+        let pairs = row[..len]
+            .iter_mut()
+            .zip(self.xs[..len].iter().zip(&self.ys[..len]));
+        match self.weight {
+            EdgeWeight::Distance => {
+                for (r, (&x, &y)) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = libm::sqrtf(dx * dx + dy * dy);
+                }
+            }
+            EdgeWeight::Gaussian { .. } => {
+                for (r, (&x, &y)) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = crate::math::exp(-(dx * dx + dy * dy) * a);
+                }
+            }
+            EdgeWeight::Knn { .. } => {
+                let ri = self.knn_radius_sq[i];
+                for ((r, (&x, &y)), &rj) in pairs.zip(&self.knn_radius_sq[..len]) {
+                    let (dx, dy) = (x - xi, y - yi);
+                    let d2 = dx * dx + dy * dy;
+                    let w = crate::math::exp(-d2 * a);
+                    *r = if d2 <= ri || d2 <= rj { w } else { 0.0 };
+                }
+            }
+        }
+        row[i] = 0.0;
+        row[len..].fill(0.0);
+    }
+
+    /// Row `i` of `Â` (padding 0).
+    fn coefficient_row(&self, i: usize, row: &mut [f32; N]) {
+        self.weight_row(i, row);
+        let di = self.inv_sqrt_degree[i];
+        for (r, &dj) in row.iter_mut().zip(&self.inv_sqrt_degree) {
+            *r *= di * dj;
+        }
+        row[i] = di * di;
+    }
+
+    /// `output = Â input`, recomputing the weights from positions.
+    ///
+    /// # Errors
+    /// [`GraphError::BadMatrix`] if `stride < cols` or a buffer is shorter than `N * stride`.
+    pub fn apply(
+        &self,
+        input: &[f32],
+        output: &mut [f32],
+        cols: usize,
+        stride: usize,
+    ) -> Result<(), GraphError> {
+        check_matrix::<N>(input.len(), cols, stride)?;
+        check_matrix::<N>(output.len(), cols, stride)?;
+        let mut row = [0.0f32; N];
+        for (i, out) in output.chunks_exact_mut(stride).take(N).enumerate() {
+            let out = &mut out[..cols];
+            out.fill(0.0);
+            if i >= self.len {
+                continue;
+            }
+            self.coefficient_row(i, &mut row);
+            accumulate_row(out, &row[..self.len], input, cols, stride);
+        }
+        Ok(())
+    }
+
+    /// Writes `Â` as a dense row-major `N x N` matrix (padding rows and columns zero).
+    ///
+    /// # Errors
+    /// [`GraphError::BadMatrix`] if `dense` holds fewer than `N * N` elements.
+    pub fn fill_dense(&self, dense: &mut [f32]) -> Result<(), GraphError> {
+        check_matrix::<N>(dense.len(), N, N)?;
+        let mut row = [0.0f32; N];
+        for (i, out) in dense.chunks_exact_mut(N).take(N).enumerate() {
+            if i < self.len {
+                self.coefficient_row(i, &mut row);
+                out.copy_from_slice(&row);
+            } else {
+                out.fill(0.0);
+            }
+        }
+        Ok(())
+    }
+
+    /// `output = Â input` with `Â` from [`fill_dense`](Self::fill_dense).
+    ///
+    /// # Errors
+    /// [`GraphError::BadMatrix`] if a buffer is too small or `stride < cols`.
+    pub fn apply_dense(
+        &self,
+        dense: &[f32],
+        input: &[f32],
+        output: &mut [f32],
+        cols: usize,
+        stride: usize,
+    ) -> Result<(), GraphError> {
+        check_matrix::<N>(dense.len(), N, N)?;
+        check_matrix::<N>(input.len(), cols, stride)?;
+        check_matrix::<N>(output.len(), cols, stride)?;
+        for (i, (out, row)) in output
+            .chunks_exact_mut(stride)
+            .zip(dense.chunks_exact(N))
+            .enumerate()
+        {
+            let out = &mut out[..cols];
+            out.fill(0.0);
+            if i < self.len {
+                accumulate_row(out, &row[..self.len], input, cols, stride);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `out += sum_j row[j] * input[j]`, skipping zero coefficients (absent k-NN edges).
+#[inline]
+fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], cols: usize, stride: usize) {
+    for (&c, x) in row.iter().zip(input.chunks_exact(stride)) {
+        if c == 0.0 {
+            continue;
+        }
+        for (o, &v) in out.iter_mut().zip(&x[..cols]) {
+            *o += c * v;
+        }
+    }
+}
+
+fn check_matrix<const N: usize>(
+    given: usize,
+    cols: usize,
+    stride: usize,
+) -> Result<(), GraphError> {
+    let needed = N.saturating_mul(stride);
+    if stride < cols || stride == 0 || given < needed {
+        return Err(GraphError::BadMatrix { needed, given });
+    }
+    Ok(())
+}

@@ -1,0 +1,24 @@
+#![cfg_attr(not(test), no_std)]
+#![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
+#![warn(
+    clippy::std_instead_of_core,
+    clippy::alloc_instead_of_core,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic
+)]
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+mod adjacency;
+mod edge;
+mod error;
+mod graph;
+mod keypoint;
+pub mod math;
+
+pub use adjacency::NormalizedAdjacency;
+pub use edge::EdgeWeight;
+pub use error::GraphError;
+pub use graph::{Graph, MIN_NODES};
+pub use keypoint::{DESCRIPTOR_LEN, Descriptor, ImageSize, Keypoint};
