@@ -134,7 +134,7 @@ impl<const N: usize> NormalizedAdjacency<N> {
             EdgeWeight::Distance => {
                 for (r, (&x, &y)) in pairs {
                     let (dx, dy) = (x - xi, y - yi);
-                    *r = libm::sqrtf(dx * dx + dy * dy);
+                    *r = crate::math::sqrt(dx * dx + dy * dy);
                 }
             }
             EdgeWeight::Gaussian { .. } => {
@@ -183,12 +183,12 @@ impl<const N: usize> NormalizedAdjacency<N> {
         let mut row = [0.0f32; N];
         for (i, out) in output.chunks_exact_mut(stride).take(N).enumerate() {
             let out = &mut out[..cols];
-            out.fill(0.0);
             if i >= self.len {
+                out.fill(0.0);
                 continue;
             }
             self.coefficient_row(i, &mut row);
-            accumulate_row(out, &row[..self.len], input, cols, stride);
+            accumulate_row(out, &row[..self.len], input, stride);
         }
         Ok(())
     }
@@ -232,25 +232,64 @@ impl<const N: usize> NormalizedAdjacency<N> {
             .enumerate()
         {
             let out = &mut out[..cols];
-            out.fill(0.0);
             if i < self.len {
-                accumulate_row(out, &row[..self.len], input, cols, stride);
+                accumulate_row(out, &row[..self.len], input, stride);
+            } else {
+                out.fill(0.0);
             }
         }
         Ok(())
     }
 }
 
-/// `out += sum_j row[j] * input[j]`, skipping zero coefficients (absent k-NN edges).
+/// `out = sum_j row[j] * input[j]` over the first `out.len()` columns.
+///
+/// Columns are processed in blocks of fixed width whose accumulators stay in registers across
+/// the whole sum, so each coefficient costs one broadcast and one multiply-add per 8 columns.
 #[inline]
-fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], cols: usize, stride: usize) {
-    for (&c, x) in row.iter().zip(input.chunks_exact(stride)) {
-        if c == 0.0 {
+fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
+    let cols = out.len();
+    let mut c0 = 0;
+    while c0 + 32 <= cols {
+        accumulate_block::<32>(out, row, input, stride, c0);
+        c0 += 32;
+    }
+    while c0 + 8 <= cols {
+        accumulate_block::<8>(out, row, input, stride, c0);
+        c0 += 8;
+    }
+    while c0 < cols {
+        accumulate_block::<1>(out, row, input, stride, c0);
+        c0 += 1;
+    }
+}
+
+#[inline(always)]
+fn accumulate_block<const C: usize>(
+    out: &mut [f32],
+    row: &[f32],
+    input: &[f32],
+    stride: usize,
+    c0: usize,
+) {
+    let mut acc = [0.0f32; C];
+    for (&w, x) in row.iter().zip(input.chunks_exact(stride)) {
+        // Always `Some`: callers check `c0 + C <= cols <= stride`.
+        let Some(x) = x
+            .get(c0..c0 + C)
+            .and_then(|x| <&[f32; C]>::try_from(x).ok())
+        else {
+            continue;
+        };
+        if w == 0.0 {
             continue;
         }
-        for (o, &v) in out.iter_mut().zip(&x[..cols]) {
-            *o += c * v;
+        for (a, &v) in acc.iter_mut().zip(x) {
+            *a += w * v;
         }
+    }
+    if let Some(out) = out.get_mut(c0..c0 + C) {
+        out.copy_from_slice(&acc);
     }
 }
 

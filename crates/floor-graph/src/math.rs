@@ -17,8 +17,10 @@ const ROUND_MAGIC: f32 = 12_582_912.0;
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
     let xc = x.clamp(-87.0, 88.0);
-    let t = xc * LOG2_E;
-    let n = (t + ROUND_MAGIC) - ROUND_MAGIC;
+    let t = xc * LOG2_E + ROUND_MAGIC;
+    // The low mantissa bits of `t` now hold round(x log2 e) in two's complement.
+    let n_bits = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits());
+    let n = t - ROUND_MAGIC;
     let r = (xc - n * LN2_HI) - n * LN2_LO;
     // Taylor polynomial of e^r on |r| <= ln2 / 2, degree 7, Horner form.
     let p = 1.0
@@ -28,7 +30,7 @@ pub fn exp(x: f32) -> f32 {
                     + r * (1.0 / 24.0
                         + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     // n is in [-126, 127], so the biased exponent is in [1, 254].
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
     let y = p * scale;
     if x < -87.3 {
         0.0
@@ -36,6 +38,36 @@ pub fn exp(x: f32) -> f32 {
         x
     } else {
         y
+    }
+}
+
+/// `sqrt(x)` for `x >= 0` (and `+inf`), within 2 units in the last place: a reciprocal square
+/// root from the exponent bits refined by Newton steps. Unlike `libm::sqrtf` it is plain
+/// arithmetic, so loops over it vectorise. Negative input gives NaN.
+#[inline(always)]
+pub fn sqrt(x: f32) -> f32 {
+    // Subnormals are scaled into the normal range first: sqrt(x) = sqrt(x 2^64) 2^-32.
+    let tiny = x < f32::MIN_POSITIVE;
+    let xs = if tiny {
+        x * 18_446_744_073_709_551_616.0
+    } else {
+        x
+    };
+    let y0 = f32::from_bits(0x5f37_5a86_u32.wrapping_sub(xs.to_bits() >> 1));
+    let half = 0.5 * xs;
+    let y1 = y0 * (1.5 - half * y0 * y0);
+    let y2 = y1 * (1.5 - half * y1 * y1);
+    let y3 = y2 * (1.5 - half * y2 * y2);
+    // One Newton step on the square root itself removes the last bias of x * rsqrt(x).
+    let s = xs * y3;
+    let s = 0.5 * (s + xs / s);
+    let s = if tiny { s * 2.328_306_4e-10 } else { s };
+    if x == 0.0 || x == f32::INFINITY || x.is_nan() {
+        x
+    } else if x < 0.0 {
+        f32::NAN
+    } else {
+        s
     }
 }
 
@@ -74,6 +106,26 @@ mod tests {
             x += 0.001_3;
         }
         assert!(worst < 2e-7, "worst relative error {worst}");
+    }
+
+    #[test]
+    fn sqrt_matches_libm() {
+        let mut worst = 0.0f64;
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            let ours = f64::from(sqrt(x));
+            let reference = f64::from(libm::sqrtf(x));
+            worst = worst.max(((ours - reference) / reference).abs());
+            x *= 1.000_37;
+        }
+        assert!(worst < 2.5e-7, "worst relative error {worst}");
+        assert_eq!(sqrt(0.0), 0.0);
+        assert_eq!(sqrt(4.0), 2.0);
+        assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
+        assert!(sqrt(-1.0).is_nan());
+        assert!(sqrt(f32::NAN).is_nan());
+        // Subnormals.
+        assert!((sqrt(1e-40) - libm::sqrtf(1e-40)).abs() < 1e-25);
     }
 
     #[test]
