@@ -1,0 +1,173 @@
+//! From one neighbour's fitted transform to a pose candidate, and the per-neighbour pipeline
+//! (match, correspondences, RANSAC).
+
+use floor_graph::{Descriptor, Keypoint};
+use heapless::Vec;
+use rand_core::RngCore;
+
+use crate::estimator::{Estimator, MIN_SPREAD_PX2};
+use crate::matching::{Match, MatchConfig, match_descriptors};
+use crate::pose::{Camera, Pose2, wrap_angle};
+use crate::ransac::{Fit, RansacConfig, ransac};
+use crate::transform::{Correspondence, Transform2};
+use crate::{Parameter, PoseError};
+
+/// What one neighbour says about the query pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    /// Query yaw: the neighbour's yaw composed with the fitted rotation, radians.
+    pub yaw: f64,
+    /// The neighbour's own position (the paper's position candidate), metres.
+    pub neighbour_position: [f64; 2],
+    /// The query image centre projected through the fit into the neighbour image and on
+    /// into the world (sub-pixel), metres.
+    pub projected_position: [f64; 2],
+    /// Inliers of the fit.
+    pub inliers: usize,
+    /// Variance of `projected_position` per axis from the inlier residuals, square metres.
+    pub position_variance: f64,
+    /// Variance of `yaw` from the inlier residuals, square radians.
+    pub yaw_variance: f64,
+}
+
+/// Turns a fit of query pixels to neighbour pixels into a pose candidate.
+///
+/// With `theta` the fit's rotation in the pixel frame (v down), the query's `+u` axis points
+/// along `neighbour.yaw - theta` in the world: the v-axis flip turns a clockwise pixel
+/// rotation into a counter-clockwise world one.
+///
+/// The variances are first-order: per-axis pixel noise `sigma^2 = rms^2 / 2`, rotation
+/// variance `sigma^2 / (k spread)`, and the centre's variance `sigma^2 / k` plus the
+/// rotation's lever arm from the inlier centroid to the image centre.
+///
+/// # Errors
+///
+/// [`PoseError::BadParameter`] for a non-finite neighbour pose; [`PoseError::Degenerate`]
+/// if the transform does not map the query centre to a finite point.
+pub fn candidate<M: Transform2>(
+    fit: &Fit<M>,
+    query_camera: &Camera,
+    neighbour: &Pose2,
+    neighbour_camera: &Camera,
+) -> Result<Candidate, PoseError> {
+    if !neighbour.is_finite() {
+        return Err(PoseError::BadParameter(Parameter::Pose));
+    }
+    let centre = query_camera.centre();
+    let in_neighbour = fit.model.apply(centre).ok_or(PoseError::Degenerate)?;
+    let projected_position = neighbour_camera.pixel_to_world(neighbour, in_neighbour);
+    let yaw = wrap_angle(neighbour.yaw - fit.model.rotation());
+    if !(yaw.is_finite() && projected_position.iter().all(|c| c.is_finite())) {
+        return Err(PoseError::Degenerate);
+    }
+    let k = fit.inliers.max(1) as f64;
+    let sigma2 = 0.5 * fit.rms_px * fit.rms_px;
+    let yaw_variance = sigma2 / (k * fit.spread_px2.max(MIN_SPREAD_PX2));
+    let lever = [
+        centre[0] - fit.centroid_px[0],
+        centre[1] - fit.centroid_px[1],
+    ];
+    let lever2 = lever[0] * lever[0] + lever[1] * lever[1];
+    let s = neighbour_camera.metres_per_pixel();
+    let position_variance = (sigma2 / k + yaw_variance * lever2) * s * s;
+    Ok(Candidate {
+        yaw,
+        neighbour_position: [neighbour.x, neighbour.y],
+        projected_position,
+        inliers: fit.inliers,
+        position_variance,
+        yaw_variance,
+    })
+}
+
+/// The pixel pairs of `matches`: query keypoints as `src`, neighbour keypoints as `dst`.
+///
+/// # Errors
+///
+/// [`PoseError::CapacityExceeded`] for more than `N` matches; [`PoseError::IndexOutOfRange`]
+/// for a match whose index is past its slice; [`PoseError::NonFinite`] for a match between
+/// keypoints with non-finite coordinates (index of the match).
+pub fn correspondences<const N: usize>(
+    query: &[Keypoint],
+    neighbour: &[Keypoint],
+    matches: &[Match],
+) -> Result<Vec<Correspondence, N>, PoseError> {
+    if matches.len() > N {
+        return Err(PoseError::CapacityExceeded {
+            found: matches.len(),
+            capacity: N,
+        });
+    }
+    let mut out = Vec::new();
+    for (index, m) in matches.iter().enumerate() {
+        let (Some(q), Some(t)) = (query.get(m.query as usize), neighbour.get(m.train as usize))
+        else {
+            return Err(PoseError::IndexOutOfRange { index });
+        };
+        let c = Correspondence::new(
+            [f64::from(q.x), f64::from(q.y)],
+            [f64::from(t.x), f64::from(t.y)],
+        );
+        if !c.is_finite() {
+            return Err(PoseError::NonFinite { index });
+        }
+        // matches.len() <= N was checked.
+        let _ = out.push(c);
+    }
+    Ok(out)
+}
+
+/// One side of a match: an image's keypoints and their descriptors, index for index.
+#[derive(Clone, Copy, Debug)]
+pub struct Features<'a> {
+    /// Keypoints, pixels.
+    pub keypoints: &'a [Keypoint],
+    /// Descriptors, one per keypoint.
+    pub descriptors: &'a [Descriptor],
+}
+
+impl<'a> Features<'a> {
+    /// Pairs keypoints with their descriptors.
+    ///
+    /// # Errors
+    ///
+    /// [`PoseError::LengthMismatch`] if the slices differ in length.
+    pub fn new(
+        keypoints: &'a [Keypoint],
+        descriptors: &'a [Descriptor],
+    ) -> Result<Self, PoseError> {
+        if keypoints.len() != descriptors.len() {
+            return Err(PoseError::LengthMismatch {
+                left: keypoints.len(),
+                right: descriptors.len(),
+            });
+        }
+        Ok(Self {
+            keypoints,
+            descriptors,
+        })
+    }
+}
+
+/// Matches the query against one neighbour and fits `estimator`'s model robustly: the
+/// per-neighbour half of stage 3. `N` bounds the keypoints on each side.
+///
+/// # Errors
+///
+/// Everything [`match_descriptors`], [`correspondences`] and [`ransac`] return, plus
+/// [`PoseError::LengthMismatch`] if a [`Features`] was built by hand with unequal slices.
+pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
+    estimator: &E,
+    query: &Features<'_>,
+    neighbour: &Features<'_>,
+    matching: &MatchConfig,
+    config: &RansacConfig,
+    rng: &mut R,
+) -> Result<Fit<E::Model>, PoseError> {
+    for f in [query, neighbour] {
+        Features::new(f.keypoints, f.descriptors)?;
+    }
+    let matches = match_descriptors::<N>(query.descriptors, neighbour.descriptors, matching)?;
+    let pairs = correspondences::<N>(query.keypoints, neighbour.keypoints, &matches)?;
+    ransac(estimator, &pairs, config, rng)
+}

@@ -1,0 +1,306 @@
+//! Brute-force L2 matching of `u8` descriptors: exact integer distances, Lowe's ratio test and
+//! mutual nearest neighbours.
+
+use floor_graph::{DESCRIPTOR_LEN, Descriptor};
+use heapless::Vec;
+
+use crate::PoseError;
+
+/// One accepted match between a query descriptor and a train (map) descriptor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Match {
+    /// Index into the query slice.
+    pub query: u32,
+    /// Index into the train slice.
+    pub train: u32,
+    /// Squared Euclidean distance between the two descriptors.
+    pub distance_squared: u32,
+}
+
+/// Which tests a nearest-neighbour match must pass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatchConfig {
+    /// Lowe's ratio on distances (not squared): keep the best match only if
+    /// `d1 < ratio * d2`. `1.0` disables the test. Must be in `(0, 1]`.
+    pub ratio: f32,
+    /// Keep a match only if the query descriptor is also the train descriptor's nearest
+    /// neighbour (cross check).
+    pub mutual: bool,
+    /// Keep a match only if its squared distance is at most this.
+    pub max_distance_squared: u32,
+}
+
+impl Default for MatchConfig {
+    /// Ratio 0.8 (Lowe), mutual check on, no distance cap.
+    fn default() -> Self {
+        Self {
+            ratio: 0.8,
+            mutual: true,
+            max_distance_squared: u32::MAX,
+        }
+    }
+}
+
+/// Squared L2 distance of two descriptors, exact.
+///
+/// Written as a plain reduction over `u8` absolute differences squared into `u32`, which the
+/// compiler turns into widening multiply-adds on every SIMD target.
+#[inline]
+pub fn distance_squared(a: &Descriptor, b: &Descriptor) -> u32 {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let mut acc = [0u32; 16];
+    for (ca, cb) in a.chunks_exact(16).zip(b.chunks_exact(16)) {
+        for ((s, &x), &y) in acc.iter_mut().zip(ca).zip(cb) {
+            let d = u32::from(x.abs_diff(y));
+            *s += d * d;
+        }
+    }
+    acc.iter().sum()
+}
+
+// 128 * 255^2 fits a u32 with room to spare.
+const _: () = assert!(DESCRIPTOR_LEN as u64 * 255 * 255 <= u32::MAX as u64);
+
+/// Matches every query descriptor to its nearest train descriptor and keeps those that pass
+/// the tests of `config`, in query order.
+///
+/// Ties are broken towards the lower index. A train set of one descriptor passes every
+/// ratio test (there is no second neighbour). `N` bounds both slices and the output.
+///
+/// # Errors
+///
+/// [`PoseError::CapacityExceeded`] if either slice is longer than `N` (or than `u32` can
+/// index); [`PoseError::BadParameter`] if the ratio is not in `(0, 1]`.
+pub fn match_descriptors<const N: usize>(
+    query: &[Descriptor],
+    train: &[Descriptor],
+    config: &MatchConfig,
+) -> Result<Vec<Match, N>, PoseError> {
+    let ratio = config.ratio;
+    if !(ratio > 0.0 && ratio <= 1.0) {
+        return Err(PoseError::BadParameter(crate::Parameter::Ratio));
+    }
+    for len in [query.len(), train.len()] {
+        if len > N || u32::try_from(len).is_err() {
+            return Err(PoseError::CapacityExceeded {
+                found: len,
+                capacity: N,
+            });
+        }
+    }
+    let mut out = Vec::new();
+    if query.is_empty() || train.is_empty() {
+        return Ok(out);
+    }
+    // Per query: best train and the best and second-best distances. Per train: best query.
+    let mut row_best = [(u32::MAX, u32::MAX, 0u32); N];
+    let mut col_best = [(u32::MAX, 0u32); N];
+    for (qi, (q, row)) in query.iter().zip(row_best.iter_mut()).enumerate() {
+        let (mut d1, mut d2, mut best) = (u32::MAX, u32::MAX, 0u32);
+        for (ti, (t, col)) in train.iter().zip(col_best.iter_mut()).enumerate() {
+            let d = distance_squared(q, t);
+            if d < d1 {
+                d2 = d1;
+                d1 = d;
+                best = ti as u32;
+            } else if d < d2 {
+                d2 = d;
+            }
+            if d < col.0 {
+                *col = (d, qi as u32);
+            }
+        }
+        *row = (d1, d2, best);
+    }
+    let ratio2 = f64::from(ratio) * f64::from(ratio);
+    for (qi, &(d1, d2, best)) in row_best.iter().take(query.len()).enumerate() {
+        if d1 > config.max_distance_squared {
+            continue;
+        }
+        // A single train descriptor has no second neighbour: d2 stays u32::MAX.
+        if ratio < 1.0 && train.len() > 1 && f64::from(d1) >= ratio2 * f64::from(d2) {
+            continue;
+        }
+        if config.mutual && col_best[best as usize].1 != qi as u32 {
+            continue;
+        }
+        // At most one match per query and query.len() <= N: the push cannot fail.
+        let _ = out.push(Match {
+            query: qi as u32,
+            train: best,
+            distance_squared: d1,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::{RngCore, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    fn random_descriptors(rng: &mut Pcg64, n: usize) -> std::vec::Vec<Descriptor> {
+        (0..n)
+            .map(|_| {
+                let mut d = [0u8; DESCRIPTOR_LEN];
+                rng.fill_bytes(&mut d);
+                Descriptor(d)
+            })
+            .collect()
+    }
+
+    /// Reference: float distances, full sort per query, explicit cross check.
+    fn reference(
+        query: &[Descriptor],
+        train: &[Descriptor],
+        config: &MatchConfig,
+    ) -> std::vec::Vec<Match> {
+        let dist = |a: &Descriptor, b: &Descriptor| -> f64 {
+            a.0.iter()
+                .zip(b.0.iter())
+                .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+                .sum()
+        };
+        let mut out = std::vec::Vec::new();
+        for (qi, q) in query.iter().enumerate() {
+            let mut ds: std::vec::Vec<(f64, usize)> = train
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (dist(q, t), i))
+                .collect();
+            ds.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            let (d1, best) = ds[0];
+            if d1 > f64::from(config.max_distance_squared) {
+                continue;
+            }
+            if ds.len() > 1
+                && config.ratio < 1.0
+                && d1.sqrt() >= f64::from(config.ratio) * ds[1].0.sqrt()
+            {
+                continue;
+            }
+            if config.mutual {
+                let mut back: std::vec::Vec<(f64, usize)> = query
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| (dist(x, &train[best]), i))
+                    .collect();
+                back.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                if back[0].1 != qi {
+                    continue;
+                }
+            }
+            out.push(Match {
+                query: qi as u32,
+                train: best as u32,
+                distance_squared: d1 as u32,
+            });
+        }
+        out
+    }
+
+    #[test]
+    fn distance_matches_floor_graph() {
+        let mut rng = Pcg64::seed_from_u64(1);
+        let ds = random_descriptors(&mut rng, 20);
+        for a in &ds {
+            for b in &ds {
+                assert_eq!(distance_squared(a, b), a.distance_squared(b));
+            }
+        }
+        let max = Descriptor([255; DESCRIPTOR_LEN]);
+        assert_eq!(distance_squared(&max, &Descriptor::ZERO), 128 * 255 * 255);
+    }
+
+    #[test]
+    fn matches_equal_reference_on_noisy_copies() {
+        let mut rng = Pcg64::seed_from_u64(2);
+        let train = random_descriptors(&mut rng, 120);
+        // Query: 80 noisy copies of train descriptors in shuffled order, plus 40 random.
+        let mut query = std::vec::Vec::new();
+        for i in 0..80 {
+            let mut d = train[(i * 37) % 120];
+            for b in d.0.iter_mut() {
+                let noise = (rng.next_u32() % 21) as i32 - 10;
+                *b = (i32::from(*b) + noise).clamp(0, 255) as u8;
+            }
+            query.push(d);
+        }
+        query.extend(random_descriptors(&mut rng, 40));
+        for config in [
+            MatchConfig::default(),
+            MatchConfig {
+                ratio: 1.0,
+                mutual: false,
+                max_distance_squared: u32::MAX,
+            },
+            MatchConfig {
+                ratio: 0.6,
+                mutual: false,
+                max_distance_squared: 300_000,
+            },
+            MatchConfig {
+                ratio: 1.0,
+                mutual: true,
+                max_distance_squared: u32::MAX,
+            },
+        ] {
+            let ours = match_descriptors::<128>(&query, &train, &config).unwrap();
+            assert_eq!(
+                ours.as_slice(),
+                reference(&query, &train, &config).as_slice(),
+                "{config:?}"
+            );
+        }
+        // The noisy copies all come back, matched to their originals.
+        let ours = match_descriptors::<128>(&query, &train, &MatchConfig::default()).unwrap();
+        for i in 0..80u32 {
+            assert!(
+                ours.iter()
+                    .any(|m| m.query == i && m.train == (i * 37) % 120),
+                "copy {i}"
+            );
+        }
+    }
+
+    #[test]
+    fn edge_cases() {
+        let mut rng = Pcg64::seed_from_u64(3);
+        let ds = random_descriptors(&mut rng, 5);
+        let cfg = MatchConfig::default();
+        assert!(match_descriptors::<8>(&[], &ds, &cfg).unwrap().is_empty());
+        assert!(match_descriptors::<8>(&ds, &[], &cfg).unwrap().is_empty());
+        // One train descriptor: no second neighbour, the ratio test passes.
+        let one = match_descriptors::<8>(&ds[..1], &ds[..1], &cfg).unwrap();
+        assert_eq!(
+            one.as_slice(),
+            &[Match {
+                query: 0,
+                train: 0,
+                distance_squared: 0
+            }]
+        );
+        // Identical train descriptors: the ratio test rejects the ambiguous match.
+        let twins = [ds[0], ds[0]];
+        assert!(
+            match_descriptors::<8>(&ds[..1], &twins, &cfg)
+                .unwrap()
+                .is_empty()
+        );
+        assert_eq!(
+            match_descriptors::<4>(&ds, &ds, &cfg),
+            Err(PoseError::CapacityExceeded {
+                found: 5,
+                capacity: 4
+            })
+        );
+        for ratio in [0.0, -1.0, 1.5, f32::NAN] {
+            let bad = MatchConfig { ratio, ..cfg };
+            assert_eq!(
+                match_descriptors::<8>(&ds, &ds, &bad),
+                Err(PoseError::BadParameter(crate::Parameter::Ratio))
+            );
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! RANSAC with adaptive iteration count, MSAC tie-breaking and local optimisation.
+
+use rand_core::RngCore;
+
+use crate::estimator::Estimator;
+use crate::transform::{Correspondence, Transform2, check_finite};
+use crate::{Parameter, PoseError};
+
+/// The largest minimal sample any estimator may ask for.
+pub const MAX_SAMPLE_SIZE: usize = 4;
+
+/// RANSAC settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RansacConfig {
+    /// A pair is an inlier if its transfer error is below this, pixels.
+    pub threshold_px: f64,
+    /// Stop once a better model would have been found with this probability, in `(0, 1)`.
+    pub confidence: f64,
+    /// Upper bound on the number of samples drawn (degenerate ones count too).
+    pub max_iterations: u32,
+    /// A model with fewer inliers than this is `failed`. Values below the estimator's sample
+    /// size plus one are raised to it: a minimal sample fits itself.
+    pub min_inliers: usize,
+    /// Rounds of local optimisation (refit on inliers, re-score) after each new best model.
+    pub lo_rounds: u32,
+}
+
+impl Default for RansacConfig {
+    /// 3 px threshold (OpenCV's default), 0.999 confidence, 2000 iterations, 8 inliers, 4
+    /// rounds of local optimisation.
+    fn default() -> Self {
+        Self {
+            threshold_px: 3.0,
+            confidence: 0.999,
+            max_iterations: 2000,
+            min_inliers: 8,
+            lo_rounds: 4,
+        }
+    }
+}
+
+impl RansacConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// [`PoseError::BadParameter`] naming the first field out of range.
+    pub fn validate(&self) -> Result<(), PoseError> {
+        if !(self.threshold_px.is_finite() && self.threshold_px > 0.0) {
+            return Err(PoseError::BadParameter(Parameter::Threshold));
+        }
+        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+            return Err(PoseError::BadParameter(Parameter::Confidence));
+        }
+        if self.max_iterations == 0 {
+            return Err(PoseError::BadParameter(Parameter::MaxIterations));
+        }
+        Ok(())
+    }
+}
+
+/// A model that passed RANSAC, with what fusion needs to weigh it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit<M> {
+    /// The model, refitted on its inliers.
+    pub model: M,
+    /// Number of inliers.
+    pub inliers: usize,
+    /// Number of correspondences given.
+    pub total: usize,
+    /// Root mean square transfer error of the inliers, pixels.
+    pub rms_px: f64,
+    /// Centroid of the inliers' query points, pixels.
+    pub centroid_px: [f64; 2],
+    /// Mean squared distance of the inliers' query points from their centroid, pixels
+    /// squared (how well the inliers pin down rotation).
+    pub spread_px2: f64,
+    /// Samples drawn.
+    pub iterations: u32,
+}
+
+/// Score of a model: inlier count first, then the MSAC cost (sum of truncated squared
+/// errors, lower is better).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Score {
+    inliers: usize,
+    cost: f64,
+}
+
+impl Score {
+    fn better_than(&self, other: &Score) -> bool {
+        self.inliers > other.inliers || (self.inliers == other.inliers && self.cost < other.cost)
+    }
+}
+
+fn score<M: Transform2>(model: &M, pairs: &[Correspondence], t2: f64) -> Score {
+    let (mut inliers, mut cost) = (0usize, 0.0f64);
+    for p in pairs {
+        let r = model.residual_squared(p);
+        if r < t2 {
+            inliers += 1;
+            cost += r;
+        } else {
+            cost += t2;
+        }
+    }
+    Score { inliers, cost }
+}
+
+/// A uniform integer in `[0, n)` for `n >= 1` (Lemire's multiply-and-reject).
+fn below<R: RngCore>(rng: &mut R, n: u32) -> u32 {
+    let threshold = n.wrapping_neg() % n;
+    loop {
+        let m = u64::from(rng.next_u32()) * u64::from(n);
+        if (m as u32) >= threshold {
+            return (m >> 32) as u32;
+        }
+    }
+}
+
+/// Samples needed to draw one all-inlier sample with probability `confidence`, given the
+/// inlier ratio `w` and sample size `m`.
+fn needed_iterations(confidence: f64, w: f64, m: usize) -> f64 {
+    let p = libm::pow(w, m as f64);
+    if p >= 1.0 {
+        return 0.0;
+    }
+    if p <= 0.0 {
+        return f64::INFINITY;
+    }
+    libm::ceil(libm::log1p(-confidence) / libm::log1p(-p))
+}
+
+/// Robustly fits `estimator`'s model to `pairs`.
+///
+/// Draws minimal samples with `rng` until the adaptive bound for `config.confidence` (or
+/// `config.max_iterations`) is reached; each new best model is refined by up to
+/// `config.lo_rounds` least-squares refits on its inliers, kept while they score better.
+/// The result is deterministic for a given RNG state.
+///
+/// # Errors
+///
+/// Invalid input: [`PoseError::BadParameter`], [`PoseError::NonFinite`] (index of the first
+/// non-finite pair), [`PoseError::CapacityExceeded`] (more than `u32::MAX` pairs).
+/// Failed: [`PoseError::TooFewCorrespondences`] (fewer pairs than the minimum inlier count),
+/// [`PoseError::Degenerate`] (no sample gave a model), [`PoseError::NoConsensus`].
+pub fn ransac<E: Estimator, R: RngCore>(
+    estimator: &E,
+    pairs: &[Correspondence],
+    config: &RansacConfig,
+    rng: &mut R,
+) -> Result<Fit<E::Model>, PoseError> {
+    const { assert!(E::SAMPLE_SIZE >= 1 && E::SAMPLE_SIZE <= MAX_SAMPLE_SIZE) };
+    config.validate()?;
+    check_finite(pairs)?;
+    let n = u32::try_from(pairs.len()).map_err(|_| PoseError::CapacityExceeded {
+        found: pairs.len(),
+        capacity: u32::MAX as usize,
+    })?;
+    let m = E::SAMPLE_SIZE;
+    let required = config.min_inliers.max(m + 1);
+    if pairs.len() < required {
+        return Err(PoseError::TooFewCorrespondences {
+            found: pairs.len(),
+            required,
+        });
+    }
+    let t2 = config.threshold_px * config.threshold_px;
+    let mut best: Option<(E::Model, Score)> = None;
+    let mut limit = f64::from(config.max_iterations);
+    let mut iterations = 0u32;
+    let mut sample = [Correspondence::default(); MAX_SAMPLE_SIZE];
+    while f64::from(iterations) < limit && iterations < config.max_iterations {
+        iterations += 1;
+        let mut idx = [0u32; MAX_SAMPLE_SIZE];
+        for k in 0..m {
+            // Distinct indices: redraw on a repeat (n > m, so this ends).
+            loop {
+                let i = below(rng, n);
+                if !idx[..k].contains(&i) {
+                    idx[k] = i;
+                    break;
+                }
+            }
+            sample[k] = pairs[idx[k] as usize];
+        }
+        let Some(model) = estimator.fit_sample(&sample[..m]) else {
+            continue;
+        };
+        let s = score(&model, pairs, t2);
+        if best.as_ref().is_some_and(|(_, b)| !s.better_than(b)) {
+            continue;
+        }
+        let (model, s) = local_optimise(estimator, pairs, config, t2, model, s);
+        best = Some((model, s));
+        let w = s.inliers as f64 / pairs.len() as f64;
+        limit = limit.min(needed_iterations(config.confidence, w, m));
+    }
+    let Some((model, s)) = best else {
+        return Err(PoseError::Degenerate);
+    };
+    if s.inliers < required {
+        return Err(PoseError::NoConsensus {
+            inliers: s.inliers,
+            required,
+        });
+    }
+    Ok(summarise(model, pairs, t2, iterations))
+}
+
+fn local_optimise<E: Estimator>(
+    estimator: &E,
+    pairs: &[Correspondence],
+    config: &RansacConfig,
+    t2: f64,
+    mut model: E::Model,
+    mut s: Score,
+) -> (E::Model, Score) {
+    for _ in 0..config.lo_rounds {
+        if s.inliers <= E::SAMPLE_SIZE {
+            break;
+        }
+        let current = model;
+        let inliers = pairs.iter().filter(|p| current.residual_squared(p) < t2);
+        let Some(refit) = estimator.fit(inliers) else {
+            break;
+        };
+        let rs = score(&refit, pairs, t2);
+        if !rs.better_than(&s) {
+            break;
+        }
+        (model, s) = (refit, rs);
+    }
+    (model, s)
+}
+
+fn summarise<M: Transform2>(
+    model: M,
+    pairs: &[Correspondence],
+    t2: f64,
+    iterations: u32,
+) -> Fit<M> {
+    let (mut k, mut sum_r, mut c) = (0usize, 0.0f64, [0.0f64; 2]);
+    for p in pairs {
+        let r = model.residual_squared(p);
+        if r < t2 {
+            k += 1;
+            sum_r += r;
+            c[0] += p.src[0];
+            c[1] += p.src[1];
+        }
+    }
+    let kf = k.max(1) as f64;
+    let c = [c[0] / kf, c[1] / kf];
+    let spread = pairs
+        .iter()
+        .filter(|p| model.residual_squared(p) < t2)
+        .map(|p| {
+            let d = [p.src[0] - c[0], p.src[1] - c[1]];
+            d[0] * d[0] + d[1] * d[1]
+        })
+        .sum::<f64>()
+        / kf;
+    Fit {
+        model,
+        inliers: k,
+        total: pairs.len(),
+        rms_px: libm::sqrt(sum_r / kf),
+        centroid_px: c,
+        spread_px2: spread,
+        iterations,
+    }
+}
+
+/// Marks each pair whose transfer error under `model` is below `threshold_px`, returning the
+/// count. Only the first `min(pairs.len(), mask.len())` entries are written.
+pub fn inlier_mask<M: Transform2>(
+    model: &M,
+    pairs: &[Correspondence],
+    threshold_px: f64,
+    mask: &mut [bool],
+) -> usize {
+    let t2 = threshold_px * threshold_px;
+    let mut count = 0;
+    for (p, m) in pairs.iter().zip(mask.iter_mut()) {
+        *m = model.residual_squared(p) < t2;
+        count += usize::from(*m);
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_below_is_in_range_and_covers() {
+        use rand_core::SeedableRng;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let mut seen = [0u32; 7];
+        for _ in 0..7000 {
+            seen[below(&mut rng, 7) as usize] += 1;
+        }
+        // Each bucket expects 1000; 5 sigma is about 150.
+        assert!(seen.iter().all(|&c| (850..1150).contains(&c)), "{seen:?}");
+        assert_eq!(below(&mut rng, 1), 0);
+    }
+
+    #[test]
+    fn iteration_bound() {
+        // Textbook values: w = 0.5, m = 2, p = 0.99 -> 17 samples.
+        assert_eq!(needed_iterations(0.99, 0.5, 2), 17.0);
+        assert_eq!(needed_iterations(0.99, 1.0, 4), 0.0);
+        assert_eq!(needed_iterations(0.99, 0.0, 4), f64::INFINITY);
+    }
+}
