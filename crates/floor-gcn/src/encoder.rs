@@ -1,0 +1,163 @@
+//! The encoder: GCN layers, pooling and output, over caller-provided scratch.
+
+use floor_graph::{Graph, MIN_NODES, NormalizedAdjacency};
+
+use crate::layer::{bias_activation, descriptor_product, feature_product};
+use crate::pool::{normalise, pool};
+use crate::{Activation, EMBEDDING_CAPACITY, Error, Weights};
+
+/// Working memory of [`embed`] for graphs of capacity `N` and layers up to `W` wide: two
+/// `N x W` `f32` node-feature buffers (`8 N W` bytes; 128 KiB for `Scratch<256>`).
+///
+/// Large: keep one in a `static`, a long-lived struct or a `Box`, not in a deep stack frame.
+pub struct Scratch<const N: usize, const W: usize = 64> {
+    /// `H W` of the current layer.
+    product: [[f32; W]; N],
+    /// `Â (H W) + b` (and activation) of the current layer; the last layer's node features.
+    features: [[f32; W]; N],
+    /// Rows and columns of `features` that the last [`embed`] filled.
+    filled: (usize, usize),
+}
+
+impl<const N: usize, const W: usize> Scratch<N, W> {
+    /// Zeroed scratch.
+    pub const fn new() -> Self {
+        const {
+            assert!(W >= 1, "a scratch needs at least one column");
+            assert!(
+                N >= MIN_NODES,
+                "a graph needs a capacity of at least MIN_NODES"
+            );
+        }
+        Self {
+            product: [[0.0; W]; N],
+            features: [[0.0; W]; N],
+            filled: (0, 0),
+        }
+    }
+
+    /// The node features `u_i` of the last layer of the last successful [`embed`] (before
+    /// pooling): one row per node, `d` values each (empty before the first call).
+    pub fn node_features(&self) -> impl ExactSizeIterator<Item = &[f32]> {
+        let (rows, cols) = self.filled;
+        self.features
+            .get(..rows)
+            .unwrap_or_default()
+            .iter()
+            .map(move |r| r.get(..cols).unwrap_or_default())
+    }
+}
+
+impl<const N: usize, const W: usize> Default for Scratch<N, W> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A graph embedding: at most [`EMBEDDING_CAPACITY`] values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Embedding {
+    values: [f32; EMBEDDING_CAPACITY],
+    len: usize,
+}
+
+impl Embedding {
+    /// An embedding holding `values`; `None` if there are more than [`EMBEDDING_CAPACITY`].
+    pub fn from_slice(values: &[f32]) -> Option<Self> {
+        let mut e = Self {
+            values: [0.0; EMBEDDING_CAPACITY],
+            len: values.len(),
+        };
+        e.values.get_mut(..values.len())?.copy_from_slice(values);
+        Some(e)
+    }
+
+    /// The values.
+    pub fn as_slice(&self) -> &[f32] {
+        self.values.get(..self.len).unwrap_or_default()
+    }
+
+    /// Number of values.
+    pub const fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are no values.
+    pub const fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Runs the encoder of `weights` on `graph`.
+///
+/// Per layer `l`: `H_{l+1} = act(Â (H_l W_l) + b_l)` with `Â` the normalised adjacency under
+/// the file's edge weight (PyTorch Geometric `GCNConv`), `H_0` the descriptors times the
+/// file's input scale, `act` the file's activation after every layer but the last. Then the
+/// file's pooling over the graph's `len()` nodes (padding is never read) and its output
+/// normalisation.
+///
+/// No allocation; besides `scratch` it uses about `12 N` bytes of stack plus small arrays.
+///
+/// # Errors
+/// - [`Error::LayerTooWide`] if a layer is wider than `W`;
+/// - [`Error::NonFinite`] if the result overflowed (absurdly large weights);
+/// - [`Error::Graph`] if the graph layer refuses the adjacency (cannot happen for a checked
+///   file, which holds valid edge-weight parameters).
+pub fn embed<const N: usize, const W: usize>(
+    weights: &Weights<'_>,
+    graph: &Graph<N>,
+    scratch: &mut Scratch<N, W>,
+) -> Result<Embedding, Error> {
+    let config = weights.config();
+    for (layer, &width) in config.widths().iter().enumerate().skip(1) {
+        if width as usize > W {
+            return Err(Error::LayerTooWide {
+                layer,
+                width: width as usize,
+                capacity: W,
+            });
+        }
+    }
+    let adjacency = NormalizedAdjacency::new(graph, config.edge_weight)?;
+    let len = graph.len();
+    let layers = config.layers();
+    scratch.filled = (0, 0);
+    let Scratch {
+        product, features, ..
+    } = scratch;
+    for l in 0..layers {
+        let Some(layer) = weights.layer(l) else {
+            break;
+        };
+        if l == 0 {
+            descriptor_product(graph.descriptors(), &layer, config.input_scale, product);
+        } else {
+            feature_product(features, len, &layer, product);
+        }
+        adjacency.apply(
+            product.as_flattened(),
+            features.as_flattened_mut(),
+            layer.outputs(),
+            W,
+        )?;
+        let relu = config.activation == Activation::Relu && l + 1 < layers;
+        bias_activation(features, len, &layer, relu);
+    }
+    let d = config.embedding_len();
+    let mut values = [0.0f32; EMBEDDING_CAPACITY];
+    pool(
+        features,
+        len,
+        d,
+        config.pooling,
+        weights.attention(),
+        &mut values,
+    );
+    let out = values.get_mut(..d).unwrap_or_default();
+    normalise(out, config.output);
+    if !out.iter().all(|v| v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    scratch.filled = (len, d);
+    Ok(Embedding { values, len: d })
+}

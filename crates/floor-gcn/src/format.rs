@@ -1,0 +1,510 @@
+//! The `.fgcn` weights file: layout constants and the checked zero-copy view.
+
+use crc::{CRC_32_ISCSI, CRC_64_XZ, Crc};
+use floor_graph::EdgeWeight;
+
+use crate::{Activation, FormatError, MAX_LAYERS, ModelConfig, Output, Pooling, Tag};
+
+/// The first four bytes of every weights file.
+pub const MAGIC: [u8; 4] = *b"FGCN";
+/// The major version this crate reads and writes; other majors are refused.
+pub const VERSION_MAJOR: u16 = 1;
+/// The minor version this crate writes; any minor of [`VERSION_MAJOR`] is read (a minor bump
+/// only adds optional sections).
+pub const VERSION_MINOR: u16 = 0;
+/// Most sections a file may have.
+pub const MAX_SECTIONS: usize = 32;
+
+pub(crate) const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_XZ);
+
+/// Byte offsets of the fields, as in the crate docs' format table.
+pub(crate) mod field {
+    use core::ops::Range;
+
+    pub const MAGIC: Range<usize> = 0..4;
+    pub const MAJOR: Range<usize> = 4..6;
+    pub const MINOR: Range<usize> = 6..8;
+    pub const SECTION_COUNT: Range<usize> = 8..12;
+    pub const HEADER_CRC: Range<usize> = 12..16;
+    pub const HEADER_LEN: usize = 16;
+
+    /// One section-table entry, relative to its start.
+    pub mod entry {
+        use core::ops::Range;
+        pub const TAG: Range<usize> = 0..4;
+        pub const OFFSET: Range<usize> = 4..8;
+        pub const LEN: Range<usize> = 8..12;
+        pub const CRC: Range<usize> = 12..16;
+        pub const LEN_BYTES: usize = 16;
+    }
+
+    /// The `CONF` section, relative to its start.
+    pub mod conf {
+        use core::ops::Range;
+        pub const LAYERS: Range<usize> = 0..2;
+        pub const ACTIVATION: usize = 2;
+        pub const POOLING: usize = 3;
+        pub const OUTPUT: usize = 4;
+        pub const EDGE_KIND: usize = 5;
+        pub const KNN_K: Range<usize> = 6..8;
+        pub const SIGMA: Range<usize> = 8..12;
+        pub const INPUT_SCALE: Range<usize> = 12..16;
+        pub const TRAINED_NODES: Range<usize> = 16..20;
+        /// `layers + 1` little-endian `u32` widths start here.
+        pub const WIDTHS: usize = 20;
+    }
+}
+
+/// The stable 64-bit identity of a weights file: CRC-64/XZ of all its bytes.
+///
+/// A map built with one model records this and refuses any other.
+pub fn identity(bytes: &[u8]) -> u64 {
+    CRC64.checksum(bytes)
+}
+
+pub(crate) fn read_u16(bytes: &[u8], at: usize) -> Option<u16> {
+    let b = bytes.get(at..at.checked_add(2)?)?;
+    Some(u16::from_le_bytes([b[0], b[1]]))
+}
+
+pub(crate) fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
+    let b = bytes.get(at..at.checked_add(4)?)?;
+    Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+fn read_f32(bytes: &[u8], at: usize) -> Option<f32> {
+    read_u32(bytes, at).map(f32::from_bits)
+}
+
+/// Length of the header and the section table of a file with `count` sections.
+pub(crate) fn table_end(count: usize) -> Option<usize> {
+    count
+        .checked_mul(field::entry::LEN_BYTES)?
+        .checked_add(field::HEADER_LEN)
+}
+
+/// Length of the `CONF` section of a model with `layers` layers.
+pub(crate) fn conf_len(layers: usize) -> Option<usize> {
+    layers
+        .checked_add(1)?
+        .checked_mul(4)?
+        .checked_add(field::conf::WIDTHS)
+}
+
+/// Codes of the enumerations in `CONF`.
+pub(crate) mod code {
+    use super::*;
+
+    pub fn activation(a: Activation) -> u8 {
+        match a {
+            Activation::Relu => 0,
+            Activation::Identity => 1,
+        }
+    }
+    pub fn pooling(p: Pooling) -> u8 {
+        match p {
+            Pooling::Attention => 0,
+            Pooling::Mean => 1,
+        }
+    }
+    pub fn output(o: Output) -> u8 {
+        match o {
+            Output::Softmax => 0,
+            Output::L2 => 1,
+            Output::Identity => 2,
+        }
+    }
+    /// (kind, k, sigma).
+    pub fn edge(e: EdgeWeight) -> Option<(u8, u16, f32)> {
+        match e {
+            EdgeWeight::Distance => Some((0, 0, 0.0)),
+            EdgeWeight::Gaussian { sigma } => Some((1, 0, sigma)),
+            EdgeWeight::Knn { k, sigma } => Some((2, k, sigma)),
+            _ => None,
+        }
+    }
+}
+
+/// A little-endian `f32` array inside a checked file, read without alignment assumptions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tensor<'a> {
+    /// Length is a multiple of 4 (guaranteed by the constructors).
+    bytes: &'a [u8],
+}
+
+impl<'a> Tensor<'a> {
+    /// `bytes` rounded down to whole `f32`s.
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        let whole = bytes.len() - bytes.len() % 4;
+        Self {
+            bytes: bytes.get(..whole).unwrap_or_default(),
+        }
+    }
+
+    /// Number of values.
+    pub const fn len(&self) -> usize {
+        self.bytes.len() / 4
+    }
+
+    /// Whether there are no values.
+    pub const fn is_empty(&self) -> bool {
+        self.bytes.is_empty()
+    }
+
+    /// Value `i`, if in range.
+    pub fn get(&self, i: usize) -> Option<f32> {
+        read_f32(self.bytes, i.checked_mul(4)?)
+    }
+
+    /// The values in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = f32> + 'a {
+        self.bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    /// Copies the values into `out` (as many as fit) and returns how many were copied.
+    pub fn copy_to(&self, out: &mut [f32]) -> usize {
+        let mut n = 0;
+        for (o, v) in out.iter_mut().zip(self.iter()) {
+            *o = v;
+            n += 1;
+        }
+        n
+    }
+
+    /// The raw little-endian bytes.
+    pub const fn as_bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// Values `range` as a sub-tensor (empty if out of range).
+    pub(crate) fn slice(&self, start: usize, len: usize) -> Tensor<'a> {
+        let bytes = start
+            .checked_mul(4)
+            .and_then(|s| Some((s, s.checked_add(len.checked_mul(4)?)?)))
+            .and_then(|(s, e)| self.bytes.get(s..e))
+            .unwrap_or_default();
+        Tensor { bytes }
+    }
+}
+
+/// The tensors of one GCN layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layer<'a> {
+    inputs: usize,
+    outputs: usize,
+    weight: Tensor<'a>,
+    bias: Tensor<'a>,
+}
+
+impl<'a> Layer<'a> {
+    /// Input width.
+    pub const fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// Output width.
+    pub const fn outputs(&self) -> usize {
+        self.outputs
+    }
+
+    /// The `inputs x outputs` weight matrix, row-major by input.
+    pub const fn weight(&self) -> Tensor<'a> {
+        self.weight
+    }
+
+    /// The bias, `outputs` values.
+    pub const fn bias(&self) -> Tensor<'a> {
+        self.bias
+    }
+
+    /// `W[i][o]`, if in range.
+    pub fn weight_at(&self, i: usize, o: usize) -> Option<f32> {
+        if o >= self.outputs {
+            return None;
+        }
+        self.weight
+            .get(i.checked_mul(self.outputs)?.checked_add(o)?)
+    }
+}
+
+/// A checked, zero-copy view of a `.fgcn` weights file.
+///
+/// [`Weights::parse`] checks the whole file once (magic, version, section table, every CRC,
+/// every field, every tensor value finite); after that no accessor can panic, and the encoder
+/// reads the tensors straight from the bytes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights<'a> {
+    bytes: &'a [u8],
+    config: ModelConfig,
+    minor: u16,
+    tensors: Tensor<'a>,
+}
+
+impl<'a> Weights<'a> {
+    /// Checks `bytes` and returns the view.
+    ///
+    /// CRCs are not checked when built with `cfg(fuzzing)`; everything else is.
+    ///
+    /// # Errors
+    /// A [`FormatError`] naming the first problem found: header (`Truncated`, `BadMagic`,
+    /// `UnsupportedVersion`, `SectionCount`, `HeaderCrc`), table (`SectionBounds`,
+    /// `TrailingBytes`, `SectionCrc`, `DuplicateSection`, `UnknownRequiredSection`,
+    /// `MissingSection`), or contents (`SectionLength`, `BadField`, `NonFiniteTensor`).
+    pub fn parse(bytes: &'a [u8]) -> Result<Self, FormatError> {
+        let len = bytes.len();
+        if len < field::HEADER_LEN {
+            return Err(FormatError::Truncated {
+                needed: field::HEADER_LEN,
+                len,
+            });
+        }
+        if bytes.get(field::MAGIC) != Some(&MAGIC[..]) {
+            return Err(FormatError::BadMagic);
+        }
+        let major = read_u16(bytes, field::MAJOR.start).unwrap_or(0);
+        let minor = read_u16(bytes, field::MINOR.start).unwrap_or(0);
+        if major != VERSION_MAJOR {
+            return Err(FormatError::UnsupportedVersion { major, minor });
+        }
+        let count = read_u32(bytes, field::SECTION_COUNT.start).unwrap_or(0);
+        if count == 0 || count as usize > MAX_SECTIONS {
+            return Err(FormatError::SectionCount { count });
+        }
+        let count = count as usize;
+        let table_end = table_end(count).ok_or(FormatError::TooLarge)?;
+        if len < table_end {
+            return Err(FormatError::Truncated {
+                needed: table_end,
+                len,
+            });
+        }
+        if cfg!(not(fuzzing)) {
+            let stored = read_u32(bytes, field::HEADER_CRC.start);
+            if stored != Some(header_crc(bytes, table_end)) {
+                return Err(FormatError::HeaderCrc);
+            }
+        }
+
+        let mut conf: Option<&[u8]> = None;
+        let mut tens: Option<&[u8]> = None;
+        let mut end = table_end;
+        for index in 0..count {
+            let entry = Entry::read(bytes, index).ok_or(FormatError::TooLarge)?;
+            let tag = entry.tag;
+            let section_end = entry.offset.checked_add(entry.len);
+            let body = match section_end {
+                Some(e) if entry.offset == end => bytes.get(entry.offset..e),
+                _ => None,
+            }
+            .ok_or(FormatError::SectionBounds { tag })?;
+            end = entry.offset + entry.len;
+            if cfg!(not(fuzzing)) && CRC32C.checksum(body) != entry.crc {
+                return Err(FormatError::SectionCrc { tag });
+            }
+            for earlier in 0..index {
+                if Entry::read(bytes, earlier).is_some_and(|e| e.tag == tag) {
+                    return Err(FormatError::DuplicateSection { tag });
+                }
+            }
+            match tag {
+                Tag::CONF => conf = Some(body),
+                Tag::TENS => tens = Some(body),
+                _ if tag.is_required() => {
+                    return Err(FormatError::UnknownRequiredSection { tag });
+                }
+                _ => {}
+            }
+        }
+        if end != len {
+            return Err(FormatError::TrailingBytes { end, len });
+        }
+        let conf = conf.ok_or(FormatError::MissingSection { tag: Tag::CONF })?;
+        let tens = tens.ok_or(FormatError::MissingSection { tag: Tag::TENS })?;
+        let config = parse_conf(conf)?;
+
+        let expected = config
+            .tensor_len()?
+            .checked_mul(4)
+            .ok_or(FormatError::TooLarge)?;
+        if tens.len() != expected {
+            return Err(FormatError::SectionLength {
+                tag: Tag::TENS,
+                expected,
+                found: tens.len(),
+            });
+        }
+        let tensors = Tensor::new(tens);
+        if let Some(index) = tensors.iter().position(|v| !v.is_finite()) {
+            return Err(FormatError::NonFiniteTensor { index });
+        }
+        Ok(Self {
+            bytes,
+            config,
+            minor,
+            tensors,
+        })
+    }
+
+    /// Same as [`parse`](Self::parse), named after smoltcp's `check`.
+    ///
+    /// # Errors
+    /// As [`parse`](Self::parse).
+    pub fn check(bytes: &'a [u8]) -> Result<Self, FormatError> {
+        Self::parse(bytes)
+    }
+
+    /// The model configuration.
+    pub const fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// `(major, minor)` version of the file.
+    pub const fn version(&self) -> (u16, u16) {
+        (VERSION_MAJOR, self.minor)
+    }
+
+    /// The whole file.
+    pub const fn as_bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// The file's stable identity, [`identity`] of its bytes.
+    pub fn identity(&self) -> u64 {
+        identity(self.bytes)
+    }
+
+    /// Every tensor value, in the layout of [`ModelConfig`].
+    pub const fn tensors(&self) -> Tensor<'a> {
+        self.tensors
+    }
+
+    /// Layer `l` (from 0), if it exists.
+    pub fn layer(&self, l: usize) -> Option<Layer<'a>> {
+        let (inputs, outputs) = self.config.layer_dims(l)?;
+        let w = self.config.weight_range(l)?;
+        let b = self.config.bias_range(l)?;
+        Some(Layer {
+            inputs,
+            outputs,
+            weight: self.tensors.slice(w.start, w.len()),
+            bias: self.tensors.slice(b.start, b.len()),
+        })
+    }
+
+    /// The attention matrix `W_att` (`d x d`, row-major), for attention pooling.
+    pub fn attention(&self) -> Option<Tensor<'a>> {
+        let r = self.config.attention_range()?;
+        Some(self.tensors.slice(r.start, r.len()))
+    }
+
+    /// The body of the section tagged `tag` (known or not), if present.
+    pub fn section(&self, tag: Tag) -> Option<&'a [u8]> {
+        let count = read_u32(self.bytes, field::SECTION_COUNT.start)? as usize;
+        (0..count.min(MAX_SECTIONS))
+            .filter_map(|i| Entry::read(self.bytes, i))
+            .find(|e| e.tag == tag)
+            .and_then(|e| self.bytes.get(e.offset..e.offset.checked_add(e.len)?))
+    }
+}
+
+/// CRC-32C of the header's first 12 bytes and the section table.
+pub(crate) fn header_crc(bytes: &[u8], table_end: usize) -> u32 {
+    let mut digest = CRC32C.digest();
+    digest.update(bytes.get(..field::HEADER_CRC.start).unwrap_or_default());
+    digest.update(bytes.get(field::HEADER_LEN..table_end).unwrap_or_default());
+    digest.finalize()
+}
+
+/// One section-table entry.
+struct Entry {
+    tag: Tag,
+    offset: usize,
+    len: usize,
+    crc: u32,
+}
+
+impl Entry {
+    fn read(bytes: &[u8], index: usize) -> Option<Self> {
+        use field::entry;
+        let at = index
+            .checked_mul(entry::LEN_BYTES)?
+            .checked_add(field::HEADER_LEN)?;
+        let raw = bytes.get(at..at.checked_add(entry::LEN_BYTES)?)?;
+        let tag = Tag(raw.get(entry::TAG)?.try_into().ok()?);
+        Some(Self {
+            tag,
+            offset: usize::try_from(read_u32(raw, entry::OFFSET.start)?).ok()?,
+            len: usize::try_from(read_u32(raw, entry::LEN.start)?).ok()?,
+            crc: read_u32(raw, entry::CRC.start)?,
+        })
+    }
+}
+
+fn parse_conf(conf: &[u8]) -> Result<ModelConfig, FormatError> {
+    use field::conf as f;
+    let bad = |field| FormatError::BadField {
+        section: Tag::CONF,
+        field,
+    };
+    let layers = read_u16(conf, f::LAYERS.start).ok_or(FormatError::SectionLength {
+        tag: Tag::CONF,
+        expected: f::WIDTHS,
+        found: conf.len(),
+    })? as usize;
+    if !(1..=MAX_LAYERS).contains(&layers) {
+        return Err(bad("layers"));
+    }
+    let expected = conf_len(layers).ok_or(FormatError::TooLarge)?;
+    if conf.len() != expected {
+        return Err(FormatError::SectionLength {
+            tag: Tag::CONF,
+            expected,
+            found: conf.len(),
+        });
+    }
+    let byte = |at: usize| conf.get(at).copied().unwrap_or(u8::MAX);
+    let activation = match byte(f::ACTIVATION) {
+        0 => Activation::Relu,
+        1 => Activation::Identity,
+        _ => return Err(bad("activation")),
+    };
+    let pooling = match byte(f::POOLING) {
+        0 => Pooling::Attention,
+        1 => Pooling::Mean,
+        _ => return Err(bad("pooling")),
+    };
+    let output = match byte(f::OUTPUT) {
+        0 => Output::Softmax,
+        1 => Output::L2,
+        2 => Output::Identity,
+        _ => return Err(bad("output")),
+    };
+    let k = read_u16(conf, f::KNN_K.start).unwrap_or(u16::MAX);
+    let sigma = read_f32(conf, f::SIGMA.start).unwrap_or(f32::NAN);
+    let edge_weight = match byte(f::EDGE_KIND) {
+        0 if k == 0 && sigma.to_bits() == 0 => EdgeWeight::Distance,
+        1 if k == 0 => EdgeWeight::Gaussian { sigma },
+        2 => EdgeWeight::Knn { k, sigma },
+        0 | 1 => return Err(bad("knn_k/sigma")),
+        _ => return Err(bad("edge_kind")),
+    };
+    if edge_weight.validate().is_err() {
+        return Err(bad("knn_k/sigma"));
+    }
+    let mut widths = [0u32; MAX_LAYERS + 1];
+    for (i, w) in widths.iter_mut().take(layers + 1).enumerate() {
+        *w = read_u32(conf, f::WIDTHS + 4 * i).unwrap_or(0);
+    }
+    let mut config = ModelConfig::from_raw_widths(widths.get(..=layers).unwrap_or_default())?;
+    config.activation = activation;
+    config.pooling = pooling;
+    config.output = output;
+    config.edge_weight = edge_weight;
+    config.trained_nodes = read_u32(conf, f::TRAINED_NODES.start).unwrap_or(0);
+    config.input_scale = read_f32(conf, f::INPUT_SCALE.start).unwrap_or(f32::NAN);
+    config.validate()?;
+    Ok(config)
+}

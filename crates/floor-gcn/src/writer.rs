@@ -1,0 +1,255 @@
+//! Writing weights files, and a seeded initialiser for new models.
+
+use rand_core::RngCore;
+
+use crate::format::{
+    CRC32C, MAGIC, MAX_SECTIONS, VERSION_MAJOR, VERSION_MINOR, code, conf_len, field, header_crc,
+    table_end,
+};
+use crate::{FormatError, ModelConfig, Tag};
+
+/// A model to be written as a `.fgcn` file: its configuration, its tensor values in the
+/// layout of [`ModelConfig`], and optional extra sections.
+///
+/// Following smoltcp's `Repr`: [`buffer_len`](Self::buffer_len) says how many bytes
+/// [`emit`](Self::emit) writes into the caller's buffer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WeightsRepr<'a> {
+    /// The configuration.
+    pub config: ModelConfig,
+    /// All tensor values, [`ModelConfig::tensor_len`] of them.
+    pub tensors: &'a [f32],
+    /// Optional sections written after the required ones (tags must be optional, that is not
+    /// start with an ASCII capital, and distinct). Readers that do not know them skip them.
+    pub extra: &'a [(Tag, &'a [u8])],
+}
+
+impl<'a> WeightsRepr<'a> {
+    /// A model without extra sections.
+    pub const fn new(config: ModelConfig, tensors: &'a [f32]) -> Self {
+        Self {
+            config,
+            tensors,
+            extra: &[],
+        }
+    }
+
+    fn sections(&self) -> Result<usize, FormatError> {
+        let count = self
+            .extra
+            .len()
+            .checked_add(2)
+            .ok_or(FormatError::TooLarge)?;
+        if count > MAX_SECTIONS {
+            return Err(FormatError::SectionCount {
+                count: u32::try_from(count).unwrap_or(u32::MAX),
+            });
+        }
+        Ok(count)
+    }
+
+    /// Bytes [`emit`](Self::emit) writes.
+    ///
+    /// # Errors
+    /// [`FormatError::TooLarge`] if the file would not fit its 32-bit offsets,
+    /// [`FormatError::SectionCount`] for too many extra sections.
+    pub fn buffer_len(&self) -> Result<usize, FormatError> {
+        let mut len = table_end(self.sections()?).ok_or(FormatError::TooLarge)?;
+        let tens = self
+            .config
+            .tensor_len()?
+            .checked_mul(4)
+            .ok_or(FormatError::TooLarge)?;
+        let conf = conf_len(self.config.layers()).ok_or(FormatError::TooLarge)?;
+        for part in [conf, tens]
+            .into_iter()
+            .chain(self.extra.iter().map(|(_, b)| b.len()))
+        {
+            len = len.checked_add(part).ok_or(FormatError::TooLarge)?;
+        }
+        if u32::try_from(len).is_err() {
+            return Err(FormatError::TooLarge);
+        }
+        Ok(len)
+    }
+
+    /// Checks the model and writes the file into the start of `buf`; returns its length.
+    ///
+    /// # Errors
+    /// - [`FormatError::BadField`] from [`ModelConfig::validate`];
+    /// - [`FormatError::TensorLength`] / [`FormatError::NonFiniteTensor`] for bad tensors;
+    /// - [`FormatError::UnknownRequiredSection`] / [`FormatError::DuplicateSection`] for an
+    ///   extra section with a required or repeated tag;
+    /// - [`FormatError::BufferTooSmall`], [`FormatError::TooLarge`].
+    pub fn emit(&self, buf: &mut [u8]) -> Result<usize, FormatError> {
+        self.config.validate()?;
+        let expected = self.config.tensor_len()?;
+        if self.tensors.len() != expected {
+            return Err(FormatError::TensorLength {
+                expected,
+                found: self.tensors.len(),
+            });
+        }
+        if let Some(index) = self.tensors.iter().position(|v| !v.is_finite()) {
+            return Err(FormatError::NonFiniteTensor { index });
+        }
+        for (i, (tag, _)) in self.extra.iter().enumerate() {
+            if tag.is_required() {
+                return Err(FormatError::UnknownRequiredSection { tag: *tag });
+            }
+            let repeated = self.extra.get(..i).unwrap_or_default().iter();
+            if repeated.map(|(t, _)| t).any(|t| t == tag) {
+                return Err(FormatError::DuplicateSection { tag: *tag });
+            }
+        }
+        let (edge_kind, knn_k, sigma) =
+            code::edge(self.config.edge_weight).ok_or(FormatError::BadField {
+                section: Tag::CONF,
+                field: "edge_kind",
+            })?;
+        let len = self.buffer_len()?;
+        let given = buf.len();
+        let out = buf
+            .get_mut(..len)
+            .ok_or(FormatError::BufferTooSmall { needed: len, given })?;
+        out.fill(0);
+
+        let count = self.sections()?;
+        let table_end = table_end(count).ok_or(FormatError::TooLarge)?;
+        put(out, field::MAGIC.start, &MAGIC)?;
+        put(out, field::MAJOR.start, &VERSION_MAJOR.to_le_bytes())?;
+        put(out, field::MINOR.start, &VERSION_MINOR.to_le_bytes())?;
+        put(
+            out,
+            field::SECTION_COUNT.start,
+            &to_u32(count)?.to_le_bytes(),
+        )?;
+
+        // CONF body.
+        let c = &self.config;
+        let conf_start = table_end;
+        {
+            use field::conf as f;
+            let layers = u16::try_from(c.layers()).map_err(|_| FormatError::TooLarge)?;
+            let at = |o: usize| conf_start + o;
+            put(out, at(f::LAYERS.start), &layers.to_le_bytes())?;
+            put(out, at(f::ACTIVATION), &[code::activation(c.activation)])?;
+            put(out, at(f::POOLING), &[code::pooling(c.pooling)])?;
+            put(out, at(f::OUTPUT), &[code::output(c.output)])?;
+            put(out, at(f::EDGE_KIND), &[edge_kind])?;
+            put(out, at(f::KNN_K.start), &knn_k.to_le_bytes())?;
+            put(out, at(f::SIGMA.start), &sigma.to_le_bytes())?;
+            put(out, at(f::INPUT_SCALE.start), &c.input_scale.to_le_bytes())?;
+            put(
+                out,
+                at(f::TRAINED_NODES.start),
+                &c.trained_nodes.to_le_bytes(),
+            )?;
+            for (i, w) in c.widths().iter().enumerate() {
+                put(out, at(f::WIDTHS + 4 * i), &w.to_le_bytes())?;
+            }
+        }
+        let conf_len = conf_len(c.layers()).ok_or(FormatError::TooLarge)?;
+        let tens_start = conf_start + conf_len;
+        for (i, v) in self.tensors.iter().enumerate() {
+            put(out, tens_start + 4 * i, &v.to_le_bytes())?;
+        }
+        let mut section_start = tens_start + 4 * self.tensors.len();
+        for (_, body) in self.extra {
+            put(out, section_start, body)?;
+            section_start += body.len();
+        }
+
+        // Table: CONF, TENS, extras, back to back after the table.
+        let mut offset = table_end;
+        let lens = [(Tag::CONF, conf_len), (Tag::TENS, 4 * self.tensors.len())];
+        let entries = lens
+            .into_iter()
+            .chain(self.extra.iter().map(|(t, b)| (*t, b.len())));
+        for (index, (tag, section_len)) in entries.enumerate() {
+            use field::entry as e;
+            let crc = CRC32C.checksum(
+                out.get(offset..offset + section_len)
+                    .ok_or(FormatError::TooLarge)?,
+            );
+            let at = field::HEADER_LEN + index * e::LEN_BYTES;
+            put(out, at + e::TAG.start, &tag.0)?;
+            put(out, at + e::OFFSET.start, &to_u32(offset)?.to_le_bytes())?;
+            put(out, at + e::LEN.start, &to_u32(section_len)?.to_le_bytes())?;
+            put(out, at + e::CRC.start, &crc.to_le_bytes())?;
+            offset += section_len;
+        }
+        let crc = header_crc(out, table_end);
+        put(out, field::HEADER_CRC.start, &crc.to_le_bytes())?;
+        Ok(len)
+    }
+
+    /// [`emit`](Self::emit) into a new vector of exactly [`buffer_len`](Self::buffer_len)
+    /// bytes.
+    ///
+    /// # Errors
+    /// As [`emit`](Self::emit).
+    #[cfg(feature = "alloc")]
+    pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>, FormatError> {
+        let mut buf = alloc::vec![0u8; self.buffer_len()?];
+        self.emit(&mut buf)?;
+        Ok(buf)
+    }
+}
+
+fn to_u32(v: usize) -> Result<u32, FormatError> {
+    u32::try_from(v).map_err(|_| FormatError::TooLarge)
+}
+
+/// Copies `src` to `out[at..]`; the lengths were computed by `buffer_len`, so a miss is an
+/// internal inconsistency reported as `TooLarge` rather than a panic.
+fn put(out: &mut [u8], at: usize, src: &[u8]) -> Result<(), FormatError> {
+    at.checked_add(src.len())
+        .and_then(|end| out.get_mut(at..end))
+        .ok_or(FormatError::TooLarge)?
+        .copy_from_slice(src);
+    Ok(())
+}
+
+/// Fills `tensors` with new weights for `config`, as PyTorch Geometric initialises
+/// `GCNConv` (and SimGNN its attention): Glorot-uniform weight matrices
+/// (`U(-a, a)`, `a = sqrt(6 / (fan_in + fan_out))`), zero biases.
+///
+/// Deterministic: the same `rng` state gives the same values on every platform (a uniform
+/// in `[0, 1)` is the top 24 bits of `next_u32` times `2^-24`).
+///
+/// # Errors
+/// [`FormatError::TensorLength`] if `tensors` does not hold [`ModelConfig::tensor_len`]
+/// values; [`FormatError::BadField`] for a configuration that does not validate.
+pub fn init_glorot<R: RngCore + ?Sized>(
+    config: &ModelConfig,
+    rng: &mut R,
+    tensors: &mut [f32],
+) -> Result<(), FormatError> {
+    config.validate()?;
+    let expected = config.tensor_len()?;
+    if tensors.len() != expected {
+        return Err(FormatError::TensorLength {
+            expected,
+            found: tensors.len(),
+        });
+    }
+    tensors.fill(0.0);
+    let mut glorot = |range: core::ops::Range<usize>, fan_in: usize, fan_out: usize| {
+        let a = libm::sqrtf(6.0 / (fan_in + fan_out) as f32);
+        for v in tensors.get_mut(range).unwrap_or_default() {
+            let u = (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+            *v = (2.0 * u - 1.0) * a;
+        }
+    };
+    for l in 0..config.layers() {
+        if let (Some(r), Some((i, o))) = (config.weight_range(l), config.layer_dims(l)) {
+            glorot(r, i, o);
+        }
+    }
+    if let Some(r) = config.attention_range() {
+        let d = config.embedding_len();
+        glorot(r, d, d);
+    }
+    Ok(())
+}
