@@ -1,2 +1,21 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
+
+mod atomic;
+pub mod dataset;
+mod error;
+pub mod image;
+pub mod import;
+mod pose;
+pub mod source;
+pub mod synth;
+pub mod tum;
+
+pub use atomic::{write_atomic, write_bytes_atomic};
+pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FrameRecord};
+pub use error::Error;
+pub use pose::{CameraModel, Pose2, wrap_angle};
+pub use source::{DatasetSource, FolderSource, Frame, FrameSource};
+
+/// Re-exported so callers need not depend on `image` for the frame type.
+pub use ::image::GrayImage;

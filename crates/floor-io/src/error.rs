@@ -1,0 +1,281 @@
+//! The one error type of floor-io: every variant names the file (and the line, where there is
+//! one) and says what was expected.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong reading, writing, importing or synthesising data.
+///
+/// Line numbers are 1-based. Bad input is always one of these, never a panic.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file or folder could not be opened, read, listed, written or renamed.
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A line (or field) of a text file is not what its format says.
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What the format wants there.
+        expected: String,
+        /// What was found instead (shortened).
+        found: String,
+    },
+    /// A number that must be finite is NaN or infinite.
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// The field's name.
+        field: &'static str,
+    },
+    /// Two rows share a timestamp (within 1e-6 s), so joining would be ambiguous.
+    DuplicateTimestamp {
+        /// The file.
+        path: PathBuf,
+        /// The line of the second occurrence.
+        line: usize,
+        /// The line of the first occurrence.
+        first_line: usize,
+        /// The timestamp, seconds.
+        timestamp: f64,
+    },
+    /// A map set's image has no ground-truth pose with its timestamp.
+    MissingPose {
+        /// `images.csv`.
+        path: PathBuf,
+        /// The line of the image row.
+        line: usize,
+        /// The image's timestamp, seconds.
+        timestamp: f64,
+    },
+    /// A row of `images.csv` names an image file that does not exist.
+    MissingImage {
+        /// `images.csv`.
+        path: PathBuf,
+        /// The line of the row.
+        line: usize,
+        /// The image path as written in the row.
+        image: String,
+    },
+    /// `dataset.toml` names a format this crate does not read.
+    UnknownFormat {
+        /// `dataset.toml`.
+        path: PathBuf,
+        /// The line of the `format` key (0 when it is missing).
+        line: usize,
+        /// The format found.
+        found: String,
+    },
+    /// An image file cannot be decoded (corrupt, truncated or an unsupported kind).
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// The decoder's message.
+        reason: String,
+    },
+    /// An image does not have the size the dataset's camera says.
+    ImageSize {
+        /// The image file.
+        path: PathBuf,
+        /// `(width, height)` the camera says.
+        expected: (u32, u32),
+        /// `(width, height)` of the file.
+        found: (u32, u32),
+    },
+    /// A floor (photo or mosaic) does not cover the region that was asked for.
+    FloorTooSmall {
+        /// The photo, if the floor came from a file.
+        path: Option<PathBuf>,
+        /// The region needed, `[x0, y0, x1, y1]` in metres.
+        needed: [f64; 4],
+        /// The region the floor covers, `[x0, y0, x1, y1]` in metres.
+        available: [f64; 4],
+    },
+    /// A parameter given by the caller is out of range (no file involved).
+    InvalidArgument {
+        /// Which parameter and what it must be.
+        what: String,
+    },
+}
+
+impl Error {
+    /// The file the error is about, if any.
+    pub fn path(&self) -> Option<&Path> {
+        match self {
+            Self::Io { path, .. }
+            | Self::Parse { path, .. }
+            | Self::NonFinite { path, .. }
+            | Self::DuplicateTimestamp { path, .. }
+            | Self::MissingPose { path, .. }
+            | Self::MissingImage { path, .. }
+            | Self::UnknownFormat { path, .. }
+            | Self::Image { path, .. }
+            | Self::ImageSize { path, .. } => Some(path),
+            Self::FloorTooSmall { path, .. } => path.as_deref(),
+            Self::InvalidArgument { .. } => None,
+        }
+    }
+
+    /// The 1-based line the error is about, if it is about one line.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            Self::Parse { line, .. }
+            | Self::NonFinite { line, .. }
+            | Self::DuplicateTimestamp { line, .. }
+            | Self::MissingPose { line, .. }
+            | Self::MissingImage { line, .. } => Some(*line),
+            Self::UnknownFormat { line, .. } if *line > 0 => Some(*line),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub(crate) fn parse(
+        path: impl Into<PathBuf>,
+        line: usize,
+        expected: impl Into<String>,
+        found: &str,
+    ) -> Self {
+        Self::Parse {
+            path: path.into(),
+            line,
+            expected: expected.into(),
+            found: shorten(found),
+        }
+    }
+
+    pub(crate) fn invalid(what: impl Into<String>) -> Self {
+        Self::InvalidArgument { what: what.into() }
+    }
+}
+
+fn shorten(s: &str) -> String {
+    const MAX: usize = 60;
+    if s.chars().count() <= MAX {
+        s.to_owned()
+    } else {
+        let head: String = s.chars().take(MAX).collect();
+        format!("{head}...")
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Parse {
+                path,
+                line,
+                expected,
+                found,
+            } => write!(
+                f,
+                "{}:{line}: expected {expected}, found {found:?}",
+                path.display()
+            ),
+            Self::NonFinite { path, line, field } => write!(
+                f,
+                "{}:{line}: field `{field}` must be a finite number",
+                path.display()
+            ),
+            Self::DuplicateTimestamp {
+                path,
+                line,
+                first_line,
+                timestamp,
+            } => write!(
+                f,
+                "{}:{line}: timestamp {timestamp} s repeats line {first_line} (timestamps must differ by more than 1e-6 s)",
+                path.display()
+            ),
+            Self::MissingPose {
+                path,
+                line,
+                timestamp,
+            } => write!(
+                f,
+                "{}:{line}: image at timestamp {timestamp} s has no pose in groundtruth.tum (a map set needs one for every image, within 1e-6 s)",
+                path.display()
+            ),
+            Self::MissingImage { path, line, image } => write!(
+                f,
+                "{}:{line}: image file {image:?} does not exist (paths are relative to the dataset folder)",
+                path.display()
+            ),
+            Self::UnknownFormat { path, line, found } => {
+                if *line > 0 {
+                    write!(f, "{}:{line}: ", path.display())?;
+                } else {
+                    write!(f, "{}: ", path.display())?;
+                }
+                write!(
+                    f,
+                    "unknown dataset format {found:?}, expected \"{}\"",
+                    crate::dataset::FORMAT
+                )
+            }
+            Self::Image { path, reason } => {
+                write!(f, "{}: not a readable image: {reason}", path.display())
+            }
+            Self::ImageSize {
+                path,
+                expected,
+                found,
+            } => write!(
+                f,
+                "{}: image is {}x{} px, the camera in dataset.toml says {}x{}",
+                path.display(),
+                found.0,
+                found.1,
+                expected.0,
+                expected.1
+            ),
+            Self::FloorTooSmall {
+                path,
+                needed,
+                available,
+            } => {
+                if let Some(p) = path {
+                    write!(f, "{}: ", p.display())?;
+                }
+                write!(
+                    f,
+                    "floor covers x {:.4}..{:.4} m, y {:.4}..{:.4} m but x {:.4}..{:.4} m, y {:.4}..{:.4} m is needed (area plus the camera footprint at any yaw)",
+                    available[0],
+                    available[2],
+                    available[1],
+                    available[3],
+                    needed[0],
+                    needed[2],
+                    needed[1],
+                    needed[3]
+                )
+            }
+            Self::InvalidArgument { what } => write!(f, "invalid argument: {what}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}

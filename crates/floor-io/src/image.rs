@@ -1,0 +1,93 @@
+//! Image loading (any depth, grey or colour, to 8-bit grey) and PNG writing.
+
+use std::path::Path;
+
+use image::{DynamicImage, GrayImage, ImageEncoder, ImageReader};
+
+use crate::Error;
+
+fn image_error(path: &Path, e: image::ImageError) -> Error {
+    match e {
+        image::ImageError::IoError(source) => Error::io(path, source),
+        other => Error::Image {
+            path: path.into(),
+            reason: other.to_string(),
+        },
+    }
+}
+
+/// Converts any decoded image to 8-bit grey: 16-bit and float samples are scaled to 0..255,
+/// colour becomes luma (Rec. 709 weights, as the `image` crate computes it), alpha is dropped.
+pub fn to_grey8(img: DynamicImage) -> GrayImage {
+    match img {
+        DynamicImage::ImageLuma8(g) => g,
+        other => other.to_luma8(),
+    }
+}
+
+/// Loads an image file (PNG, JPEG or TIFF; 8/16-bit grey or colour) as 8-bit grey.
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be opened, [`Error::Image`] when it cannot be decoded.
+pub fn load_grey(path: &Path) -> Result<GrayImage, Error> {
+    let reader = ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    let img = reader.decode().map_err(|e| image_error(path, e))?;
+    Ok(to_grey8(img))
+}
+
+/// Loads an image and checks that it is `expected` `(width, height)`.
+///
+/// # Errors
+/// As [`load_grey`], and [`Error::ImageSize`] for another size.
+pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, Error> {
+    let img = load_grey(path)?;
+    if img.dimensions() != expected {
+        return Err(Error::ImageSize {
+            path: path.into(),
+            expected,
+            found: img.dimensions(),
+        });
+    }
+    Ok(img)
+}
+
+/// Reads only the header of an image file: `(width, height)`.
+///
+/// # Errors
+/// As [`load_grey`].
+pub fn image_size(path: &Path) -> Result<(u32, u32), Error> {
+    image::image_dimensions(path).map_err(|e| image_error(path, e))
+}
+
+/// Encodes an 8-bit grey image as PNG (fast deflate: synthetic floors hardly compress).
+///
+/// # Errors
+/// [`Error::Image`] if encoding fails.
+pub fn encode_png(path: &Path, img: &GrayImage) -> Result<Vec<u8>, Error> {
+    let mut bytes = Vec::with_capacity(img.as_raw().len() + 1024);
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    enc.write_image(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::L8,
+    )
+    .map_err(|e| image_error(path, e))?;
+    Ok(bytes)
+}
+
+/// Writes an 8-bit grey PNG atomically.
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Image`] naming the file.
+pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), Error> {
+    let bytes = encode_png(path, img)?;
+    crate::atomic::write_bytes_atomic(path, &bytes)
+}

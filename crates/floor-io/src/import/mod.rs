@@ -1,0 +1,1 @@
+//! Importers from other datasets into the dataset folder.

@@ -1,0 +1,345 @@
+//! The camera simulator: renders the floor as the downward camera of DESIGN.md sees it.
+//!
+//! Each pixel integrates the floor over its square footprint (`n x n` samples of the
+//! bilinearly interpolated, already low-passed texel raster), so the image does not alias at
+//! any yaw. Optional effects, in the order a real camera applies them: motion blur over the
+//! exposure, defocus blur, vignetting, gain and offset, shot and read noise, 8-bit rounding.
+
+use image::GrayImage;
+use rand_core::RngCore;
+
+use super::Floor;
+use crate::{CameraModel, Error, Pose2};
+
+/// Motion during the exposure, for motion blur.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// Velocity of the camera centre in `map`, m/s.
+    pub velocity: [f64; 2],
+    /// Yaw rate, rad/s.
+    pub yaw_rate: f64,
+    /// Exposure time, s; the frame's pose is the pose at mid-exposure.
+    pub exposure: f64,
+}
+
+/// Image-formation effects; [`Effects::default`] is a perfect camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Effects {
+    /// Defocus blur, Gaussian sigma in pixels (0 = in focus).
+    pub defocus_sigma_px: f64,
+    /// Multiplies the irradiance (1 = unchanged).
+    pub gain: f64,
+    /// Added after the gain, in units of full scale (0 = unchanged).
+    pub offset: f64,
+    /// Relative darkening at the image corners, `1 - k r^2 / r_corner^2` (0 = none).
+    pub vignetting: f64,
+    /// Read noise, standard deviation in units of full scale.
+    pub read_noise: f64,
+    /// Shot noise: variance per unit of signal, in units of full scale (0 = none; 1/10000
+    /// is a sensor with a full well of 10000 electrons).
+    pub shot_noise: f64,
+    /// Motion blur, if any.
+    pub motion: Option<Motion>,
+}
+
+impl Default for Effects {
+    fn default() -> Self {
+        Self {
+            defocus_sigma_px: 0.0,
+            gain: 1.0,
+            offset: 0.0,
+            vignetting: 0.0,
+            read_noise: 0.0,
+            shot_noise: 0.0,
+            motion: None,
+        }
+    }
+}
+
+impl Effects {
+    fn validate(&self) -> Result<(), Error> {
+        let finite = [
+            self.defocus_sigma_px,
+            self.gain,
+            self.offset,
+            self.vignetting,
+            self.read_noise,
+            self.shot_noise,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        let motion_ok = self.motion.is_none_or(|m| {
+            m.velocity.iter().all(|v| v.is_finite())
+                && m.yaw_rate.is_finite()
+                && m.exposure.is_finite()
+                && m.exposure >= 0.0
+        });
+        if !finite
+            || !motion_ok
+            || self.defocus_sigma_px < 0.0
+            || self.defocus_sigma_px > 50.0
+            || self.read_noise < 0.0
+            || self.shot_noise < 0.0
+            || !(0.0..=1.0).contains(&self.vignetting)
+        {
+            return Err(Error::invalid(
+                "camera effects: values must be finite, blur 0..50 px, noise >= 0, vignetting 0..1, exposure >= 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A simulated camera: geometry, sampling and effects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSim {
+    /// Image size and scale.
+    pub camera: CameraModel,
+    /// Effects applied to each frame.
+    pub effects: Effects,
+    /// Samples per pixel side; 0 chooses `clamp(ceil(2 s / texel), 2, 8)`.
+    pub supersampling: u32,
+}
+
+impl CameraSim {
+    /// A perfect camera (no effects, automatic supersampling).
+    pub fn new(camera: CameraModel) -> Self {
+        Self {
+            camera,
+            effects: Effects::default(),
+            supersampling: 0,
+        }
+    }
+
+    fn samples(&self, texel: f64) -> usize {
+        if self.supersampling > 0 {
+            self.supersampling.min(16) as usize
+        } else {
+            ((2.0 * self.camera.meters_per_pixel / texel).ceil() as usize).clamp(2, 8)
+        }
+    }
+
+    /// Renders the noiseless irradiance (full scale 1.0) of `width x height` pixels around the
+    /// camera centre, `margin` extra pixels on every side.
+    fn render_sharp(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+        margin: usize,
+    ) -> Result<(Vec<f32>, usize, usize), Error> {
+        let cam = &self.camera;
+        let (w, h) = (
+            cam.width as usize + 2 * margin,
+            cam.height as usize + 2 * margin,
+        );
+        let [cu, cv] = cam.centre();
+        let m = margin as f64;
+        let t = floor.texel_size();
+        let s = cam.meters_per_pixel;
+        let (sin, cos) = pose.yaw.sin_cos();
+        // In texel units: floor point of pixel (u, v) of the padded image is
+        // o + u * eu + v * ev, with texel centres at integers.
+        let eu = [s * cos / t, s * sin / t];
+        let ev = [s * sin / t, -s * cos / t];
+        let p00 = cam.pixel_to_floor(pose, -m, -m);
+        let o = [p00[0] / t - 0.5, p00[1] / t - 0.5];
+        // The texel window covering every sample, with one texel to spare for bilinear.
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for (cu_, cv_) in [
+            (-0.5, -0.5),
+            (w as f64 - 0.5, -0.5),
+            (-0.5, h as f64 - 0.5),
+            (w as f64 - 0.5, h as f64 - 0.5),
+        ] {
+            for k in 0..2 {
+                let c = o[k] + cu_ * eu[k] + cv_ * ev[k];
+                lo[k] = lo[k].min(c);
+                hi[k] = hi[k].max(c);
+            }
+        }
+        let ix0 = lo[0].floor() as i64 - 1;
+        let iy0 = lo[1].floor() as i64 - 1;
+        let ww = (hi[0].ceil() as i64 + 2 - ix0) as usize;
+        let wh = (hi[1].ceil() as i64 + 2 - iy0) as usize;
+        if ww.saturating_mul(wh) > 400_000_000 {
+            return Err(Error::invalid(
+                "camera footprint covers more than 4e8 texels",
+            ));
+        }
+        let mut win = vec![0f32; ww * wh];
+        floor.read_texels(ix0, iy0, ww, wh, &mut win)?;
+        let _ = (cu, cv);
+        let o = [o[0] - ix0 as f64, o[1] - iy0 as f64];
+        let n = self.samples(t);
+        let offs: Vec<f64> = (0..n).map(|k| (k as f64 + 0.5) / n as f64 - 0.5).collect();
+        let norm = 1.0 / (n * n) as f32;
+        let max_x = (ww - 2) as f64;
+        let max_y = (wh - 2) as f64;
+        let mut out = vec![0f32; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let mut acc = 0f32;
+                for &dv in &offs {
+                    let vv = v as f64 + dv;
+                    for &du in &offs {
+                        let uu = u as f64 + du;
+                        let x = (o[0] + uu * eu[0] + vv * ev[0]).clamp(0.0, max_x);
+                        let y = (o[1] + uu * eu[1] + vv * ev[1]).clamp(0.0, max_y);
+                        let (xi, yi) = (x as usize, y as usize);
+                        let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
+                        let i = yi * ww + xi;
+                        let a = win[i] + (win[i + 1] - win[i]) * fx;
+                        let b = win[i + ww] + (win[i + ww + 1] - win[i + ww]) * fx;
+                        acc += a + (b - a) * fy;
+                    }
+                }
+                out[v * w + u] = acc * norm;
+            }
+        }
+        Ok((out, w, h))
+    }
+
+    /// The noiseless irradiance of a frame at `pose` (the camera pose), full scale 1.0,
+    /// row-major `width x height`, with motion and defocus blur but before vignetting, gain,
+    /// offset and noise.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for bad effects; [`Error::FloorTooSmall`] if the floor does
+    /// not cover the footprint.
+    pub fn render_irradiance(&self, floor: &dyn Floor, pose: &Pose2) -> Result<Vec<f32>, Error> {
+        self.camera.validate()?;
+        self.effects.validate()?;
+        if !pose.is_finite() {
+            return Err(Error::invalid("camera pose must be finite"));
+        }
+        let sigma = self.effects.defocus_sigma_px;
+        let margin = if sigma > 0.0 {
+            (3.0 * sigma).ceil() as usize
+        } else {
+            0
+        };
+        let poses = self.exposure_poses(pose);
+        let mut sum: Option<(Vec<f32>, usize, usize)> = None;
+        for p in &poses {
+            let (img, w, h) = self.render_sharp(floor, p, margin)?;
+            match &mut sum {
+                None => sum = Some((img, w, h)),
+                Some((acc, _, _)) => acc.iter_mut().zip(&img).for_each(|(a, b)| *a += b),
+            }
+        }
+        let Some((mut img, w, h)) = sum else {
+            return Err(Error::invalid("no exposure samples"));
+        };
+        let k = 1.0 / poses.len() as f32;
+        img.iter_mut().for_each(|v| *v *= k);
+        if sigma > 0.0 {
+            gaussian_blur(&mut img, w, h, sigma);
+        }
+        let (cw, ch) = (self.camera.width as usize, self.camera.height as usize);
+        if margin == 0 {
+            return Ok(img);
+        }
+        let mut out = Vec::with_capacity(cw * ch);
+        for v in 0..ch {
+            let start = (v + margin) * w + margin;
+            out.extend_from_slice(&img[start..start + cw]);
+        }
+        Ok(out)
+    }
+
+    fn exposure_poses(&self, pose: &Pose2) -> Vec<Pose2> {
+        let Some(m) = self.effects.motion else {
+            return vec![*pose];
+        };
+        let s = self.camera.meters_per_pixel;
+        let half_diag = 0.5 * f64::from(self.camera.width).hypot(f64::from(self.camera.height));
+        let travel_px = m.velocity[0].hypot(m.velocity[1]) * m.exposure / s
+            + m.yaw_rate.abs() * m.exposure * half_diag;
+        let k = ((2.0 * travel_px).ceil() as usize).clamp(1, 32);
+        (0..k)
+            .map(|i| {
+                let tau = m.exposure * ((i as f64 + 0.5) / k as f64 - 0.5);
+                Pose2::new(
+                    pose.x + m.velocity[0] * tau,
+                    pose.y + m.velocity[1] * tau,
+                    pose.yaw + m.yaw_rate * tau,
+                )
+            })
+            .collect()
+    }
+
+    /// Renders an 8-bit frame at camera pose `pose`, drawing noise from `rng`.
+    ///
+    /// # Errors
+    /// As [`render_irradiance`](Self::render_irradiance).
+    pub fn render(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+        rng: &mut dyn RngCore,
+    ) -> Result<GrayImage, Error> {
+        let mut img = self.render_irradiance(floor, pose)?;
+        let e = &self.effects;
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        let [cu, cv] = self.camera.centre();
+        let r2_corner = (cu * cu + cv * cv).max(1e-12);
+        let noisy = e.read_noise > 0.0 || e.shot_noise > 0.0;
+        let mut bytes = Vec::with_capacity(w * h);
+        for v in 0..h {
+            for u in 0..w {
+                let mut x = f64::from(img[v * w + u]);
+                if e.vignetting > 0.0 {
+                    let (du, dv) = (u as f64 - cu, v as f64 - cv);
+                    x *= 1.0 - e.vignetting * (du * du + dv * dv) / r2_corner;
+                }
+                x = e.gain * x + e.offset;
+                if noisy {
+                    let var = e.read_noise * e.read_noise + e.shot_noise * x.max(0.0);
+                    x += var.sqrt() * gaussian(rng);
+                }
+                bytes.push((x.clamp(0.0, 1.0) * 255.0).round() as u8);
+            }
+        }
+        img.clear();
+        GrayImage::from_raw(self.camera.width, self.camera.height, bytes)
+            .ok_or_else(|| Error::invalid("frame buffer size"))
+    }
+}
+
+/// A standard normal sample (Box-Muller).
+fn gaussian(rng: &mut dyn RngCore) -> f64 {
+    let u1 = ((rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64);
+    let u2 = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    (-2.0 * u1.ln()).sqrt() * (core::f64::consts::TAU * u2).cos()
+}
+
+/// Separable Gaussian blur in place, edges clamped.
+pub(crate) fn gaussian_blur(img: &mut [f32], w: usize, h: usize, sigma: f64) {
+    let r = (3.0 * sigma).ceil() as isize;
+    let mut k: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
+    let sum: f32 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= sum);
+    let mut tmp = vec![0f32; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for (i, kv) in k.iter().enumerate() {
+                let xx = (x as isize + i as isize - r).clamp(0, w as isize - 1) as usize;
+                acc += img[y * w + xx] * kv;
+            }
+            tmp[y * w + x] = acc;
+        }
+    }
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for (i, kv) in k.iter().enumerate() {
+                let yy = (y as isize + i as isize - r).clamp(0, h as isize - 1) as usize;
+                acc += tmp[yy * w + x] * kv;
+            }
+            img[y * w + x] = acc;
+        }
+    }
+}

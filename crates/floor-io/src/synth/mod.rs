@@ -1,0 +1,97 @@
+//! Synthetic floors, the camera simulator, camera paths, and writing rendered datasets.
+//!
+//! - [`ProceduralFloor`]: epoxy, concrete, asphalt-like textures, made tile by tile.
+//! - [`PhotoFloor`]: the user's own photo or mosaic as a floor.
+//! - [`CameraSim`]: renders a frame for any pose with area sampling and optional effects.
+//! - [`path`]: zig-zag mapping runs, random query poses, smooth trajectories.
+//! - [`render_dataset`]: renders many frames on all cores into a dataset folder.
+
+mod camera;
+mod noise;
+pub mod path;
+mod photo;
+mod texture;
+
+use std::path::Path;
+
+use rand_core::SeedableRng;
+use rayon::prelude::*;
+
+pub use camera::{CameraSim, Effects, Motion};
+pub use path::{Area, PAPER_DENSITY};
+pub use photo::PhotoFloor;
+pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
+
+use crate::{Dataset, DatasetMeta, DatasetWriter, Error, Pose2};
+
+/// A floor as a raster of square texels.
+///
+/// Texel `(ix, iy)` covers `[ix t, (ix + 1) t) x [iy t, (iy + 1) t)` metres (`t` =
+/// [`texel_size`](Floor::texel_size)) and its value, in `[0, 1]`, is the brightness at its
+/// centre; between centres the floor is the bilinear interpolation of the texels.
+pub trait Floor: Send + Sync {
+    /// Texel side, metres.
+    fn texel_size(&self) -> f64;
+
+    /// The region covered, `[x0, y0, x1, y1]` metres, or `None` for an unbounded floor.
+    fn bounds(&self) -> Option<[f64; 4]>;
+
+    /// Fills `out` (row-major, `w` texels per row, row `k` is texel row `iy0 + k`, so rows
+    /// go up in world `y`) with the texels `[ix0, ix0 + w) x [iy0, iy0 + h)`.
+    ///
+    /// # Errors
+    /// [`Error::FloorTooSmall`] if the window leaves a bounded floor;
+    /// [`Error::InvalidArgument`] if `out` is shorter than `w * h`.
+    fn read_texels(
+        &self,
+        ix0: i64,
+        iy0: i64,
+        w: usize,
+        h: usize,
+        out: &mut [f32],
+    ) -> Result<(), Error>;
+}
+
+/// The seed of frame `index`'s noise generator, from the run's seed.
+pub fn frame_seed(seed: u64, index: usize) -> u64 {
+    noise::mix64(noise::mix64(seed) ^ index as u64)
+}
+
+/// Renders `frames` (`(timestamp, camera pose)`) with `sim` on every core (rayon) and writes
+/// them as a dataset folder at `dir` with ground truth. Frame `i`'s noise comes from a PCG64
+/// seeded with [`frame_seed`]`(seed, i)`, so the output does not depend on thread timing.
+/// `progress` is called once per frame written, from any thread.
+///
+/// # Errors
+/// The first rendering or writing error; [`Error::DuplicateTimestamp`] for repeated times.
+pub fn render_dataset(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2)],
+    mount: Pose2,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Dataset, Error> {
+    let meta = DatasetMeta {
+        camera: sim.camera,
+        mount,
+    };
+    let mut writer = DatasetWriter::create(dir, meta)?;
+    let names: Vec<String> = (0..frames.len()).map(DatasetWriter::image_name).collect();
+    frames
+        .par_iter()
+        .zip(&names)
+        .enumerate()
+        .try_for_each(|(i, ((_, pose), name))| {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(frame_seed(seed, i));
+            let img = sim.render(floor, pose, &mut rng)?;
+            writer.save_image(name, &img)?;
+            progress();
+            Ok::<(), Error>(())
+        })?;
+    for ((t, pose), name) in frames.iter().zip(&names) {
+        writer.push(*t, name, Some(meta.base_pose(pose)))?;
+    }
+    writer.finish()
+}
