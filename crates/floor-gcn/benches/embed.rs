@@ -70,6 +70,19 @@ fn bench_propagation<const N: usize>(c: &mut Criterion, edge: EdgeWeight) {
             black_box(&output);
         })
     });
+    c.bench_with_input(BenchmarkId::new("adjacency_new_gaussian", N), &N, |b, _| {
+        b.iter(|| NormalizedAdjacency::new(black_box(&g), edge).unwrap())
+    });
+    let adj = NormalizedAdjacency::new(&g, edge).unwrap();
+    for cols in [64, 16] {
+        let name = format!("apply_gaussian_cols{cols}");
+        c.bench_with_input(BenchmarkId::new(name, N), &N, |b, _| {
+            b.iter(|| {
+                adj.apply(black_box(&input), &mut output, cols, 64).unwrap();
+                black_box(&output);
+            })
+        });
+    }
 }
 
 fn embed_benches(c: &mut Criterion) {
