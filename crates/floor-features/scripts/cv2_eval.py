@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""OpenCV's SIFT on the PNGs that `cargo run --example eval -- gen DIR` wrote.
+
+Writes DIR/cv2/NAME.json in the format of our `sift` example (x, y, size, angle in radians,
+response, descriptor) and prints single-thread timings of cv2.SIFT_create(nfeatures) at
+808x608 and 404x304 (median of --reps runs).
+
+    pip install opencv-python-headless numpy
+    python3 crates/floor-features/scripts/cv2_eval.py DIR [--n 256] [--reps 30]
+"""
+import argparse
+import json
+import math
+import os
+import statistics
+import time
+
+import cv2
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("dir")
+    ap.add_argument("--n", type=int, default=256)
+    ap.add_argument("--reps", type=int, default=30)
+    a = ap.parse_args()
+    cv2.setNumThreads(1)
+    out = os.path.join(a.dir, "cv2")
+    os.makedirs(out, exist_ok=True)
+    sift = cv2.SIFT_create(a.n)
+    for f in sorted(os.listdir(a.dir)):
+        if not f.endswith(".png"):
+            continue
+        img = cv2.imread(os.path.join(a.dir, f), cv2.IMREAD_GRAYSCALE)
+        kps, des = sift.detectAndCompute(img, None)
+        rows = []
+        for k, d in zip(kps, des):
+            rows.append({
+                "x": k.pt[0], "y": k.pt[1], "size": k.size,
+                "angle": math.radians(k.angle), "response": k.response,
+                "descriptor": [int(round(v)) for v in d],
+            })
+        with open(os.path.join(out, f[:-4] + ".json"), "w") as fh:
+            json.dump({"image": f, "keypoints": rows}, fh)
+    img = cv2.imread(os.path.join(a.dir, "base.png"), cv2.IMREAD_GRAYSCALE)
+    print(f"cv2 {cv2.__version__}, threads {cv2.getNumThreads()}, nfeatures {a.n}")
+    for w, h in [(808, 608), (404, 304)]:
+        im = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) if img.shape != (h, w) else img
+        ts = []
+        for _ in range(a.reps):
+            t = time.perf_counter()
+            sift.detectAndCompute(im, None)
+            ts.append(time.perf_counter() - t)
+        print(f"{w}x{h}: median {statistics.median(ts) * 1e3:.2f} ms, min {min(ts) * 1e3:.2f} ms")
+
+
+if __name__ == "__main__":
+    main()

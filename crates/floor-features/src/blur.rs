@@ -1,0 +1,162 @@
+//! Separable Gaussian blur with OpenCV's kernel size and reflect-101 border.
+
+use alloc::vec::Vec;
+
+/// One half of a symmetric Gaussian kernel: `half[0]` is the centre tap, `half[k]` the weight
+/// at offsets `+k` and `-k`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Kernel {
+    pub(crate) half: Vec<f32>,
+}
+
+impl Kernel {
+    /// OpenCV's kernel for a float image: `ksize = round(8 sigma + 1) | 1`, weights
+    /// `exp(-x^2 / (2 sigma^2))` normalised to sum 1 (computed in `f64`).
+    pub(crate) fn gaussian(sigma: f32) -> Self {
+        let sigma = f64::from(sigma);
+        let ksize = (libm::rint(sigma * 8.0 + 1.0) as usize) | 1;
+        let radius = ksize / 2;
+        let scale = -0.5 / (sigma * sigma);
+        let mut w: Vec<f64> = (0..=radius)
+            .map(|k| libm::exp(scale * (k * k) as f64))
+            .collect();
+        let sum: f64 = w[0] + 2.0 * w[1..].iter().sum::<f64>();
+        for v in &mut w {
+            *v /= sum;
+        }
+        Self {
+            half: w.into_iter().map(|v| v as f32).collect(),
+        }
+    }
+
+    pub(crate) fn radius(&self) -> usize {
+        self.half.len() - 1
+    }
+}
+
+/// Index `i` folded into `0..n` as OpenCV's `BORDER_REFLECT_101` folds it (`-1 -> 1`,
+/// `n -> n - 2`), repeatedly for offsets longer than the image.
+pub(crate) fn reflect101(i: isize, n: usize) -> usize {
+    if n <= 1 {
+        return 0;
+    }
+    let last = n as isize - 1;
+    let mut i = i;
+    loop {
+        if i < 0 {
+            i = -i;
+        } else if i > last {
+            i = 2 * last - i;
+        } else {
+            return i as usize;
+        }
+    }
+}
+
+/// Reusable row buffer for [`blur`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BlurScratch {
+    row: Vec<f32>,
+}
+
+/// Blurs the packed `w x h` image `src` into `dst` (same size) with `kernel` in both
+/// directions. Each output row is the vertical pass into a padded row, then the horizontal
+/// pass; both inner loops run over whole rows and vectorise.
+pub(crate) fn blur(
+    src: &[f32],
+    dst: &mut [f32],
+    w: usize,
+    h: usize,
+    kernel: &Kernel,
+    scratch: &mut BlurScratch,
+) {
+    let r = kernel.radius();
+    let k = &kernel.half;
+    scratch.row.clear();
+    scratch.row.resize(w + 2 * r, 0.0);
+    let row = &mut scratch.row;
+    for (y, out) in dst.chunks_exact_mut(w).take(h).enumerate() {
+        {
+            let mid = &mut row[r..r + w];
+            let centre = &src[y * w..y * w + w];
+            for (m, &s) in mid.iter_mut().zip(centre) {
+                *m = k[0] * s;
+            }
+            for (t, &kt) in k.iter().enumerate().skip(1) {
+                let ya = reflect101(y as isize - t as isize, h);
+                let yb = reflect101((y + t) as isize, h);
+                let a = &src[ya * w..ya * w + w];
+                let b = &src[yb * w..yb * w + w];
+                for ((m, &a), &b) in mid.iter_mut().zip(a).zip(b) {
+                    *m += kt * (a + b);
+                }
+            }
+        }
+        for t in 1..=r {
+            row[r - t] = row[r + reflect101(-(t as isize), w)];
+            row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
+        }
+        for (o, &s) in out.iter_mut().zip(&row[r..r + w]) {
+            *o = k[0] * s;
+        }
+        for (t, &kt) in k.iter().enumerate().skip(1) {
+            let a = &row[r - t..r - t + w];
+            let b = &row[r + t..r + t + w];
+            for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+                *o += kt * (a + b);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_matches_opencv_size_and_sums_to_one() {
+        // OpenCV: ksize = cvRound(sigma * 8 + 1) | 1 for float images.
+        for (sigma, ksize) in [(1.6f32, 15usize), (1.2262735, 11), (3.0887, 27), (0.8, 7)] {
+            let k = Kernel::gaussian(sigma);
+            assert_eq!(2 * k.radius() + 1, ksize, "sigma {sigma}");
+            let sum: f32 = k.half[0] + 2.0 * k.half[1..].iter().sum::<f32>();
+            assert!((sum - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn reflect101_folds_like_opencv() {
+        assert_eq!(reflect101(-1, 5), 1);
+        assert_eq!(reflect101(-2, 5), 2);
+        assert_eq!(reflect101(5, 5), 3);
+        assert_eq!(reflect101(6, 5), 2);
+        assert_eq!(reflect101(-7, 3), 1); // -7 -> 7 -> -3 -> 3 -> 1
+        assert_eq!(reflect101(4, 1), 0);
+    }
+
+    /// The separable blur against a direct 2-D sum with the same border rule.
+    #[test]
+    fn blur_matches_direct_convolution() {
+        let (w, h) = (23usize, 9usize);
+        let src: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 251) as f32).collect();
+        let kernel = Kernel::gaussian(1.9);
+        let mut dst = vec![0.0; w * h];
+        blur(&src, &mut dst, w, h, &kernel, &mut BlurScratch::default());
+        let r = kernel.radius() as isize;
+        let wt = |d: isize| kernel.half[d.unsigned_abs()];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0f64;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let yy = reflect101(y as isize + dy, h);
+                        let xx = reflect101(x as isize + dx, w);
+                        acc += f64::from(wt(dy) * wt(dx) * src[yy * w + xx]);
+                    }
+                }
+                let got = f64::from(dst[y * w + x]);
+                assert!((got - acc).abs() < 1e-3, "({x},{y}) {got} vs {acc}");
+            }
+        }
+    }
+}

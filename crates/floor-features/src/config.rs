@@ -1,0 +1,123 @@
+//! Detector parameters, OpenCV's names and defaults.
+
+use crate::SiftError;
+
+/// SIFT parameters. [`SiftConfig::default`] is OpenCV's `SIFT_create()` with 2x upsampling;
+/// [`SiftConfig::fast`] skips the upsampling (one octave less, about four times less work).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct SiftConfig {
+    /// Keep the `max_features` strongest keypoints (`nfeatures`); `0` keeps all.
+    pub max_features: usize,
+    /// Scales per octave (`nOctaveLayers`), `1..=8`.
+    pub octave_layers: usize,
+    /// Contrast threshold on the 0..1 scale, divided by `octave_layers` (`contrastThreshold`),
+    /// finite and `>= 0`.
+    pub contrast_threshold: f32,
+    /// Ratio of principal curvatures above which an extremum is an edge (`edgeThreshold`),
+    /// finite and `> 0`.
+    pub edge_threshold: f32,
+    /// Blur of the first layer of each octave (`sigma`), finite, `0.5..=16`.
+    pub sigma: f32,
+    /// Upsample the image 2x first (OpenCV's default, `firstOctave = -1`).
+    pub upsample: bool,
+    /// Reproduce OpenCV 4.x exactly instead of correcting it: its quarter-pixel-shifted
+    /// upsampling (keypoints `+0.25 px` off in the upsampled mode) and its descriptor grid
+    /// centred on the rounded keypoint position. For parity tests; off by default.
+    pub opencv_compat: bool,
+}
+
+impl Default for SiftConfig {
+    fn default() -> Self {
+        Self {
+            max_features: 0,
+            octave_layers: 3,
+            contrast_threshold: 0.04,
+            edge_threshold: 10.0,
+            sigma: 1.6,
+            upsample: true,
+            opencv_compat: false,
+        }
+    }
+}
+
+impl SiftConfig {
+    /// OpenCV's defaults without the initial upsampling: the 60 Hz mode.
+    pub fn fast() -> Self {
+        Self {
+            upsample: false,
+            ..Self::default()
+        }
+    }
+
+    /// The same configuration keeping at most `n` keypoints (`0` = all).
+    #[must_use]
+    pub fn with_max_features(mut self, n: usize) -> Self {
+        self.max_features = n;
+        self
+    }
+
+    /// The same configuration with or without the initial upsampling.
+    #[must_use]
+    pub fn with_upsample(mut self, upsample: bool) -> Self {
+        self.upsample = upsample;
+        self
+    }
+
+    /// The same configuration reproducing OpenCV's quarter-pixel shift and descriptor grid.
+    #[must_use]
+    pub fn with_opencv_compat(mut self, compat: bool) -> Self {
+        self.opencv_compat = compat;
+        self
+    }
+
+    /// The same configuration with another contrast threshold.
+    #[must_use]
+    pub fn with_contrast_threshold(mut self, t: f32) -> Self {
+        self.contrast_threshold = t;
+        self
+    }
+
+    /// The same configuration with another edge threshold.
+    #[must_use]
+    pub fn with_edge_threshold(mut self, t: f32) -> Self {
+        self.edge_threshold = t;
+        self
+    }
+
+    /// The same configuration with another base sigma.
+    #[must_use]
+    pub fn with_sigma(mut self, sigma: f32) -> Self {
+        self.sigma = sigma;
+        self
+    }
+
+    /// The same configuration with another number of scales per octave.
+    #[must_use]
+    pub fn with_octave_layers(mut self, layers: usize) -> Self {
+        self.octave_layers = layers;
+        self
+    }
+
+    /// Checks every field against its documented range.
+    ///
+    /// # Errors
+    ///
+    /// [`SiftError::BadConfig`] naming the first field out of range.
+    pub fn validate(&self) -> Result<(), SiftError> {
+        let bad = |field| Err(SiftError::BadConfig { field });
+        if !(1..=8).contains(&self.octave_layers) {
+            return bad("octave_layers");
+        }
+        if !(self.contrast_threshold.is_finite() && self.contrast_threshold >= 0.0) {
+            return bad("contrast_threshold");
+        }
+        if !(self.edge_threshold.is_finite() && self.edge_threshold > 0.0) {
+            return bad("edge_threshold");
+        }
+        if !(self.sigma.is_finite() && (0.5..=16.0).contains(&self.sigma)) {
+            return bad("sigma");
+        }
+        Ok(())
+    }
+}

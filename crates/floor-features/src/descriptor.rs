@@ -1,0 +1,238 @@
+//! The 4x4x8 descriptor with trilinear interpolation, normalise - clip at 0.2 - renormalise
+//! and quantisation to `u8` (OpenCV's `calcSIFTDescriptor`).
+
+use crate::fastmath::atan2_deg;
+use floor_graph::{DESCRIPTOR_LEN, Descriptor};
+
+/// Spatial cells per side (`SIFT_DESCR_WIDTH`).
+const D: usize = 4;
+/// Orientation bins per cell (`SIFT_DESCR_HIST_BINS`).
+const N: usize = 8;
+/// Cell width in units of the keypoint scale (`SIFT_DESCR_SCL_FCTR`).
+const SCL_FCTR: f32 = 3.0;
+/// Clip of the normalised histogram (`SIFT_DESCR_MAG_THR`).
+const MAG_THR: f32 = 0.2;
+/// Scale before quantisation (`SIFT_INT_DESCR_FCTR`).
+const INT_FCTR: f32 = 512.0;
+/// Largest sampling radius (pixels of the octave image); OpenCV clamps to the image
+/// diagonal, which our size limit keeps below this anyway.
+const MAX_RADIUS: usize = 1024;
+
+/// Where and how to sample one descriptor, in the octave's pixel frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Site {
+    /// Sub-pixel position.
+    pub(crate) x: f32,
+    pub(crate) y: f32,
+    /// OpenCV's keypoint angle, degrees.
+    pub(crate) angle_deg: f32,
+    /// Keypoint scale in the octave (`size / 2`).
+    pub(crate) scale: f32,
+    /// Centre the grid on the rounded position, as OpenCV does.
+    pub(crate) rounded_centre: bool,
+}
+
+/// Computes the descriptor of `site` in the `w x h` Gaussian image `img`.
+///
+/// Unlike OpenCV, which centres the sampling grid on the rounded keypoint position, the grid
+/// is centred on the sub-pixel position (as in Lowe's paper): offsets are `j - frac(x)`.
+pub(crate) fn describe(img: &[f32], w: usize, h: usize, site: Site) -> Descriptor {
+    let mut ori = 360.0 - site.angle_deg;
+    if (ori - 360.0).abs() < f32::EPSILON {
+        ori = 0.0;
+    }
+    let pc = libm::rintf(site.x);
+    let pr = libm::rintf(site.y);
+    let (fx, fy) = if site.rounded_centre {
+        (0.0, 0.0)
+    } else {
+        (site.x - pc, site.y - pr)
+    };
+    let (pc, pr) = (pc as isize, pr as isize);
+    let theta = ori * (core::f32::consts::PI / 180.0);
+    let hist_width = SCL_FCTR * site.scale;
+    let diag = libm::sqrt((w * w + h * h) as f64) as usize;
+    let radius = (libm::rintf(hist_width * core::f32::consts::SQRT_2 * (D as f32 + 1.0) * 0.5)
+        .max(0.0) as usize)
+        .min(diag)
+        .min(MAX_RADIUS);
+    let cos_t = libm::cosf(theta) / hist_width;
+    let sin_t = libm::sinf(theta) / hist_width;
+    let bins_per_deg = N as f32 / 360.0;
+    let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
+    let half = D as f32 / 2.0 - 0.5;
+
+    // Histogram with one guard cell on each side and two wrap bins per cell.
+    const HW: usize = D + 2;
+    const HB: usize = N + 2;
+    let mut hist = [0.0f32; HW * HW * HB];
+
+    let rad = radius as isize;
+    let r_lo = (pr - rad).max(1);
+    let r_hi = (pr + rad).min(h as isize - 2);
+    let c_lo = (pc - rad).max(1);
+    let c_hi = (pc + rad).min(w as isize - 2);
+    let inv_hw2 = 1.0 / (hist_width * hist_width);
+    for r in r_lo..=r_hi {
+        let i = (r - pr) as f32 - fy;
+        let row = &img[r as usize * w..(r as usize + 1) * w];
+        let up = &img[(r as usize - 1) * w..r as usize * w];
+        let down = &img[(r as usize + 1) * w..(r as usize + 2) * w];
+        let wy = i * i * inv_hw2;
+        for c in c_lo..=c_hi {
+            let j = (c - pc) as f32 - fx;
+            let c_rot = j * cos_t - i * sin_t;
+            let r_rot = j * sin_t + i * cos_t;
+            let rbin = r_rot + half;
+            let cbin = c_rot + half;
+            if !(rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32) {
+                continue;
+            }
+            let cu = c as usize;
+            let dx = row[cu + 1] - row[cu - 1];
+            let dy = up[cu] - down[cu];
+            let weight = libm::expf((wy + j * j * inv_hw2) * exp_scale);
+            let mag = libm::sqrtf(dx * dx + dy * dy) * weight;
+            let obin = (atan2_deg(dy, dx) - ori) * bins_per_deg;
+
+            let r0 = libm::floorf(rbin);
+            let c0 = libm::floorf(cbin);
+            let o0 = libm::floorf(obin);
+            let (rf, cf, of) = (rbin - r0, cbin - c0, obin - o0);
+            let mut o0 = o0 as isize;
+            if o0 < 0 {
+                o0 += N as isize;
+            }
+            if o0 >= N as isize {
+                o0 -= N as isize;
+            }
+            let (r0, c0, o0) = (
+                (r0 as isize + 1) as usize,
+                (c0 as isize + 1) as usize,
+                o0 as usize,
+            );
+
+            let v_r1 = mag * rf;
+            let v_r0 = mag - v_r1;
+            let v_rc11 = v_r1 * cf;
+            let v_rc10 = v_r1 - v_rc11;
+            let v_rc01 = v_r0 * cf;
+            let v_rc00 = v_r0 - v_rc01;
+            let v_rco111 = v_rc11 * of;
+            let v_rco110 = v_rc11 - v_rco111;
+            let v_rco101 = v_rc10 * of;
+            let v_rco100 = v_rc10 - v_rco101;
+            let v_rco011 = v_rc01 * of;
+            let v_rco010 = v_rc01 - v_rco011;
+            let v_rco001 = v_rc00 * of;
+            let v_rco000 = v_rc00 - v_rco001;
+
+            let idx = (r0 * HW + c0) * HB + o0;
+            hist[idx] += v_rco000;
+            hist[idx + 1] += v_rco001;
+            hist[idx + HB] += v_rco010;
+            hist[idx + HB + 1] += v_rco011;
+            hist[idx + HW * HB] += v_rco100;
+            hist[idx + HW * HB + 1] += v_rco101;
+            hist[idx + (HW + 1) * HB] += v_rco110;
+            hist[idx + (HW + 1) * HB + 1] += v_rco111;
+        }
+    }
+
+    let mut dst = [0.0f32; DESCRIPTOR_LEN];
+    for i in 0..D {
+        for j in 0..D {
+            let idx = ((i + 1) * HW + (j + 1)) * HB;
+            hist[idx] += hist[idx + N];
+            hist[idx + 1] += hist[idx + N + 1];
+            dst[(i * D + j) * N..(i * D + j + 1) * N].copy_from_slice(&hist[idx..idx + N]);
+        }
+    }
+    quantise(&mut dst)
+}
+
+/// Normalise, clip at `0.2 * norm`, renormalise to 512 and round to `u8` with saturation,
+/// as OpenCV does (its `saturate_cast<uchar>` rounds half to even).
+fn quantise(dst: &mut [f32; DESCRIPTOR_LEN]) -> Descriptor {
+    let nrm2: f32 = dst.iter().map(|v| v * v).sum();
+    let thr = libm::sqrtf(nrm2) * MAG_THR;
+    let mut nrm2 = 0.0f32;
+    for v in dst.iter_mut() {
+        *v = v.min(thr);
+        nrm2 += *v * *v;
+    }
+    let scale = INT_FCTR / libm::sqrtf(nrm2).max(f32::EPSILON);
+    let mut out = [0u8; DESCRIPTOR_LEN];
+    for (o, &v) in out.iter_mut().zip(dst.iter()) {
+        *o = libm::rintf(v * scale).clamp(0.0, 255.0) as u8;
+    }
+    Descriptor(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantise_clips_and_saturates() {
+        let mut d = [0.0f32; DESCRIPTOR_LEN];
+        d[0] = 10.0;
+        d[1] = 1.0;
+        let q = quantise(&mut d);
+        // After the clip at 0.2 * |d| the first bin dominates: 512 * its share saturates.
+        assert_eq!(q.0[0], 255);
+        assert!(q.0[1] > 0 && q.0[2..].iter().all(|&v| v == 0));
+        let mut zero = [0.0f32; DESCRIPTOR_LEN];
+        assert_eq!(quantise(&mut zero), Descriptor::ZERO);
+    }
+
+    /// Rotating the image by 90 degrees and the keypoint angle with it gives the same
+    /// descriptor (the grid and the bins rotate exactly onto themselves).
+    #[test]
+    fn quarter_turn_invariance() {
+        let n = 61usize;
+        let img: Vec<f32> = (0..n * n)
+            .map(|i| {
+                let (x, y) = ((i % n) as f32, (i / n) as f32);
+                128.0 + 60.0 * libm::sinf(0.37 * x + 0.11 * y * y / 10.0) * libm::cosf(0.23 * y)
+            })
+            .collect();
+        // Rotate by 90 degrees counter-clockwise on screen: new(x, y) = old(n-1-y, x).
+        let rot: Vec<f32> = (0..n * n)
+            .map(|i| {
+                let (x, y) = (i % n, i / n);
+                img[x * n + (n - 1 - y)]
+            })
+            .collect();
+        let c = 30.0;
+        let a = describe(
+            &img,
+            n,
+            n,
+            Site {
+                x: c,
+                y: c,
+                angle_deg: 20.0,
+                scale: 2.0,
+                rounded_centre: false,
+            },
+        );
+        // OpenCV angles are clockwise on screen (360 - atan2 with y up): a counter-clockwise
+        // quarter turn adds 90 degrees of atan2, so subtracts 90 from the keypoint angle.
+        let b = describe(
+            &rot,
+            n,
+            n,
+            Site {
+                x: c,
+                y: c,
+                angle_deg: 290.0,
+                scale: 2.0,
+                rounded_centre: false,
+            },
+        );
+        let diff: u32 = a.distance_squared(&b);
+        assert!(diff < 50, "squared distance {diff}");
+        assert_ne!(a, Descriptor::ZERO);
+    }
+}

@@ -1,0 +1,286 @@
+//! The detector: scale space, extrema, orientations, selection of the strongest, descriptors.
+
+use crate::blur::Kernel;
+use crate::descriptor::{Site, describe};
+use crate::extrema::{Candidate, ExtremaParams, find_extrema};
+use crate::image::{ImageView, Pixel};
+use crate::orientation::{ORI_BINS, orientation_histogram, peak_angles};
+use crate::scale_space::{
+    Octave, OctaveScratch, base_kernel, decimate2, layer_kernels, octave_count, upsample2,
+    upsample2_opencv,
+};
+use crate::{MAX_PIXELS, MAX_SIDE, MIN_SIDE, SiftConfig, SiftError};
+use alloc::vec::Vec;
+use core::cmp::Ordering;
+use floor_graph::{Descriptor, Keypoint};
+
+/// A keypoint with what describing it needs.
+#[derive(Clone, Copy, Debug)]
+struct Detected {
+    kp: Keypoint,
+    octave: u8,
+    layer: u8,
+    x: f32,
+    y: f32,
+    angle_deg: f32,
+    scale: f32,
+}
+
+/// A reusable SIFT detector: holds the configuration and every buffer, so repeated calls on
+/// same-sized images do not allocate after the first.
+#[derive(Clone, Debug)]
+pub struct Sift {
+    config: SiftConfig,
+    base_kernel: Kernel,
+    layer_kernels: Vec<Kernel>,
+    input: Vec<f32>,
+    octaves: Vec<Octave>,
+    scratch: OctaveScratch,
+    candidates: Vec<Candidate>,
+    detected: Vec<Detected>,
+}
+
+impl Sift {
+    /// A detector with `config`.
+    ///
+    /// # Errors
+    ///
+    /// [`SiftError::BadConfig`] if a field is out of range (see [`SiftConfig`]).
+    pub fn new(config: SiftConfig) -> Result<Self, SiftError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            base_kernel: base_kernel(config.sigma, config.upsample),
+            layer_kernels: layer_kernels(config.sigma, config.octave_layers),
+            input: Vec::new(),
+            octaves: Vec::new(),
+            scratch: OctaveScratch::default(),
+            candidates: Vec::new(),
+            detected: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub const fn config(&self) -> &SiftConfig {
+        &self.config
+    }
+
+    /// Detects keypoints and computes their descriptors. `keypoints` and `descriptors` are
+    /// cleared and filled with equal lengths, strongest first (ties broken by position,
+    /// size, angle), at most [`SiftConfig::max_features`] of them.
+    ///
+    /// # Errors
+    ///
+    /// [`SiftError::TooSmall`] or [`SiftError::TooLarge`] for a side outside
+    /// [`MIN_SIDE`]`..=`[`MAX_SIDE`] or more than [`MAX_PIXELS`] pixels;
+    /// [`SiftError::NonFinitePixel`] for a NaN or infinite `f32` pixel.
+    pub fn detect_and_compute<P: Pixel>(
+        &mut self,
+        image: ImageView<'_, P>,
+        keypoints: &mut Vec<Keypoint>,
+        descriptors: &mut Vec<Descriptor>,
+    ) -> Result<(), SiftError> {
+        self.run(image, keypoints)?;
+        descriptors.clear();
+        descriptors.extend(self.detected.iter().map(|d| {
+            let o = &self.octaves[usize::from(d.octave)];
+            describe(
+                o.layer(usize::from(d.layer)),
+                o.w,
+                o.h,
+                Site {
+                    x: d.x,
+                    y: d.y,
+                    angle_deg: d.angle_deg,
+                    scale: d.scale,
+                    rounded_centre: self.config.opencv_compat,
+                },
+            )
+        }));
+        Ok(())
+    }
+
+    /// Detects keypoints only (no descriptors), as [`Sift::detect_and_compute`].
+    ///
+    /// # Errors
+    ///
+    /// As [`Sift::detect_and_compute`].
+    pub fn detect<P: Pixel>(
+        &mut self,
+        image: ImageView<'_, P>,
+        keypoints: &mut Vec<Keypoint>,
+    ) -> Result<(), SiftError> {
+        self.run(image, keypoints)
+    }
+
+    fn run<P: Pixel>(
+        &mut self,
+        image: ImageView<'_, P>,
+        keypoints: &mut Vec<Keypoint>,
+    ) -> Result<(), SiftError> {
+        keypoints.clear();
+        self.detected.clear();
+        let (width, height) = (image.width(), image.height());
+        if width < MIN_SIDE || height < MIN_SIDE {
+            return Err(SiftError::TooSmall { width, height });
+        }
+        if width > MAX_SIDE
+            || height > MAX_SIDE
+            || (width as usize) * (height as usize) > MAX_PIXELS
+        {
+            return Err(SiftError::TooLarge { width, height });
+        }
+        image.to_f32(&mut self.input)?;
+        self.build_and_scan(width as usize, height as usize);
+        self.assign_orientations();
+        keypoints.extend(self.detected.iter().map(|d| d.kp));
+        Ok(())
+    }
+
+    /// Builds every octave and collects the refined extrema.
+    fn build_and_scan(&mut self, w: usize, h: usize) {
+        let layers = self.config.octave_layers;
+        let (mut w, mut h) = (w, h);
+        let s = &mut self.scratch;
+        s.gauss.resize_with(layers + 3, Vec::new);
+        if self.config.upsample {
+            if self.config.opencv_compat {
+                upsample2_opencv(&self.input, w, h, s.dog.first_mut_or_push());
+            } else {
+                upsample2(&self.input, w, h, s.dog.first_mut_or_push());
+            }
+            w *= 2;
+            h *= 2;
+        } else {
+            let d = s.dog.first_mut_or_push();
+            d.clear();
+            d.extend_from_slice(&self.input);
+        }
+        let first_octave = if self.config.upsample { -1 } else { 0 };
+        let n_octaves = octave_count(w, h, first_octave);
+        {
+            let g0 = &mut s.gauss[0];
+            g0.clear();
+            g0.resize(w * h, 0.0);
+            crate::blur::blur(&s.dog[0], g0, w, h, &self.base_kernel, &mut s.blur);
+        }
+        self.octaves.resize_with(n_octaves, Octave::default);
+        self.candidates.clear();
+        let params = ExtremaParams {
+            layers,
+            contrast_threshold: self.config.contrast_threshold,
+            edge_threshold: self.config.edge_threshold,
+        };
+        for o in 0..n_octaves {
+            if o > 0 {
+                let prev = &self.octaves[o - 1];
+                let (pw, ph) = (prev.w, prev.h);
+                w = pw / 2;
+                h = ph / 2;
+                let g0 = &mut s.gauss[0];
+                g0.clear();
+                g0.resize(w * h, 0.0);
+                decimate2(prev.layer(layers), pw, ph, g0);
+            }
+            s.build(w, h, &self.layer_kernels, layers, &mut self.octaves[o]);
+            find_extrema(&s.dog, w, h, o as u8, &params, &mut self.candidates);
+        }
+    }
+
+    /// Orientation for the strongest candidates until `max_features` keypoints are certain,
+    /// then the final order and truncation.
+    fn assign_orientations(&mut self) {
+        let cands = &mut self.candidates;
+        cands.sort_unstable_by(|a, b| {
+            b.response
+                .total_cmp(&a.response)
+                .then(a.octave.cmp(&b.octave))
+                .then(a.layer.cmp(&b.layer))
+                .then(a.r.cmp(&b.r))
+                .then(a.c.cmp(&b.c))
+        });
+        // The same extremum reached from two start pixels: identical in every field.
+        cands.dedup_by(|a, b| {
+            a.octave == b.octave && a.layer == b.layer && a.r == b.r && a.c == b.c
+        });
+        let max = self.config.max_features;
+        let layers = self.config.octave_layers as f32;
+        let sigma = self.config.sigma;
+        let first_octave: i32 = if self.config.upsample { -1 } else { 0 };
+        let mut last_response = f32::INFINITY;
+        let mut hist = [0.0f32; ORI_BINS];
+        for cand in cands.iter() {
+            if max > 0 && self.detected.len() >= max && cand.response < last_response {
+                break;
+            }
+            last_response = cand.response;
+            let o = &self.octaves[usize::from(cand.octave)];
+            let scale = sigma * libm::powf(2.0, (f32::from(cand.layer) + cand.xi) / layers);
+            let omax = orientation_histogram(
+                o.layer(usize::from(cand.layer)),
+                o.w,
+                o.h,
+                cand.c as usize,
+                cand.r as usize,
+                scale,
+                &mut hist,
+            );
+            let oct = i32::from(cand.octave) + first_octave;
+            let to_image = libm::ldexpf(1.0, oct);
+            let octave_packed = (oct & 255)
+                | (i32::from(cand.layer) << 8)
+                | ((libm::rintf((cand.xi + 0.5) * 255.0) as i32 & 255) << 16);
+            let detected = &mut self.detected;
+            peak_angles(&hist, omax, |angle_deg| {
+                let mut angle = angle_deg * (core::f32::consts::PI / 180.0);
+                if angle >= core::f32::consts::TAU {
+                    angle = 0.0;
+                }
+                detected.push(Detected {
+                    kp: Keypoint {
+                        x: cand.x * to_image,
+                        y: cand.y * to_image,
+                        size: scale * 2.0 * to_image,
+                        angle,
+                        response: cand.response,
+                        octave: octave_packed,
+                    },
+                    octave: cand.octave,
+                    layer: cand.layer,
+                    x: cand.x,
+                    y: cand.y,
+                    angle_deg,
+                    scale,
+                });
+            });
+        }
+        self.detected.sort_unstable_by(|a, b| order(&a.kp, &b.kp));
+        if max > 0 {
+            self.detected.truncate(max);
+        }
+    }
+}
+
+/// Strongest first; ties by `x`, `y`, `size`, `angle`, `octave`.
+fn order(a: &Keypoint, b: &Keypoint) -> Ordering {
+    b.response
+        .total_cmp(&a.response)
+        .then(a.x.total_cmp(&b.x))
+        .then(a.y.total_cmp(&b.y))
+        .then(a.size.total_cmp(&b.size))
+        .then(a.angle.total_cmp(&b.angle))
+        .then(a.octave.cmp(&b.octave))
+}
+
+trait FirstOrPush {
+    fn first_mut_or_push(&mut self) -> &mut Vec<f32>;
+}
+
+impl FirstOrPush for Vec<Vec<f32>> {
+    fn first_mut_or_push(&mut self) -> &mut Vec<f32> {
+        if self.is_empty() {
+            self.push(Vec::new());
+        }
+        &mut self[0]
+    }
+}

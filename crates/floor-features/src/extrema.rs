@@ -1,0 +1,301 @@
+//! Scale-space extrema of the DoG images and their quadratic sub-pixel, sub-scale
+//! refinement (OpenCV's `findScaleSpaceExtrema` / `adjustLocalExtrema`).
+
+use alloc::vec::Vec;
+
+/// Pixels this close to an octave's edge are never extrema (`SIFT_IMG_BORDER`).
+pub(crate) const IMG_BORDER: usize = 5;
+/// Refinement steps before a candidate is dropped (`SIFT_MAX_INTERP_STEPS`).
+const MAX_INTERP_STEPS: usize = 5;
+/// DoG values are on the 0..255 pixel scale; the refinement works on 0..1.
+const IMG_SCALE: f32 = 1.0 / 255.0;
+
+/// A refined extremum, before orientation assignment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Candidate {
+    /// Octave index in our pyramid (0 is the first, possibly upsampled, octave).
+    pub(crate) octave: u8,
+    /// Layer `1..=layers` after refinement.
+    pub(crate) layer: u8,
+    /// Integer row and column after refinement (where orientation is measured).
+    pub(crate) r: u32,
+    pub(crate) c: u32,
+    /// Sub-pixel position in the octave's pixel frame.
+    pub(crate) x: f32,
+    pub(crate) y: f32,
+    /// Sub-scale offset, `(-0.5, 0.5)`.
+    pub(crate) xi: f32,
+    /// `|D(x)|` at the refined extremum, on the 0..1 scale.
+    pub(crate) response: f32,
+}
+
+/// Thresholds for the scan and the refinement.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ExtremaParams {
+    pub(crate) layers: usize,
+    pub(crate) contrast_threshold: f32,
+    pub(crate) edge_threshold: f32,
+}
+
+impl ExtremaParams {
+    /// OpenCV's prefilter: `floor(0.5 * contrast / layers * 255)`.
+    fn prefilter(&self) -> f32 {
+        libm::floorf(0.5 * self.contrast_threshold / self.layers as f32 * 255.0)
+    }
+}
+
+/// Whether `v` at index `i` of `cur` is `>=` (max) or `<=` (min) all 26 neighbours.
+#[inline]
+fn is_extremum(v: f32, i: usize, w: usize, prev: &[f32], cur: &[f32], next: &[f32]) -> bool {
+    let (a, b, c) = (i - w, i, i + w);
+    if v > 0.0 {
+        let row_ok = |img: &[f32], j: usize| v >= img[j - 1] && v >= img[j] && v >= img[j + 1];
+        v >= cur[b - 1]
+            && v >= cur[b + 1]
+            && row_ok(cur, a)
+            && row_ok(cur, c)
+            && row_ok(prev, a)
+            && row_ok(prev, b)
+            && row_ok(prev, c)
+            && row_ok(next, a)
+            && row_ok(next, b)
+            && row_ok(next, c)
+    } else {
+        let row_ok = |img: &[f32], j: usize| v <= img[j - 1] && v <= img[j] && v <= img[j + 1];
+        v <= cur[b - 1]
+            && v <= cur[b + 1]
+            && row_ok(cur, a)
+            && row_ok(cur, c)
+            && row_ok(prev, a)
+            && row_ok(prev, b)
+            && row_ok(prev, c)
+            && row_ok(next, a)
+            && row_ok(next, b)
+            && row_ok(next, c)
+    }
+}
+
+/// Scans DoG layers `1..=layers` of one octave (`dog` holds `layers + 2` images of `w x h`)
+/// and appends every refined extremum that passes the contrast and edge tests.
+pub(crate) fn find_extrema(
+    dog: &[Vec<f32>],
+    w: usize,
+    h: usize,
+    octave: u8,
+    params: &ExtremaParams,
+    out: &mut Vec<Candidate>,
+) {
+    if w <= 2 * IMG_BORDER || h <= 2 * IMG_BORDER {
+        return;
+    }
+    let threshold = params.prefilter();
+    for layer in 1..=params.layers {
+        let (prev, cur, next) = (&dog[layer - 1], &dog[layer], &dog[layer + 1]);
+        for r in IMG_BORDER..h - IMG_BORDER {
+            let row = r * w;
+            for c in IMG_BORDER..w - IMG_BORDER {
+                let i = row + c;
+                let v = cur[i];
+                if v.abs() > threshold && is_extremum(v, i, w, prev, cur, next) {
+                    if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
+                        out.push(k);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Solves `H x = b` for a symmetric 3x3 `H` by Gaussian elimination with partial pivoting;
+/// `None` if `H` is singular (OpenCV's `Matx::solve` then yields zeros).
+fn solve3(h: [[f32; 3]; 3], b: [f32; 3]) -> Option<[f32; 3]> {
+    let mut m = [
+        [h[0][0], h[0][1], h[0][2], b[0]],
+        [h[1][0], h[1][1], h[1][2], b[1]],
+        [h[2][0], h[2][1], h[2][2], b[2]],
+    ];
+    for col in 0..3 {
+        let mut p = col;
+        for row in col + 1..3 {
+            if m[row][col].abs() > m[p][col].abs() {
+                p = row;
+            }
+        }
+        if m[p][col].abs() < f32::EPSILON * 1e-3 {
+            return None;
+        }
+        m.swap(col, p);
+        for row in col + 1..3 {
+            let f = m[row][col] / m[col][col];
+            let pivot = m[col];
+            for (v, &p) in m[row].iter_mut().zip(&pivot).skip(col) {
+                *v -= f * p;
+            }
+        }
+    }
+    let mut x = [0.0f32; 3];
+    for row in (0..3).rev() {
+        let mut s = m[row][3];
+        for k in row + 1..3 {
+            s -= m[row][k] * x[k];
+        }
+        x[row] = s / m[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Gradient and Hessian of the DoG at `(layer, r, c)`, on the 0..1 scale.
+fn derivatives(
+    dog: &[Vec<f32>],
+    w: usize,
+    layer: usize,
+    r: usize,
+    c: usize,
+) -> ([f32; 3], [[f32; 3]; 3]) {
+    let (prev, img, next) = (&dog[layer - 1], &dog[layer], &dog[layer + 1]);
+    let i = r * w + c;
+    let ds = IMG_SCALE * 0.5;
+    let cs = IMG_SCALE * 0.25;
+    let grad = [
+        (img[i + 1] - img[i - 1]) * ds,
+        (img[i + w] - img[i - w]) * ds,
+        (next[i] - prev[i]) * ds,
+    ];
+    let v2 = img[i] * 2.0;
+    let dxx = (img[i + 1] + img[i - 1] - v2) * IMG_SCALE;
+    let dyy = (img[i + w] + img[i - w] - v2) * IMG_SCALE;
+    let dss = (next[i] + prev[i] - v2) * IMG_SCALE;
+    let dxy = (img[i + w + 1] - img[i + w - 1] - img[i - w + 1] + img[i - w - 1]) * cs;
+    let dxs = (next[i + 1] - next[i - 1] - prev[i + 1] + prev[i - 1]) * cs;
+    let dys = (next[i + w] - next[i - w] - prev[i + w] + prev[i - w]) * cs;
+    (grad, [[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]])
+}
+
+/// OpenCV's `adjustLocalExtrema`: up to five Newton steps on the DoG's quadratic model, then
+/// the contrast test `|D| * layers >= contrast_threshold` and the edge test
+/// `tr^2 * e < (e + 1)^2 * det`.
+#[allow(clippy::too_many_arguments)]
+fn refine(
+    dog: &[Vec<f32>],
+    w: usize,
+    h: usize,
+    octave: u8,
+    layer: usize,
+    r: usize,
+    c: usize,
+    params: &ExtremaParams,
+) -> Option<Candidate> {
+    let (mut layer, mut r, mut c) = (layer as isize, r as isize, c as isize);
+    let border = IMG_BORDER as isize;
+    let mut offset = [0.0f32; 3];
+    let mut converged = false;
+    for _ in 0..MAX_INTERP_STEPS {
+        let (grad, hess) = derivatives(dog, w, layer as usize, r as usize, c as usize);
+        let x = solve3(hess, grad).unwrap_or([0.0; 3]);
+        offset = [-x[0], -x[1], -x[2]];
+        let [xc, xr, xi] = offset;
+        if xi.abs() < 0.5 && xr.abs() < 0.5 && xc.abs() < 0.5 {
+            converged = true;
+            break;
+        }
+        let big = (i32::MAX / 3) as f32;
+        if !(xi.abs() <= big && xr.abs() <= big && xc.abs() <= big) {
+            return None;
+        }
+        c += libm::rintf(xc) as isize;
+        r += libm::rintf(xr) as isize;
+        layer += libm::rintf(xi) as isize;
+        if layer < 1
+            || layer > params.layers as isize
+            || c < border
+            || c >= w as isize - border
+            || r < border
+            || r >= h as isize - border
+        {
+            return None;
+        }
+    }
+    if !converged {
+        return None;
+    }
+    let (layer, r, c) = (layer as usize, r as usize, c as usize);
+    let (grad, hess) = derivatives(dog, w, layer, r, c);
+    let [xc, xr, xi] = offset;
+    let t = grad[0] * xc + grad[1] * xr + grad[2] * xi;
+    let contrast = dog[layer][r * w + c] * IMG_SCALE + t * 0.5;
+    let strong = contrast.abs() * params.layers as f32 >= params.contrast_threshold;
+    if !strong || contrast.is_nan() {
+        return None;
+    }
+    let (dxx, dyy, dxy) = (hess[0][0], hess[1][1], hess[0][1]);
+    let tr = dxx + dyy;
+    let det = dxx * dyy - dxy * dxy;
+    let e = params.edge_threshold;
+    let curved = det > 0.0 && tr * tr * e < (e + 1.0) * (e + 1.0) * det;
+    if !curved {
+        return None;
+    }
+    Some(Candidate {
+        octave,
+        layer: layer as u8,
+        r: r as u32,
+        c: c as u32,
+        x: c as f32 + xc,
+        y: r as f32 + xr,
+        xi,
+        response: contrast.abs(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solve3_solves_and_refuses_singular() {
+        let h = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]];
+        let x = [0.3f32, -0.7, 1.1];
+        let b = [
+            h[0][0] * x[0] + h[0][1] * x[1] + h[0][2] * x[2],
+            h[1][0] * x[0] + h[1][1] * x[1] + h[1][2] * x[2],
+            h[2][0] * x[0] + h[2][1] * x[1] + h[2][2] * x[2],
+        ];
+        let got = solve3(h, b).unwrap();
+        for k in 0..3 {
+            assert!((got[k] - x[k]).abs() < 1e-5);
+        }
+        assert_eq!(
+            solve3([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]], b),
+            None
+        );
+    }
+
+    /// A sampled 3-D quadratic with a known maximum: refinement must land on it.
+    #[test]
+    fn refinement_finds_the_quadratic_peak() {
+        let (w, h, layers) = (21usize, 21usize, 3usize);
+        let (px, py, ps) = (10.3f32, 9.8f32, 2.2f32);
+        let dog: Vec<Vec<f32>> = (0..layers + 2)
+            .map(|s| {
+                (0..w * h)
+                    .map(|i| {
+                        let (x, y) = ((i % w) as f32, (i / w) as f32);
+                        let d = (x - px).powi(2) + (y - py).powi(2) + 0.5 * (s as f32 - ps).powi(2);
+                        60.0 - 0.8 * d
+                    })
+                    .collect()
+            })
+            .collect();
+        let params = ExtremaParams {
+            layers,
+            contrast_threshold: 0.04,
+            edge_threshold: 10.0,
+        };
+        let mut out = Vec::new();
+        find_extrema(&dog, w, h, 0, &params, &mut out);
+        assert_eq!(out.len(), 1);
+        let k = out[0];
+        assert!((k.x - px).abs() < 1e-3 && (k.y - py).abs() < 1e-3, "{k:?}");
+        assert!((f32::from(k.layer) + k.xi - ps).abs() < 1e-3, "{k:?}");
+    }
+}

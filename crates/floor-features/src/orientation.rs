@@ -1,0 +1,129 @@
+//! Dominant orientations from a 36-bin gradient histogram (OpenCV's `calcOrientationHist`
+//! and the peak search of `findScaleSpaceExtrema`).
+
+use crate::fastmath::atan2_deg;
+
+/// Histogram bins (`SIFT_ORI_HIST_BINS`).
+pub(crate) const ORI_BINS: usize = 36;
+/// Window radius in units of the keypoint scale (`SIFT_ORI_RADIUS = 3 * 1.5`).
+const ORI_RADIUS: f32 = 4.5;
+/// Gaussian weight sigma in units of the keypoint scale (`SIFT_ORI_SIG_FCTR`).
+const ORI_SIG_FCTR: f32 = 1.5;
+/// Peaks within this ratio of the maximum give extra keypoints (`SIFT_ORI_PEAK_RATIO`).
+const ORI_PEAK_RATIO: f32 = 0.8;
+/// Largest window radius we allocate for (scales past this are clamped to it).
+const MAX_RADIUS: usize = 255;
+
+/// The smoothed histogram of gradient directions around `(c, r)` of a `w x h` Gaussian image,
+/// weighted by magnitude and a Gaussian of `1.5 * scale`; returns its maximum.
+pub(crate) fn orientation_histogram(
+    img: &[f32],
+    w: usize,
+    h: usize,
+    c: usize,
+    r: usize,
+    scale: f32,
+    hist: &mut [f32; ORI_BINS],
+) -> f32 {
+    let radius = (libm::rintf(ORI_RADIUS * scale).max(0.0) as usize).min(MAX_RADIUS);
+    let sigma = ORI_SIG_FCTR * scale;
+    let exp_scale = -1.0 / (2.0 * sigma * sigma);
+    let mut wt = [0.0f32; 2 * MAX_RADIUS + 1];
+    let wt = &mut wt[..2 * radius + 1];
+    for (k, v) in wt.iter_mut().enumerate() {
+        let d = k as f32 - radius as f32;
+        *v = libm::expf(d * d * exp_scale);
+    }
+    let mut raw = [0.0f32; ORI_BINS + 4];
+    let bins_per_deg = ORI_BINS as f32 / 360.0;
+    let y0 = r.saturating_sub(radius).max(1);
+    let y1 = (r + radius).min(h.saturating_sub(2));
+    let x0 = c.saturating_sub(radius).max(1);
+    let x1 = (c + radius).min(w.saturating_sub(2));
+    for y in y0..=y1 {
+        let wy = wt[y + radius - r];
+        let row = &img[y * w..y * w + w];
+        let up = &img[(y - 1) * w..y * w];
+        let down = &img[(y + 1) * w..(y + 2) * w];
+        for x in x0..=x1 {
+            let dx = row[x + 1] - row[x - 1];
+            let dy = up[x] - down[x];
+            let weight = wy * wt[x + radius - c];
+            let mag = libm::sqrtf(dx * dx + dy * dy);
+            let mut bin = libm::rintf(bins_per_deg * atan2_deg(dy, dx)) as usize;
+            if bin >= ORI_BINS {
+                bin -= ORI_BINS;
+            }
+            raw[bin + 2] += weight * mag;
+        }
+    }
+    raw[0] = raw[ORI_BINS];
+    raw[1] = raw[ORI_BINS + 1];
+    raw[ORI_BINS + 2] = raw[2];
+    raw[ORI_BINS + 3] = raw[3];
+    let mut max = 0.0f32;
+    for (i, out) in hist.iter_mut().enumerate() {
+        let t = &raw[i..i + 5];
+        *out = (t[0] + t[4]) * (1.0 / 16.0) + (t[1] + t[3]) * (4.0 / 16.0) + t[2] * (6.0 / 16.0);
+        max = max.max(*out);
+    }
+    max
+}
+
+/// Calls `f` with each keypoint angle (OpenCV degrees, `[0, 360)`) of a histogram: every
+/// local peak at or above 80% of the maximum, parabolically interpolated.
+pub(crate) fn peak_angles(hist: &[f32; ORI_BINS], max: f32, mut f: impl FnMut(f32)) {
+    let threshold = max * ORI_PEAK_RATIO;
+    let n = ORI_BINS;
+    for j in 0..n {
+        let l = if j > 0 { j - 1 } else { n - 1 };
+        let r = if j + 1 < n { j + 1 } else { 0 };
+        let (hl, hc, hr) = (hist[l], hist[j], hist[r]);
+        if hc > hl && hc > hr && hc >= threshold {
+            let mut bin = j as f32 + 0.5 * (hl - hr) / (hl - 2.0 * hc + hr);
+            if bin < 0.0 {
+                bin += n as f32;
+            } else if bin >= n as f32 {
+                bin -= n as f32;
+            }
+            let mut angle = 360.0 - (360.0 / n as f32) * bin;
+            if (angle - 360.0).abs() < f32::EPSILON || angle >= 360.0 {
+                angle = 0.0;
+            }
+            f(angle);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A linear ramp has one gradient direction: one peak, at the ramp's angle.
+    #[test]
+    fn ramp_gives_its_direction() {
+        let (w, h) = (41usize, 41usize);
+        for deg in [0.0f32, 30.0, 140.0, 250.0] {
+            let t = deg.to_radians();
+            // Intensity grows along (cos t, -sin t) in image coordinates (y down), which
+            // OpenCV's dy = I(y-1) - I(y+1) measures as the angle t.
+            let img: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    100.0 + 3.0 * (x * t.cos() - y * t.sin())
+                })
+                .collect();
+            let mut hist = [0.0; ORI_BINS];
+            let max = orientation_histogram(&img, w, h, 20, 20, 2.0, &mut hist);
+            let mut angles = Vec::new();
+            peak_angles(&hist, max, |a| angles.push(a));
+            assert_eq!(angles.len(), 1, "{deg}: {angles:?}");
+            let want = (360.0 - deg) % 360.0;
+            let mut d = (angles[0] - want).abs();
+            if d > 180.0 {
+                d = 360.0 - d;
+            }
+            assert!(d < 2.0, "{deg}: got {} want {want}", angles[0]);
+        }
+    }
+}
