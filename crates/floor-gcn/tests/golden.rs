@@ -124,6 +124,7 @@ fn run<const N: usize>(case: &Case) -> Vec<f32> {
 fn matches_numpy_gcnconv() {
     let cases = cases();
     assert_eq!(cases.len(), 5, "golden file holds five cases");
+    let mut worst = 0.0f64;
     for case in &cases {
         let ours = match case.capacity {
             16 => run::<16>(case),
@@ -135,6 +136,7 @@ fn matches_numpy_gcnconv() {
         assert_eq!(ours.len(), case.embedding.len(), "{}", case.name);
         for (i, (&a, &b)) in ours.iter().zip(&case.embedding).enumerate() {
             let d = (f64::from(a) - b).abs();
+            worst = worst.max(d);
             assert!(
                 d <= TOLERANCE,
                 "{}: value {i} is {a}, numpy says {b} (difference {d:e})",
@@ -142,4 +144,5 @@ fn matches_numpy_gcnconv() {
             );
         }
     }
+    println!("largest difference from numpy: {worst:e} (tolerance {TOLERANCE:e})");
 }

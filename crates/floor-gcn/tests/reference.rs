@@ -6,12 +6,13 @@ use common::*;
 use floor_gcn::{Output, Pooling, Scratch, Weights, embed};
 use floor_graph::EdgeWeight;
 
-/// Largest allowed difference, relative to the largest magnitude of the reference's node
-/// features and absolute for the embedding. f32 accumulation over up to 256 neighbours and
-/// 128 inputs loses about 1e-6 relative per step; the polynomial `exp`/`tanh`/`sigmoid` add
-/// about 1e-6 absolute.
-const NODE_TOLERANCE: f64 = 1e-4;
-const EMBEDDING_TOLERANCE: f64 = 1e-4;
+/// Largest allowed difference, relative to the largest magnitude (at least 1) of the
+/// reference's node features or embedding. f32 sums over up to 256 neighbours and 128 inputs
+/// lose about 1e-7 relative per term in the worst case; the polynomial `exp`/`tanh`/`sigmoid`
+/// add up to 1e-6 absolute. Observed worst case: 2.7e-7 for node features, 4.9e-7 for
+/// embeddings (`cargo test -p floor-gcn --test reference -- --nocapture`).
+const NODE_TOLERANCE: f64 = 1e-5;
+const EMBEDDING_TOLERANCE: f64 = 1e-5;
 
 const EDGES: [EdgeWeight; 4] = [
     EdgeWeight::Distance,
@@ -49,9 +50,11 @@ fn check_all<const N: usize>(count: usize, widths: &[usize], seed: u64) {
                     worst <= NODE_TOLERANCE * mag.max(1.0),
                     "{what}: node features differ by {worst} (magnitude {mag})"
                 );
-                let (d, _) = max_diff(e.as_slice().iter().map(|&v| f64::from(v)), &expected);
+                let (d, emag) = max_diff(e.as_slice().iter().map(|&v| f64::from(v)), &expected);
+                let (node_rel, emb_rel) = (worst / mag.max(1.0), d / emag.max(1.0));
+                println!("{what}: node {node_rel:.1e}, embedding {emb_rel:.1e} relative");
                 assert!(
-                    d <= EMBEDDING_TOLERANCE * mag.max(1.0),
+                    d <= EMBEDDING_TOLERANCE * emag.max(1.0),
                     "{what}: embedding differs by {d}: {:?} vs {expected:?}",
                     e.as_slice()
                 );
