@@ -34,9 +34,11 @@ impl EdgeWeight {
     /// Checks the parameters.
     ///
     /// # Errors
-    /// [`GraphError::BadEdgeWeight`] for a `sigma` that is not finite and positive or `k = 0`.
+    /// [`GraphError::BadEdgeWeight`] for a `sigma` that is not finite and positive (or so small
+    /// that `1 / (2 sigma^2)` overflows) or `k = 0`.
     pub fn validate(&self) -> Result<(), GraphError> {
-        let sigma_ok = |s: f32| s.is_finite() && s > 0.0;
+        // 1 / (2 sigma^2) must be finite too, or coincident nodes would give 0 * inf = NaN.
+        let sigma_ok = |s: f32| s.is_finite() && s > 0.0 && (1.0 / (2.0 * s * s)).is_finite();
         let ok = match *self {
             Self::Distance => true,
             Self::Gaussian { sigma } => sigma_ok(sigma),
