@@ -8,7 +8,15 @@ use crate::Error;
 
 fn image_error(path: &Path, e: image::ImageError) -> Error {
     match e {
-        image::ImageError::IoError(source) => Error::io(path, source),
+        // Opening failed: an I/O error. Reading failed mid-file: a corrupt (truncated) image.
+        image::ImageError::IoError(source)
+            if matches!(
+                source.kind(),
+                std::io::ErrorKind::NotFound | std::io::ErrorKind::PermissionDenied
+            ) =>
+        {
+            Error::io(path, source)
+        }
         other => Error::Image {
             path: path.into(),
             reason: other.to_string(),

@@ -1,0 +1,280 @@
+//! `floor synth`: render a map set (zig-zag at a density) and a query set (random poses or a
+//! smooth trajectory) of a synthetic or photographed floor.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use floor_io::synth::path::{self, Area};
+use floor_io::synth::{CameraSim, Floor, PAPER_DENSITY, PhotoFloor, ProceduralFloor, TextureKind};
+use floor_io::{CameraModel, Pose2};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::CliError;
+
+/// Floor texture kinds on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Texture {
+    /// Speckled epoxy.
+    Epoxy,
+    /// Concrete.
+    Concrete,
+    /// Asphalt-like.
+    Asphalt,
+}
+
+impl From<Texture> for TextureKind {
+    fn from(t: Texture) -> Self {
+        match t {
+            Texture::Epoxy => Self::Epoxy,
+            Texture::Concrete => Self::Concrete,
+            Texture::Asphalt => Self::Asphalt,
+        }
+    }
+}
+
+/// How query poses are chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum QueryPath {
+    /// Independent uniform poses, any yaw (kidnapped robot).
+    Random,
+    /// A smooth random drive at `--speed`, one frame per `1 / --rate` s.
+    Trajectory,
+}
+
+/// Arguments of `floor synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Output folder; `map/` and `query/` dataset folders are written inside.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Mapped area `W` or `WxH`, metres, from the origin.
+    #[arg(long, default_value = "1.0", value_parser = parse_area)]
+    pub area: (f64, f64),
+    /// Procedural floor kind (ignored with `--photo`).
+    #[arg(long, value_enum, default_value_t = Texture::Epoxy)]
+    pub texture: Texture,
+    /// Use this photo or mosaic as the floor instead (its bottom-left corner at the origin).
+    #[arg(long)]
+    pub photo: Option<PathBuf>,
+    /// Metres per photo pixel (required with `--photo`).
+    #[arg(long)]
+    pub photo_mpp: Option<f64>,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = CameraModel::PAPER.width)]
+    pub width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = CameraModel::PAPER.height)]
+    pub height: u32,
+    /// Metres on the floor per pixel.
+    #[arg(long, default_value_t = CameraModel::PAPER.meters_per_pixel)]
+    pub mpp: f64,
+    /// The half-resolution preset: 404x304 px at 0.27 mm per pixel (overrides the three above).
+    #[arg(long)]
+    pub half: bool,
+    /// Procedural texel size, metres (default: half a pixel).
+    #[arg(long)]
+    pub texel: Option<f64>,
+    /// Mapping density, images per square metre (the paper's 2232 by default).
+    #[arg(long, default_value_t = PAPER_DENSITY)]
+    pub density: f64,
+    /// Mapping grid spacing, metres (overrides `--density`).
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    /// Number of query frames (0: no query set).
+    #[arg(long, default_value_t = 200)]
+    pub queries: usize,
+    /// How query poses are chosen.
+    #[arg(long, value_enum, default_value_t = QueryPath::Random)]
+    pub query_path: QueryPath,
+    /// Camera rate, Hz (timestamps of both sets).
+    #[arg(long, default_value_t = 60.0)]
+    pub rate: f64,
+    /// Trajectory speed, m/s.
+    #[arg(long, default_value_t = 0.5)]
+    pub speed: f64,
+    /// Seed of the floor, the query poses and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Defocus blur, Gaussian sigma in pixels.
+    #[arg(long, default_value_t = 0.0)]
+    pub defocus_px: f64,
+    /// Read noise, standard deviation as a fraction of full scale.
+    #[arg(long, default_value_t = 0.0)]
+    pub read_noise: f64,
+    /// Shot noise, variance per unit signal (1e-4 for a 10000 e- full well).
+    #[arg(long, default_value_t = 0.0)]
+    pub shot_noise: f64,
+    /// Vignetting: relative darkening at the corners.
+    #[arg(long, default_value_t = 0.0)]
+    pub vignetting: f64,
+    /// Gain applied to the irradiance.
+    #[arg(long, default_value_t = 1.0)]
+    pub gain: f64,
+    /// Offset added after the gain, fraction of full scale.
+    #[arg(long, default_value_t = 0.0)]
+    pub offset: f64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_area(s: &str) -> Result<(f64, f64), String> {
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .ok_or_else(|| format!("{v:?} is not a positive number of metres"))
+    };
+    match s.split_once(['x', 'X']) {
+        Some((w, h)) => Ok((parse(w)?, parse(h)?)),
+        None => parse(s).map(|w| (w, w)),
+    }
+}
+
+impl SynthArgs {
+    /// The camera the arguments describe.
+    pub fn camera(&self) -> CameraModel {
+        if self.half {
+            CameraModel::HALF
+        } else {
+            CameraModel {
+                width: self.width,
+                height: self.height,
+                meters_per_pixel: self.mpp,
+            }
+        }
+    }
+}
+
+fn progress(quiet: bool, n: usize, what: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(n as u64);
+    let style = ProgressStyle::with_template("{msg:>6} [{bar:40}] {pos}/{len} {per_sec} eta {eta}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_message(what.to_owned());
+    bar
+}
+
+/// Runs `floor synth`.
+///
+/// # Errors
+/// Bad arguments, a photo too small for the area, rendering or writing errors.
+pub fn run(args: &SynthArgs) -> Result<(), CliError> {
+    let camera = args.camera();
+    camera.validate()?;
+    let area = Area::from_size(args.area.0, args.area.1);
+    let floor: Box<dyn Floor> = match &args.photo {
+        Some(p) => {
+            let mpp = args
+                .photo_mpp
+                .ok_or("--photo needs --photo-mpp (metres per photo pixel)")?;
+            let photo = PhotoFloor::open(p, mpp)?;
+            photo.check_covers(area.to_array(), &camera)?;
+            Box::new(photo)
+        }
+        None => {
+            let texel = args.texel.unwrap_or(camera.meters_per_pixel / 2.0);
+            Box::new(ProceduralFloor::new(args.texture.into(), args.seed, texel)?)
+        }
+    };
+    let mut sim = CameraSim::new(camera);
+    sim.effects.defocus_sigma_px = args.defocus_px;
+    sim.effects.read_noise = args.read_noise;
+    sim.effects.shot_noise = args.shot_noise;
+    sim.effects.vignetting = args.vignetting;
+    sim.effects.gain = args.gain;
+    sim.effects.offset = args.offset;
+
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err("--rate must be a positive number of Hz".into());
+    }
+    let spacing = match args.spacing {
+        Some(s) => s,
+        None if args.density.is_finite() && args.density > 0.0 => {
+            path::spacing_for_density(args.density)
+        }
+        None => return Err("--density must be positive".into()),
+    };
+    let map_poses = path::zigzag(&area, spacing)?;
+    let map_frames: Vec<(f64, Pose2)> = map_poses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i as f64 / args.rate, *p))
+        .collect();
+    let map_dir = args.out.join("map");
+    let t0 = Instant::now();
+    let bar = progress(args.quiet, map_frames.len(), "map");
+    floor_io::synth::render_dataset(
+        &map_dir,
+        &sim,
+        floor.as_ref(),
+        &map_frames,
+        Pose2::IDENTITY,
+        args.seed,
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    let map_secs = t0.elapsed().as_secs_f64();
+    let map_bytes = crate::disk_usage(&map_dir)?;
+    println!(
+        "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} mm) in {map_secs:.1} s, {:.1} MiB -> {}",
+        map_frames.len(),
+        camera.width,
+        camera.height,
+        camera.meters_per_pixel * 1e3,
+        spacing * 1e3,
+        map_bytes as f64 / (1 << 20) as f64,
+        map_dir.display()
+    );
+
+    if args.queries > 0 {
+        let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x5851_f42d_4c95_7f2d);
+        let query_frames: Vec<(f64, Pose2)> = match args.query_path {
+            QueryPath::Random => path::random_poses(&area, args.queries, &mut rng)?
+                .into_iter()
+                .enumerate()
+                .map(|(i, p)| (i as f64 / args.rate, p))
+                .collect(),
+            QueryPath::Trajectory => {
+                let duration = (args.queries - 1) as f64 / args.rate;
+                let mut t = path::smooth_trajectory(
+                    &area,
+                    duration.max(1e-9),
+                    args.rate,
+                    args.speed,
+                    &mut rng,
+                )?;
+                t.truncate(args.queries);
+                t
+            }
+        };
+        let query_dir = args.out.join("query");
+        let t0 = Instant::now();
+        let bar = progress(args.quiet, query_frames.len(), "query");
+        let query_seed = args.seed ^ 0x9e37_79b9_7f4a_7c15;
+        floor_io::synth::render_dataset(
+            &query_dir,
+            &sim,
+            floor.as_ref(),
+            &query_frames,
+            Pose2::IDENTITY,
+            query_seed,
+            &|| bar.inc(1),
+        )?;
+        bar.finish_and_clear();
+        println!(
+            "query: {} frames in {:.1} s, {:.1} MiB -> {}",
+            query_frames.len(),
+            t0.elapsed().as_secs_f64(),
+            crate::disk_usage(&query_dir)? as f64 / (1 << 20) as f64,
+            query_dir.display()
+        );
+    }
+    Ok(())
+}
