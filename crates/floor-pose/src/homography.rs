@@ -16,8 +16,10 @@ pub const MIN_SINGULAR_RATIO: f64 = 1e-12;
 
 /// Normalised DLT homography estimator (8 DoF).
 ///
-/// The minimal sample is 4 pairs; samples with three nearly collinear points, or whose
-/// orientation differs between the images (a mirror), are refused. Fits whose matrix has a
+/// The minimal sample is 4 pairs, solved as an 8x8 linear system (LU); samples with three
+/// nearly collinear points, or whose orientation differs between the images (a mirror), are
+/// refused. The least-squares refit on inliers takes the right singular vector of the
+/// smallest singular value of the normalised `A^T A` (nalgebra's SVD, iteration-capped). Fits whose matrix has a
 /// non-positive determinant (orientation-reversing) are refused too: a floor seen from above
 /// is never mirrored.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -116,7 +118,17 @@ where
         [v_t[(lo, 3)], v_t[(lo, 4)], v_t[(lo, 5)]],
         [v_t[(lo, 6)], v_t[(lo, 7)], v_t[(lo, 8)]],
     ];
-    // H = Td^-1 Hn Ts with Ts = [[ks, 0, -ks ms], [0, ks, -ks ms], [0, 0, 1]].
+    denormalise(&hn, (ms, ks), (md, kd))
+}
+
+/// Undoes the normalisations: `H = Td^-1 Hn Ts`, scaled to `h22 = 1`, refused if not finite
+/// or orientation-reversing.
+fn denormalise(
+    hn: &[[f64; 3]; 3],
+    (ms, ks): ([f64; 2], f64),
+    (md, kd): ([f64; 2], f64),
+) -> Option<Homography> {
+    // Ts = [[ks, 0, -ks ms], [0, ks, -ks ms], [0, 0, 1]].
     let ts = [
         [ks, 0.0, -ks * ms[0]],
         [0.0, ks, -ks * ms[1]],
@@ -127,7 +139,7 @@ where
         [0.0, 1.0 / kd, md[1]],
         [0.0, 0.0, 1.0],
     ];
-    let h = mul(&td_inv, &mul(&hn, &ts));
+    let h = mul(&td_inv, &mul(hn, &ts));
     let w = h[2][2];
     let largest = h.iter().flatten().fold(0.0f64, |a, &b| a.max(b.abs()));
     let affine_part_ok = w.abs() > 1e-12 * largest;
@@ -139,6 +151,40 @@ where
         *x /= w;
     }
     (h.iter().flatten().all(|x| x.is_finite()) && det(&h) > 0.0).then_some(Homography { h })
+}
+
+/// The homography through exactly four pairs: with `h22 = 1` the normalised DLT is an 8x8
+/// linear system, solved by LU, cheaper than the 9x9 SVD of the general fit.
+fn four_point(sample: &[Correspondence]) -> Option<Homography> {
+    let (ms, ks) = normaliser(sample.iter(), |p| p.src)?;
+    let (md, kd) = normaliser(sample.iter(), |p| p.dst)?;
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SMatrix::<f64, 8, 1>::zeros();
+    for (k, p) in sample.iter().enumerate().take(4) {
+        let (x, y) = ((p.src[0] - ms[0]) * ks, (p.src[1] - ms[1]) * ks);
+        let (u, v) = ((p.dst[0] - md[0]) * kd, (p.dst[1] - md[1]) * kd);
+        let r = 2 * k;
+        for (j, val) in [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]
+            .into_iter()
+            .enumerate()
+        {
+            a[(r, j)] = val;
+        }
+        for (j, val) in [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]
+            .into_iter()
+            .enumerate()
+        {
+            a[(r + 1, j)] = val;
+        }
+        b[r] = u;
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    if !h.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let hn = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
+    denormalise(&hn, (ms, ks), (md, kd))
 }
 
 fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
@@ -172,7 +218,7 @@ impl Estimator for HomographyEstimator {
                 return None;
             }
         }
-        self.fit(sample.iter())
+        four_point(sample)
     }
 
     fn fit<'a, I>(&self, pairs: I) -> Option<Homography>
@@ -263,6 +309,20 @@ mod tests {
             assert!(
                 (a - b).abs() <= 1e-9 * b.abs().max(1.0),
                 "{ours:?} vs {reference:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn four_point_solve_matches_the_svd() {
+        let pairs = grid(6);
+        let sample = [pairs[1], pairs[10], pairs[33], pairs[26]];
+        let lu = HomographyEstimator.fit_sample(&sample).unwrap();
+        let svd = HomographyEstimator.fit(sample.iter()).unwrap();
+        for (a, b) in lu.h.iter().flatten().zip(svd.h.iter().flatten()) {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "{lu:?} vs {svd:?}"
             );
         }
     }
