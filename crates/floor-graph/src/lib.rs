@@ -11,6 +11,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod adjacency;
+pub mod container;
 mod edge;
 mod error;
 mod graph;
