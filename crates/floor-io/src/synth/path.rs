@@ -4,7 +4,7 @@ use core::f64::consts::PI;
 
 use rand_core::RngCore;
 
-use crate::{Error, Pose2};
+use crate::{Error, Pose2, wrap_angle};
 
 /// The paper's mapping density, images per square metre.
 pub const PAPER_DENSITY: f64 = 2232.0;
@@ -122,25 +122,12 @@ pub fn timestamps(n: usize, rate_hz: f64, start: f64) -> Vec<f64> {
     (0..n).map(|i| start + i as f64 / rate_hz).collect()
 }
 
-fn catmull_rom(p: [[f64; 2]; 4], t: f64) -> [f64; 2] {
-    let t2 = t * t;
-    let t3 = t2 * t;
-    let mut out = [0.0; 2];
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = 0.5
-            * (2.0 * p[1][k]
-                + (-p[0][k] + p[2][k]) * t
-                + (2.0 * p[0][k] - 5.0 * p[1][k] + 4.0 * p[2][k] - p[3][k]) * t2
-                + (-p[0][k] + 3.0 * p[1][k] - 3.0 * p[2][k] + p[3][k]) * t3);
-    }
-    out
-}
-
-/// A smooth random drive through the area: a Catmull-Rom spline through random waypoints,
-/// travelled at constant `speed` (m/s), sampled at `rate_hz` for `duration` seconds. Yaw is
-/// the direction of travel. Returns `(timestamp, pose)` pairs starting at time 0. The spline
-/// may bulge slightly past the area between waypoints, which are kept a tenth of the area
-/// away from its edges.
+/// A smooth random drive through the area at constant `speed` (m/s), sampled at `rate_hz`
+/// for `duration` seconds, yaw = direction of travel. The turn rate is a random smooth
+/// (Ornstein-Uhlenbeck) process, bounded so the turning radius never drops below
+/// `min(0.05 m, a tenth of the area's smaller side)`; near the edges the drive steers back
+/// towards the centre, so it may leave the area by about one turning diameter at most.
+/// Returns `(timestamp, pose)` pairs starting at time 0.
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a bad area, speed, rate or duration, or over 10^8 frames.
@@ -162,49 +149,40 @@ pub fn smooth_trajectory(
         return Err(Error::invalid("more than 10^8 trajectory frames"));
     }
     let [w, h] = area.size();
-    let waypoint = |rng: &mut dyn RngCore| {
-        [
-            area.x0 + w * (0.1 + 0.8 * unit(rng)),
-            area.y0 + h * (0.1 + 0.8 * unit(rng)),
-        ]
-    };
-    let mut pts: Vec<[f64; 2]> = (0..4).map(|_| waypoint(rng)).collect();
+    let r_min = (0.1 * w.min(h)).min(0.05);
+    let omega_max = speed / r_min;
+    let centre = [area.x0 + 0.5 * w, area.y0 + 0.5 * h];
+    let inner = [0.3 * w, 0.3 * h];
+    let mut x = area.x0 + w * (0.2 + 0.6 * unit(rng));
+    let mut y = area.y0 + h * (0.2 + 0.6 * unit(rng));
+    let mut yaw = -PI + 2.0 * PI * unit(rng);
+    let mut omega = 0.0f64;
+    // Turn-rate process: correlation time 0.5 s, spread a third of the bound.
+    let (tau, spread) = (0.5, omega_max / 3.0);
+    const SUB: usize = 16;
+    let dt = 1.0 / (rate_hz * SUB as f64);
     let mut out = Vec::with_capacity(frames);
-    let step = speed / rate_hz;
-    let mut seg = 0usize;
-    let mut t = 0.0f64;
-    let mut prev = catmull_rom([pts[0], pts[1], pts[2], pts[3]], 0.0);
-    let mut travelled_to_next = 0.0f64;
-    out.push((0.0, prev));
-    // March along the spline in small parameter steps, emitting a frame every `step` metres.
-    while out.len() < frames {
-        while seg + 4 > pts.len() {
-            pts.push(waypoint(rng));
-        }
-        t += 0.0005;
-        if t >= 1.0 {
-            t -= 1.0;
-            seg += 1;
-            continue;
-        }
-        let q = [pts[seg], pts[seg + 1], pts[seg + 2], pts[seg + 3]];
-        let p = catmull_rom(q, t);
-        let d = (p[0] - prev[0]).hypot(p[1] - prev[1]);
-        travelled_to_next += d;
-        prev = p;
-        if travelled_to_next >= step {
-            travelled_to_next -= step;
-            out.push((0.0, p));
+    for i in 0..frames {
+        out.push((i as f64 / rate_hz, Pose2::new(x, y, yaw)));
+        for _ in 0..SUB {
+            let kick = (-2.0 * (unit(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit(rng)).cos();
+            omega += -omega * dt / tau + spread * (2.0 * dt / tau).sqrt() * kick;
+            let outside = (x - centre[0]).abs() > inner[0] || (y - centre[1]).abs() > inner[1];
+            let turn = if outside {
+                let to_centre = (centre[1] - y).atan2(centre[0] - x);
+                let err = wrap_angle(to_centre - yaw);
+                (4.0 * err * speed / r_min).clamp(-omega_max, omega_max)
+            } else {
+                omega
+            };
+            let turn = turn.clamp(-omega_max, omega_max);
+            // Exact arc for this sub-step.
+            let yaw1 = yaw + turn * dt;
+            let mid = yaw + 0.5 * turn * dt;
+            x += speed * dt * mid.cos();
+            y += speed * dt * mid.sin();
+            yaw = wrap_angle(yaw1);
         }
     }
-    // Headings from neighbouring samples (central differences), timestamps from the rate.
-    let n = out.len();
-    let pts: Vec<[f64; 2]> = out.iter().map(|o| o.1).collect();
-    Ok((0..n)
-        .map(|i| {
-            let (a, b) = (pts[i.saturating_sub(1)], pts[(i + 1).min(n - 1)]);
-            let yaw = (b[1] - a[1]).atan2(b[0] - a[0]);
-            (i as f64 / rate_hz, Pose2::new(pts[i][0], pts[i][1], yaw))
-        })
-        .collect())
+    Ok(out)
 }
