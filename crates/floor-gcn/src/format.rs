@@ -300,7 +300,7 @@ impl<'a> Weights<'a> {
                 _ => None,
             }
             .ok_or(FormatError::SectionBounds { tag })?;
-            end = entry.offset + entry.len;
+            end = section_end.unwrap_or(usize::MAX);
             if cfg!(not(fuzzing)) && CRC32C.checksum(body) != entry.crc {
                 return Err(FormatError::SectionCrc { tag });
             }
