@@ -1,3 +1,26 @@
 #![cfg_attr(not(test), no_std)]
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
+#![warn(
+    clippy::std_instead_of_core,
+    clippy::alloc_instead_of_core,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic
+)]
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+#[cfg(feature = "alloc")]
+mod builder;
+mod error;
+mod format;
+mod index;
+
+#[cfg(feature = "alloc")]
+pub use builder::{MapBuilder, MapImage};
+pub use error::MapError;
+pub use format::{CameraInfo, FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
+pub use index::{Hit, MAX_K, search_exact};

@@ -1,0 +1,473 @@
+//! The `.fmap` map file: section layout and the checked zero-copy view.
+
+use floor_graph::container::{Container, Format, Tag};
+use heapless::Vec as HVec;
+
+use crate::MapError;
+use crate::index::{Hit, MAX_K, search_exact};
+
+/// The container format of map files: magic `FMAP`, major version 1.
+pub const FORMAT: Format = Format {
+    magic: *b"FMAP",
+    major: 1,
+    max_sections: 32,
+};
+/// The minor version this crate writes. Any minor of major 1 is read; a minor bump only adds
+/// optional sections.
+pub const VERSION_MINOR: u16 = 0;
+
+/// Section tags of the map file.
+pub mod tag {
+    use floor_graph::container::Tag;
+
+    /// Counts, embedding layout, model identity (the single source of every size).
+    pub const INFO: Tag = Tag(*b"INFO");
+    /// The camera the map was recorded with.
+    pub const CAMR: Tag = Tag(*b"CAMR");
+    /// One camera pose per image: `x, y, yaw` as `f64` (metres, radians), map frame.
+    pub const POSE: Tag = Tag(*b"POSE");
+    /// One quantized embedding per image, `dim` bytes each.
+    pub const EMBD: Tag = Tag(*b"EMBD");
+    /// `images + 1` increasing `u32` offsets into the keypoint tables.
+    pub const KOFF: Tag = Tag(*b"KOFF");
+    /// Keypoint positions, `u16` pairs in fixed point (`frac_bits` fractional bits).
+    pub const KPTS: Tag = Tag(*b"KPTS");
+    /// Keypoint descriptors, 128 bytes each.
+    pub const DESC: Tag = Tag(*b"DESC");
+
+    /// Every required section this version reads.
+    pub const KNOWN: [Tag; 7] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC];
+}
+
+/// Byte offsets inside the fixed-size sections.
+mod field {
+    pub(super) mod info {
+        pub const IMAGES: usize = 0;
+        pub const KEYPOINTS: usize = 4;
+        pub const DIM: usize = 8;
+        pub const QUANT: usize = 12;
+        pub const FRAC_BITS: usize = 13;
+        pub const NODES: usize = 14;
+        pub const SCALE: usize = 16;
+        pub const MODEL: usize = 24;
+        pub const LEN: usize = 32;
+    }
+    pub(super) mod camr {
+        pub const WIDTH: usize = 0;
+        pub const HEIGHT: usize = 4;
+        pub const MPP: usize = 8;
+        pub const MOUNT: usize = 16;
+        pub const LEN: usize = 40;
+    }
+    pub const POSE_LEN: usize = 24;
+    pub const KPT_LEN: usize = 4;
+    pub const DESC_LEN: usize = 128;
+}
+pub(crate) use field::{DESC_LEN, KPT_LEN, POSE_LEN};
+pub(crate) const INFO_LEN: usize = field::info::LEN;
+pub(crate) const CAMR_LEN: usize = field::camr::LEN;
+
+/// How embeddings are stored in 8 bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Quantization {
+    /// Symmetric signed: value = `code as i8 * scale` (for L2-normalised or signed outputs).
+    SymmetricI8,
+    /// Square root: value = `(code * scale)^2`, for non-negative outputs such as softmax,
+    /// where most of the mass sits near zero.
+    SqrtU8,
+}
+
+impl Quantization {
+    pub(crate) const fn code(self) -> u8 {
+        match self {
+            Self::SymmetricI8 => 0,
+            Self::SqrtU8 => 1,
+        }
+    }
+
+    const fn from_code(c: u8) -> Option<Self> {
+        match c {
+            0 => Some(Self::SymmetricI8),
+            1 => Some(Self::SqrtU8),
+            _ => None,
+        }
+    }
+
+    /// The value a code stands for.
+    #[inline(always)]
+    pub fn decode(self, code: u8, scale: f32) -> f32 {
+        match self {
+            Self::SymmetricI8 => f32::from(code as i8) * scale,
+            Self::SqrtU8 => {
+                let r = f32::from(code) * scale;
+                r * r
+            }
+        }
+    }
+}
+
+/// The camera a map was recorded with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraInfo {
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Floor metres per pixel.
+    pub metres_per_pixel: f64,
+    /// `T_base_camera` as `x, y, yaw` (metres, radians).
+    pub mount: [f64; 3],
+}
+
+fn u16_at(b: &[u8], at: usize) -> u16 {
+    b.get(at..at + 2)
+        .and_then(|s| s.try_into().ok())
+        .map_or(0, u16::from_le_bytes)
+}
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    b.get(at..at + 4)
+        .and_then(|s| s.try_into().ok())
+        .map_or(0, u32::from_le_bytes)
+}
+fn u64_at(b: &[u8], at: usize) -> u64 {
+    b.get(at..at + 8)
+        .and_then(|s| s.try_into().ok())
+        .map_or(0, u64::from_le_bytes)
+}
+fn f32_at(b: &[u8], at: usize) -> f32 {
+    f32::from_bits(u32_at(b, at))
+}
+fn f64_at(b: &[u8], at: usize) -> f64 {
+    f64::from_bits(u64_at(b, at))
+}
+
+/// A checked, zero-copy view of a `.fmap` file (from flash, `include_bytes!` or an mmap).
+///
+/// [`Map::parse`] checks everything once; afterwards no accessor can panic or read out of
+/// bounds, and indices past the end give `None`.
+#[derive(Clone, Copy, Debug)]
+pub struct Map<'a> {
+    container: Container<'a>,
+    images: usize,
+    keypoints: usize,
+    dim: usize,
+    quantization: Quantization,
+    frac_bits: u8,
+    nodes: u16,
+    scale: f32,
+    model: u64,
+    camera: CameraInfo,
+    poses: &'a [u8],
+    embeddings: &'a [u8],
+    offsets: &'a [u8],
+    positions: &'a [u8],
+    descriptors: &'a [u8],
+}
+
+fn expect_len(tag: Tag, body: &[u8], expected: Option<usize>) -> Result<(), MapError> {
+    let expected = expected.ok_or(MapError::BadField {
+        tag: tag::INFO,
+        field: "counts overflow",
+    })?;
+    if body.len() == expected {
+        Ok(())
+    } else {
+        Err(MapError::SectionLength {
+            tag,
+            expected,
+            found: body.len(),
+        })
+    }
+}
+
+impl<'a> Map<'a> {
+    /// Checks `bytes` and returns the view.
+    ///
+    /// # Errors
+    /// The first problem found: the container ([`MapError::Container`]), a section length
+    /// ([`MapError::SectionLength`]), a field ([`MapError::BadField`]) or an entry
+    /// ([`MapError::BadEntry`]: a non-finite pose, decreasing keypoint offsets, a keypoint
+    /// outside the image).
+    pub fn parse(bytes: &'a [u8]) -> Result<Self, MapError> {
+        let container = Container::parse(bytes, &FORMAT)?;
+        container.refuse_unknown_required(&tag::KNOWN)?;
+        let info = container.require(tag::INFO)?;
+        expect_len(tag::INFO, info, Some(INFO_LEN))?;
+        let camr = container.require(tag::CAMR)?;
+        expect_len(tag::CAMR, camr, Some(CAMR_LEN))?;
+
+        use field::info as i;
+        let bad = |field| MapError::BadField {
+            tag: tag::INFO,
+            field,
+        };
+        let images = u32_at(info, i::IMAGES) as usize;
+        let keypoints = u32_at(info, i::KEYPOINTS) as usize;
+        let dim = u32_at(info, i::DIM) as usize;
+        if dim == 0 || dim > crate::index::MAX_DIM {
+            return Err(bad("embedding dimension"));
+        }
+        let quantization = Quantization::from_code(info[i::QUANT]).ok_or(bad("quantization"))?;
+        let frac_bits = info[i::FRAC_BITS];
+        let nodes = u16_at(info, i::NODES);
+        let scale = f32_at(info, i::SCALE);
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(bad("embedding scale"));
+        }
+        if u32_at(info, 20) != 0 {
+            return Err(bad("reserved"));
+        }
+        let model = u64_at(info, i::MODEL);
+
+        use field::camr as c;
+        let camera = CameraInfo {
+            width: u32_at(camr, c::WIDTH),
+            height: u32_at(camr, c::HEIGHT),
+            metres_per_pixel: f64_at(camr, c::MPP),
+            mount: [
+                f64_at(camr, c::MOUNT),
+                f64_at(camr, c::MOUNT + 8),
+                f64_at(camr, c::MOUNT + 16),
+            ],
+        };
+        let bad_cam = |field| MapError::BadField {
+            tag: tag::CAMR,
+            field,
+        };
+        if camera.width == 0 || camera.height == 0 {
+            return Err(bad_cam("image size"));
+        }
+        if !(camera.metres_per_pixel.is_finite() && camera.metres_per_pixel > 0.0) {
+            return Err(bad_cam("metres per pixel"));
+        }
+        if !camera.mount.iter().all(|v| v.is_finite()) {
+            return Err(bad_cam("mount"));
+        }
+        // Fixed-point keypoints must reach the last pixel centre of the image.
+        let max_side = u64::from(camera.width.max(camera.height));
+        if frac_bits > 8 || ((max_side - 1) << frac_bits) > u64::from(u16::MAX) {
+            return Err(bad("keypoint fractional bits"));
+        }
+
+        let poses = container.require(tag::POSE)?;
+        expect_len(tag::POSE, poses, images.checked_mul(POSE_LEN))?;
+        let embeddings = container.require(tag::EMBD)?;
+        expect_len(tag::EMBD, embeddings, images.checked_mul(dim))?;
+        let offsets = container.require(tag::KOFF)?;
+        expect_len(
+            tag::KOFF,
+            offsets,
+            images.checked_add(1).and_then(|n| n.checked_mul(4)),
+        )?;
+        let positions = container.require(tag::KPTS)?;
+        expect_len(tag::KPTS, positions, keypoints.checked_mul(KPT_LEN))?;
+        let descriptors = container.require(tag::DESC)?;
+        expect_len(tag::DESC, descriptors, keypoints.checked_mul(DESC_LEN))?;
+
+        for (index, p) in poses.chunks_exact(POSE_LEN).enumerate() {
+            if !(0..3).all(|k| f64_at(p, 8 * k).is_finite()) {
+                return Err(MapError::BadEntry {
+                    tag: tag::POSE,
+                    index,
+                });
+            }
+        }
+        let mut previous = 0u32;
+        for (index, o) in offsets.chunks_exact(4).enumerate() {
+            let o = u32_at(o, 0);
+            if (index == 0 && o != 0) || o < previous || o as usize > keypoints {
+                return Err(MapError::BadEntry {
+                    tag: tag::KOFF,
+                    index,
+                });
+            }
+            previous = o;
+        }
+        if previous as usize != keypoints {
+            return Err(MapError::BadEntry {
+                tag: tag::KOFF,
+                index: images,
+            });
+        }
+        // Keypoints lie on [0, W - 1] x [0, H - 1], the pixel-centre grid.
+        let (xmax, ymax) = (
+            (camera.width - 1) << frac_bits,
+            (camera.height - 1) << frac_bits,
+        );
+        for (index, k) in positions.chunks_exact(KPT_LEN).enumerate() {
+            if u32::from(u16_at(k, 0)) > xmax || u32::from(u16_at(k, 2)) > ymax {
+                return Err(MapError::BadEntry {
+                    tag: tag::KPTS,
+                    index,
+                });
+            }
+        }
+        Ok(Self {
+            container,
+            images,
+            keypoints,
+            dim,
+            quantization,
+            frac_bits,
+            nodes,
+            scale,
+            model,
+            camera,
+            poses,
+            embeddings,
+            offsets,
+            positions,
+            descriptors,
+        })
+    }
+
+    /// Like [`parse`](Self::parse), and also refuses a map built with other weights.
+    ///
+    /// # Errors
+    /// As [`parse`](Self::parse), or [`MapError::ModelMismatch`].
+    pub fn parse_for_model(bytes: &'a [u8], weights_identity: u64) -> Result<Self, MapError> {
+        let map = Self::parse(bytes)?;
+        if map.model != weights_identity {
+            return Err(MapError::ModelMismatch {
+                map: map.model,
+                weights: weights_identity,
+            });
+        }
+        Ok(map)
+    }
+
+    /// The whole file.
+    pub const fn as_bytes(&self) -> &'a [u8] {
+        self.container.as_bytes()
+    }
+    /// `(major, minor)` version.
+    pub const fn version(&self) -> (u16, u16) {
+        (FORMAT.major, self.container.minor())
+    }
+    /// Number of mapped images.
+    pub const fn len(&self) -> usize {
+        self.images
+    }
+    /// Whether the map has no images.
+    pub const fn is_empty(&self) -> bool {
+        self.images == 0
+    }
+    /// Keypoints over all images.
+    pub const fn keypoint_count(&self) -> usize {
+        self.keypoints
+    }
+    /// Embedding dimension.
+    pub const fn dim(&self) -> usize {
+        self.dim
+    }
+    /// How embeddings are quantized, and their scale.
+    pub const fn quantization(&self) -> (Quantization, f32) {
+        (self.quantization, self.scale)
+    }
+    /// Graph nodes per image used when mapping.
+    pub const fn nodes(&self) -> u16 {
+        self.nodes
+    }
+    /// Identity of the weights file the embeddings were computed with.
+    pub const fn model_identity(&self) -> u64 {
+        self.model
+    }
+    /// The camera.
+    pub const fn camera(&self) -> CameraInfo {
+        self.camera
+    }
+
+    /// Camera pose `x, y, yaw` of image `i`.
+    pub fn pose(&self, i: usize) -> Option<[f64; 3]> {
+        let p = self
+            .poses
+            .get(i.checked_mul(POSE_LEN)?..)?
+            .get(..POSE_LEN)?;
+        Some([f64_at(p, 0), f64_at(p, 8), f64_at(p, 16)])
+    }
+
+    /// The quantized embedding of image `i`.
+    pub fn embedding_codes(&self, i: usize) -> Option<&'a [u8]> {
+        self.embeddings
+            .get(i.checked_mul(self.dim)?..)?
+            .get(..self.dim)
+    }
+
+    /// Writes the decoded embedding of image `i` into `out` (`dim` values); returns `None`
+    /// for a bad index or a short buffer.
+    pub fn embedding(&self, i: usize, out: &mut [f32]) -> Option<()> {
+        let codes = self.embedding_codes(i)?;
+        for (o, &c) in out.get_mut(..self.dim)?.iter_mut().zip(codes) {
+            *o = self.quantization.decode(c, self.scale);
+        }
+        Some(())
+    }
+
+    /// The keypoints of image `i`.
+    pub fn keypoints(&self, i: usize) -> Option<ImageKeypoints<'a>> {
+        let start = u32_at(self.offsets, i.checked_mul(4)?) as usize;
+        let end = u32_at(self.offsets, i.checked_add(1)?.checked_mul(4)?) as usize;
+        if i >= self.images {
+            return None;
+        }
+        Some(ImageKeypoints {
+            positions: self.positions.get(start * KPT_LEN..end * KPT_LEN)?,
+            descriptors: self.descriptors.get(start * DESC_LEN..end * DESC_LEN)?,
+            frac_bits: self.frac_bits,
+        })
+    }
+
+    /// The `k` nearest images to `query` by squared Euclidean distance to the decoded
+    /// embeddings, exhaustively; nearest first, ties to the lower image index.
+    ///
+    /// # Errors
+    /// [`MapError::BadQuery`] for a query of the wrong dimension or with a non-finite value,
+    /// [`MapError::BadK`] for `k` outside `1..=MAX_K`.
+    pub fn search(&self, query: &[f32], k: usize) -> Result<HVec<Hit, MAX_K>, MapError> {
+        search_exact(
+            self.embeddings,
+            self.dim,
+            self.quantization,
+            self.scale,
+            query,
+            k,
+        )
+    }
+}
+
+/// The keypoints of one map image, zero-copy.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageKeypoints<'a> {
+    positions: &'a [u8],
+    descriptors: &'a [u8],
+    frac_bits: u8,
+}
+
+impl<'a> ImageKeypoints<'a> {
+    /// Number of keypoints.
+    pub fn len(&self) -> usize {
+        self.positions.len() / KPT_LEN
+    }
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+    /// Pixel position `(x, y)` of keypoint `j`.
+    pub fn position(&self, j: usize) -> Option<[f32; 2]> {
+        let p = self
+            .positions
+            .get(j.checked_mul(KPT_LEN)?..)?
+            .get(..KPT_LEN)?;
+        let s = 1.0 / f32::from(1u16 << self.frac_bits);
+        Some([f32::from(u16_at(p, 0)) * s, f32::from(u16_at(p, 2)) * s])
+    }
+    /// Descriptor of keypoint `j`.
+    pub fn descriptor(&self, j: usize) -> Option<&'a [u8; DESC_LEN]> {
+        self.descriptors
+            .get(j.checked_mul(DESC_LEN)?..)?
+            .get(..DESC_LEN)?
+            .try_into()
+            .ok()
+    }
+}
