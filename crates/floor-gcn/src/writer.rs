@@ -189,7 +189,7 @@ impl<'a> WeightsRepr<'a> {
     ///
     /// # Errors
     /// As [`emit`](Self::emit).
-    #[cfg(feature = "alloc")]
+    #[cfg(any(feature = "alloc", test))]
     pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>, FormatError> {
         let mut buf = alloc::vec![0u8; self.buffer_len()?];
         self.emit(&mut buf)?;
@@ -252,4 +252,44 @@ pub fn init_glorot<R: RngCore + ?Sized>(
         glorot(r, d, d);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Weights;
+
+    /// A counter-based stand-in RNG: enough for a deterministic test, no extra dependency.
+    struct Counter(u64);
+
+    impl RngCore for Counter {
+        fn next_u32(&mut self) -> u32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            (self.0 >> 32) as u32
+        }
+        fn next_u64(&mut self) -> u64 {
+            u64::from(self.next_u32()) << 32 | u64::from(self.next_u32())
+        }
+        fn fill_bytes(&mut self, dst: &mut [u8]) {
+            for b in dst {
+                *b = self.next_u32() as u8;
+            }
+        }
+    }
+
+    #[test]
+    fn to_vec_equals_emit() {
+        let config = ModelConfig::paper();
+        let mut t = alloc::vec![0.0; config.tensor_len().unwrap()];
+        init_glorot(&config, &mut Counter(3), &mut t).unwrap();
+        let repr = WeightsRepr::new(config, &t);
+        let v = repr.to_vec().unwrap();
+        let mut buf = alloc::vec![0xAAu8; v.len() + 3];
+        assert_eq!(repr.emit(&mut buf), Ok(v.len()));
+        assert_eq!(&buf[..v.len()], &v[..]);
+        assert_eq!(Weights::parse(&v).unwrap().config(), &config);
+    }
 }
