@@ -573,6 +573,14 @@ proptest! {
         prop_assert_eq!(back, orig);
         prop_assert_eq!(w.section(Tag(*b"note")), Some(&note[..]));
         prop_assert_eq!(w.identity(), identity(&bytes));
+        // And back: the parsed view re-emitted gives the same bytes.
+        let mut values = vec![0.0f32; w.tensors().len()];
+        prop_assert_eq!(w.tensors().copy_to(&mut values), values.len());
+        let again: &[(Tag, &[u8])] = &[(Tag(*b"note"), w.section(Tag(*b"note")).unwrap())];
+        let repr = WeightsRepr { extra: again, ..WeightsRepr::new(*w.config(), &values) };
+        let mut bytes2 = vec![0u8; repr.buffer_len().unwrap()];
+        prop_assert_eq!(repr.emit(&mut bytes2), Ok(bytes.len()));
+        prop_assert_eq!(&bytes2, &bytes);
         for l in 0..config.layers() {
             let layer = w.layer(l).unwrap();
             let r = config.weight_range(l).unwrap();
