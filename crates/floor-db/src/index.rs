@@ -42,42 +42,131 @@ pub fn search_exact(
     if k == 0 || k > MAX_K {
         return Err(MapError::BadK { k });
     }
-    // The decoded value of every code, so the inner loop is a table look-up and a square.
-    let mut table = [0.0f32; 256];
-    for (c, t) in table.iter_mut().enumerate() {
-        *t = quantization.decode(c as u8, scale);
+    let mut best = TopK::new(k);
+    match (quantization, dim) {
+        (Quantization::SymmetricI8, 16) => scan::<16>(codes, query, scale, decode_i8, &mut best),
+        (Quantization::SymmetricI8, 32) => scan::<32>(codes, query, scale, decode_i8, &mut best),
+        (Quantization::SymmetricI8, _) => scan_dyn(codes, dim, query, scale, decode_i8, &mut best),
+        (Quantization::SqrtU8, 16) => scan::<16>(codes, query, scale, decode_sqrt, &mut best),
+        (_, _) => scan_dyn(codes, dim, query, scale, decode_sqrt, &mut best),
     }
-    let mut best: HVec<Hit, MAX_K> = HVec::new();
-    let mut worst = f32::INFINITY;
+    Ok(best.hits)
+}
+
+#[inline(always)]
+fn decode_i8(code: u8, scale: f32) -> f32 {
+    f32::from(code as i8) * scale
+}
+
+#[inline(always)]
+fn decode_sqrt(code: u8, scale: f32) -> f32 {
+    let r = f32::from(code) * scale;
+    r * r
+}
+
+/// The `k` best hits so far, nearest first.
+struct TopK {
+    k: usize,
+    hits: HVec<Hit, MAX_K>,
+    worst: f32,
+}
+
+impl TopK {
+    fn new(k: usize) -> Self {
+        Self {
+            k,
+            hits: HVec::new(),
+            worst: f32::INFINITY,
+        }
+    }
+
+    #[inline(always)]
+    fn offer(&mut self, image: usize, distance: f32) {
+        if distance >= self.worst && self.hits.len() == self.k {
+            return;
+        }
+        self.insert(Hit {
+            image: image as u32,
+            distance,
+        });
+    }
+
+    #[inline(never)]
+    fn insert(&mut self, hit: Hit) {
+        // After every hit at least as near: earlier images win ties.
+        let at = self
+            .hits
+            .iter()
+            .position(|h| h.distance > hit.distance)
+            .unwrap_or(self.hits.len());
+        if self.hits.len() == self.k {
+            self.hits.pop();
+        }
+        // Cannot fail: there is room after the pop, and `at <= len`.
+        let _ = self.hits.insert(at.min(self.hits.len()), hit);
+        if self.hits.len() == self.k {
+            self.worst = self.hits.last().map_or(f32::INFINITY, |h| h.distance);
+        }
+    }
+}
+
+/// Scan with the dimension known at compile time, so each row is a few vector operations.
+#[inline(always)]
+fn scan<const D: usize>(
+    codes: &[u8],
+    query: &[f32],
+    scale: f32,
+    decode: impl Fn(u8, f32) -> f32,
+    best: &mut TopK,
+) {
+    let Ok(q) = <&[f32; D]>::try_from(query) else {
+        return;
+    };
+    for (image, row) in codes.chunks_exact(D).enumerate() {
+        let Ok(row) = <&[u8; D]>::try_from(row) else {
+            continue;
+        };
+        let mut d = [0.0f32; D];
+        for ((d, &c), &q) in d.iter_mut().zip(row).zip(q) {
+            let e = q - decode(c, scale);
+            *d = e * e;
+        }
+        best.offer(image, tree_sum(&mut d));
+    }
+}
+
+/// Sum by halving (lanes `i` and `i + D/2` first), which vectorises; a left-to-right sum is a
+/// chain of dependent additions. `D` is a power of two here.
+#[inline(always)]
+fn tree_sum<const D: usize>(d: &mut [f32; D]) -> f32 {
+    let mut width = D;
+    while width > 1 {
+        width /= 2;
+        let (lo, hi) = d.split_at_mut(width);
+        for (a, &b) in lo.iter_mut().zip(hi.iter()) {
+            *a += b;
+        }
+    }
+    d[0]
+}
+
+fn scan_dyn(
+    codes: &[u8],
+    dim: usize,
+    query: &[f32],
+    scale: f32,
+    decode: impl Fn(u8, f32) -> f32,
+    best: &mut TopK,
+) {
     for (image, row) in codes.chunks_exact(dim).enumerate() {
         let distance: f32 = row
             .iter()
             .zip(query)
             .map(|(&c, &q)| {
-                let d = q - table[usize::from(c)];
-                d * d
+                let e = q - decode(c, scale);
+                e * e
             })
             .sum();
-        if best.len() == k && distance >= worst {
-            continue;
-        }
-        let hit = Hit {
-            image: image as u32,
-            distance,
-        };
-        // Insert after every hit that is at least as near (earlier images win ties).
-        let at = best
-            .iter()
-            .position(|h| h.distance > distance)
-            .unwrap_or(best.len());
-        if best.len() == k {
-            best.pop();
-        }
-        // Cannot fail: there is room after the pop, and `at <= len`.
-        let _ = best.insert(at.min(best.len()), hit);
-        if best.len() == k {
-            worst = best.last().map_or(f32::INFINITY, |h| h.distance);
-        }
+        best.offer(image, distance);
     }
-    Ok(best)
 }
