@@ -127,7 +127,7 @@ pub(crate) mod code {
 }
 
 /// A little-endian `f32` array inside a checked file, read without alignment assumptions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 pub struct Tensor<'a> {
     /// Length is a multiple of 4 (guaranteed by the constructors).
     bytes: &'a [u8],
@@ -190,6 +190,12 @@ impl<'a> Tensor<'a> {
     }
 }
 
+impl core::fmt::Debug for Tensor<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "Tensor({} values)", self.len())
+    }
+}
+
 /// The tensors of one GCN layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Layer<'a> {
@@ -235,7 +241,7 @@ impl<'a> Layer<'a> {
 /// [`Weights::parse`] checks the whole file once (magic, version, section table, every CRC,
 /// every field, every tensor value finite); after that no accessor can panic, and the encoder
 /// reads the tensors straight from the bytes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct Weights<'a> {
     bytes: &'a [u8],
     config: ModelConfig,
@@ -407,6 +413,16 @@ impl<'a> Weights<'a> {
             .filter_map(|i| Entry::read(self.bytes, i))
             .find(|e| e.tag == tag)
             .and_then(|e| self.bytes.get(e.offset..e.offset.checked_add(e.len)?))
+    }
+}
+
+impl core::fmt::Debug for Weights<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Weights")
+            .field("version", &self.version())
+            .field("len", &self.bytes.len())
+            .field("config", &self.config)
+            .finish_non_exhaustive()
     }
 }
 
