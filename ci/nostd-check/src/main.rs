@@ -41,9 +41,52 @@ fn graph_api() -> f32 {
     sum
 }
 
+fn gcn_api(graph: &Graph<N>) -> f32 {
+    use floor_gcn::{ModelConfig, Scratch, Weights, WeightsRepr, embed};
+    let config = ModelConfig::paper();
+    let Ok(len) = config.tensor_len() else {
+        return -1.0;
+    };
+    let mut tensors = [0.01f32; 11_120];
+    let Some(tensors) = tensors.get_mut(..len) else {
+        return -1.0;
+    };
+    black_box(&mut *tensors);
+    let repr = WeightsRepr::new(config, tensors);
+    let mut file = [0u8; 48 * 1024];
+    let Ok(written) = repr.emit(&mut file) else {
+        return -1.0;
+    };
+    let Ok(weights) = Weights::parse(black_box(&file[..written])) else {
+        return -1.0;
+    };
+    let mut scratch = Scratch::<N>::new();
+    match embed(&weights, graph, &mut scratch) {
+        Ok(e) => e.as_slice().iter().sum::<f32>() + (weights.identity() as f32),
+        Err(_) => -1.0,
+    }
+}
+
+fn db_api(query: &[f32]) -> f32 {
+    // The reader needs no allocator: parse whatever bytes it is given and search them.
+    let bytes = black_box(&[0u8; 64][..]);
+    match floor_db::Map::parse(bytes) {
+        Ok(map) => map.search(query, 3).map_or(-1.0, |hits| hits.len() as f32),
+        Err(_) => 0.0,
+    }
+}
+
 #[unsafe(no_mangle)]
 pub extern "C" fn _start() -> ! {
     black_box(graph_api());
+    let keypoints: [Keypoint; N] =
+        core::array::from_fn(|i| Keypoint::at(13.0 * i as f32, 7.0 * i as f32, black_box(1.0)));
+    let descriptors = [Descriptor([3; 128]); N];
+    if let Ok(graph) = Graph::<N>::from_features(ImageSize::new(808, 608), &keypoints, &descriptors)
+    {
+        let e = gcn_api(&graph);
+        black_box(db_api(&[e; 16]));
+    }
     loop {
         core::hint::spin_loop();
     }

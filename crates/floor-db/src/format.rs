@@ -79,6 +79,7 @@ pub enum Quantization {
 }
 
 impl Quantization {
+    #[cfg_attr(not(feature = "alloc"), allow(dead_code))]
     pub(crate) const fn code(self) -> u8 {
         match self {
             Self::SymmetricI8 => 0,
