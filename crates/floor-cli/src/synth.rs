@@ -207,6 +207,12 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         .enumerate()
         .map(|(i, p)| (i as f64 / args.rate, *p))
         .collect();
+    // The grid spacing actually used: the area split into whole cells.
+    let cells = (
+        (args.area.0 / spacing).round().max(1.0),
+        (args.area.1 / spacing).round().max(1.0),
+    );
+    let used_spacing = [args.area.0 / cells.0, args.area.1 / cells.1];
     let map_dir = args.out.join("map");
     let t0 = Instant::now();
     let bar = progress(args.quiet, map_frames.len(), "map");
@@ -223,12 +229,13 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     let map_secs = t0.elapsed().as_secs_f64();
     let map_bytes = crate::disk_usage(&map_dir)?;
     println!(
-        "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} mm) in {map_secs:.1} s, {:.1} MiB -> {}",
+        "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} x {:.2} mm) in {map_secs:.1} s, {:.1} MiB -> {}",
         map_frames.len(),
         camera.width,
         camera.height,
         camera.meters_per_pixel * 1e3,
-        spacing * 1e3,
+        used_spacing[0] * 1e3,
+        used_spacing[1] * 1e3,
         map_bytes as f64 / (1 << 20) as f64,
         map_dir.display()
     );

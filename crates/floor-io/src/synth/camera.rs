@@ -132,7 +132,6 @@ impl CameraSim {
             cam.width as usize + 2 * margin,
             cam.height as usize + 2 * margin,
         );
-        let [cu, cv] = cam.centre();
         let m = margin as f64;
         let t = floor.texel_size();
         let s = cam.meters_per_pixel;
@@ -168,33 +167,38 @@ impl CameraSim {
         }
         let mut win = vec![0f32; ww * wh];
         floor.read_texels(ix0, iy0, ww, wh, &mut win)?;
-        let _ = (cu, cv);
         let o = [o[0] - ix0 as f64, o[1] - iy0 as f64];
         let n = self.samples(t);
-        let offs: Vec<f64> = (0..n).map(|k| (k as f64 + 0.5) / n as f64 - 0.5).collect();
         let norm = 1.0 / (n * n) as f32;
         let max_x = (ww - 2) as f64;
         let max_y = (wh - 2) as f64;
+        // Sample k of a sample row lies at u = (k + 0.5) / n - 0.5: one step of eu / n each.
+        let step = [eu[0] / n as f64, eu[1] / n as f64];
+        let first = 0.5 / n as f64 - 0.5;
         let mut out = vec![0f32; w * h];
         for v in 0..h {
-            for u in 0..w {
-                let mut acc = 0f32;
-                for &dv in &offs {
-                    let vv = v as f64 + dv;
-                    for &du in &offs {
-                        let uu = u as f64 + du;
-                        let x = (o[0] + uu * eu[0] + vv * ev[0]).clamp(0.0, max_x);
-                        let y = (o[1] + uu * eu[1] + vv * ev[1]).clamp(0.0, max_y);
+            let row = &mut out[v * w..(v + 1) * w];
+            for j in 0..n {
+                let vv = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
+                let bx = o[0] + first * eu[0] + vv * ev[0];
+                let by = o[1] + first * eu[1] + vv * ev[1];
+                for (u, acc) in row.iter_mut().enumerate() {
+                    let mut sum = 0f32;
+                    for i in 0..n {
+                        let k = (u * n + i) as f64;
+                        let x = (bx + k * step[0]).clamp(0.0, max_x);
+                        let y = (by + k * step[1]).clamp(0.0, max_y);
                         let (xi, yi) = (x as usize, y as usize);
                         let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
-                        let i = yi * ww + xi;
-                        let a = win[i] + (win[i + 1] - win[i]) * fx;
-                        let b = win[i + ww] + (win[i + ww + 1] - win[i + ww]) * fx;
-                        acc += a + (b - a) * fy;
+                        let p = yi * ww + xi;
+                        let a = win[p] + (win[p + 1] - win[p]) * fx;
+                        let b = win[p + ww] + (win[p + ww + 1] - win[p + ww]) * fx;
+                        sum += a + (b - a) * fy;
                     }
+                    *acc += sum;
                 }
-                out[v * w + u] = acc * norm;
             }
+            row.iter_mut().for_each(|a| *a *= norm);
         }
         Ok((out, w, h))
     }
