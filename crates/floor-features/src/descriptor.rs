@@ -1,7 +1,8 @@
 //! The 4x4x8 descriptor with trilinear interpolation, normalise - clip at 0.2 - renormalise
 //! and quantisation to `u8` (OpenCV's `calcSIFTDescriptor`).
 
-use crate::fastmath::atan2_deg;
+use crate::fastmath::{atan2_deg, sqrt};
+use alloc::vec::Vec;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
 /// Spatial cells per side (`SIFT_DESCR_WIDTH`).
@@ -32,11 +33,31 @@ pub(crate) struct Site {
     pub(crate) rounded_centre: bool,
 }
 
+/// Reusable row buffers for [`describe`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DescribeScratch {
+    wx: Vec<f32>,
+    rbin: Vec<f32>,
+    cbin: Vec<f32>,
+    obin: Vec<f32>,
+    mag: Vec<f32>,
+}
+
 /// Computes the descriptor of `site` in the `w x h` Gaussian image `img`.
 ///
-/// Unlike OpenCV, which centres the sampling grid on the rounded keypoint position, the grid
-/// is centred on the sub-pixel position (as in Lowe's paper): offsets are `j - frac(x)`.
-pub(crate) fn describe(img: &[f32], w: usize, h: usize, site: Site) -> Descriptor {
+/// Unless `site.rounded_centre`, the grid is centred on the sub-pixel position (as in Lowe's
+/// paper), not on the rounded one as in OpenCV: offsets are `j - frac(x)`.
+///
+/// Each row is done in two passes: a branch-free one over all columns (rotation, bins,
+/// gradient, angle) that vectorises, then the trilinear scatter of the samples inside the
+/// grid.
+pub(crate) fn describe(
+    img: &[f32],
+    w: usize,
+    h: usize,
+    site: Site,
+    scratch: &mut DescribeScratch,
+) -> Descriptor {
     let mut ori = 360.0 - site.angle_deg;
     if (ori - 360.0).abs() < f32::EPSILON {
         ori = 0.0;
@@ -72,45 +93,77 @@ pub(crate) fn describe(img: &[f32], w: usize, h: usize, site: Site) -> Descripto
     let r_hi = (pr + rad).min(h as isize - 2);
     let c_lo = (pc - rad).max(1);
     let c_hi = (pc + rad).min(w as isize - 2);
+    if r_lo > r_hi || c_lo > c_hi {
+        return quantise(&mut [0.0; DESCRIPTOR_LEN]);
+    }
+    let m = (c_hi - c_lo + 1) as usize;
     let inv_hw2 = 1.0 / (hist_width * hist_width);
+    // The Gaussian window is separable: |rotated offset|^2 = (i^2 + j^2) / hist_width^2.
+    let s = scratch;
+    s.wx.clear();
+    s.wx.extend((c_lo..=c_hi).map(|c| {
+        let j = (c - pc) as f32 - fx;
+        libm::expf(j * j * inv_hw2 * exp_scale)
+    }));
+    for v in [&mut s.rbin, &mut s.cbin, &mut s.obin, &mut s.mag] {
+        v.clear();
+        v.resize(m, 0.0);
+    }
+    let j0 = (c_lo - pc) as f32 - fx;
     for r in r_lo..=r_hi {
         let i = (r - pr) as f32 - fy;
-        let row = &img[r as usize * w..(r as usize + 1) * w];
-        let up = &img[(r as usize - 1) * w..r as usize * w];
-        let down = &img[(r as usize + 1) * w..(r as usize + 2) * w];
-        let wy = i * i * inv_hw2;
-        for c in c_lo..=c_hi {
-            let j = (c - pc) as f32 - fx;
-            let c_rot = j * cos_t - i * sin_t;
-            let r_rot = j * sin_t + i * cos_t;
-            let rbin = r_rot + half;
-            let cbin = c_rot + half;
-            if !(rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32) {
+        let wy = libm::expf(i * i * inv_hw2 * exp_scale);
+        let ru = r as usize;
+        let cl = c_lo as usize;
+        let row = &img[ru * w + cl - 1..ru * w + cl + m + 1];
+        let up = &img[(ru - 1) * w + cl..(ru - 1) * w + cl + m];
+        let down = &img[(ru + 1) * w + cl..(ru + 1) * w + cl + m];
+        let (r_base, c_base) = (-i * sin_t + half, i * cos_t + half);
+        for (k, ((((((rb, cb), ob), m2), &wx), &u), &d)) in s
+            .rbin
+            .iter_mut()
+            .zip(s.cbin.iter_mut())
+            .zip(s.obin.iter_mut())
+            .zip(s.mag.iter_mut())
+            .zip(&s.wx)
+            .zip(up)
+            .zip(down)
+            .enumerate()
+        {
+            let j = j0 + k as f32;
+            let cbin = j * cos_t + r_base;
+            let rbin = j * sin_t + c_base;
+            let inside = (rbin > -1.0) & (rbin < D as f32) & (cbin > -1.0) & (cbin < D as f32);
+            let dx = row[k + 2] - row[k];
+            let dy = u - d;
+            let wgt = wy * wx;
+            *rb = rbin;
+            *cb = cbin;
+            *ob = (atan2_deg(dy, dx) - ori) * bins_per_deg;
+            // Weighted magnitude; -1 marks a sample outside the grid.
+            let mag = sqrt(dx * dx + dy * dy) * wgt;
+            *m2 = if inside { mag } else { -1.0 };
+        }
+        for k in 0..m {
+            let mag = s.mag[k];
+            if mag < 0.0 {
                 continue;
             }
-            let cu = c as usize;
-            let dx = row[cu + 1] - row[cu - 1];
-            let dy = up[cu] - down[cu];
-            let weight = libm::expf((wy + j * j * inv_hw2) * exp_scale);
-            let mag = libm::sqrtf(dx * dx + dy * dy) * weight;
-            let obin = (atan2_deg(dy, dx) - ori) * bins_per_deg;
-
-            let r0 = libm::floorf(rbin);
-            let c0 = libm::floorf(cbin);
-            let o0 = libm::floorf(obin);
-            let (rf, cf, of) = (rbin - r0, cbin - c0, obin - o0);
-            let mut o0 = o0 as isize;
+            let (rbin, cbin, obin) = (s.rbin[k], s.cbin[k], s.obin[k]);
+            // rbin, cbin in (-1, D) and obin > -8: truncation of the shifted value is floor
+            // (the shift may round up to D + 1 just below D, hence the clamp).
+            let r0 = ((rbin + 1.0) as i32 - 1).min(D as i32 - 1);
+            let c0 = ((cbin + 1.0) as i32 - 1).min(D as i32 - 1);
+            let o0 = (obin + N as f32) as i32 - N as i32;
+            let (rf, cf, of) = (rbin - r0 as f32, cbin - c0 as f32, obin - o0 as f32);
+            let mut o0 = o0;
             if o0 < 0 {
-                o0 += N as isize;
+                o0 += N as i32;
             }
-            if o0 >= N as isize {
-                o0 -= N as isize;
+            if o0 >= N as i32 {
+                o0 -= N as i32;
             }
-            let (r0, c0, o0) = (
-                (r0 as isize + 1) as usize,
-                (c0 as isize + 1) as usize,
-                o0 as usize,
-            );
+            let (r0, c0, o0) = ((r0 + 1) as usize, (c0 + 1) as usize, o0 as usize);
 
             let v_r1 = mag * rf;
             let v_r0 = mag - v_r1;
@@ -216,6 +269,7 @@ mod tests {
                 scale: 2.0,
                 rounded_centre: false,
             },
+            &mut DescribeScratch::default(),
         );
         // OpenCV angles are clockwise on screen (360 - atan2 with y up): a counter-clockwise
         // quarter turn adds 90 degrees of atan2, so subtracts 90 from the keypoint angle.
@@ -230,6 +284,7 @@ mod tests {
                 scale: 2.0,
                 rounded_centre: false,
             },
+            &mut DescribeScratch::default(),
         );
         let diff: u32 = a.distance_squared(&b);
         assert!(diff < 50, "squared distance {diff}");

@@ -1,12 +1,12 @@
 //! The detector: scale space, extrema, orientations, selection of the strongest, descriptors.
 
-use crate::blur::Kernel;
-use crate::descriptor::{Site, describe};
-use crate::extrema::{Candidate, ExtremaParams, find_extrema};
+use crate::blur::{Kernel, blur};
+use crate::descriptor::{DescribeScratch, Site, describe};
+use crate::extrema::{Candidate, ExtremaParams, ExtremaScratch, find_extrema};
 use crate::image::{ImageView, Pixel};
 use crate::orientation::{ORI_BINS, orientation_histogram, peak_angles};
 use crate::scale_space::{
-    Octave, OctaveScratch, base_kernel, decimate2, layer_kernels, octave_count, upsample2,
+    Octave, OctaveScratch, base_kernel, decimate2, ensure, layer_kernels, octave_count, upsample2,
     upsample2_opencv,
 };
 use crate::{MAX_PIXELS, MAX_SIDE, MIN_SIDE, SiftConfig, SiftError};
@@ -34,10 +34,13 @@ pub struct Sift {
     base_kernel: Kernel,
     layer_kernels: Vec<Kernel>,
     input: Vec<f32>,
+    upsampled: Vec<f32>,
     octaves: Vec<Octave>,
     scratch: OctaveScratch,
     candidates: Vec<Candidate>,
     detected: Vec<Detected>,
+    describe: DescribeScratch,
+    extrema: ExtremaScratch,
 }
 
 impl Sift {
@@ -53,10 +56,13 @@ impl Sift {
             base_kernel: base_kernel(config.sigma, config.upsample),
             layer_kernels: layer_kernels(config.sigma, config.octave_layers),
             input: Vec::new(),
+            upsampled: Vec::new(),
             octaves: Vec::new(),
             scratch: OctaveScratch::default(),
             candidates: Vec::new(),
             detected: Vec::new(),
+            describe: DescribeScratch::default(),
+            extrema: ExtremaScratch::default(),
         })
     }
 
@@ -95,6 +101,7 @@ impl Sift {
                     scale: d.scale,
                     rounded_centre: self.config.opencv_compat,
                 },
+                &mut self.describe,
             )
         }));
         Ok(())
@@ -142,28 +149,30 @@ impl Sift {
         let layers = self.config.octave_layers;
         let (mut w, mut h) = (w, h);
         let s = &mut self.scratch;
-        s.gauss.resize_with(layers + 3, Vec::new);
+        let first_octave = if self.config.upsample { -1 } else { 0 };
         if self.config.upsample {
             if self.config.opencv_compat {
-                upsample2_opencv(&self.input, w, h, s.dog.first_mut_or_push());
+                upsample2_opencv(&self.input, w, h, &mut self.upsampled);
             } else {
-                upsample2(&self.input, w, h, s.dog.first_mut_or_push());
+                upsample2(&self.input, w, h, &mut self.upsampled);
             }
             w *= 2;
             h *= 2;
+        }
+        let initial = if self.config.upsample {
+            &self.upsampled[..w * h]
         } else {
-            let d = s.dog.first_mut_or_push();
-            d.clear();
-            d.extend_from_slice(&self.input);
-        }
-        let first_octave = if self.config.upsample { -1 } else { 0 };
+            &self.input[..w * h]
+        };
+        blur(
+            initial,
+            ensure(&mut s.base, w * h),
+            w,
+            h,
+            &self.base_kernel,
+            &mut s.blur,
+        );
         let n_octaves = octave_count(w, h, first_octave);
-        {
-            let g0 = &mut s.gauss[0];
-            g0.clear();
-            g0.resize(w * h, 0.0);
-            crate::blur::blur(&s.dog[0], g0, w, h, &self.base_kernel, &mut s.blur);
-        }
         self.octaves.resize_with(n_octaves, Octave::default);
         self.candidates.clear();
         let params = ExtremaParams {
@@ -177,13 +186,18 @@ impl Sift {
                 let (pw, ph) = (prev.w, prev.h);
                 w = pw / 2;
                 h = ph / 2;
-                let g0 = &mut s.gauss[0];
-                g0.clear();
-                g0.resize(w * h, 0.0);
-                decimate2(prev.layer(layers), pw, ph, g0);
+                decimate2(prev.layer(layers), pw, ph, ensure(&mut s.base, w * h));
             }
             s.build(w, h, &self.layer_kernels, layers, &mut self.octaves[o]);
-            find_extrema(&s.dog, w, h, o as u8, &params, &mut self.candidates);
+            find_extrema(
+                &s.dog,
+                w,
+                h,
+                o as u8,
+                &params,
+                &mut self.extrema,
+                &mut self.candidates,
+            );
         }
     }
 
@@ -270,17 +284,4 @@ fn order(a: &Keypoint, b: &Keypoint) -> Ordering {
         .then(a.size.total_cmp(&b.size))
         .then(a.angle.total_cmp(&b.angle))
         .then(a.octave.cmp(&b.octave))
-}
-
-trait FirstOrPush {
-    fn first_mut_or_push(&mut self) -> &mut Vec<f32>;
-}
-
-impl FirstOrPush for Vec<Vec<f32>> {
-    fn first_mut_or_push(&mut self) -> &mut Vec<f32> {
-        if self.is_empty() {
-            self.push(Vec::new());
-        }
-        &mut self[0]
-    }
 }

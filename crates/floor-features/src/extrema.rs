@@ -75,28 +75,93 @@ fn is_extremum(v: f32, i: usize, w: usize, prev: &[f32], cur: &[f32], next: &[f3
     }
 }
 
+/// Row buffers of the scan, reused across octaves and frames.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ExtremaScratch {
+    hmax: [Vec<f32>; 3],
+    hmin: [Vec<f32>; 3],
+    mask: Vec<u8>,
+}
+
+/// Maximum and minimum of each horizontal triple of `row` (`out[x]` covers `x-1..=x+1`;
+/// the ends are left alone).
+fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
+    let w = row.len();
+    for (((mx, mn), (&a, &b)), &c) in hmax[1..w - 1]
+        .iter_mut()
+        .zip(&mut hmin[1..w - 1])
+        .zip(row[..w - 2].iter().zip(&row[1..w - 1]))
+        .zip(&row[2..])
+    {
+        *mx = a.max(b).max(c);
+        *mn = a.min(b).min(c);
+    }
+}
+
 /// Scans DoG layers `1..=layers` of one octave (`dog` holds `layers + 2` images of `w x h`)
 /// and appends every refined extremum that passes the contrast and edge tests.
+///
+/// A branch-free pass per row marks the pixels that pass the prefilter and are the maximum
+/// (or minimum) of their 3x3 neighbourhood in their own layer, from horizontal max/min rows
+/// shared by three output rows; only those get the full 26-neighbour test.
 pub(crate) fn find_extrema(
     dog: &[Vec<f32>],
     w: usize,
     h: usize,
     octave: u8,
     params: &ExtremaParams,
+    scratch: &mut ExtremaScratch,
     out: &mut Vec<Candidate>,
 ) {
     if w <= 2 * IMG_BORDER || h <= 2 * IMG_BORDER {
         return;
     }
     let threshold = params.prefilter();
+    for v in scratch.hmax.iter_mut().chain(scratch.hmin.iter_mut()) {
+        v.clear();
+        v.resize(w, 0.0);
+    }
+    scratch.mask.clear();
+    scratch.mask.resize(w, 0);
     for layer in 1..=params.layers {
         let (prev, cur, next) = (&dog[layer - 1], &dog[layer], &dog[layer + 1]);
+        for r in IMG_BORDER - 1..=IMG_BORDER {
+            let (hx, hn) = (&mut scratch.hmax[r % 3], &mut scratch.hmin[r % 3]);
+            row_max_min(&cur[r * w..r * w + w], hx, hn);
+        }
         for r in IMG_BORDER..h - IMG_BORDER {
+            {
+                let k = (r + 1) % 3;
+                let (hx, hn) = (&mut scratch.hmax[k], &mut scratch.hmin[k]);
+                row_max_min(&cur[(r + 1) * w..(r + 2) * w], hx, hn);
+            }
             let row = r * w;
-            for c in IMG_BORDER..w - IMG_BORDER {
+            let [x0, x1, x2] = &scratch.hmax;
+            let [n0, n1, n2] = &scratch.hmin;
+            let his = x0.iter().zip(x1).zip(x2);
+            let los = n0.iter().zip(n1).zip(n2);
+            for ((m, &v), (((&a, &b), &c), ((&d, &e), &f))) in scratch
+                .mask
+                .iter_mut()
+                .zip(&cur[row..row + w])
+                .zip(his.zip(los))
+            {
+                let is_max = (v > threshold) & (v >= a.max(b).max(c));
+                let is_min = (v < -threshold) & (v <= d.min(e).min(f));
+                *m = u8::from(is_max | is_min);
+            }
+            for (c, &hit) in scratch
+                .mask
+                .iter()
+                .enumerate()
+                .take(w - IMG_BORDER)
+                .skip(IMG_BORDER)
+            {
+                if hit == 0 {
+                    continue;
+                }
                 let i = row + c;
-                let v = cur[i];
-                if v.abs() > threshold && is_extremum(v, i, w, prev, cur, next) {
+                if is_extremum(cur[i], i, w, prev, cur, next) {
                     if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
                         out.push(k);
                     }
@@ -292,7 +357,15 @@ mod tests {
             edge_threshold: 10.0,
         };
         let mut out = Vec::new();
-        find_extrema(&dog, w, h, 0, &params, &mut out);
+        find_extrema(
+            &dog,
+            w,
+            h,
+            0,
+            &params,
+            &mut ExtremaScratch::default(),
+            &mut out,
+        );
         assert_eq!(out.len(), 1);
         let k = out[0];
         assert!((k.x - px).abs() < 1e-3 && (k.y - py).abs() < 1e-3, "{k:?}");

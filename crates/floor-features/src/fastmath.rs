@@ -27,9 +27,35 @@ pub(crate) fn atan2_deg(y: f32, x: f32) -> f32 {
     if a >= 360.0 { 0.0 } else { a }
 }
 
+/// `sqrt(x)` for `x >= 0`, within 2 ulp: a bit-trick reciprocal square root refined by
+/// three Newton steps. Plain arithmetic, so it inlines and vectorises; `libm::sqrtf` is an
+/// `sqrtss` in inline assembly, which does neither and stalls AVX code on x86-64.
+#[inline]
+pub(crate) fn sqrt(x: f32) -> f32 {
+    let h = 0.5 * x;
+    let mut y = f32::from_bits(0x5f37_5a86u32.wrapping_sub(x.to_bits() >> 1));
+    y *= 1.5 - h * y * y;
+    y *= 1.5 - h * y * y;
+    y *= 1.5 - h * y * y;
+    x * y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sqrt_is_accurate() {
+        assert_eq!(sqrt(0.0), 0.0);
+        let mut worst = 0.0f64;
+        let mut x = 1e-12f32;
+        while x < 1e12 {
+            let want = f64::from(x).sqrt();
+            worst = worst.max((f64::from(sqrt(x)) - want).abs() / want);
+            x *= 1.013;
+        }
+        assert!(worst < 3e-7, "relative error {worst}");
+    }
 
     #[test]
     fn atan2_deg_matches_libm() {

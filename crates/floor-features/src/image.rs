@@ -114,9 +114,11 @@ impl<'a, P: Pixel> ImageView<'a, P> {
     /// Converts the image to a packed `f32` buffer.
     pub(crate) fn to_f32(self, dst: &mut alloc::vec::Vec<f32>) -> Result<(), SiftError> {
         let w = self.width as usize;
-        dst.clear();
-        dst.resize(w * self.height as usize, 0.0);
-        for (y, out) in dst.chunks_exact_mut(w).enumerate() {
+        let n = w * self.height as usize;
+        if dst.len() < n {
+            dst.resize(n, 0.0);
+        }
+        for (y, out) in dst[..n].chunks_exact_mut(w).enumerate() {
             let start = y * self.stride;
             let src = &self.data[start..start + w];
             if let Some(x) = P::load_row(src, out) {

@@ -1,7 +1,7 @@
 //! Dominant orientations from a 36-bin gradient histogram (OpenCV's `calcOrientationHist`
 //! and the peak search of `findScaleSpaceExtrema`).
 
-use crate::fastmath::atan2_deg;
+use crate::fastmath::{atan2_deg, sqrt};
 
 /// Histogram bins (`SIFT_ORI_HIST_BINS`).
 pub(crate) const ORI_BINS: usize = 36;
@@ -49,7 +49,7 @@ pub(crate) fn orientation_histogram(
             let dx = row[x + 1] - row[x - 1];
             let dy = up[x] - down[x];
             let weight = wy * wt[x + radius - c];
-            let mag = libm::sqrtf(dx * dx + dy * dy);
+            let mag = sqrt(dx * dx + dy * dy);
             let mut bin = libm::rintf(bins_per_deg * atan2_deg(dy, dx)) as usize;
             if bin >= ORI_BINS {
                 bin -= ORI_BINS;

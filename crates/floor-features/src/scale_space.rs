@@ -13,8 +13,7 @@ pub(crate) const INIT_SIGMA: f32 = 0.5;
 /// every value is a multiple of 1/4 and exact in `f32`.
 pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
     let w2 = 2 * w;
-    dst.clear();
-    dst.resize(w2 * 2 * h, 0.0);
+    let dst = ensure(dst, w2 * 2 * h);
     // Horizontal doubling of every source row into the even destination rows.
     for y in 0..h {
         let s = &src[y * w..y * w + w];
@@ -49,8 +48,7 @@ pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
 /// [`SiftConfig::opencv_compat`](crate::SiftConfig::opencv_compat) uses this.
 pub(crate) fn upsample2_opencv(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
     let w2 = 2 * w;
-    dst.clear();
-    dst.resize(w2 * 2 * h, 0.0);
+    let dst = ensure(dst, w2 * 2 * h);
     let row_up = |y: usize, out: &mut [f32]| {
         let s = &src[y * w..y * w + w];
         for (x, pair) in out.chunks_exact_mut(2).enumerate() {
@@ -127,6 +125,15 @@ pub(crate) fn base_kernel(sigma: f32, upsampled: bool) -> Kernel {
     Kernel::gaussian(diff)
 }
 
+/// `v[..n]`, growing `v` if it is shorter (a buffer reused for smaller octaves is not
+/// cleared, so repeated frames of one size never touch the allocator or `memset`).
+pub(crate) fn ensure(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+    &mut v[..n]
+}
+
 /// One octave's stored Gaussian layers `1..=layers` (the ones keypoints are described in).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Octave {
@@ -144,17 +151,19 @@ impl Octave {
     }
 }
 
-/// Scratch images of one octave: all `layers + 3` Gaussians and `layers + 2` DoGs.
+/// Scratch images of one octave: layer 0 (`base`) and the two layers above `layers`
+/// (`top`), and the `layers + 2` DoGs.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct OctaveScratch {
-    pub(crate) gauss: Vec<Vec<f32>>,
+    pub(crate) base: Vec<f32>,
+    pub(crate) top: [Vec<f32>; 2],
     pub(crate) dog: Vec<Vec<f32>>,
     pub(crate) blur: BlurScratch,
 }
 
 impl OctaveScratch {
-    /// Builds the Gaussians `1..layers + 3` from `gauss[0]` (already filled, `w x h`) and the
-    /// DoGs, and copies layers `1..=layers` into `octave`.
+    /// Builds the Gaussians `1..layers + 3` from `base` (already filled, `w x h`) straight
+    /// into `octave` (layers `1..=layers`) and `top`, then the DoGs.
     pub(crate) fn build(
         &mut self,
         w: usize,
@@ -164,29 +173,57 @@ impl OctaveScratch {
         octave: &mut Octave,
     ) {
         let n = w * h;
-        self.gauss.resize_with(layers + 3, Vec::new);
-        self.dog.resize_with(layers + 2, Vec::new);
-        for (i, kernel) in kernels.iter().enumerate() {
-            let (done, rest) = self.gauss.split_at_mut(i + 1);
-            let dst = &mut rest[0];
-            dst.clear();
-            dst.resize(n, 0.0);
-            blur(&done[i][..n], dst, w, h, kernel, &mut self.blur);
-        }
-        for (i, d) in self.dog.iter_mut().enumerate() {
-            d.clear();
-            d.extend(
-                self.gauss[i + 1][..n]
-                    .iter()
-                    .zip(&self.gauss[i][..n])
-                    .map(|(&b, &a)| b - a),
-            );
-        }
         octave.w = w;
         octave.h = h;
-        octave.gauss.clear();
-        for g in &self.gauss[1..=layers] {
-            octave.gauss.extend_from_slice(&g[..n]);
+        ensure(&mut octave.gauss, layers * n);
+        self.dog.resize_with(layers + 2, Vec::new);
+        let (top0, top1) = self.top.split_at_mut(1);
+        let (top0, top1) = (ensure(&mut top0[0], n), ensure(&mut top1[0], n));
+        let stored = &mut octave.gauss[..layers * n];
+        blur(
+            &self.base[..n],
+            &mut stored[..n],
+            w,
+            h,
+            &kernels[0],
+            &mut self.blur,
+        );
+        for l in 1..layers {
+            let (done, rest) = stored.split_at_mut(l * n);
+            blur(
+                &done[(l - 1) * n..],
+                &mut rest[..n],
+                w,
+                h,
+                &kernels[l],
+                &mut self.blur,
+            );
+        }
+        blur(
+            &stored[(layers - 1) * n..],
+            top0,
+            w,
+            h,
+            &kernels[layers],
+            &mut self.blur,
+        );
+        blur(top0, top1, w, h, &kernels[layers + 1], &mut self.blur);
+        let gauss = |i: usize| -> &[f32] {
+            if i == 0 {
+                &self.base[..n]
+            } else if i <= layers {
+                &stored[(i - 1) * n..i * n]
+            } else if i == layers + 1 {
+                top0
+            } else {
+                top1
+            }
+        };
+        for (i, d) in self.dog.iter_mut().enumerate() {
+            let d = ensure(d, n);
+            for ((o, &b), &a) in d.iter_mut().zip(gauss(i + 1)).zip(gauss(i)) {
+                *o = b - a;
+            }
         }
     }
 }
