@@ -43,8 +43,8 @@ impl Default for MatchConfig {
 
 /// Squared L2 distance of two descriptors, exact.
 ///
-/// Written as a plain reduction over `u8` absolute differences squared into `u32`, which the
-/// compiler turns into widening multiply-adds on every SIMD target.
+/// The plain form, a reduction of squared `u8` absolute differences; [`match_descriptors`]
+/// computes the same value as `|q|^2 + |t|^2 - 2 q.t`, which vectorises better in its loop.
 #[inline]
 pub fn distance_squared(a: &Descriptor, b: &Descriptor) -> u32 {
     let (a, b) = (a.as_bytes(), b.as_bytes());
@@ -56,6 +56,30 @@ pub fn distance_squared(a: &Descriptor, b: &Descriptor) -> u32 {
         }
     }
     acc.iter().sum()
+}
+
+/// Sum of squares of a descriptor's bytes.
+fn norm_squared(d: &Descriptor) -> u32 {
+    d.as_bytes()
+        .iter()
+        .map(|&x| u32::from(x) * u32::from(x))
+        .sum()
+}
+
+/// Dot product of a descriptor widened to `i16` with a `u8` descriptor.
+///
+/// Kept out of line on purpose: compiled on its own, the reduction becomes 16-bit widening
+/// multiply-adds (`pmaddwd` on x86, `smlal` on Arm), three vector operations per 16 bytes;
+/// inlined into the matching loop, the compiler widened to 32 bits instead and ran half as
+/// fast (measured with `benches/cpu_time.rs`).
+#[inline(never)]
+fn dot(q: &[i16; DESCRIPTOR_LEN], t: &[u8; DESCRIPTOR_LEN]) -> u32 {
+    // Every product is non-negative and the sum is at most 128 * 255^2 < 2^31.
+    q.iter()
+        .zip(t)
+        .map(|(&a, &b)| i32::from(a) * i32::from(b))
+        .sum::<i32>()
+        .unsigned_abs()
 }
 
 // 128 * 255^2 fits a u32 with room to spare.
@@ -92,13 +116,21 @@ pub fn match_descriptors<const N: usize>(
     if query.is_empty() || train.is_empty() {
         return Ok(out);
     }
+    // |q - t|^2 = |q|^2 + |t|^2 - 2 q.t, exact in integers (and never negative).
+    let mut train_norms = [0u32; N];
+    for (t, n) in train.iter().zip(train_norms.iter_mut()) {
+        *n = norm_squared(t);
+    }
     // Per query: best train and the best and second-best distances. Per train: best query.
     let mut row_best = [(u32::MAX, u32::MAX, 0u32); N];
     let mut col_best = [(u32::MAX, 0u32); N];
     for (qi, (q, row)) in query.iter().zip(row_best.iter_mut()).enumerate() {
+        let wide: [i16; DESCRIPTOR_LEN] = core::array::from_fn(|i| i16::from(q.0[i]));
+        let qn = norm_squared(q);
         let (mut d1, mut d2, mut best) = (u32::MAX, u32::MAX, 0u32);
-        for (ti, (t, col)) in train.iter().zip(col_best.iter_mut()).enumerate() {
-            let d = distance_squared(q, t);
+        let trains = train.iter().zip(&train_norms).zip(col_best.iter_mut());
+        for (ti, ((t, &tn), col)) in trains.enumerate() {
+            let d = (qn + tn) - 2 * dot(&wide, t.as_bytes());
             if d < d1 {
                 d2 = d1;
                 d1 = d;
@@ -198,6 +230,21 @@ mod tests {
             });
         }
         out
+    }
+
+    #[test]
+    fn dot_form_is_exact() {
+        let mut rng = Pcg64::seed_from_u64(4);
+        let mut ds = random_descriptors(&mut rng, 30);
+        ds.push(Descriptor([255; DESCRIPTOR_LEN]));
+        ds.push(Descriptor::ZERO);
+        for a in &ds {
+            let wide: [i16; DESCRIPTOR_LEN] = core::array::from_fn(|i| i16::from(a.0[i]));
+            for b in &ds {
+                let via_dot = norm_squared(a) + norm_squared(b) - 2 * dot(&wide, b.as_bytes());
+                assert_eq!(via_dot, a.distance_squared(b));
+            }
+        }
     }
 
     #[test]

@@ -18,8 +18,9 @@ pub struct RansacConfig {
     pub confidence: f64,
     /// Upper bound on the number of samples drawn (degenerate ones count too).
     pub max_iterations: u32,
-    /// A model with fewer inliers than this is `failed`. Values below the estimator's sample
-    /// size plus one are raised to it: a minimal sample fits itself.
+    /// A model with fewer inliers than this is `failed`, counting inliers at the same query
+    /// position (closer than `threshold_px`) once. Values below the estimator's sample size
+    /// plus one are raised to it: a minimal sample fits itself.
     pub min_inliers: usize,
     /// Rounds of local optimisation (refit on inliers, re-score) after each new best model.
     pub lo_rounds: u32,
@@ -205,7 +206,52 @@ pub fn ransac<E: Estimator, R: RngCore>(
             required,
         });
     }
+    // Repeated keypoints (SIFT emits one per dominant orientation) support a model no more
+    // than one of them does: count inliers at distinct query positions.
+    let distinct = distinct_inliers(&model, pairs, t2, required, config.threshold_px);
+    if distinct < required.min(MAX_DISTINCT_CHECK) {
+        return Err(PoseError::NoConsensus {
+            inliers: distinct,
+            required,
+        });
+    }
     Ok(summarise(model, pairs, t2, iterations))
+}
+
+/// How many distinct inlier positions [`ransac`] looks for at most (its buffer size); a
+/// minimum inlier count above this is checked for distinctness up to this many.
+pub const MAX_DISTINCT_CHECK: usize = 64;
+
+/// Inliers whose query points lie more than `separation` pixels from every other counted
+/// one, counting up to `min(target, MAX_DISTINCT_CHECK)`.
+fn distinct_inliers<M: Transform2>(
+    model: &M,
+    pairs: &[Correspondence],
+    t2: f64,
+    target: usize,
+    separation: f64,
+) -> usize {
+    let target = target.min(MAX_DISTINCT_CHECK);
+    let s2 = separation * separation;
+    let mut kept = [[0.0f64; 2]; MAX_DISTINCT_CHECK];
+    let mut n = 0usize;
+    for p in pairs {
+        if n >= target {
+            break;
+        }
+        if model.residual_squared(p) >= t2 {
+            continue;
+        }
+        let far = kept[..n].iter().all(|k| {
+            let (dx, dy) = (k[0] - p.src[0], k[1] - p.src[1]);
+            dx * dx + dy * dy > s2
+        });
+        if far {
+            kept[n] = p.src;
+            n += 1;
+        }
+    }
+    n
 }
 
 fn local_optimise<E: Estimator>(

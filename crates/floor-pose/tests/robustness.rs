@@ -177,6 +177,49 @@ fn degenerate_inputs_fail() {
 }
 
 #[test]
+fn repeated_keypoints_do_not_make_a_consensus() {
+    // 40 copies of one pair and 5 other pairs, all consistent with a rigid motion: the model
+    // has 45 inliers but only 6 distinct positions, fewer than the 8 required.
+    let truth = Rigid {
+        angle: 0.4,
+        t: [3.0, 4.0],
+    };
+    let mut pairs =
+        vec![Correspondence::new([100.0, 100.0], truth.apply([100.0, 100.0]).unwrap()); 40];
+    for i in 0..5 {
+        let s = [200.0 + 90.0 * f64::from(i), 50.0 + 70.0 * f64::from(i % 2)];
+        pairs.push(Correspondence::new(s, truth.apply(s).unwrap()));
+    }
+    let e = ransac(
+        &RigidEstimator,
+        &pairs,
+        &RansacConfig::default(),
+        &mut rng(5),
+    )
+    .err();
+    assert_eq!(
+        e,
+        Some(PoseError::NoConsensus {
+            inliers: 6,
+            required: 8
+        })
+    );
+    // Three more distinct pairs reach the minimum.
+    for i in 0..3 {
+        let s = [300.0 + 50.0 * f64::from(i), 400.0];
+        pairs.push(Correspondence::new(s, truth.apply(s).unwrap()));
+    }
+    let fit = ransac(
+        &RigidEstimator,
+        &pairs,
+        &RansacConfig::default(),
+        &mut rng(5),
+    )
+    .unwrap();
+    assert_eq!(fit.inliers, 48);
+}
+
+#[test]
 fn same_seed_same_result() {
     let mut g = rng(8);
     let truth = Rigid {
