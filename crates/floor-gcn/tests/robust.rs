@@ -117,8 +117,57 @@ fn arbitrary_case() -> impl Strategy<Value = Case> {
         )
 }
 
+/// Recomputes every CRC that the (possibly damaged) table lets us find, so that the parser
+/// gets past its CRC checks and has to judge the fields themselves (what a fuzzer sees under
+/// `cfg(fuzzing)`).
+fn reseal(file: &mut [u8]) {
+    use crc::{CRC_32_ISCSI, Crc};
+    const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+    let Some(count) = file.get(8..12) else { return };
+    let count = (u32::from_le_bytes(count.try_into().unwrap()) as usize).min(32);
+    if file.len() < 16 + 16 * count {
+        return;
+    }
+    for i in 0..count {
+        let e = 16 + 16 * i;
+        let off = u32::from_le_bytes(file[e + 4..e + 8].try_into().unwrap()) as usize;
+        let len = u32::from_le_bytes(file[e + 8..e + 12].try_into().unwrap()) as usize;
+        if let Some(body) = off.checked_add(len).and_then(|end| file.get(off..end)) {
+            let crc = CRC32C.checksum(body);
+            file[e + 12..e + 16].copy_from_slice(&crc.to_le_bytes());
+        }
+    }
+    let mut digest = CRC32C.digest();
+    digest.update(&file[..12]);
+    digest.update(&file[16..16 + 16 * count]);
+    let crc = digest.finalize();
+    file[12..16].copy_from_slice(&crc.to_le_bytes());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn damaged_but_resealed_files_never_panic(
+        edits in prop::collection::vec((0usize..2000, any::<u8>()), 1..6),
+        seed in any::<u64>(),
+    ) {
+        let c = config(&[128, 3, 2], EdgeWeight::Knn { k: 3, sigma: 0.2 }, Pooling::Attention, Output::Softmax);
+        let mut bytes = file(c, &tensors(&c, &mut rng(seed)));
+        for (at, value) in edits {
+            let at = at % bytes.len();
+            bytes[at] = value;
+        }
+        reseal(&mut bytes);
+        if let Ok(w) = Weights::parse(&bytes) {
+            let g = graph::<16>(&mut rng(seed), 12);
+            match embed(&w, &g, &mut Scratch::<16, 8>::new()) {
+                Ok(e) => prop_assert!(e.as_slice().iter().all(|v| v.is_finite())),
+                Err(Error::NonFinite | Error::LayerTooWide { .. }) => {}
+                Err(other) => prop_assert!(false, "unexpected error {other}"),
+            }
+        }
+    }
 
     #[test]
     fn never_panics((points, desc, config, seed, magnitude) in arbitrary_case()) {
