@@ -1,0 +1,241 @@
+//! The pose stage shared by every localizer: match the frame against each retrieved map
+//! image, fit a transform robustly, fuse the candidates.
+
+use floor_db::Map;
+use floor_graph::{Descriptor, Graph, Keypoint};
+use floor_pose::{
+    Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator, MatchConfig, Pose2,
+    RansacConfig, RigidEstimator, SimilarityEstimator, candidate, fit_neighbour, fuse,
+};
+use heapless::Vec as HVec;
+use rand_core::RngCore;
+
+use crate::LocalizeError;
+
+/// Most map images one frame is matched against.
+pub const MAX_NEIGHBOURS: usize = floor_db::MAX_K;
+
+/// The transform fitted between the frame and each neighbour.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EstimatorKind {
+    /// Rotation and translation (3 DoF): a downward camera at a fixed height.
+    #[default]
+    Rigid,
+    /// Rotation, translation and scale (4 DoF), as OpenCV's `estimateAffinePartial2D`.
+    Similarity,
+    /// A full homography (8 DoF), the paper's choice.
+    Homography,
+}
+
+/// Localizer parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config {
+    /// Map images retrieved and matched (the paper's neighbours), `1..=MAX_NEIGHBOURS`.
+    pub k: usize,
+    /// The transform fitted per neighbour.
+    pub estimator: EstimatorKind,
+    /// Descriptor matching.
+    pub matching: MatchConfig,
+    /// RANSAC.
+    pub ransac: RansacConfig,
+    /// Fusion, including the position mode (projected, or the paper's neighbour positions).
+    pub fusion: FusionConfig,
+}
+
+impl Default for Config {
+    /// `k = 3` (the paper's best), rigid fits and the defaults of floor-pose.
+    fn default() -> Self {
+        Self {
+            k: 3,
+            estimator: EstimatorKind::Rigid,
+            matching: MatchConfig::default(),
+            ransac: RansacConfig::default(),
+            fusion: FusionConfig::default(),
+        }
+    }
+}
+
+/// Whether a fix is usable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// The pose is the fused estimate.
+    Ok,
+    /// No neighbour gave a trustworthy fit, or fusion found no cluster; the pose is not set.
+    Failed,
+}
+
+/// One frame's answer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fix {
+    /// `Ok` or `Failed`.
+    pub status: Status,
+    /// Pose of `base_link` in the map frame (the camera pose composed with the inverse of
+    /// the camera mount); zero when failed.
+    pub pose: Pose2,
+    /// Pose of the camera (image centre, `+u` direction) in the map frame.
+    pub camera_pose: Pose2,
+    /// Covariance of the camera pose `(x, y, yaw)`, square metres and radians.
+    pub covariance: [[f64; 3]; 3],
+    /// Inliers summed over the neighbours that form the answer.
+    pub inliers: usize,
+    /// Neighbours whose candidates form the answer.
+    pub used: usize,
+    /// The retrieved map images, best first.
+    pub neighbours: HVec<u32, MAX_NEIGHBOURS>,
+}
+
+impl Fix {
+    fn failed(neighbours: HVec<u32, MAX_NEIGHBOURS>) -> Self {
+        let zero = Pose2::new(0.0, 0.0, 0.0);
+        Self {
+            status: Status::Failed,
+            pose: zero,
+            camera_pose: zero,
+            covariance: [[0.0; 3]; 3],
+            inliers: 0,
+            used: 0,
+            neighbours,
+        }
+    }
+}
+
+/// Working memory of a localizer for graphs of `N` nodes: the encoder's scratch and one map
+/// image's keypoints decoded for matching. About 170 KiB at `N = 256`; keep it in a
+/// `static` or on the heap rather than on a small stack.
+pub struct Scratch<const N: usize> {
+    pub(crate) gcn: floor_gcn::Scratch<N>,
+    keypoints: [Keypoint; N],
+    descriptors: [Descriptor; N],
+}
+
+impl<const N: usize> Scratch<N> {
+    /// Fresh scratch.
+    pub fn new() -> Self {
+        Self {
+            gcn: floor_gcn::Scratch::new(),
+            keypoints: [Keypoint::default(); N],
+            descriptors: [Descriptor::ZERO; N],
+        }
+    }
+}
+
+impl<const N: usize> Default for Scratch<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Checks what every localizer checks before it touches a frame.
+pub(crate) fn check_frame<const N: usize>(
+    map: &Map<'_>,
+    graph: &Graph<N>,
+    k: usize,
+) -> Result<(), LocalizeError> {
+    if map.is_empty() {
+        return Err(LocalizeError::EmptyMap);
+    }
+    if k == 0 || k > MAX_NEIGHBOURS {
+        return Err(LocalizeError::BadK { k });
+    }
+    let camera = map.camera();
+    let image = graph.image();
+    if (image.width, image.height) != (camera.width, camera.height) {
+        return Err(LocalizeError::CameraMismatch {
+            frame: (image.width, image.height),
+            map: (camera.width, camera.height),
+        });
+    }
+    Ok(())
+}
+
+/// The map's camera and mount in floor-pose's types.
+pub(crate) fn map_camera(map: &Map<'_>) -> Result<(Camera, Pose2), LocalizeError> {
+    let c = map.camera();
+    let camera = Camera::new(c.width, c.height, c.metres_per_pixel).map_err(LocalizeError::Pose)?;
+    Ok((camera, Pose2::new(c.mount[0], c.mount[1], c.mount[2])))
+}
+
+/// Matches `graph` against each of `neighbours` and fuses the candidates.
+pub(crate) fn locate_from_neighbours<const N: usize, R: RngCore>(
+    map: &Map<'_>,
+    graph: &Graph<N>,
+    neighbours: HVec<u32, MAX_NEIGHBOURS>,
+    config: &Config,
+    scratch: &mut Scratch<N>,
+    rng: &mut R,
+) -> Result<Fix, LocalizeError> {
+    let (camera, mount) = map_camera(map)?;
+    let query =
+        Features::new(graph.keypoints(), graph.descriptors()).map_err(LocalizeError::Pose)?;
+    let mut candidates: HVec<Candidate, MAX_NEIGHBOURS> = HVec::new();
+    for &image in &neighbours {
+        let index = image as usize;
+        let (Some(stored), Some(p)) = (map.keypoints(index), map.pose(index)) else {
+            continue;
+        };
+        let n = stored.len().min(N);
+        for j in 0..n {
+            if let (Some([x, y]), Some(d)) = (stored.position(j), stored.descriptor(j)) {
+                scratch.keypoints[j] = Keypoint::at(x, y, 0.0);
+                scratch.descriptors[j] = Descriptor(*d);
+            }
+        }
+        let neighbour = Features::new(&scratch.keypoints[..n], &scratch.descriptors[..n])
+            .map_err(LocalizeError::Pose)?;
+        let pose = Pose2::new(p[0], p[1], p[2]);
+        let found = match config.estimator {
+            EstimatorKind::Rigid => {
+                fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, config, rng)
+                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+            }
+            EstimatorKind::Similarity => {
+                let estimator = SimilarityEstimator::new(0.9, 1.1).map_err(LocalizeError::Pose)?;
+                fit_candidate::<_, _, N>(&estimator, &query, &neighbour, config, rng)
+                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+            }
+            EstimatorKind::Homography => {
+                fit_candidate::<_, _, N>(&HomographyEstimator, &query, &neighbour, config, rng)
+                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+            }
+        };
+        match found {
+            // Capacity is MAX_NEIGHBOURS, the same as `neighbours`.
+            Ok(c) => {
+                let _ = candidates.push(c);
+            }
+            Err(e) if e.kind() == ErrorKind::Failed => {}
+            Err(e) => return Err(LocalizeError::Pose(e)),
+        }
+    }
+    match fuse::<MAX_NEIGHBOURS>(&candidates, &config.fusion) {
+        Ok(estimate) => Ok(Fix {
+            status: Status::Ok,
+            pose: estimate.pose.compose(&mount.inverse()),
+            camera_pose: estimate.pose,
+            covariance: estimate.covariance,
+            inliers: estimate.inliers,
+            used: estimate.cluster_size,
+            neighbours,
+        }),
+        Err(e) if e.kind() == ErrorKind::Failed => Ok(Fix::failed(neighbours)),
+        Err(e) => Err(LocalizeError::Pose(e)),
+    }
+}
+
+fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
+    estimator: &E,
+    query: &Features<'_>,
+    neighbour: &Features<'_>,
+    config: &Config,
+    rng: &mut R,
+) -> Result<floor_pose::Fit<E::Model>, floor_pose::PoseError> {
+    fit_neighbour::<E, R, N>(
+        estimator,
+        query,
+        neighbour,
+        &config.matching,
+        &config.ransac,
+        rng,
+    )
+}
