@@ -59,51 +59,86 @@ pub(crate) struct BlurScratch {
     row: Vec<f32>,
 }
 
+/// Lanes accumulated in registers per step of the inner loops (two AVX registers).
+const LANES: usize = 16;
+
+/// Largest kernel radius (`sigma <= 16` gives at most 64).
+const MAX_RADIUS: usize = 64;
+
+/// `out[x] = k[0] * c[x] + sum_t k[t] * (a_t[x] + b_t[x])` over whole rows, with the rows
+/// `pairs[t - 1] = (a_t, b_t)`, all at least `out.len()` long. The sums stay in registers
+/// per block of [`LANES`] columns.
+#[inline(always)]
+fn symmetric_sum(out: &mut [f32], centre: &[f32], k: &[f32], pairs: &[(&[f32], &[f32])]) {
+    let w = out.len();
+    let blocks = w / LANES;
+    for b in 0..blocks {
+        let x = b * LANES;
+        let mut acc = [0.0f32; LANES];
+        for (a, &c) in acc.iter_mut().zip(&centre[x..x + LANES]) {
+            *a = k[0] * c;
+        }
+        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
+            for ((a, &p), &q) in acc.iter_mut().zip(&ra[x..x + LANES]).zip(&rb[x..x + LANES]) {
+                *a += kt * (p + q);
+            }
+        }
+        out[x..x + LANES].copy_from_slice(&acc);
+    }
+    for x in blocks * LANES..w {
+        let mut acc = k[0] * centre[x];
+        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
+            acc += kt * (ra[x] + rb[x]);
+        }
+        out[x] = acc;
+    }
+}
+
 /// Blurs the packed `w x h` image `src` into `dst` (same size) with `kernel` in both
 /// directions. Each output row is the vertical pass into a padded row, then the horizontal
-/// pass; both inner loops run over whole rows and vectorise.
+/// pass. If `dog` is given, it receives `dst - src` row by row while both are in cache.
 pub(crate) fn blur(
     src: &[f32],
     dst: &mut [f32],
+    dog: Option<&mut [f32]>,
     w: usize,
     h: usize,
     kernel: &Kernel,
     scratch: &mut BlurScratch,
 ) {
-    let r = kernel.radius();
-    let k = &kernel.half;
-    scratch.row.clear();
-    scratch.row.resize(w + 2 * r, 0.0);
-    let row = &mut scratch.row;
+    let r = kernel.radius().min(MAX_RADIUS);
+    let k = &kernel.half[..=r];
+    if scratch.row.len() < w + 2 * r {
+        scratch.row.resize(w + 2 * r, 0.0);
+    }
+    let row = &mut scratch.row[..w + 2 * r];
+    let mut dog = dog;
+    let empty: &[f32] = &[];
+    let mut vpairs = [(empty, empty); MAX_RADIUS];
     for (y, out) in dst.chunks_exact_mut(w).take(h).enumerate() {
-        {
-            let mid = &mut row[r..r + w];
-            let centre = &src[y * w..y * w + w];
-            for (m, &s) in mid.iter_mut().zip(centre) {
-                *m = k[0] * s;
-            }
-            for (t, &kt) in k.iter().enumerate().skip(1) {
-                let ya = reflect101(y as isize - t as isize, h);
-                let yb = reflect101((y + t) as isize, h);
-                let a = &src[ya * w..ya * w + w];
-                let b = &src[yb * w..yb * w + w];
-                for ((m, &a), &b) in mid.iter_mut().zip(a).zip(b) {
-                    *m += kt * (a + b);
-                }
-            }
+        let centre = &src[y * w..y * w + w];
+        for (t, p) in vpairs.iter_mut().enumerate().take(r) {
+            let ya = reflect101(y as isize - (t + 1) as isize, h);
+            let yb = reflect101((y + t + 1) as isize, h);
+            *p = (&src[ya * w..ya * w + w], &src[yb * w..yb * w + w]);
         }
+        symmetric_sum(&mut row[r..r + w], centre, k, &vpairs[..r]);
         for t in 1..=r {
             row[r - t] = row[r + reflect101(-(t as isize), w)];
             row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
         }
-        for (o, &s) in out.iter_mut().zip(&row[r..r + w]) {
-            *o = k[0] * s;
+        let row: &[f32] = row;
+        let mut hpairs = [(empty, empty); MAX_RADIUS];
+        for (t, p) in hpairs.iter_mut().enumerate().take(r) {
+            *p = (
+                &row[r - t - 1..r - t - 1 + w],
+                &row[r + t + 1..r + t + 1 + w],
+            );
         }
-        for (t, &kt) in k.iter().enumerate().skip(1) {
-            let a = &row[r - t..r - t + w];
-            let b = &row[r + t..r + t + w];
-            for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
-                *o += kt * (a + b);
+        symmetric_sum(out, &row[r..r + w], k, &hpairs[..r]);
+        if let Some(d) = dog.as_deref_mut() {
+            for ((d, &o), &s) in d[y * w..y * w + w].iter_mut().zip(out.iter()).zip(centre) {
+                *d = o - s;
             }
         }
     }
@@ -141,7 +176,15 @@ mod tests {
         let src: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 251) as f32).collect();
         let kernel = Kernel::gaussian(1.9);
         let mut dst = vec![0.0; w * h];
-        blur(&src, &mut dst, w, h, &kernel, &mut BlurScratch::default());
+        blur(
+            &src,
+            &mut dst,
+            None,
+            w,
+            h,
+            &kernel,
+            &mut BlurScratch::default(),
+        );
         let r = kernel.radius() as isize;
         let wt = |d: isize| kernel.half[d.unsigned_abs()];
         for y in 0..h {

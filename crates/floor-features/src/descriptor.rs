@@ -37,6 +37,7 @@ pub(crate) struct Site {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct DescribeScratch {
     wx: Vec<f32>,
+    jx: Vec<f32>,
     rbin: Vec<f32>,
     cbin: Vec<f32>,
     obin: Vec<f32>,
@@ -105,11 +106,12 @@ pub(crate) fn describe(
         let j = (c - pc) as f32 - fx;
         libm::expf(j * j * inv_hw2 * exp_scale)
     }));
+    s.jx.clear();
+    s.jx.extend((c_lo..=c_hi).map(|c| (c - pc) as f32 - fx));
     for v in [&mut s.rbin, &mut s.cbin, &mut s.obin, &mut s.mag] {
         v.clear();
         v.resize(m, 0.0);
     }
-    let j0 = (c_lo - pc) as f32 - fx;
     for r in r_lo..=r_hi {
         let i = (r - pr) as f32 - fy;
         let wy = libm::expf(i * i * inv_hw2 * exp_scale);
@@ -119,7 +121,7 @@ pub(crate) fn describe(
         let up = &img[(ru - 1) * w + cl..(ru - 1) * w + cl + m];
         let down = &img[(ru + 1) * w + cl..(ru + 1) * w + cl + m];
         let (r_base, c_base) = (-i * sin_t + half, i * cos_t + half);
-        for (k, ((((((rb, cb), ob), m2), &wx), &u), &d)) in s
+        for (((((((rb, cb), ob), m2), &wx), &u), &d), (&j, (&left, &right))) in s
             .rbin
             .iter_mut()
             .zip(s.cbin.iter_mut())
@@ -128,13 +130,12 @@ pub(crate) fn describe(
             .zip(&s.wx)
             .zip(up)
             .zip(down)
-            .enumerate()
+            .zip(s.jx.iter().zip(row.iter().zip(&row[2..])))
         {
-            let j = j0 + k as f32;
             let cbin = j * cos_t + r_base;
             let rbin = j * sin_t + c_base;
             let inside = (rbin > -1.0) & (rbin < D as f32) & (cbin > -1.0) & (cbin < D as f32);
-            let dx = row[k + 2] - row[k];
+            let dx = right - left;
             let dy = u - d;
             let wgt = wy * wx;
             *rb = rbin;

@@ -167,6 +167,7 @@ impl Sift {
         blur(
             initial,
             ensure(&mut s.base, w * h),
+            None,
             w,
             h,
             &self.base_kernel,

@@ -179,52 +179,26 @@ impl OctaveScratch {
         self.dog.resize_with(layers + 2, Vec::new);
         let (top0, top1) = self.top.split_at_mut(1);
         let (top0, top1) = (ensure(&mut top0[0], n), ensure(&mut top1[0], n));
+        let mut dogs = self.dog.iter_mut().map(|d| ensure(d, n));
         let stored = &mut octave.gauss[..layers * n];
+        let bs = &mut self.blur;
         blur(
             &self.base[..n],
             &mut stored[..n],
+            dogs.next(),
             w,
             h,
             &kernels[0],
-            &mut self.blur,
+            bs,
         );
         for l in 1..layers {
             let (done, rest) = stored.split_at_mut(l * n);
-            blur(
-                &done[(l - 1) * n..],
-                &mut rest[..n],
-                w,
-                h,
-                &kernels[l],
-                &mut self.blur,
-            );
+            let src = &done[(l - 1) * n..];
+            blur(src, &mut rest[..n], dogs.next(), w, h, &kernels[l], bs);
         }
-        blur(
-            &stored[(layers - 1) * n..],
-            top0,
-            w,
-            h,
-            &kernels[layers],
-            &mut self.blur,
-        );
-        blur(top0, top1, w, h, &kernels[layers + 1], &mut self.blur);
-        let gauss = |i: usize| -> &[f32] {
-            if i == 0 {
-                &self.base[..n]
-            } else if i <= layers {
-                &stored[(i - 1) * n..i * n]
-            } else if i == layers + 1 {
-                top0
-            } else {
-                top1
-            }
-        };
-        for (i, d) in self.dog.iter_mut().enumerate() {
-            let d = ensure(d, n);
-            for ((o, &b), &a) in d.iter_mut().zip(gauss(i + 1)).zip(gauss(i)) {
-                *o = b - a;
-            }
-        }
+        let last = &stored[(layers - 1) * n..];
+        blur(last, top0, dogs.next(), w, h, &kernels[layers], bs);
+        blur(top0, top1, dogs.next(), w, h, &kernels[layers + 1], bs);
     }
 }
 
