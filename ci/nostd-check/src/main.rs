@@ -67,6 +67,60 @@ fn gcn_api(graph: &Graph<N>) -> f32 {
     }
 }
 
+/// A tiny xorshift generator: the localizer takes any `rand_core` RNG.
+struct XorShift(u64);
+
+impl rand_core::RngCore for XorShift {
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+    fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        rand_core::impls::fill_bytes_via_next(self, dst)
+    }
+}
+
+fn localize_api(weights_file: &[u8], graph: &Graph<N>) -> f32 {
+    use floor_localize::{BaselineLocalizer, Config, Localizer, Scratch};
+    let (Ok(weights), Ok(map)) = (
+        floor_gcn::Weights::parse(weights_file),
+        floor_db::Map::parse(black_box(&[0u8; 64][..])),
+    ) else {
+        return 0.0;
+    };
+    let mut scratch = Scratch::<N>::new();
+    let mut rng = XorShift(black_box(7));
+    let mut total = 0.0;
+    if let Ok(localizer) = Localizer::new(weights, map, Config::default()) {
+        if let Ok(fix) = localizer.locate(graph, &mut scratch, &mut rng) {
+            total += fix.pose.x as f32;
+        }
+    }
+    if let Ok(baseline) = BaselineLocalizer::new(map, Config::default()) {
+        if let Ok(fix) = baseline.locate(graph, &mut scratch, &mut rng) {
+            total += fix.pose.y as f32;
+        }
+    }
+    total
+}
+
+fn pose_api() -> f32 {
+    use floor_pose::{Correspondence, RansacConfig, RigidEstimator, circular_median, ransac};
+    let pairs: [Correspondence; 8] = core::array::from_fn(|i| {
+        let f = black_box(i as f64);
+        Correspondence::new([f, 2.0 * f + 1.0], [f + 3.0, 2.0 * f - 1.0])
+    });
+    let mut rng = XorShift(black_box(3));
+    let fit = ransac(&RigidEstimator, &pairs, &RansacConfig::default(), &mut rng);
+    let yaw = circular_median(black_box(&[0.1, -3.1, 3.1])).unwrap_or(0.0);
+    fit.map_or(0.0, |f| f.inliers as f32) + yaw as f32
+}
+
 fn db_api(query: &[f32]) -> f32 {
     // The reader needs no allocator: parse whatever bytes it is given and search them.
     let bytes = black_box(&[0u8; 64][..]);
@@ -86,7 +140,10 @@ pub extern "C" fn _start() -> ! {
     {
         let e = gcn_api(&graph);
         black_box(db_api(&[e; 16]));
+        black_box(localize_api(black_box(&[0u8; 16]), &graph));
     }
+    black_box(pose_api());
+    {}
     loop {
         core::hint::spin_loop();
     }
