@@ -7,8 +7,9 @@
 use std::hint::black_box;
 
 use floor_pose::{
-    Estimator, Features, FusionConfig, HomographyEstimator, MatchConfig, RansacConfig,
-    RigidEstimator, SimilarityEstimator, fit_neighbour, fuse, match_descriptors,
+    Correspondence, Estimator, Features, FusionConfig, HomographyEstimator, MatchConfig,
+    RansacConfig, RigidEstimator, SimilarityEstimator, correspondences, fit_neighbour, fuse,
+    match_descriptors, ransac,
 };
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
@@ -54,6 +55,11 @@ fn neighbour<E: Estimator>(name: &str, estimator: &E) {
     let n = Features::new(&nk, &nd).unwrap();
     let mut rng = Pcg64::seed_from_u64(1);
     let cfg = RansacConfig::default();
+    let matches = match_descriptors::<256>(&qd, &nd, &MatchConfig::default()).unwrap();
+    let pairs: heapless::Vec<Correspondence, 256> = correspondences(&qk, &nk, &matches).unwrap();
+    median_cpu_ns(&format!("ransac_only_{name}"), || {
+        black_box(ransac(estimator, black_box(&pairs), &cfg, &mut rng).ok());
+    });
     median_cpu_ns(&format!("match_and_ransac_{name}"), || {
         black_box(
             fit_neighbour::<_, _, 256>(

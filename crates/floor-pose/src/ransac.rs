@@ -94,7 +94,47 @@ impl Score {
     }
 }
 
+/// A model's transfer error evaluated through its 3x3 matrix, computed once: no
+/// trigonometry per point, and a division only for projective models. Agrees with
+/// [`Transform2::residual_squared`] up to rounding.
+#[derive(Clone, Copy, Debug)]
+struct Residuals {
+    m: [[f64; 3]; 3],
+    projective: bool,
+}
+
+impl Residuals {
+    fn new<M: Transform2>(model: &M) -> Self {
+        let m = model.matrix();
+        let projective = m[2] != [0.0, 0.0, 1.0];
+        Self { m, projective }
+    }
+
+    #[inline]
+    fn residual_squared(&self, p: &Correspondence) -> f64 {
+        let m = &self.m;
+        let [x, y] = p.src;
+        let (mut u, mut v) = (
+            m[0][0] * x + m[0][1] * y + m[0][2],
+            m[1][0] * x + m[1][1] * y + m[1][2],
+        );
+        if self.projective {
+            let w = m[2][0] * x + m[2][1] * y + m[2][2];
+            let in_front = w > f64::EPSILON;
+            if !in_front {
+                return f64::INFINITY;
+            }
+            (u, v) = (u / w, v / w);
+        }
+        let (dx, dy) = (u - p.dst[0], v - p.dst[1]);
+        let r = dx * dx + dy * dy;
+        // NaN (from huge inputs) counts as an outlier.
+        if r.is_nan() { f64::INFINITY } else { r }
+    }
+}
+
 fn score<M: Transform2>(model: &M, pairs: &[Correspondence], t2: f64) -> Score {
+    let model = Residuals::new(model);
     let (mut inliers, mut cost) = (0usize, 0.0f64);
     for p in pairs {
         let r = model.residual_squared(p);
@@ -232,6 +272,7 @@ fn distinct_inliers<M: Transform2>(
     separation: f64,
 ) -> usize {
     let target = target.min(MAX_DISTINCT_CHECK);
+    let model = Residuals::new(model);
     let s2 = separation * separation;
     let mut kept = [[0.0f64; 2]; MAX_DISTINCT_CHECK];
     let mut n = 0usize;
@@ -266,7 +307,7 @@ fn local_optimise<E: Estimator>(
         if s.inliers <= E::SAMPLE_SIZE {
             break;
         }
-        let current = model;
+        let current = Residuals::new(&model);
         let inliers = pairs.iter().filter(|p| current.residual_squared(p) < t2);
         let Some(refit) = estimator.fit(inliers) else {
             break;
@@ -286,9 +327,10 @@ fn summarise<M: Transform2>(
     t2: f64,
     iterations: u32,
 ) -> Fit<M> {
+    let res = Residuals::new(&model);
     let (mut k, mut sum_r, mut c) = (0usize, 0.0f64, [0.0f64; 2]);
     for p in pairs {
-        let r = model.residual_squared(p);
+        let r = res.residual_squared(p);
         if r < t2 {
             k += 1;
             sum_r += r;
@@ -300,7 +342,7 @@ fn summarise<M: Transform2>(
     let c = [c[0] / kf, c[1] / kf];
     let spread = pairs
         .iter()
-        .filter(|p| model.residual_squared(p) < t2)
+        .filter(|p| res.residual_squared(p) < t2)
         .map(|p| {
             let d = [p.src[0] - c[0], p.src[1] - c[1]];
             d[0] * d[0] + d[1] * d[1]
@@ -318,8 +360,8 @@ fn summarise<M: Transform2>(
     }
 }
 
-/// Marks each pair whose transfer error under `model` is below `threshold_px`, returning the
-/// count. Only the first `min(pairs.len(), mask.len())` entries are written.
+/// Marks each pair whose transfer error under `model` is below `threshold_px` (evaluated as
+/// [`ransac`] evaluates it), returning the count. Only the first `min(pairs.len(), mask.len())` entries are written.
 pub fn inlier_mask<M: Transform2>(
     model: &M,
     pairs: &[Correspondence],
@@ -327,6 +369,7 @@ pub fn inlier_mask<M: Transform2>(
     mask: &mut [bool],
 ) -> usize {
     let t2 = threshold_px * threshold_px;
+    let model = Residuals::new(model);
     let mut count = 0;
     for (p, m) in pairs.iter().zip(mask.iter_mut()) {
         *m = model.residual_squared(p) < t2;
@@ -350,6 +393,59 @@ mod tests {
         // Each bucket expects 1000; 5 sigma is about 150.
         assert!(seen.iter().all(|&c| (850..1150).contains(&c)), "{seen:?}");
         assert_eq!(below(&mut rng, 1), 0);
+    }
+
+    #[test]
+    fn matrix_residuals_agree_with_the_models() {
+        use crate::transform::{Homography, Rigid, Similarity};
+        // Rounding differs (matrix products vs rotate-then-scale): allow 1e-9 px^2.
+        const RESIDUAL_TOL: f64 = 1e-9;
+        let pairs = [
+            Correspondence::new([0.0, 0.0], [1.0, 2.0]),
+            Correspondence::new([807.0, 3.0], [700.0, 80.0]),
+            Correspondence::new([400.0, 607.0], [390.0, 600.0]),
+            Correspondence::new([-50.0, 20.0], [0.0, 0.0]),
+        ];
+        let rigid = Rigid {
+            angle: 2.0,
+            t: [5.0, -3.0],
+        };
+        let sim = Similarity {
+            scale: 1.2,
+            angle: -0.4,
+            t: [50.0, 10.0],
+        };
+        let hom = Homography {
+            h: [[1.0, 0.1, 3.0], [-0.1, 0.9, 2.0], [0.01, 0.0, 1.0]],
+        };
+        for p in &pairs {
+            let checks = [
+                (
+                    Residuals::new(&rigid).residual_squared(p),
+                    rigid.residual_squared(p),
+                ),
+                (
+                    Residuals::new(&sim).residual_squared(p),
+                    sim.residual_squared(p),
+                ),
+                (
+                    Residuals::new(&hom).residual_squared(p),
+                    hom.residual_squared(p),
+                ),
+            ];
+            for (fast, model) in checks {
+                assert!(
+                    fast == model || (fast - model).abs() <= RESIDUAL_TOL * model.max(1.0),
+                    "{fast} vs {model}"
+                );
+            }
+        }
+        // Behind the horizon of the homography: infinite, as for the model.
+        let behind = Correspondence::new([-100.0, 0.0], [0.0, 0.0]);
+        assert_eq!(
+            Residuals::new(&hom).residual_squared(&behind),
+            f64::INFINITY
+        );
     }
 
     #[test]
