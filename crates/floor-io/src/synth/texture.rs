@@ -343,7 +343,7 @@ fn splat(g: &Grain, buf: &mut [f32], origin: [f64; 2], texel: f64) {
             let dx = origin[0] + i as f64 * texel - g.x;
             let qa = (g.cos * dx + g.sin * dy) / g.ra;
             let qb = (-g.sin * dx + g.cos * dy) / g.rb;
-            let rho = qa.hypot(qb);
+            let rho = (qa * qa + qb * qb).sqrt();
             if rho > lobe_max + 2.0 * texel / r_geo {
                 continue;
             }
