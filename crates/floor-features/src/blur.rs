@@ -59,8 +59,8 @@ pub(crate) struct BlurScratch {
     row: Vec<f32>,
 }
 
-/// Lanes accumulated in registers per step of the inner loops (two AVX registers).
-const LANES: usize = 16;
+/// Lanes accumulated in registers per step of the inner loops (four AVX registers).
+const LANES: usize = 32;
 
 /// Largest kernel radius (`sigma <= 16` gives at most 64).
 const MAX_RADIUS: usize = 64;

@@ -42,6 +42,7 @@ pub(crate) struct DescribeScratch {
     cbin: Vec<f32>,
     obin: Vec<f32>,
     mag: Vec<f32>,
+    idx: Vec<u32>,
 }
 
 /// Computes the descriptor of `site` in the `w x h` Gaussian image `img`.
@@ -112,6 +113,8 @@ pub(crate) fn describe(
         v.clear();
         v.resize(m, 0.0);
     }
+    s.idx.clear();
+    s.idx.resize(m, 0);
     for r in r_lo..=r_hi {
         let i = (r - pr) as f32 - fy;
         let wy = libm::expf(i * i * inv_hw2 * exp_scale);
@@ -121,16 +124,26 @@ pub(crate) fn describe(
         let up = &img[(ru - 1) * w + cl..(ru - 1) * w + cl + m];
         let down = &img[(ru + 1) * w + cl..(ru + 1) * w + cl + m];
         let (r_base, c_base) = (-i * sin_t + half, i * cos_t + half);
-        for (((((((rb, cb), ob), m2), &wx), &u), &d), (&j, (&left, &right))) in s
-            .rbin
+        // Only the columns whose rotated position can fall inside the grid (one column of
+        // margin; the exact test stays below).
+        let j_first = s.jx[0];
+        let (a0, a1) = span(cos_t, r_base, j_first, m);
+        let (b0, b1) = span(sin_t, c_base, j_first, m);
+        let (k0, k1) = (a0.max(b0), a1.min(b1));
+        if k0 >= k1 {
+            continue;
+        }
+        let (up, down, row) = (&up[k0..k1], &down[k0..k1], &row[k0..k1 + 2]);
+        for ((((((((rb, cb), ob), m2), ix), &wx), &u), &d), (&j, (&left, &right))) in s.rbin[k0..k1]
             .iter_mut()
-            .zip(s.cbin.iter_mut())
-            .zip(s.obin.iter_mut())
-            .zip(s.mag.iter_mut())
-            .zip(&s.wx)
+            .zip(s.cbin[k0..k1].iter_mut())
+            .zip(s.obin[k0..k1].iter_mut())
+            .zip(s.mag[k0..k1].iter_mut())
+            .zip(s.idx[k0..k1].iter_mut())
+            .zip(&s.wx[k0..k1])
             .zip(up)
             .zip(down)
-            .zip(s.jx.iter().zip(row.iter().zip(&row[2..])))
+            .zip(s.jx[k0..k1].iter().zip(row.iter().zip(&row[2..])))
         {
             let cbin = j * cos_t + r_base;
             let rbin = j * sin_t + c_base;
@@ -138,34 +151,29 @@ pub(crate) fn describe(
             let dx = right - left;
             let dy = u - d;
             let wgt = wy * wx;
-            *rb = rbin;
-            *cb = cbin;
-            *ob = (atan2_deg(dy, dx) - ori) * bins_per_deg;
+            let obin = (atan2_deg(dy, dx) - ori) * bins_per_deg;
+            // Floors by truncation of shifted values (rbin, cbin > -1 inside the grid,
+            // obin > -N); the clamps keep every index in range for any input.
+            let r0 = ((rbin + 1.0).clamp(0.0, D as f32) as i32 - 1).min(D as i32 - 1);
+            let c0 = ((cbin + 1.0).clamp(0.0, D as f32) as i32 - 1).min(D as i32 - 1);
+            let o0 = ((obin + N as f32).clamp(0.0, 2.0 * N as f32) as i32 - N as i32)
+                .clamp(-(N as i32), N as i32 - 1);
+            *rb = rbin - r0 as f32;
+            *cb = cbin - c0 as f32;
+            *ob = obin - o0 as f32;
+            let o0 = if o0 < 0 { o0 + N as i32 } else { o0 };
+            *ix = (((r0 + 1) * HW as i32 + c0 + 1) * HB as i32 + o0) as u32;
             // Weighted magnitude; -1 marks a sample outside the grid.
             let mag = sqrt(dx * dx + dy * dy) * wgt;
             *m2 = if inside { mag } else { -1.0 };
         }
-        for k in 0..m {
+        for k in k0..k1 {
             let mag = s.mag[k];
             if mag < 0.0 {
                 continue;
             }
-            let (rbin, cbin, obin) = (s.rbin[k], s.cbin[k], s.obin[k]);
-            // rbin, cbin in (-1, D) and obin > -8: truncation of the shifted value is floor
-            // (the shift may round up to D + 1 just below D, hence the clamp).
-            let r0 = ((rbin + 1.0) as i32 - 1).min(D as i32 - 1);
-            let c0 = ((cbin + 1.0) as i32 - 1).min(D as i32 - 1);
-            let o0 = (obin + N as f32) as i32 - N as i32;
-            let (rf, cf, of) = (rbin - r0 as f32, cbin - c0 as f32, obin - o0 as f32);
-            let mut o0 = o0;
-            if o0 < 0 {
-                o0 += N as i32;
-            }
-            if o0 >= N as i32 {
-                o0 -= N as i32;
-            }
-            let (r0, c0, o0) = ((r0 + 1) as usize, (c0 + 1) as usize, o0 as usize);
-
+            let (rf, cf, of) = (s.rbin[k], s.cbin[k], s.obin[k]);
+            let idx = (s.idx[k] as usize).min(HW * HW * HB - (HW + 1) * HB - 2);
             let v_r1 = mag * rf;
             let v_r0 = mag - v_r1;
             let v_rc11 = v_r1 * cf;
@@ -181,7 +189,6 @@ pub(crate) fn describe(
             let v_rco001 = v_rc00 * of;
             let v_rco000 = v_rc00 - v_rco001;
 
-            let idx = (r0 * HW + c0) * HB + o0;
             hist[idx] += v_rco000;
             hist[idx + 1] += v_rco001;
             hist[idx + HB] += v_rco010;
@@ -203,6 +210,24 @@ pub(crate) fn describe(
         }
     }
     quantise(&mut dst)
+}
+
+/// The index range `k` in `0..m` where `-1 < a * (j_first + k) + base < D` may hold
+/// (widened by one on each side).
+fn span(a: f32, base: f32, j_first: f32, m: usize) -> (usize, usize) {
+    if a.abs() < 1e-12 {
+        return if base > -1.0 && base < D as f32 {
+            (0, m)
+        } else {
+            (0, 0)
+        };
+    }
+    let t1 = (-1.0 - base) / a - j_first;
+    let t2 = (D as f32 - base) / a - j_first;
+    let (lo, hi) = (t1.min(t2), t1.max(t2));
+    let k0 = (libm::floorf(lo) - 1.0).clamp(0.0, m as f32) as usize;
+    let k1 = (libm::ceilf(hi) + 2.0).clamp(0.0, m as f32) as usize;
+    (k0, k1)
 }
 
 /// Normalise, clip at `0.2 * norm`, renormalise to 512 and round to `u8` with saturation,

@@ -87,10 +87,19 @@ impl Sift {
         descriptors: &mut Vec<Descriptor>,
     ) -> Result<(), SiftError> {
         self.run(image, keypoints)?;
+        // Described in pyramid order (octave, layer, row) for cache locality, stored in
+        // output order.
+        let mut order: Vec<u32> = (0..self.detected.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| {
+            let d = &self.detected[i as usize];
+            (d.octave, d.layer, libm::rintf(d.y) as i32, i)
+        });
         descriptors.clear();
-        descriptors.extend(self.detected.iter().map(|d| {
+        descriptors.resize(self.detected.len(), Descriptor::ZERO);
+        for i in order {
+            let d = &self.detected[i as usize];
             let o = &self.octaves[usize::from(d.octave)];
-            describe(
+            descriptors[i as usize] = describe(
                 o.layer(usize::from(d.layer)),
                 o.w,
                 o.h,
@@ -102,8 +111,8 @@ impl Sift {
                     rounded_centre: self.config.opencv_compat,
                 },
                 &mut self.describe,
-            )
-        }));
+            );
+        }
         Ok(())
     }
 

@@ -150,20 +150,22 @@ pub(crate) fn find_extrema(
                 let is_min = (v < -threshold) & (v <= d.min(e).min(f));
                 *m = u8::from(is_max | is_min);
             }
-            for (c, &hit) in scratch
-                .mask
-                .iter()
-                .enumerate()
-                .take(w - IMG_BORDER)
-                .skip(IMG_BORDER)
-            {
-                if hit == 0 {
+            // Eight mask bytes at a time: almost all are zero.
+            let hits = &scratch.mask[IMG_BORDER..w - IMG_BORDER];
+            for (chunk_index, chunk) in hits.chunks(8).enumerate() {
+                if chunk.iter().all(|&b| b == 0) {
                     continue;
                 }
-                let i = row + c;
-                if is_extremum(cur[i], i, w, prev, cur, next) {
-                    if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
-                        out.push(k);
+                for (k, &hit) in chunk.iter().enumerate() {
+                    if hit == 0 {
+                        continue;
+                    }
+                    let c = IMG_BORDER + chunk_index * 8 + k;
+                    let i = row + c;
+                    if is_extremum(cur[i], i, w, prev, cur, next) {
+                        if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
+                            out.push(k);
+                        }
                     }
                 }
             }

@@ -40,21 +40,41 @@ pub(crate) fn orientation_histogram(
     let y1 = (r + radius).min(h.saturating_sub(2));
     let x0 = c.saturating_sub(radius).max(1);
     let x1 = (c + radius).min(w.saturating_sub(2));
+    if y0 > y1 || x0 > x1 {
+        hist.fill(0.0);
+        return 0.0;
+    }
+    let m = x1 - x0 + 1;
+    let wx = &wt[x0 + radius - c..x0 + radius - c + m];
+    let mut bins = [0.0f32; 2 * MAX_RADIUS + 1];
+    let mut mags = [0.0f32; 2 * MAX_RADIUS + 1];
+    // 2^23: adding and subtracting it rounds a small non-negative float half to even, as
+    // OpenCV's cvRound does.
+    const ROUND: f32 = 8_388_608.0;
     for y in y0..=y1 {
         let wy = wt[y + radius - r];
-        let row = &img[y * w..y * w + w];
-        let up = &img[(y - 1) * w..y * w];
-        let down = &img[(y + 1) * w..(y + 2) * w];
-        for x in x0..=x1 {
-            let dx = row[x + 1] - row[x - 1];
-            let dy = up[x] - down[x];
-            let weight = wy * wt[x + radius - c];
-            let mag = sqrt(dx * dx + dy * dy);
-            let mut bin = libm::rintf(bins_per_deg * atan2_deg(dy, dx)) as usize;
+        let row = &img[y * w + x0 - 1..y * w + x0 + m + 1];
+        let up = &img[(y - 1) * w + x0..(y - 1) * w + x0 + m];
+        let down = &img[(y + 1) * w + x0..(y + 1) * w + x0 + m];
+        for (((((b, g), &u), &d), &wxv), (&left, &right)) in bins[..m]
+            .iter_mut()
+            .zip(mags[..m].iter_mut())
+            .zip(up)
+            .zip(down)
+            .zip(wx)
+            .zip(row.iter().zip(&row[2..]))
+        {
+            let dx = right - left;
+            let dy = u - d;
+            *g = wy * wxv * sqrt(dx * dx + dy * dy);
+            *b = (bins_per_deg * atan2_deg(dy, dx) + ROUND) - ROUND;
+        }
+        for (&b, &g) in bins[..m].iter().zip(&mags[..m]) {
+            let mut bin = b as usize;
             if bin >= ORI_BINS {
                 bin -= ORI_BINS;
             }
-            raw[bin + 2] += weight * mag;
+            raw[(bin + 2).min(ORI_BINS + 3)] += g;
         }
     }
     raw[0] = raw[ORI_BINS];
