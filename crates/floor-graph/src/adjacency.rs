@@ -244,8 +244,10 @@ impl<const N: usize> NormalizedAdjacency<N> {
 
 /// `out = sum_j row[j] * input[j]` over the first `out.len()` columns.
 ///
-/// Columns are processed in blocks of fixed width whose accumulators stay in registers across
-/// the whole sum, so each coefficient costs one broadcast and one multiply-add per 8 columns.
+/// Columns go in blocks whose accumulators stay in registers for the whole sum, and four
+/// coefficients are taken at a time into separate accumulators, so that the multiply-adds of
+/// one block do not wait on each other: enough independent chains to keep both FMA units of
+/// an x86-64-v3 core busy even at 8 columns.
 #[inline]
 fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
     let cols = out.len();
@@ -253,6 +255,10 @@ fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
     while c0 + 32 <= cols {
         accumulate_block::<32>(out, row, input, stride, c0);
         c0 += 32;
+    }
+    while c0 + 16 <= cols {
+        accumulate_block::<16>(out, row, input, stride, c0);
+        c0 += 16;
     }
     while c0 + 8 <= cols {
         accumulate_block::<8>(out, row, input, stride, c0);
@@ -264,6 +270,9 @@ fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
     }
 }
 
+/// Coefficients taken at a time, each into its own accumulator.
+const UNROLL: usize = 4;
+
 #[inline(always)]
 fn accumulate_block<const C: usize>(
     out: &mut [f32],
@@ -272,24 +281,43 @@ fn accumulate_block<const C: usize>(
     stride: usize,
     c0: usize,
 ) {
-    let mut acc = [0.0f32; C];
-    for (&w, x) in row.iter().zip(input.chunks_exact(stride)) {
-        // Always `Some`: callers check `c0 + C <= cols <= stride`.
-        let Some(x) = x
-            .get(c0..c0 + C)
+    // Always `Some` where called: `c0 + C <= cols <= stride` and `input` holds `N` rows.
+    fn block<const C: usize>(x: &[f32], at: usize) -> Option<&[f32; C]> {
+        x.get(at..at + C)
             .and_then(|x| <&[f32; C]>::try_from(x).ok())
-        else {
-            continue;
-        };
-        if w == 0.0 {
-            continue;
-        }
-        for (a, &v) in acc.iter_mut().zip(x) {
-            *a += w * v;
+    }
+    let mut acc = [[0.0f32; C]; UNROLL];
+    let rows = input.chunks_exact(stride * UNROLL);
+    let full = row.len() / UNROLL;
+    for (w, x) in row.chunks_exact(UNROLL).zip(rows) {
+        for (u, (acc, &w)) in acc.iter_mut().zip(w).enumerate() {
+            let Some(x) = block::<C>(x, u * stride + c0) else {
+                continue;
+            };
+            for (a, &v) in acc.iter_mut().zip(x) {
+                *a = crate::math::mul_add(w, v, *a);
+            }
         }
     }
+    let tail = input.get(full * UNROLL * stride..).unwrap_or_default();
+    for (u, &w) in row
+        .get(full * UNROLL..)
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+    {
+        let Some(x) = block::<C>(tail, u * stride + c0) else {
+            continue;
+        };
+        for (a, &v) in acc[0].iter_mut().zip(x) {
+            *a = crate::math::mul_add(w, v, *a);
+        }
+    }
+    let [a0, a1, a2, a3] = acc;
     if let Some(out) = out.get_mut(c0..c0 + C) {
-        out.copy_from_slice(&acc);
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = (a0[k] + a1[k]) + (a2[k] + a3[k]);
+        }
     }
 }
 

@@ -71,6 +71,20 @@ pub fn sqrt(x: f32) -> f32 {
     }
 }
 
+/// `a * b + c`, fused into one rounding where the target has an FMA unit and `std` is linked
+/// (feature `std`); two roundings otherwise. Results differ in the last bits between the two.
+#[inline(always)]
+pub fn mul_add(a: f32, b: f32, c: f32) -> f32 {
+    #[cfg(all(feature = "std", target_feature = "fma"))]
+    {
+        a.mul_add(b, c)
+    }
+    #[cfg(not(all(feature = "std", target_feature = "fma")))]
+    {
+        a * b + c
+    }
+}
+
 /// `tanh(x)` through [`exp`], within 1e-6 absolute error.
 #[inline]
 pub fn tanh(x: f32) -> f32 {
