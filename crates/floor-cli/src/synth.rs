@@ -6,7 +6,9 @@ use std::time::Instant;
 
 use clap::{Args, ValueEnum};
 use floor_io::synth::path::{self, Area};
-use floor_io::synth::{CameraSim, Floor, PAPER_DENSITY, PhotoFloor, ProceduralFloor, TextureKind};
+use floor_io::synth::{
+    CameraSim, Floor, Motion, PAPER_DENSITY, PhotoFloor, ProceduralFloor, TextureKind,
+};
 use floor_io::{CameraModel, Pose2};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -114,6 +116,10 @@ pub struct SynthArgs {
     /// Offset added after the gain, fraction of full scale.
     #[arg(long, default_value_t = 0.0)]
     pub offset: f64,
+    /// Exposure time, s: motion blur from the path's speed (map and trajectory frames; random
+    /// queries stand still). 0 = none.
+    #[arg(long, default_value_t = 0.0)]
+    pub exposure: f64,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -161,6 +167,15 @@ fn progress(quiet: bool, n: usize, what: &str) -> ProgressBar {
     bar
 }
 
+fn with_motion(frames: &[(f64, Pose2)], exposure: f64) -> Vec<(f64, Pose2, Option<Motion>)> {
+    let motion = floor_io::synth::path_motion(frames, exposure);
+    frames
+        .iter()
+        .zip(motion)
+        .map(|(&(t, p), m)| (t, p, m))
+        .collect()
+}
+
 /// Runs `floor synth`.
 ///
 /// # Errors
@@ -191,6 +206,9 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     sim.effects.gain = args.gain;
     sim.effects.offset = args.offset;
 
+    if !(args.exposure.is_finite() && args.exposure >= 0.0 && args.exposure * args.rate <= 1.0) {
+        return Err("--exposure must be between 0 and one frame period (1 / --rate)".into());
+    }
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err("--rate must be a positive number of Hz".into());
     }
@@ -216,11 +234,12 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     let map_dir = args.out.join("map");
     let t0 = Instant::now();
     let bar = progress(args.quiet, map_frames.len(), "map");
-    floor_io::synth::render_dataset(
+    let moving = with_motion(&map_frames, args.exposure);
+    floor_io::synth::render_dataset_moving(
         &map_dir,
         &sim,
         floor.as_ref(),
-        &map_frames,
+        &moving,
         Pose2::IDENTITY,
         args.seed,
         &|| bar.inc(1),
@@ -265,11 +284,17 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         let t0 = Instant::now();
         let bar = progress(args.quiet, query_frames.len(), "query");
         let query_seed = args.seed ^ 0x9e37_79b9_7f4a_7c15;
-        floor_io::synth::render_dataset(
+        let exposure = if args.query_path == QueryPath::Trajectory {
+            args.exposure
+        } else {
+            0.0
+        };
+        let moving = with_motion(&query_frames, exposure);
+        floor_io::synth::render_dataset_moving(
             &query_dir,
             &sim,
             floor.as_ref(),
-            &query_frames,
+            &moving,
             Pose2::IDENTITY,
             query_seed,
             &|| bar.inc(1),

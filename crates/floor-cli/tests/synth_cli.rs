@@ -24,6 +24,8 @@ fn synth_writes_a_map_and_a_query_set() {
         "trajectory",
         "--read-noise",
         "0.01",
+        "--exposure",
+        "0.002",
         "--quiet",
     ])
     .unwrap();

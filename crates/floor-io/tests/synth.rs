@@ -364,3 +364,29 @@ fn random_queries_and_smooth_trajectories() {
         assert!(floor_io::wrap_angle(heading - a.yaw).abs() < 0.3);
     }
 }
+
+#[test]
+fn path_motion_follows_rows_and_skips_turns() {
+    let poses = path::zigzag(&Area::from_size(0.1, 0.04), 0.02).unwrap();
+    let frames: Vec<(f64, Pose2)> = poses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i as f64 / 50.0, *p))
+        .collect();
+    let m = floor_io::synth::path_motion(&frames, 1e-3);
+    // 5 per row at 0.02 m, 50 Hz: 1 m/s along +x on row 0, along -x on row 1, no turning.
+    for (i, mi) in m.iter().enumerate() {
+        let mi = mi.unwrap();
+        let vx = if i < 5 { 1.0 } else { -1.0 };
+        assert!(
+            (mi.velocity[0] - vx).abs() < 1e-9 && mi.velocity[1].abs() < 1e-9,
+            "{i}: {mi:?}"
+        );
+        assert!(mi.yaw_rate.abs() < 1e-9 && mi.exposure == 1e-3);
+    }
+    assert!(
+        floor_io::synth::path_motion(&frames, 0.0)
+            .iter()
+            .all(Option::is_none)
+    );
+}

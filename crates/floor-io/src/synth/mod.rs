@@ -73,6 +73,27 @@ pub fn render_dataset(
     seed: u64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Dataset, Error> {
+    let frames: Vec<(f64, Pose2, Option<Motion>)> = frames
+        .iter()
+        .map(|&(t, p)| (t, p, sim.effects.motion))
+        .collect();
+    render_dataset_moving(dir, sim, floor, &frames, mount, seed, progress)
+}
+
+/// As [`render_dataset`], with each frame's own motion during the exposure (motion blur);
+/// the third field replaces `sim.effects.motion` for that frame.
+///
+/// # Errors
+/// As [`render_dataset`].
+pub fn render_dataset_moving(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2, Option<Motion>)],
+    mount: Pose2,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Dataset, Error> {
     let meta = DatasetMeta {
         camera: sim.camera,
         mount,
@@ -83,15 +104,53 @@ pub fn render_dataset(
         .par_iter()
         .zip(&names)
         .enumerate()
-        .try_for_each(|(i, ((_, pose), name))| {
+        .try_for_each(|(i, ((_, pose, motion), name))| {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(frame_seed(seed, i));
+            let mut sim = *sim;
+            sim.effects.motion = *motion;
             let img = sim.render(floor, pose, &mut rng)?;
             writer.save_image(name, &img)?;
             progress();
             Ok::<(), Error>(())
         })?;
-    for ((t, pose), name) in frames.iter().zip(&names) {
+    for ((t, pose, _), name) in frames.iter().zip(&names) {
         writer.push(*t, name, Some(meta.base_pose(pose)))?;
     }
     writer.finish()
+}
+
+/// The motion of each frame of a timed path for an exposure of `exposure` seconds, from its
+/// neighbours: the mean of the backward and forward differences, leaving out a side whose yaw
+/// jumps by more than 0.5 rad (a zig-zag's turn between rows); `None` where neither side is
+/// smooth or `exposure` is not positive.
+pub fn path_motion(frames: &[(f64, Pose2)], exposure: f64) -> Vec<Option<Motion>> {
+    let diff = |a: &(f64, Pose2), b: &(f64, Pose2)| {
+        let dt = b.0 - a.0;
+        let dyaw = crate::wrap_angle(b.1.yaw - a.1.yaw);
+        (dt > 0.0 && dyaw.abs() <= 0.5)
+            .then(|| [(b.1.x - a.1.x) / dt, (b.1.y - a.1.y) / dt, dyaw / dt])
+    };
+    (0..frames.len())
+        .map(|i| {
+            if !(exposure.is_finite() && exposure > 0.0) {
+                return None;
+            }
+            let back = (i > 0).then(|| diff(&frames[i - 1], &frames[i])).flatten();
+            let fwd = frames.get(i + 1).and_then(|b| diff(&frames[i], b));
+            let v = match (back, fwd) {
+                (Some(a), Some(b)) => [
+                    0.5 * (a[0] + b[0]),
+                    0.5 * (a[1] + b[1]),
+                    0.5 * (a[2] + b[2]),
+                ],
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => return None,
+            };
+            Some(Motion {
+                velocity: [v[0], v[1]],
+                yaw_rate: v[2],
+                exposure,
+            })
+        })
+        .collect()
 }
