@@ -69,9 +69,9 @@ fn norm_squared(d: &Descriptor) -> u32 {
 /// Dot product of a descriptor widened to `i16` with a `u8` descriptor.
 ///
 /// Kept out of line on purpose: compiled on its own, the reduction becomes 16-bit widening
-/// multiply-adds (`pmaddwd` on x86, `smlal` on Arm), three vector operations per 16 bytes;
-/// inlined into the matching loop, the compiler widened to 32 bits instead and ran half as
-/// fast (measured with `benches/cpu_time.rs`).
+/// multiply-adds (`vpmaddwd` on x86-64-v3); inlined into the matching loop, the compiler
+/// widened to 32 bits (`vpmulld`) instead and ran half as fast (measured with
+/// `benches/cpu_time.rs`).
 #[inline(never)]
 fn dot(q: &[i16; DESCRIPTOR_LEN], t: &[u8; DESCRIPTOR_LEN]) -> u32 {
     // Every product is non-negative and the sum is at most 128 * 255^2 < 2^31.
@@ -80,6 +80,58 @@ fn dot(q: &[i16; DESCRIPTOR_LEN], t: &[u8; DESCRIPTOR_LEN]) -> u32 {
         .map(|(&a, &b)| i32::from(a) * i32::from(b))
         .sum::<i32>()
         .unsigned_abs()
+}
+
+/// [`dot`] of two query descriptors with one train descriptor: the train bytes are loaded
+/// and widened once for both.
+#[inline(never)]
+fn dot2(
+    a: &[i16; DESCRIPTOR_LEN],
+    b: &[i16; DESCRIPTOR_LEN],
+    t: &[u8; DESCRIPTOR_LEN],
+) -> (u32, u32) {
+    let da = a
+        .iter()
+        .zip(t)
+        .map(|(&x, &y)| i32::from(x) * i32::from(y))
+        .sum::<i32>();
+    let db = b
+        .iter()
+        .zip(t)
+        .map(|(&x, &y)| i32::from(x) * i32::from(y))
+        .sum::<i32>();
+    (da.unsigned_abs(), db.unsigned_abs())
+}
+
+/// The nearest and second-nearest distances seen so far, and the nearest index.
+#[derive(Clone, Copy)]
+struct Nearest {
+    d1: u32,
+    d2: u32,
+    best: u32,
+}
+
+impl Nearest {
+    const NONE: Self = Self {
+        d1: u32::MAX,
+        d2: u32::MAX,
+        best: 0,
+    };
+
+    #[inline(always)]
+    fn offer(&mut self, d: u32, index: u32) {
+        if d < self.d1 {
+            self.d2 = self.d1;
+            self.d1 = d;
+            self.best = index;
+        } else if d < self.d2 {
+            self.d2 = d;
+        }
+    }
+}
+
+fn widen(d: &Descriptor) -> [i16; DESCRIPTOR_LEN] {
+    core::array::from_fn(|i| i16::from(d.0[i]))
 }
 
 // 128 * 255^2 fits a u32 with room to spare.
@@ -121,31 +173,51 @@ pub fn match_descriptors<const N: usize>(
     for (t, n) in train.iter().zip(train_norms.iter_mut()) {
         *n = norm_squared(t);
     }
-    // Per query: best train and the best and second-best distances. Per train: best query.
-    let mut row_best = [(u32::MAX, u32::MAX, 0u32); N];
+    // Per query: best train and the best and second-best distances. Per train: best query
+    // (ties to the lower query index: queries are offered in order).
+    let mut row_best = [Nearest::NONE; N];
     let mut col_best = [(u32::MAX, 0u32); N];
-    for (qi, (q, row)) in query.iter().zip(row_best.iter_mut()).enumerate() {
-        let wide: [i16; DESCRIPTOR_LEN] = core::array::from_fn(|i| i16::from(q.0[i]));
-        let qn = norm_squared(q);
-        let (mut d1, mut d2, mut best) = (u32::MAX, u32::MAX, 0u32);
+    let n = query.len();
+    let mut qi = 0usize;
+    // Two queries per pass over the train set.
+    while qi + 1 < n {
+        let (qa, qb) = (&query[qi], &query[qi + 1]);
+        let (wa, wb) = (widen(qa), widen(qb));
+        let (na, nb) = (norm_squared(qa), norm_squared(qb));
+        let (mut ra, mut rb) = (Nearest::NONE, Nearest::NONE);
         let trains = train.iter().zip(&train_norms).zip(col_best.iter_mut());
         for (ti, ((t, &tn), col)) in trains.enumerate() {
-            let d = (qn + tn) - 2 * dot(&wide, t.as_bytes());
-            if d < d1 {
-                d2 = d1;
-                d1 = d;
-                best = ti as u32;
-            } else if d < d2 {
-                d2 = d;
+            let (pa, pb) = dot2(&wa, &wb, t.as_bytes());
+            let (da, db) = ((na + tn) - 2 * pa, (nb + tn) - 2 * pb);
+            ra.offer(da, ti as u32);
+            rb.offer(db, ti as u32);
+            if da < col.0 {
+                *col = (da, qi as u32);
             }
+            if db < col.0 {
+                *col = (db, qi as u32 + 1);
+            }
+        }
+        row_best[qi] = ra;
+        row_best[qi + 1] = rb;
+        qi += 2;
+    }
+    if qi < n {
+        let q = &query[qi];
+        let (w, qn) = (widen(q), norm_squared(q));
+        let mut r = Nearest::NONE;
+        let trains = train.iter().zip(&train_norms).zip(col_best.iter_mut());
+        for (ti, ((t, &tn), col)) in trains.enumerate() {
+            let d = (qn + tn) - 2 * dot(&w, t.as_bytes());
+            r.offer(d, ti as u32);
             if d < col.0 {
                 *col = (d, qi as u32);
             }
         }
-        *row = (d1, d2, best);
+        row_best[qi] = r;
     }
     let ratio2 = f64::from(ratio) * f64::from(ratio);
-    for (qi, &(d1, d2, best)) in row_best.iter().take(query.len()).enumerate() {
+    for (qi, &Nearest { d1, d2, best }) in row_best.iter().take(n).enumerate() {
         if d1 > config.max_distance_squared {
             continue;
         }
@@ -239,10 +311,15 @@ mod tests {
         ds.push(Descriptor([255; DESCRIPTOR_LEN]));
         ds.push(Descriptor::ZERO);
         for a in &ds {
-            let wide: [i16; DESCRIPTOR_LEN] = core::array::from_fn(|i| i16::from(a.0[i]));
+            let wide = widen(a);
             for b in &ds {
                 let via_dot = norm_squared(a) + norm_squared(b) - 2 * dot(&wide, b.as_bytes());
                 assert_eq!(via_dot, a.distance_squared(b));
+                let (x, y) = dot2(&wide, &widen(b), a.as_bytes());
+                assert_eq!(
+                    (x, y),
+                    (dot(&wide, a.as_bytes()), dot(&widen(b), a.as_bytes()))
+                );
             }
         }
     }
@@ -275,6 +352,11 @@ mod tests {
             query.push(d);
         }
         query.extend(random_descriptors(&mut rng, 40));
+        // Exact ties: a query twice, and a query equal to a train descriptor twice over.
+        query.push(query[3]);
+        // Train 7 has no noisy copy above.
+        query.push(train[7]);
+        query.push(train[7]);
         for config in [
             MatchConfig::default(),
             MatchConfig {
@@ -293,12 +375,16 @@ mod tests {
                 max_distance_squared: u32::MAX,
             },
         ] {
-            let ours = match_descriptors::<128>(&query, &train, &config).unwrap();
-            assert_eq!(
-                ours.as_slice(),
-                reference(&query, &train, &config).as_slice(),
-                "{config:?}"
-            );
+            // Even and odd query counts (queries are processed in pairs).
+            for len in [query.len(), query.len() - 1, 1] {
+                let q = &query[..len];
+                let ours = match_descriptors::<128>(q, &train, &config).unwrap();
+                assert_eq!(
+                    ours.as_slice(),
+                    reference(q, &train, &config).as_slice(),
+                    "{config:?} {len}"
+                );
+            }
         }
         // The noisy copies all come back, matched to their originals.
         let ours = match_descriptors::<128>(&query, &train, &MatchConfig::default()).unwrap();
