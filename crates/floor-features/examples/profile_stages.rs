@@ -1,4 +1,6 @@
-//! Repeated detection for profilers: `profile_stages [fast|up] [N] [REPS] [W H]`.
+//! Repeated detection for profilers and loaded machines: wall and on-CPU time per frame.
+//!
+//! `cargo run --release -p floor-features --example profile_stages -- [fast|up] [N] [REPS] [W H]`
 #[path = "../tests/common/mod.rs"]
 mod common;
 use floor_features::{ImageView, Sift, SiftConfig};
@@ -28,16 +30,30 @@ fn main() {
     let mut s = Sift::new(cfg.with_max_features(n)).unwrap();
     let (mut k, mut d) = (Vec::new(), Vec::new());
     let mut times = Vec::new();
+    let mut cpu = Vec::new();
     for _ in 0..reps {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_ns());
         s.detect_and_compute(view, &mut k, &mut d).unwrap();
         times.push(t.elapsed().as_secs_f64() * 1e3);
+        cpu.push((cpu_ns() - c) as f64 * 1e-6);
     }
     times.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
     println!(
-        "{mode} n={n} {w}x{h}: min {:.2} ms, median {:.2} ms, {} keypoints",
+        "{mode} n={n} {w}x{h}: wall min {:.2} ms, median {:.2} ms; on-CPU min {:.2} ms, median {:.2} ms; {} keypoints",
         times[0],
         times[reps / 2],
+        cpu[0],
+        cpu[reps / 2],
         k.len()
     );
+}
+
+/// Nanoseconds this thread has spent on a CPU (Linux `/proc/thread-self/schedstat`), so that
+/// a loaded machine's waiting time is left out; 0 elsewhere.
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
 }

@@ -44,42 +44,15 @@ impl ExtremaParams {
     }
 }
 
-/// Whether `v` at index `i` of `cur` is `>=` (max) or `<=` (min) all 26 neighbours.
-#[inline]
-fn is_extremum(v: f32, i: usize, w: usize, prev: &[f32], cur: &[f32], next: &[f32]) -> bool {
-    let (a, b, c) = (i - w, i, i + w);
-    if v > 0.0 {
-        let row_ok = |img: &[f32], j: usize| v >= img[j - 1] && v >= img[j] && v >= img[j + 1];
-        v >= cur[b - 1]
-            && v >= cur[b + 1]
-            && row_ok(cur, a)
-            && row_ok(cur, c)
-            && row_ok(prev, a)
-            && row_ok(prev, b)
-            && row_ok(prev, c)
-            && row_ok(next, a)
-            && row_ok(next, b)
-            && row_ok(next, c)
-    } else {
-        let row_ok = |img: &[f32], j: usize| v <= img[j - 1] && v <= img[j] && v <= img[j + 1];
-        v <= cur[b - 1]
-            && v <= cur[b + 1]
-            && row_ok(cur, a)
-            && row_ok(cur, c)
-            && row_ok(prev, a)
-            && row_ok(prev, b)
-            && row_ok(prev, c)
-            && row_ok(next, a)
-            && row_ok(next, b)
-            && row_ok(next, c)
-    }
-}
-
 /// Row buffers of the scan, reused across octaves and frames.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ExtremaScratch {
-    hmax: [Vec<f32>; 3],
-    hmin: [Vec<f32>; 3],
+    /// Per DoG layer, three rows (ring) of horizontal 3-max and 3-min.
+    hmax: Vec<[Vec<f32>; 3]>,
+    hmin: Vec<[Vec<f32>; 3]>,
+    /// Per DoG layer, the 3x3 box max and min of the current row.
+    bmax: Vec<Vec<f32>>,
+    bmin: Vec<Vec<f32>>,
     mask: Vec<u8>,
 }
 
@@ -101,9 +74,11 @@ fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
 /// Scans DoG layers `1..=layers` of one octave (`dog` holds `layers + 2` images of `w x h`)
 /// and appends every refined extremum that passes the contrast and edge tests.
 ///
-/// A branch-free pass per row marks the pixels that pass the prefilter and are the maximum
-/// (or minimum) of their 3x3 neighbourhood in their own layer, from horizontal max/min rows
-/// shared by three output rows; only those get the full 26-neighbour test.
+/// The 26-neighbour test is branch-free and vectorises: per row and layer, the 3x3 box
+/// maximum and minimum come from horizontal max/min rows (each computed once and shared by
+/// three rows), and a pixel is an extremum when it passes the prefilter and is `>=` the box
+/// maxima of its own and both adjacent layers (or `<=` the minima), as in OpenCV (ties
+/// count as extrema).
 pub(crate) fn find_extrema(
     dog: &[Vec<f32>],
     w: usize,
@@ -117,52 +92,70 @@ pub(crate) fn find_extrema(
         return;
     }
     let threshold = params.prefilter();
-    for v in scratch.hmax.iter_mut().chain(scratch.hmin.iter_mut()) {
+    let n_dog = params.layers + 2;
+    let s = scratch;
+    s.hmax.resize_with(n_dog, Default::default);
+    s.hmin.resize_with(n_dog, Default::default);
+    s.bmax.resize_with(n_dog, Vec::new);
+    s.bmin.resize_with(n_dog, Vec::new);
+    for v in s
+        .hmax
+        .iter_mut()
+        .chain(s.hmin.iter_mut())
+        .flat_map(|ring| ring.iter_mut())
+        .chain(s.bmax.iter_mut())
+        .chain(s.bmin.iter_mut())
+    {
         v.clear();
         v.resize(w, 0.0);
     }
-    scratch.mask.clear();
-    scratch.mask.resize(w, 0);
-    for layer in 1..=params.layers {
-        let (prev, cur, next) = (&dog[layer - 1], &dog[layer], &dog[layer + 1]);
+    s.mask.clear();
+    s.mask.resize(w, 0);
+    for (l, layer_img) in dog.iter().enumerate().take(n_dog) {
         for r in IMG_BORDER - 1..=IMG_BORDER {
-            let (hx, hn) = (&mut scratch.hmax[r % 3], &mut scratch.hmin[r % 3]);
-            row_max_min(&cur[r * w..r * w + w], hx, hn);
+            let img = &layer_img[r * w..r * w + w];
+            row_max_min(img, &mut s.hmax[l][r % 3], &mut s.hmin[l][r % 3]);
         }
-        for r in IMG_BORDER..h - IMG_BORDER {
-            {
-                let k = (r + 1) % 3;
-                let (hx, hn) = (&mut scratch.hmax[k], &mut scratch.hmin[k]);
-                row_max_min(&cur[(r + 1) * w..(r + 2) * w], hx, hn);
+    }
+    for r in IMG_BORDER..h - IMG_BORDER {
+        for (l, layer_img) in dog.iter().enumerate().take(n_dog) {
+            let k = (r + 1) % 3;
+            let img = &layer_img[(r + 1) * w..(r + 2) * w];
+            row_max_min(img, &mut s.hmax[l][k], &mut s.hmin[l][k]);
+            let [x0, x1, x2] = &s.hmax[l];
+            for (((b, &a0), &a1), &a2) in s.bmax[l].iter_mut().zip(x0).zip(x1).zip(x2) {
+                *b = a0.max(a1).max(a2);
             }
-            let row = r * w;
-            let [x0, x1, x2] = &scratch.hmax;
-            let [n0, n1, n2] = &scratch.hmin;
-            let his = x0.iter().zip(x1).zip(x2);
-            let los = n0.iter().zip(n1).zip(n2);
-            for ((m, &v), (((&a, &b), &c), ((&d, &e), &f))) in scratch
-                .mask
-                .iter_mut()
-                .zip(&cur[row..row + w])
-                .zip(his.zip(los))
-            {
+            let [n0, n1, n2] = &s.hmin[l];
+            for (((b, &a0), &a1), &a2) in s.bmin[l].iter_mut().zip(n0).zip(n1).zip(n2) {
+                *b = a0.min(a1).min(a2);
+            }
+        }
+        let row = r * w;
+        for layer in 1..=params.layers {
+            let cur = &dog[layer][row..row + w];
+            let (p, c, n) = (&s.bmax[layer - 1], &s.bmax[layer], &s.bmax[layer + 1]);
+            let (pl, cl, nl) = (&s.bmin[layer - 1], &s.bmin[layer], &s.bmin[layer + 1]);
+            for (m, (&v, ((&a, &b), (&c, (&d, (&e, &f)))))) in s.mask.iter_mut().zip(
+                cur.iter().zip(
+                    p.iter()
+                        .zip(c)
+                        .zip(n.iter().zip(pl.iter().zip(cl.iter().zip(nl)))),
+                ),
+            ) {
                 let is_max = (v > threshold) & (v >= a.max(b).max(c));
                 let is_min = (v < -threshold) & (v <= d.min(e).min(f));
                 *m = u8::from(is_max | is_min);
             }
             // Eight mask bytes at a time: almost all are zero.
-            let hits = &scratch.mask[IMG_BORDER..w - IMG_BORDER];
+            let hits = &s.mask[IMG_BORDER..w - IMG_BORDER];
             for (chunk_index, chunk) in hits.chunks(8).enumerate() {
                 if chunk.iter().all(|&b| b == 0) {
                     continue;
                 }
                 for (k, &hit) in chunk.iter().enumerate() {
-                    if hit == 0 {
-                        continue;
-                    }
-                    let c = IMG_BORDER + chunk_index * 8 + k;
-                    let i = row + c;
-                    if is_extremum(cur[i], i, w, prev, cur, next) {
+                    if hit != 0 {
+                        let c = IMG_BORDER + chunk_index * 8 + k;
                         if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
                             out.push(k);
                         }
