@@ -127,6 +127,19 @@ fn generate(dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
             &Photometry::default(),
         ),
     )?;
+    // The bench's 404x304 image (its own scene, as in benches/sift.rs), for cv2 timings.
+    let (w2, h2) = (W / 2, H / 2);
+    let small = render(
+        &Scene::for_image(2024, w2, h2),
+        &Warp::identity(w2, h2),
+        w2,
+        h2,
+        3,
+        &Photometry::default(),
+    );
+    image::GrayImage::from_raw(w2 as u32, h2 as u32, small)
+        .ok_or("size")?
+        .save(dir.join("base404.png"))?;
     for c in cases() {
         let warp = Warp::new(W, H, c.angle, c.shift);
         save(dir, c.name, render(&scene, &warp, W, H, 3, &c.ph))?;

@@ -3,7 +3,7 @@
 
 Writes DIR/cv2/NAME.json in the format of our `sift` example (x, y, size, angle in radians,
 response, descriptor) and prints single-thread timings of cv2.SIFT_create(nfeatures) at
-808x608 and 404x304 (median of --reps runs).
+808x608 and 404x304 (DIR/base.png, DIR/base404.png: the bench's images), wall and on-CPU.
 
     pip install opencv-python-headless numpy
     python3 crates/floor-features/scripts/cv2_eval.py DIR [--n 256] [--reps 30]
@@ -42,16 +42,18 @@ def main():
             })
         with open(os.path.join(out, f[:-4] + ".json"), "w") as fh:
             json.dump({"image": f, "keypoints": rows}, fh)
-    img = cv2.imread(os.path.join(a.dir, "base.png"), cv2.IMREAD_GRAYSCALE)
     print(f"cv2 {cv2.__version__}, threads {cv2.getNumThreads()}, nfeatures {a.n}")
     for w, h in [(808, 608), (404, 304)]:
-        im = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) if img.shape != (h, w) else img
-        ts = []
+        path = os.path.join(a.dir, "base.png" if (w, h) == (808, 608) else f"base{w}.png")
+        im = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        ts, cs = [], []
         for _ in range(a.reps):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             sift.detectAndCompute(im, None)
             ts.append(time.perf_counter() - t)
-        print(f"{w}x{h}: median {statistics.median(ts) * 1e3:.2f} ms, min {min(ts) * 1e3:.2f} ms")
+            cs.append(time.thread_time() - c)
+        print(f"{w}x{h}: wall min {min(ts) * 1e3:.2f} ms, median {statistics.median(ts) * 1e3:.2f} ms; "
+              f"on-CPU min {min(cs) * 1e3:.2f} ms, median {statistics.median(cs) * 1e3:.2f} ms")
 
 
 if __name__ == "__main__":

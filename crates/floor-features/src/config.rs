@@ -21,9 +21,10 @@ pub struct SiftConfig {
     pub sigma: f32,
     /// Upsample the image 2x first (OpenCV's default, `firstOctave = -1`).
     pub upsample: bool,
-    /// Reproduce OpenCV 4.x exactly instead of correcting it: its quarter-pixel-shifted
-    /// upsampling (keypoints `+0.25 px` off in the upsampled mode) and its descriptor grid
-    /// centred on the rounded keypoint position. For parity tests; off by default.
+    /// Reproduce OpenCV 4.x instead of correcting it: report upsampled-mode keypoints a
+    /// quarter pixel off in x and y as OpenCV does (`x_up / 2` instead of the exact
+    /// `x_up / 2 - 0.25`), and centre the descriptor grid on the rounded keypoint position.
+    /// For parity tests; off by default.
     pub opencv_compat: bool,
 }
 

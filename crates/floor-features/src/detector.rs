@@ -6,8 +6,8 @@ use crate::extrema::{Candidate, ExtremaParams, ExtremaScratch, find_extrema};
 use crate::image::{ImageView, Pixel};
 use crate::orientation::{ORI_BINS, orientation_histogram, peak_angles};
 use crate::scale_space::{
-    Octave, OctaveScratch, base_kernel, decimate2, ensure, layer_kernels, octave_count, upsample2,
-    upsample2_opencv,
+    Octave, OctaveScratch, UPSAMPLE_OFFSET, base_kernel, decimate2, ensure, layer_kernels,
+    octave_count, upsample2,
 };
 use crate::{MAX_PIXELS, MAX_SIDE, MIN_SIDE, SiftConfig, SiftError};
 use alloc::vec::Vec;
@@ -160,11 +160,7 @@ impl Sift {
         let s = &mut self.scratch;
         let first_octave = if self.config.upsample { -1 } else { 0 };
         if self.config.upsample {
-            if self.config.opencv_compat {
-                upsample2_opencv(&self.input, w, h, &mut self.upsampled);
-            } else {
-                upsample2(&self.input, w, h, &mut self.upsampled);
-            }
+            upsample2(&self.input, w, h, &mut self.upsampled);
             w *= 2;
             h *= 2;
         }
@@ -231,6 +227,12 @@ impl Sift {
         let layers = self.config.octave_layers as f32;
         let sigma = self.config.sigma;
         let first_octave: i32 = if self.config.upsample { -1 } else { 0 };
+        // Where the pyramid's pixel frame sits in the image's (see `upsample2`).
+        let offset = if self.config.upsample && !self.config.opencv_compat {
+            UPSAMPLE_OFFSET
+        } else {
+            0.0
+        };
         let mut last_response = f32::INFINITY;
         let mut hist = [0.0f32; ORI_BINS];
         for cand in cands.iter() {
@@ -262,8 +264,8 @@ impl Sift {
                 }
                 detected.push(Detected {
                     kp: Keypoint {
-                        x: cand.x * to_image,
-                        y: cand.y * to_image,
+                        x: cand.x * to_image + offset,
+                        y: cand.y * to_image + offset,
                         size: scale * 2.0 * to_image,
                         angle,
                         response: cand.response,

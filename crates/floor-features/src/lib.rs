@@ -33,9 +33,9 @@ pub use image::{ImageView, Pixel};
 pub const MIN_SIDE: u32 = 16;
 /// Longest accepted image side, pixels.
 pub const MAX_SIDE: u32 = 8192;
-/// Most pixels accepted in one image (4096 x 4096; the upsampled scale space of such an
-/// image needs about 1.3 GB).
-pub const MAX_PIXELS: usize = 4096 * 4096;
+/// Most pixels accepted in one image, 2048 x 2048. The detector's buffers take about
+/// 212 bytes per input pixel with upsampling (0.9 GB at this limit) and 56 without.
+pub const MAX_PIXELS: usize = 2048 * 2048;
 
 /// Keypoints and their descriptors, index for index.
 #[derive(Clone, Debug, Default, PartialEq)]

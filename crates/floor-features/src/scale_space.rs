@@ -7,46 +7,17 @@ use alloc::vec::Vec;
 /// OpenCV's assumed blur of the input image (`SIFT_INIT_SIGMA`).
 pub(crate) const INIT_SIGMA: f32 = 0.5;
 
-/// Doubles the packed `w x h` image so that upsampled pixel `(2x, 2y)` is original pixel
-/// `(x, y)`: even samples copy, odd samples average their two (or four) neighbours, the
-/// last row and column repeat the edge. Hence `x_orig = x_up / 2` exactly. For `u8` input
-/// every value is a multiple of 1/4 and exact in `f32`.
-pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
-    let w2 = 2 * w;
-    let dst = ensure(dst, w2 * 2 * h);
-    // Horizontal doubling of every source row into the even destination rows.
-    for y in 0..h {
-        let s = &src[y * w..y * w + w];
-        let d = &mut dst[2 * y * w2..2 * y * w2 + w2];
-        for (x, pair) in d.chunks_exact_mut(2).enumerate() {
-            let a = s[x];
-            let b = if x + 1 < w { s[x + 1] } else { a };
-            pair[0] = a;
-            pair[1] = 0.5 * (a + b);
-        }
-    }
-    // Odd rows: mean of the even rows above and below (the last repeats the edge).
-    for y in 0..h {
-        let below = if y + 1 < h { 2 * (y + 1) } else { 2 * y };
-        let (top, rest) = dst.split_at_mut((2 * y + 1) * w2);
-        let above = &top[2 * y * w2..2 * y * w2 + w2];
-        let (odd, rest) = rest.split_at_mut(w2);
-        if below == 2 * y {
-            odd.copy_from_slice(above);
-        } else {
-            let next = &rest[..w2];
-            for ((o, &a), &b) in odd.iter_mut().zip(above).zip(next) {
-                *o = 0.5 * (a + b);
-            }
-        }
-    }
-}
+/// Where upsampled pixel `x_up` (and, since octaves decimate, pixel `x_o` of octave `o`
+/// scaled by `2^o`) lies in the original image, minus `x_up / 2`: see [`upsample2`].
+pub(crate) const UPSAMPLE_OFFSET: f32 = -0.25;
 
 /// OpenCV's `resize(INTER_LINEAR)` to twice the size (without `enable_precise_upscale`):
-/// upsampled pixel `x_up` samples the original at `x_up / 2 - 0.25`, weights 3/4 and 1/4,
-/// edges repeated. OpenCV then reports keypoints at `x_up / 2`, a quarter pixel off; only
-/// [`SiftConfig::opencv_compat`](crate::SiftConfig::opencv_compat) uses this.
-pub(crate) fn upsample2_opencv(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
+/// upsampled pixel `x_up` samples the original at `x_up / 2 - 0.25` with weights 3/4 and
+/// 1/4 (edges repeated), so every sample is blurred alike. OpenCV then reports keypoints at
+/// `x_up / 2`, a quarter pixel off in x and y; we report `x_up / 2 - 0.25`
+/// ([`UPSAMPLE_OFFSET`]), which is exact. For `u8` input every value is a multiple of 1/16
+/// and exact in `f32`.
+pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
     let w2 = 2 * w;
     let dst = ensure(dst, w2 * 2 * h);
     let row_up = |y: usize, out: &mut [f32]| {
@@ -206,22 +177,21 @@ impl OctaveScratch {
 mod tests {
     use super::*;
 
+    /// A ramp in x and y samples to `ramp(x_up / 2 + UPSAMPLE_OFFSET)` away from the edges.
     #[test]
-    fn upsample_is_phase_exact() {
-        let (w, h) = (5usize, 4usize);
-        let src: Vec<f32> = (0..w * h).map(|i| (i * i % 17) as f32).collect();
+    fn upsample_phase_is_the_documented_offset() {
+        let (w, h) = (6usize, 5usize);
+        let ramp: Vec<f32> = (0..w * h)
+            .map(|i| (i % w) as f32 + 10.0 * (i / w) as f32)
+            .collect();
         let mut up = Vec::new();
-        upsample2(&src, w, h, &mut up);
-        for y in 0..h {
-            for x in 0..w {
-                assert_eq!(up[2 * y * 2 * w + 2 * x], src[y * w + x]);
-            }
-        }
-        // A linear ramp stays a ramp at half the slope: value(x_up) = x_up / 2.
-        let ramp: Vec<f32> = (0..w * h).map(|i| (i % w) as f32).collect();
         upsample2(&ramp, w, h, &mut up);
-        for x in 0..2 * w - 1 {
-            assert_eq!(up[3 * 2 * w + x], x as f32 / 2.0);
+        for yu in 1..2 * h - 1 {
+            for xu in 1..2 * w - 1 {
+                let x = xu as f32 / 2.0 + UPSAMPLE_OFFSET;
+                let y = yu as f32 / 2.0 + UPSAMPLE_OFFSET;
+                assert_eq!(up[yu * 2 * w + xu], x + 10.0 * y, "({xu}, {yu})");
+            }
         }
     }
 

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Our SIFT and OpenCV's, single thread, nfeatures 256, at 808x608 and 404x304, in one run:
+# the criterion bench (wall time), profile_stages (wall and on-CPU time, which leaves out the
+# waiting of a loaded machine) and cv2 on the same images. Run from the workspace root.
+#   pip install opencv-python-headless numpy
+#   bash crates/floor-features/scripts/bench_vs_cv2.sh [DIR]
+set -euo pipefail
+DIR=${1:-target/floor-features-pairs}
+uptime
+cargo run -q --release -p floor-features --example eval -- gen "$DIR"
+cargo bench -q -p floor-features --bench sift 2>&1 | grep -E 'time:|^sift/'
+for args in "fast 256 40 808 608" "up 256 15 808 608" "fast 256 40 404 304" "up 256 30 404 304"; do
+    # shellcheck disable=SC2086
+    cargo run -q --release -p floor-features --example profile_stages -- $args
+done
+python3 crates/floor-features/scripts/cv2_eval.py "$DIR" --reps 30
+uptime
