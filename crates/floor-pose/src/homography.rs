@@ -29,21 +29,27 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    libm::hypot(a[0] - b[0], a[1] - b[1])
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    dx * dx + dy * dy
 }
+
+// No square roots in the per-sample code: libm's `sqrt` is an inline-assembly legacy-SSE
+// `sqrtsd`, which in an AVX build (x86-64-v3) costs a state transition each time; the
+// 4-point fit ran at less than half speed because of it.
 
 /// Sign of the triangle's orientation, or `None` if it is (nearly) degenerate.
 fn orientation(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<bool> {
     let area = cross(a, b, c);
-    let limit = MIN_SAMPLE_SINE * dist(a, b) * dist(a, c);
-    (area.abs() > limit && area.is_finite()).then_some(area > 0.0)
+    // |area| > sine |ab| |ac|, squared.
+    let limit2 = MIN_SAMPLE_SINE * MIN_SAMPLE_SINE * dist2(a, b) * dist2(a, c);
+    (area * area > limit2 && area.is_finite()).then_some(area > 0.0)
 }
 
 const TRIPLES: [[usize; 3]; 4] = [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]];
 
-/// Translation and scale that move the points' centroid to the origin and their mean
-/// distance from it to sqrt(2).
+/// Translation and scale that move the points' centroid to the origin and their
+/// root-mean-square distance from it to sqrt(2) (Hartley's normalisation, in its RMS form).
 fn normaliser<'a, I>(points: I, pick: fn(&Correspondence) -> [f64; 2]) -> Option<([f64; 2], f64)>
 where
     I: Iterator<Item = &'a Correspondence> + Clone,
@@ -59,9 +65,9 @@ where
         return None;
     }
     let m = [m[0] / n as f64, m[1] / n as f64];
-    let mean_dist = points.map(|p| dist(pick(p), m)).sum::<f64>() / n as f64;
-    let scale = core::f64::consts::SQRT_2 / mean_dist;
-    (mean_dist > 1e-9 && scale.is_finite() && m[0].is_finite() && m[1].is_finite())
+    let mean_square = points.map(|p| dist2(pick(p), m)).sum::<f64>() / n as f64;
+    let scale = libm::sqrt(2.0 / mean_square);
+    (mean_square > 1e-18 && scale.is_finite() && m[0].is_finite() && m[1].is_finite())
         .then_some((m, scale))
 }
 
