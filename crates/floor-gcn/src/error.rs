@@ -3,6 +3,7 @@
 use core::fmt;
 
 use floor_graph::GraphError;
+use floor_graph::container::ContainerError;
 
 /// A four-byte section tag of a `.fgcn` file, such as `CONF`.
 ///
@@ -199,6 +200,34 @@ impl fmt::Display for FormatError {
 }
 
 impl core::error::Error for FormatError {}
+
+impl From<ContainerError> for FormatError {
+    /// The shared container's checks, under this crate's names.
+    fn from(e: ContainerError) -> Self {
+        let tag = |t: floor_graph::container::Tag| Tag(t.0);
+        match e {
+            ContainerError::Truncated { needed, len } => Self::Truncated { needed, len },
+            ContainerError::BadMagic { .. } => Self::BadMagic,
+            ContainerError::UnsupportedVersion { major, minor } => {
+                Self::UnsupportedVersion { major, minor }
+            }
+            ContainerError::SectionCount { count } => Self::SectionCount { count },
+            ContainerError::HeaderCrc => Self::HeaderCrc,
+            ContainerError::SectionBounds { tag: t } => Self::SectionBounds { tag: tag(t) },
+            ContainerError::TrailingBytes { end, len } => Self::TrailingBytes { end, len },
+            ContainerError::SectionCrc { tag: t } => Self::SectionCrc { tag: tag(t) },
+            ContainerError::DuplicateSection { tag: t } => Self::DuplicateSection { tag: tag(t) },
+            ContainerError::UnknownRequiredSection { tag: t } => {
+                Self::UnknownRequiredSection { tag: tag(t) }
+            }
+            ContainerError::MissingSection { tag: t } => Self::MissingSection { tag: tag(t) },
+            ContainerError::BufferLength { needed, given } => {
+                Self::BufferTooSmall { needed, given }
+            }
+            _ => Self::TooLarge,
+        }
+    }
+}
 
 /// Why [`embed`](crate::embed) failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

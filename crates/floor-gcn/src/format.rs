@@ -1,7 +1,8 @@
 //! The `.fgcn` weights file: layout constants and the checked zero-copy view.
 
-use crc::{CRC_32_ISCSI, CRC_64_XZ, Crc};
+use crc::{CRC_64_XZ, Crc};
 use floor_graph::EdgeWeight;
+use floor_graph::container::{Container, Format, Tag as ContainerTag};
 
 use crate::{Activation, FormatError, MAX_LAYERS, ModelConfig, Output, Pooling, Tag};
 
@@ -15,30 +16,16 @@ pub const VERSION_MINOR: u16 = 0;
 /// Most sections a file may have.
 pub const MAX_SECTIONS: usize = 32;
 
-pub(crate) const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+/// The container (floor-graph's section table) of weights files.
+pub(crate) const CONTAINER: Format = Format {
+    magic: MAGIC,
+    major: VERSION_MAJOR,
+    max_sections: MAX_SECTIONS,
+};
 const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_XZ);
 
 /// Byte offsets of the fields, as in the crate docs' format table.
 pub(crate) mod field {
-    use core::ops::Range;
-
-    pub const MAGIC: Range<usize> = 0..4;
-    pub const MAJOR: Range<usize> = 4..6;
-    pub const MINOR: Range<usize> = 6..8;
-    pub const SECTION_COUNT: Range<usize> = 8..12;
-    pub const HEADER_CRC: Range<usize> = 12..16;
-    pub const HEADER_LEN: usize = 16;
-
-    /// One section-table entry, relative to its start.
-    pub mod entry {
-        use core::ops::Range;
-        pub const TAG: Range<usize> = 0..4;
-        pub const OFFSET: Range<usize> = 4..8;
-        pub const LEN: Range<usize> = 8..12;
-        pub const CRC: Range<usize> = 12..16;
-        pub const LEN_BYTES: usize = 16;
-    }
-
     /// The `CONF` section, relative to its start.
     pub mod conf {
         use core::ops::Range;
@@ -75,13 +62,6 @@ pub(crate) fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
 
 fn read_f32(bytes: &[u8], at: usize) -> Option<f32> {
     read_u32(bytes, at).map(f32::from_bits)
-}
-
-/// Length of the header and the section table of a file with `count` sections.
-pub(crate) fn table_end(count: usize) -> Option<usize> {
-    count
-        .checked_mul(field::entry::LEN_BYTES)?
-        .checked_add(field::HEADER_LEN)
 }
 
 /// Length of the `CONF` section of a model with `layers` layers.
@@ -260,72 +240,19 @@ impl<'a> Weights<'a> {
     /// `TrailingBytes`, `SectionCrc`, `DuplicateSection`, `UnknownRequiredSection`,
     /// `MissingSection`), or contents (`SectionLength`, `BadField`, `NonFiniteTensor`).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, FormatError> {
-        let len = bytes.len();
-        if len < field::HEADER_LEN {
-            return Err(FormatError::Truncated {
-                needed: field::HEADER_LEN,
-                len,
-            });
-        }
-        if bytes.get(field::MAGIC) != Some(&MAGIC[..]) {
-            return Err(FormatError::BadMagic);
-        }
-        let major = read_u16(bytes, field::MAJOR.start).unwrap_or(0);
-        let minor = read_u16(bytes, field::MINOR.start).unwrap_or(0);
-        if major != VERSION_MAJOR {
-            return Err(FormatError::UnsupportedVersion { major, minor });
-        }
-        let count = read_u32(bytes, field::SECTION_COUNT.start).unwrap_or(0);
-        if count == 0 || count as usize > MAX_SECTIONS {
-            return Err(FormatError::SectionCount { count });
-        }
-        let count = count as usize;
-        let table_end = table_end(count).ok_or(FormatError::TooLarge)?;
-        if len < table_end {
-            return Err(FormatError::Truncated {
-                needed: table_end,
-                len,
-            });
-        }
-        if cfg!(not(fuzzing)) {
-            let stored = read_u32(bytes, field::HEADER_CRC.start);
-            if stored != Some(header_crc(bytes, table_end)) {
-                return Err(FormatError::HeaderCrc);
-            }
-        }
-
+        let container = Container::parse(bytes, &CONTAINER)?;
+        let minor = container.minor();
         let mut conf: Option<&[u8]> = None;
         let mut tens: Option<&[u8]> = None;
-        let mut end = table_end;
-        for index in 0..count {
-            let entry = Entry::read(bytes, index).ok_or(FormatError::TooLarge)?;
-            let tag = entry.tag;
-            let section_end = entry.offset.checked_add(entry.len);
-            let body = match section_end {
-                Some(e) if entry.offset == end => bytes.get(entry.offset..e),
-                _ => None,
-            }
-            .ok_or(FormatError::SectionBounds { tag })?;
-            end = section_end.unwrap_or(usize::MAX);
-            if cfg!(not(fuzzing)) && CRC32C.checksum(body) != entry.crc {
-                return Err(FormatError::SectionCrc { tag });
-            }
-            for earlier in 0..index {
-                if Entry::read(bytes, earlier).is_some_and(|e| e.tag == tag) {
-                    return Err(FormatError::DuplicateSection { tag });
-                }
-            }
-            match tag {
+        for (tag, body) in container.sections() {
+            match Tag(tag.0) {
                 Tag::CONF => conf = Some(body),
                 Tag::TENS => tens = Some(body),
-                _ if tag.is_required() => {
+                tag if tag.is_required() => {
                     return Err(FormatError::UnknownRequiredSection { tag });
                 }
                 _ => {}
             }
-        }
-        if end != len {
-            return Err(FormatError::TrailingBytes { end, len });
         }
         let conf = conf.ok_or(FormatError::MissingSection { tag: Tag::CONF })?;
         let tens = tens.ok_or(FormatError::MissingSection { tag: Tag::TENS })?;
@@ -408,11 +335,9 @@ impl<'a> Weights<'a> {
 
     /// The body of the section tagged `tag` (known or not), if present.
     pub fn section(&self, tag: Tag) -> Option<&'a [u8]> {
-        let count = read_u32(self.bytes, field::SECTION_COUNT.start)? as usize;
-        (0..count.min(MAX_SECTIONS))
-            .filter_map(|i| Entry::read(self.bytes, i))
-            .find(|e| e.tag == tag)
-            .and_then(|e| self.bytes.get(e.offset..e.offset.checked_add(e.len)?))
+        // The bytes were checked by `parse`, so this cannot fail.
+        let container = Container::parse(self.bytes, &CONTAINER).ok()?;
+        container.section(ContainerTag(tag.0))
     }
 }
 
@@ -423,39 +348,6 @@ impl core::fmt::Debug for Weights<'_> {
             .field("len", &self.bytes.len())
             .field("config", &self.config)
             .finish_non_exhaustive()
-    }
-}
-
-/// CRC-32C of the header's first 12 bytes and the section table.
-pub(crate) fn header_crc(bytes: &[u8], table_end: usize) -> u32 {
-    let mut digest = CRC32C.digest();
-    digest.update(bytes.get(..field::HEADER_CRC.start).unwrap_or_default());
-    digest.update(bytes.get(field::HEADER_LEN..table_end).unwrap_or_default());
-    digest.finalize()
-}
-
-/// One section-table entry.
-struct Entry {
-    tag: Tag,
-    offset: usize,
-    len: usize,
-    crc: u32,
-}
-
-impl Entry {
-    fn read(bytes: &[u8], index: usize) -> Option<Self> {
-        use field::entry;
-        let at = index
-            .checked_mul(entry::LEN_BYTES)?
-            .checked_add(field::HEADER_LEN)?;
-        let raw = bytes.get(at..at.checked_add(entry::LEN_BYTES)?)?;
-        let tag = Tag(raw.get(entry::TAG)?.try_into().ok()?);
-        Some(Self {
-            tag,
-            offset: usize::try_from(read_u32(raw, entry::OFFSET.start)?).ok()?,
-            len: usize::try_from(read_u32(raw, entry::LEN.start)?).ok()?,
-            crc: read_u32(raw, entry::CRC.start)?,
-        })
     }
 }
 

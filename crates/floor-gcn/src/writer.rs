@@ -2,10 +2,9 @@
 
 use rand_core::RngCore;
 
-use crate::format::{
-    CRC32C, MAGIC, MAX_SECTIONS, VERSION_MAJOR, VERSION_MINOR, code, conf_len, field, header_crc,
-    table_end,
-};
+use floor_graph::container::{Tag as ContainerTag, Writer, encoded_len};
+
+use crate::format::{CONTAINER, MAX_SECTIONS, VERSION_MINOR, code, conf_len, field};
 use crate::{FormatError, ModelConfig, Tag};
 
 /// A model to be written as a `.fgcn` file: its configuration, its tensor values in the
@@ -54,23 +53,23 @@ impl<'a> WeightsRepr<'a> {
     /// [`FormatError::TooLarge`] if the file would not fit its 32-bit offsets,
     /// [`FormatError::SectionCount`] for too many extra sections.
     pub fn buffer_len(&self) -> Result<usize, FormatError> {
-        let mut len = table_end(self.sections()?).ok_or(FormatError::TooLarge)?;
+        self.sections()?;
+        Ok(encoded_len(self.layout()?.map(|(_, len)| len))?)
+    }
+
+    /// Tags and body lengths of the sections, in file order: `CONF`, `TENS`, the extras.
+    fn layout(&self) -> Result<impl Iterator<Item = (ContainerTag, usize)> + '_, FormatError> {
         let tens = self
             .config
             .tensor_len()?
             .checked_mul(4)
             .ok_or(FormatError::TooLarge)?;
         let conf = conf_len(self.config.layers()).ok_or(FormatError::TooLarge)?;
-        for part in [conf, tens]
+        let fixed = [(Tag::CONF, conf), (Tag::TENS, tens)];
+        Ok(fixed
             .into_iter()
-            .chain(self.extra.iter().map(|(_, b)| b.len()))
-        {
-            len = len.checked_add(part).ok_or(FormatError::TooLarge)?;
-        }
-        if u32::try_from(len).is_err() {
-            return Err(FormatError::TooLarge);
-        }
-        Ok(len)
+            .chain(self.extra.iter().map(|(t, b)| (*t, b.len())))
+            .map(|(t, len)| (ContainerTag(t.0), len)))
     }
 
     /// Checks the model and writes the file into the start of `buf`; returns its length.
@@ -112,75 +111,43 @@ impl<'a> WeightsRepr<'a> {
         let out = buf
             .get_mut(..len)
             .ok_or(FormatError::BufferTooSmall { needed: len, given })?;
-        out.fill(0);
-
-        let count = self.sections()?;
-        let table_end = table_end(count).ok_or(FormatError::TooLarge)?;
-        put(out, field::MAGIC.start, &MAGIC)?;
-        put(out, field::MAJOR.start, &VERSION_MAJOR.to_le_bytes())?;
-        put(out, field::MINOR.start, &VERSION_MINOR.to_le_bytes())?;
-        put(
-            out,
-            field::SECTION_COUNT.start,
-            &to_u32(count)?.to_le_bytes(),
-        )?;
+        let mut layout = [(ContainerTag(*b"    "), 0usize); MAX_SECTIONS];
+        let mut count = 0;
+        for (slot, entry) in layout.iter_mut().zip(self.layout()?) {
+            *slot = entry;
+            count += 1;
+        }
+        let layout = layout.get(..count).unwrap_or_default();
+        let mut writer = Writer::new(out, &CONTAINER, VERSION_MINOR, layout)?;
 
         // CONF body.
         let c = &self.config;
-        let conf_start = table_end;
+        let conf = writer.body_mut(0).ok_or(FormatError::TooLarge)?;
         {
             use field::conf as f;
             let layers = u16::try_from(c.layers()).map_err(|_| FormatError::TooLarge)?;
-            let at = |o: usize| conf_start + o;
-            put(out, at(f::LAYERS.start), &layers.to_le_bytes())?;
-            put(out, at(f::ACTIVATION), &[code::activation(c.activation)])?;
-            put(out, at(f::POOLING), &[code::pooling(c.pooling)])?;
-            put(out, at(f::OUTPUT), &[code::output(c.output)])?;
-            put(out, at(f::EDGE_KIND), &[edge_kind])?;
-            put(out, at(f::KNN_K.start), &knn_k.to_le_bytes())?;
-            put(out, at(f::SIGMA.start), &sigma.to_le_bytes())?;
-            put(out, at(f::INPUT_SCALE.start), &c.input_scale.to_le_bytes())?;
-            put(
-                out,
-                at(f::TRAINED_NODES.start),
-                &c.trained_nodes.to_le_bytes(),
-            )?;
+            put(conf, f::LAYERS.start, &layers.to_le_bytes())?;
+            put(conf, f::ACTIVATION, &[code::activation(c.activation)])?;
+            put(conf, f::POOLING, &[code::pooling(c.pooling)])?;
+            put(conf, f::OUTPUT, &[code::output(c.output)])?;
+            put(conf, f::EDGE_KIND, &[edge_kind])?;
+            put(conf, f::KNN_K.start, &knn_k.to_le_bytes())?;
+            put(conf, f::SIGMA.start, &sigma.to_le_bytes())?;
+            put(conf, f::INPUT_SCALE.start, &c.input_scale.to_le_bytes())?;
+            put(conf, f::TRAINED_NODES.start, &c.trained_nodes.to_le_bytes())?;
             for (i, w) in c.widths().iter().enumerate() {
-                put(out, at(f::WIDTHS + 4 * i), &w.to_le_bytes())?;
+                put(conf, f::WIDTHS + 4 * i, &w.to_le_bytes())?;
             }
         }
-        let conf_len = conf_len(c.layers()).ok_or(FormatError::TooLarge)?;
-        let tens_start = conf_start + conf_len;
-        for (i, v) in self.tensors.iter().enumerate() {
-            put(out, tens_start + 4 * i, &v.to_le_bytes())?;
+        let tens = writer.body_mut(1).ok_or(FormatError::TooLarge)?;
+        for (chunk, v) in tens.chunks_exact_mut(4).zip(self.tensors) {
+            chunk.copy_from_slice(&v.to_le_bytes());
         }
-        let mut section_start = tens_start + 4 * self.tensors.len();
-        for (_, body) in self.extra {
-            put(out, section_start, body)?;
-            section_start += body.len();
+        for (i, (_, body)) in self.extra.iter().enumerate() {
+            let slot = writer.body_mut(2 + i).ok_or(FormatError::TooLarge)?;
+            put(slot, 0, body)?;
         }
-
-        // Table: CONF, TENS, extras, back to back after the table.
-        let mut offset = table_end;
-        let lens = [(Tag::CONF, conf_len), (Tag::TENS, 4 * self.tensors.len())];
-        let entries = lens
-            .into_iter()
-            .chain(self.extra.iter().map(|(t, b)| (*t, b.len())));
-        for (index, (tag, section_len)) in entries.enumerate() {
-            use field::entry as e;
-            let crc = CRC32C.checksum(
-                out.get(offset..offset + section_len)
-                    .ok_or(FormatError::TooLarge)?,
-            );
-            let at = field::HEADER_LEN + index * e::LEN_BYTES;
-            put(out, at + e::TAG.start, &tag.0)?;
-            put(out, at + e::OFFSET.start, &to_u32(offset)?.to_le_bytes())?;
-            put(out, at + e::LEN.start, &to_u32(section_len)?.to_le_bytes())?;
-            put(out, at + e::CRC.start, &crc.to_le_bytes())?;
-            offset += section_len;
-        }
-        let crc = header_crc(out, table_end);
-        put(out, field::HEADER_CRC.start, &crc.to_le_bytes())?;
+        writer.finish();
         Ok(len)
     }
 
@@ -195,10 +162,6 @@ impl<'a> WeightsRepr<'a> {
         self.emit(&mut buf)?;
         Ok(buf)
     }
-}
-
-fn to_u32(v: usize) -> Result<u32, FormatError> {
-    u32::try_from(v).map_err(|_| FormatError::TooLarge)
 }
 
 /// Copies `src` to `out[at..]`; the lengths were computed by `buffer_len`, so a miss is an
