@@ -38,13 +38,14 @@ fn main() {
         cpu.push((cpu_ns() - c) as f64 * 1e-6);
     }
     times.sort_by(f64::total_cmp);
-    cpu.sort_by(f64::total_cmp);
+    // On some kernels schedstat advances in scheduler ticks (4 ms here): only the mean over
+    // many frames is meaningful.
+    let cpu_mean = cpu.iter().sum::<f64>() / reps as f64;
     println!(
-        "{mode} n={n} {w}x{h}: wall min {:.2} ms, median {:.2} ms; on-CPU min {:.2} ms, median {:.2} ms; {} keypoints",
+        "{mode} n={n} {w}x{h}: wall min {:.2} ms, median {:.2} ms; on-CPU mean {:.2} ms over {reps} frames; {} keypoints",
         times[0],
         times[reps / 2],
-        cpu[0],
-        cpu[reps / 2],
+        cpu_mean,
         k.len()
     );
 }

@@ -9,9 +9,9 @@ DIR=${1:-target/floor-features-pairs}
 uptime
 cargo run -q --release -p floor-features --example eval -- gen "$DIR"
 cargo bench -q -p floor-features --bench sift 2>&1 | grep -E 'time:|^sift/'
-for args in "fast 256 40 808 608" "up 256 15 808 608" "fast 256 40 404 304" "up 256 30 404 304"; do
+for args in "fast 256 60 808 608" "up 256 30 808 608" "fast 256 100 404 304" "up 256 60 404 304"; do
     # shellcheck disable=SC2086
     cargo run -q --release -p floor-features --example profile_stages -- $args
 done
-python3 crates/floor-features/scripts/cv2_eval.py "$DIR" --reps 30
+python3 crates/floor-features/scripts/cv2_eval.py "$DIR" --reps 60
 uptime

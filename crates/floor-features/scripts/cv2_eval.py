@@ -53,7 +53,7 @@ def main():
             ts.append(time.perf_counter() - t)
             cs.append(time.thread_time() - c)
         print(f"{w}x{h}: wall min {min(ts) * 1e3:.2f} ms, median {statistics.median(ts) * 1e3:.2f} ms; "
-              f"on-CPU min {min(cs) * 1e3:.2f} ms, median {statistics.median(cs) * 1e3:.2f} ms")
+              f"on-CPU mean {statistics.mean(cs) * 1e3:.2f} ms over {a.reps} frames")
 
 
 if __name__ == "__main__":
