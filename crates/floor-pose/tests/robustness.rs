@@ -252,6 +252,18 @@ fn same_seed_same_result() {
     )
     .unwrap();
     assert_eq!(a, b);
+    // The mask agrees with the fit's inlier count, and marks the 50 true inliers.
+    let mut mask = vec![false; pairs.len()];
+    assert_eq!(
+        inlier_mask(
+            &a.model,
+            &pairs,
+            RansacConfig::default().threshold_px,
+            &mut mask
+        ),
+        a.inliers
+    );
+    assert!(mask.iter().step_by(2).all(|&m| m));
 }
 
 #[test]
