@@ -397,3 +397,66 @@ fn blur_noise_and_gain() {
         );
     }
 }
+
+/// What the fuzz target does, seeded: random small images, strides, pixel types and
+/// extreme values never panic, and every output is finite and inside the image.
+#[test]
+fn random_small_images_never_panic() {
+    let mut rng = common::Rng::new(2026);
+    let mut sifts: Vec<Sift> = [
+        SiftConfig::default(),
+        SiftConfig::fast().with_max_features(7),
+    ]
+    .into_iter()
+    .map(|c| Sift::new(c).unwrap())
+    .collect();
+    let (mut k, mut d) = (Vec::new(), Vec::new());
+    for case in 0..150 {
+        let w = 16 + (rng.next_u64() % 40) as u32;
+        let h = 16 + (rng.next_u64() % 40) as u32;
+        let stride = w as usize + (rng.next_u64() % 5) as usize;
+        let len = stride * (h as usize - 1) + w as usize;
+        let style = rng.next_u64() % 4;
+        let bytes: Vec<u8> = (0..len)
+            .map(|i| match style {
+                0 => (rng.next_u64() >> 56) as u8,
+                1 => {
+                    if (rng.next_u64() & 7) == 0 {
+                        255
+                    } else {
+                        0
+                    }
+                }
+                2 => ((i % stride) * 255 / stride) as u8,
+                _ => (128 + ((i as u64).wrapping_mul(2654435761) >> 60)) as u8,
+            })
+            .collect();
+        let sift = &mut sifts[case % 2];
+        sift.detect_and_compute(
+            ImageView::new(&bytes, w, h, stride).unwrap(),
+            &mut k,
+            &mut d,
+        )
+        .unwrap();
+        let ok = |k: &Keypoint| {
+            k.is_finite() && k.x >= -0.5 && k.y >= -0.5 && k.x < w as f32 && k.y < h as f32
+        };
+        assert!(k.iter().all(ok), "case {case}: {k:?}");
+        let floats: Vec<f32> = bytes
+            .iter()
+            .map(|&b| match b % 3 {
+                0 => f32::from(b) * 1e30,
+                1 => -f32::from(b) * 1e-30,
+                _ => f32::from(b),
+            })
+            .collect();
+        sift.detect_and_compute(
+            ImageView::new(&floats, w, h, stride).unwrap(),
+            &mut k,
+            &mut d,
+        )
+        .unwrap();
+        assert!(k.iter().all(Keypoint::is_finite), "case {case} (f32)");
+        assert_eq!(k.len(), d.len());
+    }
+}
