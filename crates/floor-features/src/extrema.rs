@@ -56,6 +56,20 @@ pub(crate) struct ExtremaScratch {
     mask: Vec<u8>,
 }
 
+/// `max` as one `maxps`: `f32::max` also orders NaN, which costs two more instructions per
+/// lane. With a NaN (only after overflow in the blur) the result is one of the operands; the
+/// mask is then arbitrary but every index stays in range.
+#[inline(always)]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
+/// `min` as one `minps`, see [`max`].
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
 /// Maximum and minimum of each horizontal triple of `row` (`out[x]` covers `x-1..=x+1`;
 /// the ends are left alone).
 fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
@@ -66,8 +80,8 @@ fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
         .zip(row[..w - 2].iter().zip(&row[1..w - 1]))
         .zip(&row[2..])
     {
-        *mx = a.max(b).max(c);
-        *mn = a.min(b).min(c);
+        *mx = max(max(a, b), c);
+        *mn = min(min(a, b), c);
     }
 }
 
@@ -124,11 +138,11 @@ pub(crate) fn find_extrema(
             row_max_min(img, &mut s.hmax[l][k], &mut s.hmin[l][k]);
             let [x0, x1, x2] = &s.hmax[l];
             for (((b, &a0), &a1), &a2) in s.bmax[l].iter_mut().zip(x0).zip(x1).zip(x2) {
-                *b = a0.max(a1).max(a2);
+                *b = max(max(a0, a1), a2);
             }
             let [n0, n1, n2] = &s.hmin[l];
             for (((b, &a0), &a1), &a2) in s.bmin[l].iter_mut().zip(n0).zip(n1).zip(n2) {
-                *b = a0.min(a1).min(a2);
+                *b = min(min(a0, a1), a2);
             }
         }
         let row = r * w;
@@ -143,14 +157,15 @@ pub(crate) fn find_extrema(
                         .zip(n.iter().zip(pl.iter().zip(cl.iter().zip(nl)))),
                 ),
             ) {
-                let is_max = (v > threshold) & (v >= a.max(b).max(c));
-                let is_min = (v < -threshold) & (v <= d.min(e).min(f));
+                let is_max = (v > threshold) & (v >= max(max(a, b), c));
+                let is_min = (v < -threshold) & (v <= min(min(d, e), f));
                 *m = u8::from(is_max | is_min);
             }
             // Eight mask bytes at a time: almost all are zero.
             let hits = &s.mask[IMG_BORDER..w - IMG_BORDER];
             for (chunk_index, chunk) in hits.chunks(8).enumerate() {
-                if chunk.iter().all(|&b| b == 0) {
+                let word = <[u8; 8]>::try_from(chunk).map_or(1, u64::from_ne_bytes);
+                if word == 0 {
                     continue;
                 }
                 for (k, &hit) in chunk.iter().enumerate() {

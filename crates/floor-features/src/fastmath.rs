@@ -11,7 +11,7 @@ pub(crate) fn atan2_deg(y: f32, x: f32) -> f32 {
     const C9: f32 = 0.020_835_1;
     const DEG: f32 = 180.0 / core::f32::consts::PI;
     let (ax, ay) = (x.abs(), y.abs());
-    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
     let z = lo / (hi + f32::MIN_POSITIVE);
     let z2 = z * z;
     let mut a = z * (C1 + z2 * (C3 + z2 * (C5 + z2 * (C7 + z2 * C9)))) * DEG;
