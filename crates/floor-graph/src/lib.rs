@@ -17,9 +17,11 @@ mod error;
 mod graph;
 mod keypoint;
 pub mod math;
+mod pose;
 
 pub use adjacency::NormalizedAdjacency;
 pub use edge::EdgeWeight;
 pub use error::GraphError;
 pub use graph::{Graph, MIN_NODES};
 pub use keypoint::{DESCRIPTOR_LEN, Descriptor, ImageSize, Keypoint};
+pub use pose::{Pose2, wrap_angle};

@@ -1,74 +1,5 @@
 //! Planar poses and the camera model of DESIGN.md.
-
-use core::f64::consts::PI;
-
-/// Wraps an angle to `[-pi, pi)`.
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w >= PI { w - 2.0 * PI } else { w }
-}
-
-/// A pose on the floor plane: position in metres, yaw in radians counter-clockwise from +x,
-/// kept in `[-pi, pi)`.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Pose2 {
-    /// x, metres.
-    pub x: f64,
-    /// y, metres.
-    pub y: f64,
-    /// Yaw, radians in `[-pi, pi)`.
-    pub yaw: f64,
-}
-
-impl Pose2 {
-    /// The identity pose.
-    pub const IDENTITY: Self = Self {
-        x: 0.0,
-        y: 0.0,
-        yaw: 0.0,
-    };
-
-    /// A pose; `yaw` is wrapped to `[-pi, pi)`.
-    pub fn new(x: f64, y: f64, yaw: f64) -> Self {
-        Self {
-            x,
-            y,
-            yaw: wrap_angle(yaw),
-        }
-    }
-
-    /// `self * other`: `other` expressed in `self`'s frame, brought to the outer frame.
-    pub fn compose(&self, other: &Self) -> Self {
-        let (s, c) = self.yaw.sin_cos();
-        Self::new(
-            self.x + c * other.x - s * other.y,
-            self.y + s * other.x + c * other.y,
-            self.yaw + other.yaw,
-        )
-    }
-
-    /// The inverse pose, so that `p.compose(&p.inverse())` is the identity.
-    pub fn inverse(&self) -> Self {
-        let (s, c) = self.yaw.sin_cos();
-        Self::new(
-            -(c * self.x + s * self.y),
-            s * self.x - c * self.y,
-            -self.yaw,
-        )
-    }
-
-    /// Maps a point from this pose's frame to the outer frame.
-    pub fn transform_point(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.yaw.sin_cos();
-        [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]]
-    }
-
-    /// Whether all three fields are finite.
-    pub fn is_finite(&self) -> bool {
-        self.x.is_finite() && self.y.is_finite() && self.yaw.is_finite()
-    }
-}
-
+pub use floor_graph::{Pose2, wrap_angle};
 /// The camera of a dataset: image size and scale on the floor.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraModel {
@@ -150,6 +81,7 @@ impl CameraModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use core::f64::consts::PI;
 
     #[test]
     fn wrap_is_half_open() {

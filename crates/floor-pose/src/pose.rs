@@ -2,67 +2,7 @@
 
 use crate::{Parameter, PoseError};
 
-use core::f64::consts::PI;
-
-/// Wraps an angle to `[-pi, pi)`; non-finite angles stay non-finite.
-pub fn wrap_angle(a: f64) -> f64 {
-    if (-PI..PI).contains(&a) {
-        return a;
-    }
-    let w = a - 2.0 * PI * libm::floor((a + PI) / (2.0 * PI));
-    // Rounding can land exactly on pi.
-    if w >= PI { w - 2.0 * PI } else { w }
-}
-
-/// A pose on the floor: position in metres, yaw in radians counter-clockwise from `+x`.
-///
-/// For a camera frame, `(x, y)` is the floor point under the image centre and `yaw` the
-/// world direction of the image's `+u` axis.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Pose2 {
-    /// Metres.
-    pub x: f64,
-    /// Metres.
-    pub y: f64,
-    /// Radians, in `[-pi, pi)` when produced by this crate.
-    pub yaw: f64,
-}
-
-impl Pose2 {
-    /// A pose; the yaw is wrapped to `[-pi, pi)`.
-    pub fn new(x: f64, y: f64, yaw: f64) -> Self {
-        Self {
-            x,
-            y,
-            yaw: wrap_angle(yaw),
-        }
-    }
-
-    /// Whether every field is finite.
-    pub fn is_finite(&self) -> bool {
-        self.x.is_finite() && self.y.is_finite() && self.yaw.is_finite()
-    }
-
-    /// `self` followed by `other` (other expressed in self's frame).
-    pub fn compose(&self, other: &Pose2) -> Pose2 {
-        let (s, c) = libm::sincos(self.yaw);
-        Pose2::new(
-            self.x + c * other.x - s * other.y,
-            self.y + s * other.x + c * other.y,
-            self.yaw + other.yaw,
-        )
-    }
-
-    /// The inverse transform.
-    pub fn inverse(&self) -> Pose2 {
-        let (s, c) = libm::sincos(self.yaw);
-        Pose2::new(
-            -(c * self.x + s * self.y),
-            s * self.x - c * self.y,
-            -self.yaw,
-        )
-    }
-}
+pub use floor_graph::{Pose2, wrap_angle};
 
 /// A downward camera: image size and ground sampling distance.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -140,6 +80,7 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use core::f64::consts::PI;
 
     #[test]
     fn wrap() {
