@@ -4,12 +4,81 @@
 #![no_std]
 #![no_main]
 
+extern crate alloc;
+
 use core::hint::black_box;
 use core::panic::PanicInfo;
 
 use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint, NormalizedAdjacency};
 
 const N: usize = 16;
+
+/// floor-features needs an allocator: a bump allocator over a static arena, never freed,
+/// enough to link (this binary only has to link, not to run for long).
+mod arena {
+    use core::alloc::{GlobalAlloc, Layout};
+    use core::cell::UnsafeCell;
+    use core::sync::atomic::{AtomicUsize, Ordering};
+
+    const SIZE: usize = 64 * 1024;
+
+    pub struct Bump {
+        memory: UnsafeCell<[u8; SIZE]>,
+        next: AtomicUsize,
+    }
+
+    // SAFETY: `next` is only advanced atomically, so two callers never get overlapping
+    // ranges of `memory`; the arena itself is never read or written by `Bump`.
+    unsafe impl Sync for Bump {}
+
+    // SAFETY: every returned pointer lies inside `memory`, is aligned as `layout` asks, and
+    // its `layout.size()` bytes belong to no other allocation; exhaustion returns null.
+    unsafe impl GlobalAlloc for Bump {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            let base = self.memory.get() as usize;
+            let mut current = self.next.load(Ordering::Relaxed);
+            loop {
+                let start = (base + current).next_multiple_of(layout.align()) - base;
+                let Some(end) = start.checked_add(layout.size()).filter(|&e| e <= SIZE) else {
+                    return core::ptr::null_mut();
+                };
+                match self.next.compare_exchange_weak(
+                    current,
+                    end,
+                    Ordering::Relaxed,
+                    Ordering::Relaxed,
+                ) {
+                    Ok(_) => return (base + start) as *mut u8,
+                    Err(seen) => current = seen,
+                }
+            }
+        }
+
+        unsafe fn dealloc(&self, _: *mut u8, _: Layout) {}
+    }
+
+    #[global_allocator]
+    static ALLOCATOR: Bump = Bump {
+        memory: UnsafeCell::new([0; SIZE]),
+        next: AtomicUsize::new(0),
+    };
+}
+
+fn features_api() -> usize {
+    use floor_features::{ImageView, Sift, SiftConfig};
+    let pixels: [u8; 32 * 32] = core::array::from_fn(|i| black_box((i * 37 % 251) as u8));
+    let Ok(view) = ImageView::new(&pixels, 32, 32, 32) else {
+        return 0;
+    };
+    let Ok(mut sift) = Sift::new(SiftConfig::fast()) else {
+        return 0;
+    };
+    let (mut keypoints, mut descriptors) = (alloc::vec::Vec::new(), alloc::vec::Vec::new());
+    match sift.detect_and_compute(view, &mut keypoints, &mut descriptors) {
+        Ok(()) => keypoints.len() + descriptors.len(),
+        Err(_) => 0,
+    }
+}
 
 fn graph_api() -> f32 {
     let image = ImageSize::new(808, 608);
@@ -143,6 +212,7 @@ pub extern "C" fn _start() -> ! {
         black_box(localize_api(black_box(&[0u8; 16]), &graph));
     }
     black_box(pose_api());
+    black_box(features_api());
     {}
     loop {
         core::hint::spin_loop();
