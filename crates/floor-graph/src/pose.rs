@@ -2,12 +2,15 @@
 
 use core::f64::consts::PI;
 
-/// Wraps an angle to `[-pi, pi)`; non-finite angles stay non-finite.
+/// Wraps an angle to `[-pi, pi)`; non-finite angles stay non-finite. Exact for any finite
+/// input, however large: the remainder by `2 pi` is taken with `fmod`, which does not round.
 pub fn wrap_angle(a: f64) -> f64 {
     if (-PI..PI).contains(&a) {
         return a;
     }
-    let w = a - 2.0 * PI * libm::floor((a + PI) / (2.0 * PI));
+    let r = libm::fmod(a + PI, 2.0 * PI);
+    let r = if r < 0.0 { r + 2.0 * PI } else { r };
+    let w = r - PI;
     // Rounding can land exactly on pi.
     if w >= PI { w - 2.0 * PI } else { w }
 }
@@ -83,6 +86,18 @@ mod tests {
         assert_eq!(wrap_angle(-PI), -PI);
         assert!((wrap_angle(3.0 * PI + 0.5) - (-PI + 0.5)).abs() < 1e-12);
         assert!(wrap_angle(f64::NAN).is_nan());
+        // Huge angles (found by fuzzing the circular median) still land in range.
+        for a in [
+            -7.135_002_802_630_526e211,
+            1e300,
+            -1e17,
+            4.0e15 * PI,
+            f64::MAX,
+            f64::MIN,
+        ] {
+            let w = wrap_angle(a);
+            assert!((-PI..PI).contains(&w), "{a} -> {w}");
+        }
     }
 
     #[test]
