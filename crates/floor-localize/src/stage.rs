@@ -22,7 +22,8 @@ pub enum EstimatorKind {
     /// Rotation and translation (3 DoF): a downward camera at a fixed height.
     #[default]
     Rigid,
-    /// Rotation, translation and scale (4 DoF), as OpenCV's `estimateAffinePartial2D`.
+    /// Rotation, translation and scale (4 DoF), as OpenCV's `estimateAffinePartial2D`; the
+    /// scale is held to 0.9..1.1, since the camera's height above the floor is fixed.
     Similarity,
     /// A full homography (8 DoF), the paper's choice.
     Homography,
