@@ -7,7 +7,6 @@ mod common;
 use common::*;
 use floor_pose::*;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 const NOISE_PX: f64 = 0.3;
 const POINTS: usize = 150;
@@ -17,18 +16,6 @@ const RIGID_TOL_PX: f64 = 0.6;
 const SIMILARITY_TOL_PX: f64 = 0.6;
 /// The homography has 8 DoF and extrapolates to the corners: looser.
 const HOMOGRAPHY_TOL_PX: f64 = 2.0;
-
-fn runner(seed: u8, cases: u32) -> TestRunner {
-    let config = Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    };
-    TestRunner::new_with_rng(
-        config,
-        TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]),
-    )
-}
 
 /// Inliers through `truth` with noise, outliers uniform over the image; returns the pairs and
 /// the number of inliers.

@@ -8,19 +8,6 @@ use common::*;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_pose::*;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-
-fn runner(seed: u8, cases: u32) -> TestRunner {
-    let config = Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    };
-    TestRunner::new_with_rng(
-        config,
-        TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]),
-    )
-}
 
 /// Floats of every kind: ordinary pixel values, huge, tiny, zero, infinities, NaN.
 fn wild() -> impl Strategy<Value = f64> {

@@ -3,6 +3,7 @@
 
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_pose::{Camera, Correspondence, Pose2};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -13,6 +14,19 @@ pub const MPP: f64 = 1.35e-4;
 
 pub fn camera() -> Camera {
     Camera::new(WIDTH, HEIGHT, MPP).unwrap()
+}
+
+/// A proptest runner with `cases` cases from a fixed seed, never persisting failures.
+pub fn runner(seed: u8, cases: u32) -> TestRunner {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(
+        config,
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]),
+    )
 }
 
 pub fn rng(seed: u64) -> Pcg64 {
