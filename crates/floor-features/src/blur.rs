@@ -59,38 +59,63 @@ pub(crate) struct BlurScratch {
     row: Vec<f32>,
 }
 
-/// Lanes accumulated in registers per step of the inner loops (four AVX registers).
-const LANES: usize = 32;
+/// Lanes accumulated in registers per step of the wide inner loop (eight AVX registers).
+const LANES: usize = 64;
+/// Lanes per step of the narrow loop, for rows shorter than [`LANES`] (one AVX register).
+const NARROW: usize = 8;
 
 /// Largest kernel radius (`sigma <= 16` gives at most 64).
 const MAX_RADIUS: usize = 64;
 
+/// `out[x..x + L]` of [`symmetric_sum`], the sums kept in registers.
+#[inline(always)]
+fn block<const L: usize>(
+    out: &mut [f32],
+    centre: &[f32],
+    k: &[f32],
+    pairs: &[(&[f32], &[f32])],
+    x: usize,
+) {
+    let mut acc = [0.0f32; L];
+    for (a, &c) in acc.iter_mut().zip(&centre[x..x + L]) {
+        *a = k[0] * c;
+    }
+    for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
+        for ((a, &p), &q) in acc.iter_mut().zip(&ra[x..x + L]).zip(&rb[x..x + L]) {
+            *a += kt * (p + q);
+        }
+    }
+    out[x..x + L].copy_from_slice(&acc);
+}
+
 /// `out[x] = k[0] * c[x] + sum_t k[t] * (a_t[x] + b_t[x])` over whole rows, with the rows
 /// `pairs[t - 1] = (a_t, b_t)`, all at least `out.len()` long. The sums stay in registers
-/// per block of [`LANES`] columns.
+/// per block of [`LANES`] columns. A row that is not a multiple of the block ends with one
+/// block flush with its end, overlapping the one before: every output is computed by the
+/// same operations in the same order wherever its block starts, so the overlap rewrites
+/// identical values, and no column runs in the slow scalar loop (only rows shorter than
+/// [`NARROW`] do).
 #[inline(always)]
 fn symmetric_sum(out: &mut [f32], centre: &[f32], k: &[f32], pairs: &[(&[f32], &[f32])]) {
     let w = out.len();
-    let blocks = w / LANES;
-    for b in 0..blocks {
-        let x = b * LANES;
-        let mut acc = [0.0f32; LANES];
-        for (a, &c) in acc.iter_mut().zip(&centre[x..x + LANES]) {
-            *a = k[0] * c;
+    if w >= LANES {
+        for b in 0..w / LANES {
+            block::<LANES>(out, centre, k, pairs, b * LANES);
         }
-        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
-            for ((a, &p), &q) in acc.iter_mut().zip(&ra[x..x + LANES]).zip(&rb[x..x + LANES]) {
-                *a += kt * (p + q);
-            }
+        if w % LANES != 0 {
+            block::<LANES>(out, centre, k, pairs, w - LANES);
         }
-        out[x..x + LANES].copy_from_slice(&acc);
-    }
-    for x in blocks * LANES..w {
-        let mut acc = k[0] * centre[x];
-        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
-            acc += kt * (ra[x] + rb[x]);
+    } else if w >= NARROW {
+        for b in 0..w / NARROW {
+            block::<NARROW>(out, centre, k, pairs, b * NARROW);
         }
-        out[x] = acc;
+        if w % NARROW != 0 {
+            block::<NARROW>(out, centre, k, pairs, w - NARROW);
+        }
+    } else {
+        for x in 0..w {
+            block::<1>(out, centre, k, pairs, x);
+        }
     }
 }
 
@@ -199,6 +224,35 @@ mod tests {
                 }
                 let got = f64::from(dst[y * w + x]);
                 assert!((got - acc).abs() < 1e-3, "({x},{y}) {got} vs {acc}");
+            }
+        }
+    }
+    /// The blocked rows (full blocks, the overlapping last block, the narrow and scalar
+    /// paths) give exactly what one plain loop per pixel gives with the same operations.
+    #[test]
+    fn blocked_rows_equal_a_plain_loop() {
+        let kernel = Kernel::gaussian(2.3);
+        let r = kernel.radius();
+        let k = &kernel.half;
+        for w in [1usize, 5, 8, 13, 63, 64, 65, 71, 128, 129, 200] {
+            let rows: Vec<Vec<f32>> = (0..2 * r + 1)
+                .map(|t| {
+                    (0..w)
+                        .map(|x| ((x * 31 + t * 17) % 97) as f32 * 1.7)
+                        .collect()
+                })
+                .collect();
+            let pairs: Vec<(&[f32], &[f32])> = (1..=r)
+                .map(|t| (rows[r - t].as_slice(), rows[r + t].as_slice()))
+                .collect();
+            let mut out = vec![0.0; w];
+            symmetric_sum(&mut out, &rows[r], k, &pairs);
+            for x in 0..w {
+                let mut acc = k[0] * rows[r][x];
+                for t in 1..=r {
+                    acc += k[t] * (rows[r - t][x] + rows[r + t][x]);
+                }
+                assert_eq!(out[x].to_bits(), acc.to_bits(), "w {w} x {x}");
             }
         }
     }

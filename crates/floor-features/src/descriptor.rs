@@ -1,7 +1,7 @@
 //! The 4x4x8 descriptor with trilinear interpolation, normalise - clip at 0.2 - renormalise
 //! and quantisation to `u8` (OpenCV's `calcSIFTDescriptor`).
 
-use crate::fastmath::{atan2_deg, sqrt};
+use crate::fastmath::{atan2_deg, exp_neg, floor_small, small_int, sqrt};
 use alloc::vec::Vec;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
@@ -38,11 +38,58 @@ pub(crate) struct Site {
 pub(crate) struct DescribeScratch {
     wx: Vec<f32>,
     jx: Vec<f32>,
-    rbin: Vec<f32>,
-    cbin: Vec<f32>,
+    rfrac: Vec<f32>,
+    cfrac: Vec<f32>,
     obin: Vec<f32>,
     mag: Vec<f32>,
-    idx: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+/// Cells per side of the histogram with one guard cell on each side (samples in the grid's
+/// outer half cells spill into them).
+const HW: usize = D + 2;
+/// Histogram cells with guards.
+const CELLS: usize = HW * HW;
+/// Highest cell a sample's 2x2 neighbourhood may start at.
+const LAST_CELL: usize = CELLS - HW - 2;
+
+/// Orientation weights of a sample at (circular) bin `ob` in `[0, N]`: `1 - |ob - b|` for
+/// the two bins `b` around it (bin `N` is bin 0), 0 for the others.
+#[inline(always)]
+fn orientation_weights(ob: f32) -> [f32; N] {
+    let mut v = [0.0f32; N];
+    for (b, v) in v.iter_mut().enumerate() {
+        let d = (ob - b as f32).abs();
+        let d = if N as f32 - d < d { N as f32 - d } else { d };
+        let t = 1.0 - d;
+        *v = if t > 0.0 { t } else { 0.0 };
+    }
+    v
+}
+
+/// `hist[cell] += weight * o`, eight bins at once.
+#[inline(always)]
+fn add_scaled(hist: &mut [f32; N], weight: f32, o: &[f32; N]) {
+    for (h, &v) in hist.iter_mut().zip(o) {
+        *h += weight * v;
+    }
+}
+
+/// Adds one sample to its 2x2 cells (starting at `cell`) and two orientation bins.
+#[inline(always)]
+fn scatter(hist: &mut [[f32; N]; CELLS], cell: u32, mag: f32, rf: f32, cf: f32, ob: f32) {
+    let cell = (cell as usize).min(LAST_CELL);
+    let o = orientation_weights(ob);
+    let v_r1 = mag * rf;
+    let v_r0 = mag - v_r1;
+    let v_rc11 = v_r1 * cf;
+    let v_rc10 = v_r1 - v_rc11;
+    let v_rc01 = v_r0 * cf;
+    let v_rc00 = v_r0 - v_rc01;
+    add_scaled(&mut hist[cell], v_rc00, &o);
+    add_scaled(&mut hist[cell + 1], v_rc01, &o);
+    add_scaled(&mut hist[cell + HW], v_rc10, &o);
+    add_scaled(&mut hist[cell + HW + 1], v_rc11, &o);
 }
 
 /// Computes the descriptor of `site` in the `w x h` Gaussian image `img`.
@@ -50,9 +97,11 @@ pub(crate) struct DescribeScratch {
 /// Unless `site.rounded_centre`, the grid is centred on the sub-pixel position (as in Lowe's
 /// paper), not on the rounded one as in OpenCV: offsets are `j - frac(x)`.
 ///
-/// Each row is done in two passes: a branch-free one over all columns (rotation, bins,
-/// gradient, angle) that vectorises, then the trilinear scatter of the samples inside the
-/// grid.
+/// Each row is done in two passes: a branch-free one over the columns that can reach the
+/// grid (rotation, cell, gradient, angle, weighted magnitude, zero outside the grid) that
+/// vectorises, then the trilinear scatter of the samples, eight orientation bins per cell
+/// at once, into two histograms in turn (consecutive samples mostly hit the same cells:
+/// two copies halve the chains of dependent additions), summed at the end.
 pub(crate) fn describe(
     img: &[f32],
     w: usize,
@@ -85,10 +134,7 @@ pub(crate) fn describe(
     let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
     let half = D as f32 / 2.0 - 0.5;
 
-    // Histogram with one guard cell on each side and two wrap bins per cell.
-    const HW: usize = D + 2;
-    const HB: usize = N + 2;
-    let mut hist = [0.0f32; HW * HW * HB];
+    let mut hists = [[[0.0f32; N]; CELLS]; 2];
 
     let rad = radius as isize;
     let r_lo = (pr - rad).max(1);
@@ -102,22 +148,19 @@ pub(crate) fn describe(
     let inv_hw2 = 1.0 / (hist_width * hist_width);
     // The Gaussian window is separable: |rotated offset|^2 = (i^2 + j^2) / hist_width^2.
     let s = scratch;
-    s.wx.clear();
-    s.wx.extend((c_lo..=c_hi).map(|c| {
-        let j = (c - pc) as f32 - fx;
-        libm::expf(j * j * inv_hw2 * exp_scale)
-    }));
     s.jx.clear();
     s.jx.extend((c_lo..=c_hi).map(|c| (c - pc) as f32 - fx));
-    for v in [&mut s.rbin, &mut s.cbin, &mut s.obin, &mut s.mag] {
+    s.wx.clear();
+    s.wx.extend(s.jx.iter().map(|&j| exp_neg(j * j * inv_hw2 * -exp_scale)));
+    for v in [&mut s.rfrac, &mut s.cfrac, &mut s.obin, &mut s.mag] {
         v.clear();
         v.resize(m, 0.0);
     }
-    s.idx.clear();
-    s.idx.resize(m, 0);
+    s.cell.clear();
+    s.cell.resize(m, 0);
     for r in r_lo..=r_hi {
         let i = (r - pr) as f32 - fy;
-        let wy = libm::expf(i * i * inv_hw2 * exp_scale);
+        let wy = exp_neg(i * i * inv_hw2 * -exp_scale);
         let ru = r as usize;
         let cl = c_lo as usize;
         let row = &img[ru * w + cl - 1..ru * w + cl + m + 1];
@@ -134,12 +177,13 @@ pub(crate) fn describe(
             continue;
         }
         let (up, down, row) = (&up[k0..k1], &down[k0..k1], &row[k0..k1 + 2]);
-        for ((((((((rb, cb), ob), m2), ix), &wx), &u), &d), (&j, (&left, &right))) in s.rbin[k0..k1]
+        for ((((((((rf, cf), ob), m2), cell), &wx), &u), &d), (&j, (&left, &right))) in s.rfrac
+            [k0..k1]
             .iter_mut()
-            .zip(s.cbin[k0..k1].iter_mut())
+            .zip(s.cfrac[k0..k1].iter_mut())
             .zip(s.obin[k0..k1].iter_mut())
             .zip(s.mag[k0..k1].iter_mut())
-            .zip(s.idx[k0..k1].iter_mut())
+            .zip(s.cell[k0..k1].iter_mut())
             .zip(&s.wx[k0..k1])
             .zip(up)
             .zip(down)
@@ -150,63 +194,54 @@ pub(crate) fn describe(
             let inside = (rbin > -1.0) & (rbin < D as f32) & (cbin > -1.0) & (cbin < D as f32);
             let dx = right - left;
             let dy = u - d;
-            let wgt = wy * wx;
             let obin = (atan2_deg(dy, dx) - ori) * bins_per_deg;
-            // Floors by truncation of shifted values (rbin, cbin > -1 inside the grid,
-            // obin > -N); the clamps keep every index in range for any input.
-            let r0 = ((rbin + 1.0).clamp(0.0, D as f32) as i32 - 1).min(D as i32 - 1);
-            let c0 = ((cbin + 1.0).clamp(0.0, D as f32) as i32 - 1).min(D as i32 - 1);
-            let o0 = ((obin + N as f32).clamp(0.0, 2.0 * N as f32) as i32 - N as i32)
-                .clamp(-(N as i32), N as i32 - 1);
-            *rb = rbin - r0 as f32;
-            *cb = cbin - c0 as f32;
-            *ob = obin - o0 as f32;
-            let o0 = if o0 < 0 { o0 + N as i32 } else { o0 };
-            *ix = (((r0 + 1) * HW as i32 + c0 + 1) * HB as i32 + o0) as u32;
-            // Weighted magnitude; -1 marks a sample outside the grid.
-            let mag = sqrt(dx * dx + dy * dy) * wgt;
-            *m2 = if inside { mag } else { -1.0 };
+            *ob = if obin < 0.0 { obin + N as f32 } else { obin };
+            let r0 = floor_small(rbin);
+            let c0 = floor_small(cbin);
+            *rf = rbin - r0;
+            *cf = cbin - c0;
+            // Cell of (r0, c0) in the guarded grid; clamped so that any input (even NaN,
+            // which compares false) gives an index in range.
+            let cf0 = (r0 + 1.0) * HW as f32 + (c0 + 1.0);
+            let cf0 = if cf0 > 0.0 { cf0 } else { 0.0 };
+            let cf0 = if cf0 < LAST_CELL as f32 {
+                cf0
+            } else {
+                LAST_CELL as f32
+            };
+            *cell = small_int(cf0);
+            // Weighted magnitude; 0 outside the grid (such samples add nothing).
+            let mag = sqrt(dx * dx + dy * dy) * (wy * wx);
+            *m2 = if inside { mag } else { 0.0 };
         }
-        for k in k0..k1 {
-            let mag = s.mag[k];
-            if mag < 0.0 {
-                continue;
+        let [ha, hb] = &mut hists;
+        let mut k = k0;
+        while k + 1 < k1 {
+            if s.mag[k] > 0.0 {
+                scatter(ha, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
             }
-            let (rf, cf, of) = (s.rbin[k], s.cbin[k], s.obin[k]);
-            let idx = (s.idx[k] as usize).min(HW * HW * HB - (HW + 1) * HB - 2);
-            let v_r1 = mag * rf;
-            let v_r0 = mag - v_r1;
-            let v_rc11 = v_r1 * cf;
-            let v_rc10 = v_r1 - v_rc11;
-            let v_rc01 = v_r0 * cf;
-            let v_rc00 = v_r0 - v_rc01;
-            let v_rco111 = v_rc11 * of;
-            let v_rco110 = v_rc11 - v_rco111;
-            let v_rco101 = v_rc10 * of;
-            let v_rco100 = v_rc10 - v_rco101;
-            let v_rco011 = v_rc01 * of;
-            let v_rco010 = v_rc01 - v_rco011;
-            let v_rco001 = v_rc00 * of;
-            let v_rco000 = v_rc00 - v_rco001;
-
-            hist[idx] += v_rco000;
-            hist[idx + 1] += v_rco001;
-            hist[idx + HB] += v_rco010;
-            hist[idx + HB + 1] += v_rco011;
-            hist[idx + HW * HB] += v_rco100;
-            hist[idx + HW * HB + 1] += v_rco101;
-            hist[idx + (HW + 1) * HB] += v_rco110;
-            hist[idx + (HW + 1) * HB + 1] += v_rco111;
+            if s.mag[k + 1] > 0.0 {
+                let k = k + 1;
+                scatter(hb, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
+            }
+            k += 2;
+        }
+        if k < k1 && s.mag[k] > 0.0 {
+            scatter(ha, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
         }
     }
 
     let mut dst = [0.0f32; DESCRIPTOR_LEN];
     for i in 0..D {
         for j in 0..D {
-            let idx = ((i + 1) * HW + (j + 1)) * HB;
-            hist[idx] += hist[idx + N];
-            hist[idx + 1] += hist[idx + N + 1];
-            dst[(i * D + j) * N..(i * D + j + 1) * N].copy_from_slice(&hist[idx..idx + N]);
+            let c = (i + 1) * HW + (j + 1);
+            for ((o, &a), &b) in dst[(i * D + j) * N..(i * D + j + 1) * N]
+                .iter_mut()
+                .zip(&hists[0][c])
+                .zip(&hists[1][c])
+            {
+                *o = a + b;
+            }
         }
     }
     quantise(&mut dst)
