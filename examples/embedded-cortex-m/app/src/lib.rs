@@ -1,0 +1,527 @@
+//! What the firmware does, independent of the target: read the embedded query frames, localize
+//! each against the embedded map, and print one line per fix. The host generator calls the
+//! same functions, so the fixes it records are those of the same code on another CPU.
+//!
+//! # The query-frame file (`.fqry`)
+//!
+//! The section container of floor-loc's other files (floor-graph's `container`: magic, major
+//! and minor version, a section table with CRC-32C per section), magic `FQRY`, major 1:
+//!
+//! ```text
+//! INFO  16 bytes      frames u32, width u32, height u32, nodes u32 (most keypoints per frame)
+//! OFFS  4 (frames+1)  keypoint offsets u32: frame i owns keypoints OFFS[i]..OFFS[i+1];
+//!                     OFFS[0] = 0, non-decreasing, each frame at most `nodes` keypoints
+//! KPTS  12 total      per keypoint: x f32, y f32, response f32 (pixels; detector strength)
+//! DESC  128 total     per keypoint: the 128-byte SIFT descriptor
+//! true  24 frames     optional: the true camera pose per frame, x y yaw as f64 (m, rad)
+//! ```
+//!
+//! `total` is `OFFS[frames]`; every other size derives from `frames` and `total`. All numbers
+//! are little-endian.
+#![no_std]
+#![deny(unsafe_code)]
+#![warn(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+use core::fmt;
+
+use floor_db::Map;
+use floor_gcn::Weights;
+use floor_graph::container::{Container, ContainerError, Format, Tag, Writer, encoded_len};
+use floor_graph::{DESCRIPTOR_LEN, Descriptor, Graph, GraphError, ImageSize, Keypoint};
+use floor_localize::{Config, LocalizeError, Localizer, Scratch};
+pub use floor_localize::{Fix, Status};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg32;
+
+/// Graph capacity of the firmware: the paper's best `N`.
+pub const N: usize = 256;
+
+/// The container format of `.fqry`.
+pub const FORMAT: Format = Format {
+    magic: *b"FQRY",
+    major: 1,
+    max_sections: 8,
+};
+
+/// Section tags.
+pub mod tag {
+    use super::Tag;
+    /// Counts and image size.
+    pub const INFO: Tag = Tag(*b"INFO");
+    /// Per-frame keypoint offsets.
+    pub const OFFS: Tag = Tag(*b"OFFS");
+    /// Keypoint positions and strengths.
+    pub const KPTS: Tag = Tag(*b"KPTS");
+    /// Descriptors.
+    pub const DESC: Tag = Tag(*b"DESC");
+    /// True poses (optional).
+    pub const TRUE: Tag = Tag(*b"true");
+}
+
+const KEYPOINT_LEN: usize = 12;
+const POSE_LEN: usize = 24;
+
+/// Why the frame file, or a frame, was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FramesError {
+    /// The container is damaged.
+    Container(ContainerError),
+    /// A section has the wrong length for the counts.
+    SectionLength {
+        /// The section.
+        tag: Tag,
+    },
+    /// Offsets do not start at 0, decrease, or give a frame more than `nodes` keypoints.
+    BadOffsets {
+        /// The frame.
+        frame: usize,
+    },
+    /// `nodes` is above the firmware's capacity `N`.
+    TooManyNodes {
+        /// `nodes` in the file.
+        nodes: usize,
+    },
+    /// The frame does not make a graph.
+    Graph(GraphError),
+}
+
+impl From<ContainerError> for FramesError {
+    fn from(e: ContainerError) -> Self {
+        Self::Container(e)
+    }
+}
+
+impl fmt::Display for FramesError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Container(e) => write!(f, "frame file: {e}"),
+            Self::SectionLength { tag } => write!(f, "frame file: section {tag} has a bad length"),
+            Self::BadOffsets { frame } => write!(f, "frame file: bad offsets at frame {frame}"),
+            Self::TooManyNodes { nodes } => {
+                write!(f, "frame file: {nodes} nodes per frame, capacity {N}")
+            }
+            Self::Graph(e) => write!(f, "frame: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for FramesError {}
+
+fn u32_at(bytes: &[u8], i: usize) -> Option<u32> {
+    let at = i.checked_mul(4)?;
+    let b = bytes.get(at..at.checked_add(4)?)?;
+    Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+fn f32_at(bytes: &[u8], i: usize) -> Option<f32> {
+    u32_at(bytes, i).map(f32::from_bits)
+}
+
+fn f64_at(bytes: &[u8], i: usize) -> Option<f64> {
+    let lo = u64::from(u32_at(bytes, 2 * i)?);
+    let hi = u64::from(u32_at(bytes, 2 * i + 1)?);
+    Some(f64::from_bits(lo | hi << 32))
+}
+
+/// A checked, zero-copy view of a `.fqry` file.
+#[derive(Clone, Copy, Debug)]
+pub struct Frames<'a> {
+    frames: usize,
+    image: ImageSize,
+    offsets: &'a [u8],
+    keypoints: &'a [u8],
+    descriptors: &'a [u8],
+    truth: Option<&'a [u8]>,
+}
+
+impl<'a> Frames<'a> {
+    /// Checks the container, the counts and every offset, so no accessor can fail later.
+    ///
+    /// # Errors
+    /// The first problem found.
+    pub fn parse(bytes: &'a [u8]) -> Result<Self, FramesError> {
+        let c = Container::parse(bytes, &FORMAT)?;
+        c.refuse_unknown_required(&[tag::INFO, tag::OFFS, tag::KPTS, tag::DESC])?;
+        let info = c.require(tag::INFO)?;
+        let field = |i| u32_at(info, i).map(|v| v as usize);
+        let (Some(frames), Some(width), Some(height), Some(nodes), 16) =
+            (field(0), field(1), field(2), field(3), info.len())
+        else {
+            return Err(FramesError::SectionLength { tag: tag::INFO });
+        };
+        if nodes > N {
+            return Err(FramesError::TooManyNodes { nodes });
+        }
+        let offsets = c.require(tag::OFFS)?;
+        if Some(offsets.len()) != frames.checked_add(1).and_then(|n| n.checked_mul(4)) {
+            return Err(FramesError::SectionLength { tag: tag::OFFS });
+        }
+        let mut previous = 0;
+        for i in 0..=frames {
+            let o = u32_at(offsets, i).map_or(usize::MAX, |v| v as usize);
+            let bad = if i == 0 {
+                o != 0
+            } else {
+                o < previous || o - previous > nodes
+            };
+            if bad {
+                return Err(FramesError::BadOffsets { frame: i });
+            }
+            previous = o;
+        }
+        let total = previous;
+        let keypoints = c.require(tag::KPTS)?;
+        if Some(keypoints.len()) != total.checked_mul(KEYPOINT_LEN) {
+            return Err(FramesError::SectionLength { tag: tag::KPTS });
+        }
+        let descriptors = c.require(tag::DESC)?;
+        if Some(descriptors.len()) != total.checked_mul(DESCRIPTOR_LEN) {
+            return Err(FramesError::SectionLength { tag: tag::DESC });
+        }
+        let truth = c.section(tag::TRUE);
+        if truth.is_some_and(|t| Some(t.len()) != frames.checked_mul(POSE_LEN)) {
+            return Err(FramesError::SectionLength { tag: tag::TRUE });
+        }
+        let (width, height) = (width as u32, height as u32);
+        Ok(Self {
+            frames,
+            image: ImageSize::new(width, height),
+            offsets,
+            keypoints,
+            descriptors,
+            truth,
+        })
+    }
+
+    /// Number of frames.
+    pub const fn len(&self) -> usize {
+        self.frames
+    }
+
+    /// Whether there are no frames.
+    pub const fn is_empty(&self) -> bool {
+        self.frames == 0
+    }
+
+    /// Image size of every frame.
+    pub const fn image(&self) -> ImageSize {
+        self.image
+    }
+
+    /// The true camera pose of frame `i`, if the file has them.
+    pub fn truth(&self, i: usize) -> Option<[f64; 3]> {
+        let t = self.truth?;
+        let base = i.checked_mul(3)?;
+        Some([f64_at(t, base)?, f64_at(t, base + 1)?, f64_at(t, base + 2)?])
+    }
+
+    /// Decodes frame `i` into the caller's buffers; returns the keypoint count.
+    pub fn decode(
+        &self,
+        i: usize,
+        keypoints: &mut [Keypoint; N],
+        descriptors: &mut [Descriptor; N],
+    ) -> Option<usize> {
+        let start = u32_at(self.offsets, i)? as usize;
+        let end = u32_at(self.offsets, i.checked_add(1)?)? as usize;
+        let count = end.checked_sub(start)?;
+        for j in 0..count.min(N) {
+            let k = start + j;
+            let (x, y, r) = (
+                f32_at(self.keypoints, 3 * k)?,
+                f32_at(self.keypoints, 3 * k + 1)?,
+                f32_at(self.keypoints, 3 * k + 2)?,
+            );
+            keypoints[j] = Keypoint::at(x, y, r);
+            let d = self
+                .descriptors
+                .get(k * DESCRIPTOR_LEN..(k + 1) * DESCRIPTOR_LEN)?;
+            descriptors[j].0.copy_from_slice(d);
+        }
+        Some(count.min(N))
+    }
+}
+
+/// One frame as the host writes it.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameRepr<'a> {
+    /// Keypoints (position and response are stored).
+    pub keypoints: &'a [Keypoint],
+    /// One descriptor per keypoint.
+    pub descriptors: &'a [Descriptor],
+    /// The true camera pose, if known (all frames or none).
+    pub truth: Option<[f64; 3]>,
+}
+
+/// The writer of `.fqry`: knows its length, emits into the caller's buffer.
+#[derive(Clone, Copy, Debug)]
+pub struct FramesRepr<'a> {
+    /// Image size of every frame.
+    pub image: ImageSize,
+    /// The frames.
+    pub frames: &'a [FrameRepr<'a>],
+}
+
+impl FramesRepr<'_> {
+    fn total(&self) -> usize {
+        self.frames.iter().map(|f| f.keypoints.len()).sum()
+    }
+
+    fn has_truth(&self) -> bool {
+        !self.frames.is_empty() && self.frames.iter().all(|f| f.truth.is_some())
+    }
+
+    fn layout(&self) -> ([(Tag, usize); 5], usize) {
+        let total = self.total();
+        let layout = [
+            (tag::INFO, 16),
+            (tag::OFFS, 4 * (self.frames.len() + 1)),
+            (tag::KPTS, KEYPOINT_LEN * total),
+            (tag::DESC, DESCRIPTOR_LEN * total),
+            (tag::TRUE, POSE_LEN * self.frames.len()),
+        ];
+        (layout, if self.has_truth() { 5 } else { 4 })
+    }
+
+    /// Bytes [`emit`](Self::emit) writes.
+    ///
+    /// # Errors
+    /// [`ContainerError::TooLarge`] past the format's 32-bit offsets.
+    pub fn buffer_len(&self) -> Result<usize, ContainerError> {
+        let (layout, n) = self.layout();
+        encoded_len(layout[..n].iter().map(|l| l.1))
+    }
+
+    /// Writes the file into `out`, which must be exactly [`buffer_len`](Self::buffer_len) long.
+    ///
+    /// # Errors
+    /// [`FramesError::BadOffsets`] for a frame with more than `N` keypoints or unequal slices,
+    /// container errors for a wrong buffer length.
+    pub fn emit(&self, out: &mut [u8]) -> Result<(), FramesError> {
+        for (i, f) in self.frames.iter().enumerate() {
+            if f.keypoints.len() > N || f.keypoints.len() != f.descriptors.len() {
+                return Err(FramesError::BadOffsets { frame: i });
+            }
+        }
+        let (layout, n) = self.layout();
+        let mut w = Writer::new(out, &FORMAT, 0, &layout[..n])?;
+        let put = |body: Option<&mut [u8]>, at: usize, bytes: &[u8]| {
+            if let Some(slot) = body.and_then(|b| b.get_mut(at..at + bytes.len())) {
+                slot.copy_from_slice(bytes);
+            }
+        };
+        let info = [
+            self.frames.len() as u32,
+            self.image.width,
+            self.image.height,
+            N as u32,
+        ];
+        for (i, v) in info.iter().enumerate() {
+            put(w.body_mut(0), 4 * i, &v.to_le_bytes());
+        }
+        let mut k = 0usize;
+        put(w.body_mut(1), 0, &0u32.to_le_bytes());
+        for (i, f) in self.frames.iter().enumerate() {
+            for (kp, d) in f.keypoints.iter().zip(f.descriptors) {
+                for (c, v) in [kp.x, kp.y, kp.response].iter().enumerate() {
+                    put(w.body_mut(2), KEYPOINT_LEN * k + 4 * c, &v.to_le_bytes());
+                }
+                put(w.body_mut(3), DESCRIPTOR_LEN * k, &d.0);
+                k += 1;
+            }
+            put(w.body_mut(1), 4 * (i + 1), &(k as u32).to_le_bytes());
+            if n == 5 {
+                for (c, v) in f.truth.unwrap_or_default().iter().enumerate() {
+                    put(w.body_mut(4), POSE_LEN * i + 8 * c, &v.to_le_bytes());
+                }
+            }
+        }
+        w.finish();
+        Ok(())
+    }
+
+    /// The file as a new vector.
+    ///
+    /// # Errors
+    /// As [`emit`](Self::emit).
+    #[cfg(feature = "alloc")]
+    pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>, FramesError> {
+        let mut out = alloc::vec![0; self.buffer_len()?];
+        self.emit(&mut out)?;
+        Ok(out)
+    }
+}
+
+/// Why the application stopped.
+#[derive(Clone, Copy, Debug)]
+#[non_exhaustive]
+pub enum AppError {
+    /// The weights file was refused.
+    Weights(floor_gcn::FormatError),
+    /// The map file was refused.
+    Map(floor_db::MapError),
+    /// The frame file or a frame was refused.
+    Frames(FramesError),
+    /// The localizer refused its input.
+    Localize(LocalizeError),
+}
+
+impl fmt::Display for AppError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Weights(e) => write!(f, "weights: {e}"),
+            Self::Map(e) => write!(f, "map: {e}"),
+            Self::Frames(e) => write!(f, "{e}"),
+            Self::Localize(e) => write!(f, "localize: {e}"),
+        }
+    }
+}
+
+/// The parameters both the firmware and the host use: the localizer's defaults (`k = 3`,
+/// rigid fits, refined positions).
+pub fn config() -> Config {
+    Config::default()
+}
+
+/// The RNG of frame `i`: seeded per frame, so every target draws the same RANSAC samples.
+pub fn rng(i: usize) -> Pcg32 {
+    Pcg32::seed_from_u64(0x5eed_0000 + i as u64)
+}
+
+/// Everything the inference path writes while it localizes one frame at capacity `N`.
+pub struct Work {
+    /// The localizer's scratch (encoder activations, one map image's decoded keypoints).
+    pub scratch: Scratch<N>,
+    /// The frame's keypoints, decoded.
+    pub keypoints: [Keypoint; N],
+    /// The frame's descriptors, decoded.
+    pub descriptors: [Descriptor; N],
+}
+
+impl Work {
+    /// Fresh work memory.
+    pub fn new() -> Self {
+        Self {
+            scratch: Scratch::new(),
+            keypoints: [Keypoint::default(); N],
+            descriptors: [Descriptor::ZERO; N],
+        }
+    }
+}
+
+impl Work {
+    /// Initialises `slot` in place and returns it. [`Work::new`] builds the value on the stack
+    /// and copies it (LLVM does not elide the copy of a quarter-megabyte aggregate): twice the
+    /// size in peak stack. Here each part is written straight into `slot`, so a `static` slot
+    /// costs no stack beyond the parts' own constructors. Same result as `Work::new()`.
+    #[allow(unsafe_code)]
+    #[inline(never)]
+    pub fn init(slot: &mut core::mem::MaybeUninit<Self>) -> &mut Self {
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` points to writable memory for a `Work`; each field is written once
+        // through a raw place (no reference to uninitialised memory is made), and after all
+        // three the value is fully initialised, so `assume_init_mut` is sound.
+        unsafe {
+            core::ptr::addr_of_mut!((*p).scratch).write(Scratch::new());
+            core::ptr::addr_of_mut!((*p).keypoints).write([Keypoint::default(); N]);
+            core::ptr::addr_of_mut!((*p).descriptors).write([Descriptor::ZERO; N]);
+            slot.assume_init_mut()
+        }
+    }
+}
+
+impl Default for Work {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Sizes in bytes of the inference path's working memory at capacity `N`, as
+/// `(name, bytes)`: the localizer's scratch (which holds the encoder's), the encoder's scratch
+/// alone, one graph, and [`Work`] (the localizer's scratch and the decoded frame).
+pub fn memory_sizes() -> [(&'static str, usize); 4] {
+    use core::mem::size_of;
+    [
+        ("localize_scratch", size_of::<Scratch<N>>()),
+        ("gcn_scratch", size_of::<floor_gcn::Scratch<N>>()),
+        ("graph", size_of::<Graph<N>>()),
+        ("work", size_of::<Work>()),
+    ]
+}
+
+/// The checked inputs.
+#[derive(Clone, Copy, Debug)]
+pub struct Inputs<'a> {
+    /// The localizer over the weights and map.
+    pub localizer: Localizer<'a>,
+    /// The query frames.
+    pub frames: Frames<'a>,
+}
+
+impl<'a> Inputs<'a> {
+    /// Parses and checks the three files.
+    ///
+    /// # Errors
+    /// The first file refused, with its reason.
+    pub fn new(weights: &'a [u8], map: &'a [u8], frames: &'a [u8]) -> Result<Self, AppError> {
+        let weights = Weights::parse(weights).map_err(AppError::Weights)?;
+        let map = Map::parse(map).map_err(AppError::Map)?;
+        let frames = Frames::parse(frames).map_err(AppError::Frames)?;
+        let localizer = Localizer::new(weights, map, config()).map_err(AppError::Localize)?;
+        Ok(Self { localizer, frames })
+    }
+
+    /// Localizes frame `i`: keypoints -> graph -> embedding -> neighbours -> pose.
+    ///
+    /// # Errors
+    /// A frame that does not make a graph, or that the localizer refuses.
+    #[inline(never)]
+    pub fn locate(&self, i: usize, work: &mut Work) -> Result<Fix, AppError> {
+        let n = self
+            .frames
+            .decode(i, &mut work.keypoints, &mut work.descriptors)
+            .ok_or(AppError::Frames(FramesError::BadOffsets { frame: i }))?;
+        let graph = Graph::<N>::from_features(
+            self.frames.image(),
+            &work.keypoints[..n],
+            &work.descriptors[..n],
+        )
+        .map_err(|e| AppError::Frames(FramesError::Graph(e)))?;
+        self.localizer
+            .locate(&graph, &mut work.scratch, &mut rng(i))
+            .map_err(AppError::Localize)
+    }
+}
+
+/// Writes the line that the firmware prints and the host records for frame `i`:
+/// `fix <i> ok x=<m> y=<m> yaw=<rad> inliers=<n> used=<n>`, or `fix <i> failed`, or
+/// `fix <i> error <reason>`. Nine decimals: a nanometre, a nanoradian.
+///
+/// # Errors
+/// Only those of `out`.
+pub fn write_fix<W: fmt::Write>(out: &mut W, i: usize, fix: &Result<Fix, AppError>) -> fmt::Result {
+    match fix {
+        Ok(f) if f.status == Status::Ok => writeln!(
+            out,
+            "fix {i} ok x={:.9} y={:.9} yaw={:.9} inliers={} used={}",
+            f.pose.x, f.pose.y, f.pose.yaw, f.inliers, f.used
+        ),
+        Ok(_) => writeln!(out, "fix {i} failed"),
+        Err(e) => writeln!(out, "fix {i} error {e}"),
+    }
+}
+
+/// Writes `truth <i> x=<m> y=<m> yaw=<rad>` if frame `i` has a true pose.
+///
+/// # Errors
+/// Only those of `out`.
+pub fn write_truth<W: fmt::Write>(out: &mut W, frames: &Frames<'_>, i: usize) -> fmt::Result {
+    match frames.truth(i) {
+        Some([x, y, yaw]) => writeln!(out, "truth {i} x={x:.9} y={y:.9} yaw={yaw:.9}"),
+        None => Ok(()),
+    }
+}
