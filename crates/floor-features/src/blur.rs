@@ -119,53 +119,66 @@ fn symmetric_sum(out: &mut [f32], centre: &[f32], k: &[f32], pairs: &[(&[f32], &
     }
 }
 
-/// Blurs the packed `w x h` image `src` into `dst` (same size) with `kernel` in both
-/// directions. Each output row is the vertical pass into a padded row, then the horizontal
-/// pass. If `dog` is given, it receives `dst - src` row by row while both are in cache.
-pub(crate) fn blur(
+/// Row `y` of the packed `w x h` image `src` blurred with `kernel` in both directions,
+/// into `out` (`w` pixels): the vertical pass into a padded row, then the horizontal pass.
+/// Reads rows `y - r ..= y + r` of `src` (reflected at the borders), so that an image can
+/// be blurred row by row as soon as the rows it needs exist.
+pub(crate) fn blur_row(
     src: &[f32],
-    dst: &mut [f32],
-    dog: Option<&mut [f32]>,
+    out: &mut [f32],
+    y: usize,
     w: usize,
     h: usize,
     kernel: &Kernel,
     scratch: &mut BlurScratch,
 ) {
-    let r = kernel.radius().min(MAX_RADIUS);
+    let r = radius(kernel);
     let k = &kernel.half[..=r];
     if scratch.row.len() < w + 2 * r {
         scratch.row.resize(w + 2 * r, 0.0);
     }
     let row = &mut scratch.row[..w + 2 * r];
-    let mut dog = dog;
     let empty: &[f32] = &[];
     let mut vpairs = [(empty, empty); MAX_RADIUS];
+    let centre = &src[y * w..y * w + w];
+    for (t, p) in vpairs.iter_mut().enumerate().take(r) {
+        let ya = reflect101(y as isize - (t + 1) as isize, h);
+        let yb = reflect101((y + t + 1) as isize, h);
+        *p = (&src[ya * w..ya * w + w], &src[yb * w..yb * w + w]);
+    }
+    symmetric_sum(&mut row[r..r + w], centre, k, &vpairs[..r]);
+    for t in 1..=r {
+        row[r - t] = row[r + reflect101(-(t as isize), w)];
+        row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
+    }
+    let row: &[f32] = row;
+    let mut hpairs = [(empty, empty); MAX_RADIUS];
+    for (t, p) in hpairs.iter_mut().enumerate().take(r) {
+        *p = (
+            &row[r - t - 1..r - t - 1 + w],
+            &row[r + t + 1..r + t + 1 + w],
+        );
+    }
+    symmetric_sum(&mut out[..w], &row[r..r + w], k, &hpairs[..r]);
+}
+
+/// The radius [`blur_row`] uses for `kernel` (at most [`MAX_RADIUS`]).
+pub(crate) fn radius(kernel: &Kernel) -> usize {
+    kernel.radius().min(MAX_RADIUS)
+}
+
+/// Blurs the packed `w x h` image `src` into `dst` (same size), row by row.
+#[cfg(test)]
+pub(crate) fn blur(
+    src: &[f32],
+    dst: &mut [f32],
+    w: usize,
+    h: usize,
+    kernel: &Kernel,
+    scratch: &mut BlurScratch,
+) {
     for (y, out) in dst.chunks_exact_mut(w).take(h).enumerate() {
-        let centre = &src[y * w..y * w + w];
-        for (t, p) in vpairs.iter_mut().enumerate().take(r) {
-            let ya = reflect101(y as isize - (t + 1) as isize, h);
-            let yb = reflect101((y + t + 1) as isize, h);
-            *p = (&src[ya * w..ya * w + w], &src[yb * w..yb * w + w]);
-        }
-        symmetric_sum(&mut row[r..r + w], centre, k, &vpairs[..r]);
-        for t in 1..=r {
-            row[r - t] = row[r + reflect101(-(t as isize), w)];
-            row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
-        }
-        let row: &[f32] = row;
-        let mut hpairs = [(empty, empty); MAX_RADIUS];
-        for (t, p) in hpairs.iter_mut().enumerate().take(r) {
-            *p = (
-                &row[r - t - 1..r - t - 1 + w],
-                &row[r + t + 1..r + t + 1 + w],
-            );
-        }
-        symmetric_sum(out, &row[r..r + w], k, &hpairs[..r]);
-        if let Some(d) = dog.as_deref_mut() {
-            for ((d, &o), &s) in d[y * w..y * w + w].iter_mut().zip(out.iter()).zip(centre) {
-                *d = o - s;
-            }
-        }
+        blur_row(src, out, y, w, h, kernel, scratch);
     }
 }
 
@@ -201,15 +214,7 @@ mod tests {
         let src: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 251) as f32).collect();
         let kernel = Kernel::gaussian(1.9);
         let mut dst = vec![0.0; w * h];
-        blur(
-            &src,
-            &mut dst,
-            None,
-            w,
-            h,
-            &kernel,
-            &mut BlurScratch::default(),
-        );
+        blur(&src, &mut dst, w, h, &kernel, &mut BlurScratch::default());
         let r = kernel.radius() as isize;
         let wt = |d: isize| kernel.half[d.unsigned_abs()];
         for y in 0..h {

@@ -1,12 +1,12 @@
 //! The detector: scale space, extrema, orientations, selection of the strongest, descriptors.
 
-use crate::blur::{Kernel, blur};
+use crate::blur::{BlurScratch, Kernel};
 use crate::descriptor::{DescribeScratch, Site, describe};
-use crate::extrema::{Candidate, ExtremaParams, ExtremaScratch, find_extrema};
+use crate::extrema::{Candidate, ExtremaParams, ExtremaScratch, Scan};
 use crate::image::{ImageView, Pixel};
 use crate::orientation::{ORI_BINS, orientation_histogram, peak_angles};
 use crate::scale_space::{
-    Octave, OctaveScratch, UPSAMPLE_OFFSET, base_kernel, decimate2, ensure, layer_kernels,
+    Base, Octave, UPSAMPLE_OFFSET, base_kernel, build_octave, decimate2, ensure, layer_kernels,
     octave_count, upsample2,
 };
 use crate::{MAX_PIXELS, MAX_SIDE, MIN_SIDE, SiftConfig, SiftError};
@@ -36,7 +36,7 @@ pub struct Sift {
     input: Vec<f32>,
     upsampled: Vec<f32>,
     octaves: Vec<Octave>,
-    scratch: OctaveScratch,
+    blur: BlurScratch,
     candidates: Vec<Candidate>,
     detected: Vec<Detected>,
     describe: DescribeScratch,
@@ -58,7 +58,7 @@ impl Sift {
             input: Vec::new(),
             upsampled: Vec::new(),
             octaves: Vec::new(),
-            scratch: OctaveScratch::default(),
+            blur: BlurScratch::default(),
             candidates: Vec::new(),
             detected: Vec::new(),
             describe: DescribeScratch::default(),
@@ -157,27 +157,12 @@ impl Sift {
     fn build_and_scan(&mut self, w: usize, h: usize) {
         let layers = self.config.octave_layers;
         let (mut w, mut h) = (w, h);
-        let s = &mut self.scratch;
         let first_octave = if self.config.upsample { -1 } else { 0 };
         if self.config.upsample {
             upsample2(&self.input, w, h, &mut self.upsampled);
             w *= 2;
             h *= 2;
         }
-        let initial = if self.config.upsample {
-            &self.upsampled[..w * h]
-        } else {
-            &self.input[..w * h]
-        };
-        blur(
-            initial,
-            ensure(&mut s.base, w * h),
-            None,
-            w,
-            h,
-            &self.base_kernel,
-            &mut s.blur,
-        );
         let n_octaves = octave_count(w, h, first_octave);
         self.octaves.resize_with(n_octaves, Octave::default);
         self.candidates.clear();
@@ -187,23 +172,31 @@ impl Sift {
             edge_threshold: self.config.edge_threshold,
         };
         for o in 0..n_octaves {
-            if o > 0 {
-                let prev = &self.octaves[o - 1];
+            let (done, rest) = self.octaves.split_at_mut(o);
+            let octave = &mut rest[0];
+            let base = if let Some(prev) = done.last() {
                 let (pw, ph) = (prev.w, prev.h);
                 w = pw / 2;
                 h = ph / 2;
-                decimate2(prev.layer(layers), pw, ph, ensure(&mut s.base, w * h));
-            }
-            s.build(w, h, &self.layer_kernels, layers, &mut self.octaves[o]);
-            find_extrema(
-                &s.dog,
-                w,
-                h,
-                o as u8,
-                &params,
-                &mut self.extrema,
-                &mut self.candidates,
+                decimate2(prev.layer(layers), pw, ph, ensure(&mut octave.gauss, w * h));
+                Base::Ready
+            } else if self.config.upsample {
+                Base::Blur(&self.upsampled[..w * h], &self.base_kernel)
+            } else {
+                Base::Blur(&self.input[..w * h], &self.base_kernel)
+            };
+            octave.w = w;
+            octave.h = h;
+            let mut scan = Scan::new(&mut self.extrema, w, h, &params);
+            build_octave(
+                octave,
+                base,
+                &self.layer_kernels,
+                layers,
+                &mut self.blur,
+                &mut scan,
             );
+            scan.finish(&octave.gauss, o as u8, &mut self.candidates);
         }
     }
 

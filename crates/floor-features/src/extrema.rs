@@ -47,13 +47,26 @@ impl ExtremaParams {
 /// Row buffers of the scan, reused across octaves and frames.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ExtremaScratch {
-    /// Per DoG layer, three rows (ring) of horizontal 3-max and 3-min.
+    /// Per DoG layer, three rows (ring, row `y` in slot `y % 3`) of the DoG itself and of
+    /// its horizontal 3-max and 3-min.
+    dog: Vec<[Vec<f32>; 3]>,
     hmax: Vec<[Vec<f32>; 3]>,
     hmin: Vec<[Vec<f32>; 3]>,
     /// Per DoG layer, the 3x3 box max and min of the current row.
     bmax: Vec<Vec<f32>>,
     bmin: Vec<Vec<f32>>,
     mask: Vec<u8>,
+    /// Pixels that passed the 26-neighbour test, in scan order (row, layer, column), to be
+    /// refined once the octave is complete.
+    hits: Vec<Hit>,
+}
+
+/// A pixel that passed the 26-neighbour test.
+#[derive(Clone, Copy, Debug)]
+struct Hit {
+    layer: u8,
+    r: u32,
+    c: u32,
 }
 
 /// `max` as one `maxps`: `f32::max` also orders NaN, which costs two more instructions per
@@ -85,57 +98,96 @@ fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
     }
 }
 
-/// Scans DoG layers `1..=layers` of one octave (`dog` holds `layers + 2` images of `w x h`)
-/// and appends every refined extremum that passes the contrast and edge tests.
+/// The streaming extremum scan of one octave: fed the octave's rows in order as soon as
+/// every Gaussian layer has them ([`Scan::push_row`]), it keeps three rows of each DoG
+/// (`G[l + 1] - G[l]`, the same subtraction OpenCV stores) and tests the middle one, so
+/// the DoG images are never stored and the rows are tested while they are in cache.
+/// [`Scan::finish`] then refines the hits against the complete Gaussian layers.
 ///
 /// The 26-neighbour test is branch-free and vectorises: per row and layer, the 3x3 box
 /// maximum and minimum come from horizontal max/min rows (each computed once and shared by
 /// three rows), and a pixel is an extremum when it passes the prefilter and is `>=` the box
 /// maxima of its own and both adjacent layers (or `<=` the minima), as in OpenCV (ties
 /// count as extrema).
-pub(crate) fn find_extrema(
-    dog: &[Vec<f32>],
+pub(crate) struct Scan<'a> {
+    s: &'a mut ExtremaScratch,
     w: usize,
     h: usize,
-    octave: u8,
-    params: &ExtremaParams,
-    scratch: &mut ExtremaScratch,
-    out: &mut Vec<Candidate>,
-) {
-    if w <= 2 * IMG_BORDER || h <= 2 * IMG_BORDER {
-        return;
-    }
-    let threshold = params.prefilter();
-    let n_dog = params.layers + 2;
-    let s = scratch;
-    s.hmax.resize_with(n_dog, Default::default);
-    s.hmin.resize_with(n_dog, Default::default);
-    s.bmax.resize_with(n_dog, Vec::new);
-    s.bmin.resize_with(n_dog, Vec::new);
-    for v in s
-        .hmax
-        .iter_mut()
-        .chain(s.hmin.iter_mut())
-        .flat_map(|ring| ring.iter_mut())
-        .chain(s.bmax.iter_mut())
-        .chain(s.bmin.iter_mut())
-    {
-        v.clear();
-        v.resize(w, 0.0);
-    }
-    s.mask.clear();
-    s.mask.resize(w, 0);
-    for (l, layer_img) in dog.iter().enumerate().take(n_dog) {
-        for r in IMG_BORDER - 1..=IMG_BORDER {
-            let img = &layer_img[r * w..r * w + w];
-            row_max_min(img, &mut s.hmax[l][r % 3], &mut s.hmin[l][r % 3]);
+    params: ExtremaParams,
+    threshold: f32,
+}
+
+impl<'a> Scan<'a> {
+    /// A scan of a `w x h` octave with `params.layers + 3` Gaussian layers.
+    pub(crate) fn new(
+        s: &'a mut ExtremaScratch,
+        w: usize,
+        h: usize,
+        params: &ExtremaParams,
+    ) -> Self {
+        let n_dog = params.layers + 2;
+        s.dog.resize_with(n_dog, Default::default);
+        s.hmax.resize_with(n_dog, Default::default);
+        s.hmin.resize_with(n_dog, Default::default);
+        s.bmax.resize_with(n_dog, Vec::new);
+        s.bmin.resize_with(n_dog, Vec::new);
+        for v in s
+            .dog
+            .iter_mut()
+            .chain(s.hmax.iter_mut())
+            .chain(s.hmin.iter_mut())
+            .flat_map(|ring| ring.iter_mut())
+            .chain(s.bmax.iter_mut())
+            .chain(s.bmin.iter_mut())
+        {
+            v.clear();
+            v.resize(w, 0.0);
+        }
+        s.mask.clear();
+        s.mask.resize(w, 0);
+        s.hits.clear();
+        Self {
+            s,
+            w,
+            h,
+            params: *params,
+            threshold: params.prefilter(),
         }
     }
-    for r in IMG_BORDER..h - IMG_BORDER {
-        for (l, layer_img) in dog.iter().enumerate().take(n_dog) {
-            let k = (r + 1) % 3;
-            let img = &layer_img[(r + 1) * w..(r + 2) * w];
-            row_max_min(img, &mut s.hmax[l][k], &mut s.hmin[l][k]);
+
+    /// Whether the octave is large enough to hold an extremum away from its border.
+    fn active(&self) -> bool {
+        self.w > 2 * IMG_BORDER && self.h > 2 * IMG_BORDER
+    }
+
+    /// Row `y` is complete in every layer of `gauss` (`layers + 3` images of `w x h`, in
+    /// order); rows must be pushed in increasing order, every row once.
+    pub(crate) fn push_row(&mut self, gauss: &[f32], y: usize) {
+        if !self.active() || y + 1 < IMG_BORDER || y > self.h - IMG_BORDER {
+            return;
+        }
+        let (w, n) = (self.w, self.w * self.h);
+        let s = &mut *self.s;
+        let k = y % 3;
+        for l in 0..self.params.layers + 2 {
+            let lo = &gauss[l * n + y * w..l * n + y * w + w];
+            let hi = &gauss[(l + 1) * n + y * w..(l + 1) * n + y * w + w];
+            let d = &mut s.dog[l][k];
+            for ((d, &a), &b) in d.iter_mut().zip(hi).zip(lo) {
+                *d = a - b;
+            }
+            row_max_min(d, &mut s.hmax[l][k], &mut s.hmin[l][k]);
+        }
+        if y > IMG_BORDER {
+            self.test_row(y - 1);
+        }
+    }
+
+    /// The 26-neighbour test of row `r` (rows `r - 1 ..= r + 1` are in the rings).
+    fn test_row(&mut self, r: usize) {
+        let (w, threshold) = (self.w, self.threshold);
+        let s = &mut *self.s;
+        for l in 0..self.params.layers + 2 {
             let [x0, x1, x2] = &s.hmax[l];
             for (((b, &a0), &a1), &a2) in s.bmax[l].iter_mut().zip(x0).zip(x1).zip(x2) {
                 *b = max(max(a0, a1), a2);
@@ -145,9 +197,8 @@ pub(crate) fn find_extrema(
                 *b = min(min(a0, a1), a2);
             }
         }
-        let row = r * w;
-        for layer in 1..=params.layers {
-            let cur = &dog[layer][row..row + w];
+        for layer in 1..=self.params.layers {
+            let cur = &s.dog[layer][r % 3];
             let (p, c, n) = (&s.bmax[layer - 1], &s.bmax[layer], &s.bmax[layer + 1]);
             let (pl, cl, nl) = (&s.bmin[layer - 1], &s.bmin[layer], &s.bmin[layer + 1]);
             for (m, (&v, ((&a, &b), (&c, (&d, (&e, &f)))))) in s.mask.iter_mut().zip(
@@ -170,15 +221,66 @@ pub(crate) fn find_extrema(
                 }
                 for (k, &hit) in chunk.iter().enumerate() {
                     if hit != 0 {
-                        let c = IMG_BORDER + chunk_index * 8 + k;
-                        if let Some(k) = refine(dog, w, h, octave, layer, r, c, params) {
-                            out.push(k);
-                        }
+                        s.hits.push(Hit {
+                            layer: layer as u8,
+                            r: r as u32,
+                            c: (IMG_BORDER + chunk_index * 8 + k) as u32,
+                        });
                     }
                 }
             }
         }
     }
+
+    /// Refines every hit against the complete layers `gauss` and appends the extrema that
+    /// pass the contrast and edge tests, in scan order.
+    pub(crate) fn finish(self, gauss: &[f32], octave: u8, out: &mut Vec<Candidate>) {
+        let dog = Dog {
+            gauss,
+            w: self.w,
+            n: self.w * self.h,
+        };
+        for hit in &self.s.hits {
+            let (layer, r, c) = (usize::from(hit.layer), hit.r as usize, hit.c as usize);
+            if let Some(k) = refine(&dog, self.h, octave, layer, r, c, &self.params) {
+                out.push(k);
+            }
+        }
+    }
+}
+
+/// The DoG of an octave, read from its Gaussian layers: `D[l] = G[l + 1] - G[l]`.
+struct Dog<'a> {
+    gauss: &'a [f32],
+    w: usize,
+    n: usize,
+}
+
+impl Dog<'_> {
+    /// `D[l]` at pixel index `i`.
+    #[inline]
+    fn at(&self, l: usize, i: usize) -> f32 {
+        self.gauss[(l + 1) * self.n + i] - self.gauss[l * self.n + i]
+    }
+}
+
+/// Scans one octave whose layers `gauss` are complete (tests and small uses): every row
+/// pushed, then [`Scan::finish`].
+#[cfg(test)]
+pub(crate) fn find_extrema(
+    gauss: &[f32],
+    w: usize,
+    h: usize,
+    octave: u8,
+    params: &ExtremaParams,
+    scratch: &mut ExtremaScratch,
+    out: &mut Vec<Candidate>,
+) {
+    let mut scan = Scan::new(scratch, w, h, params);
+    for y in 0..h {
+        scan.push_row(gauss, y);
+    }
+    scan.finish(gauss, octave, out);
 }
 
 /// Solves `H x = b` for a symmetric 3x3 `H` by Gaussian elimination with partial pivoting;
@@ -220,39 +322,34 @@ fn solve3(h: [[f32; 3]; 3], b: [f32; 3]) -> Option<[f32; 3]> {
 }
 
 /// Gradient and Hessian of the DoG at `(layer, r, c)`, on the 0..1 scale.
-fn derivatives(
-    dog: &[Vec<f32>],
-    w: usize,
-    layer: usize,
-    r: usize,
-    c: usize,
-) -> ([f32; 3], [[f32; 3]; 3]) {
-    let (prev, img, next) = (&dog[layer - 1], &dog[layer], &dog[layer + 1]);
+fn derivatives(dog: &Dog<'_>, layer: usize, r: usize, c: usize) -> ([f32; 3], [[f32; 3]; 3]) {
+    let w = dog.w;
+    let img = |i: usize| dog.at(layer, i);
+    let prev = |i: usize| dog.at(layer - 1, i);
+    let next = |i: usize| dog.at(layer + 1, i);
     let i = r * w + c;
     let ds = IMG_SCALE * 0.5;
     let cs = IMG_SCALE * 0.25;
     let grad = [
-        (img[i + 1] - img[i - 1]) * ds,
-        (img[i + w] - img[i - w]) * ds,
-        (next[i] - prev[i]) * ds,
+        (img(i + 1) - img(i - 1)) * ds,
+        (img(i + w) - img(i - w)) * ds,
+        (next(i) - prev(i)) * ds,
     ];
-    let v2 = img[i] * 2.0;
-    let dxx = (img[i + 1] + img[i - 1] - v2) * IMG_SCALE;
-    let dyy = (img[i + w] + img[i - w] - v2) * IMG_SCALE;
-    let dss = (next[i] + prev[i] - v2) * IMG_SCALE;
-    let dxy = (img[i + w + 1] - img[i + w - 1] - img[i - w + 1] + img[i - w - 1]) * cs;
-    let dxs = (next[i + 1] - next[i - 1] - prev[i + 1] + prev[i - 1]) * cs;
-    let dys = (next[i + w] - next[i - w] - prev[i + w] + prev[i - w]) * cs;
+    let v2 = img(i) * 2.0;
+    let dxx = (img(i + 1) + img(i - 1) - v2) * IMG_SCALE;
+    let dyy = (img(i + w) + img(i - w) - v2) * IMG_SCALE;
+    let dss = (next(i) + prev(i) - v2) * IMG_SCALE;
+    let dxy = (img(i + w + 1) - img(i + w - 1) - img(i - w + 1) + img(i - w - 1)) * cs;
+    let dxs = (next(i + 1) - next(i - 1) - prev(i + 1) + prev(i - 1)) * cs;
+    let dys = (next(i + w) - next(i - w) - prev(i + w) + prev(i - w)) * cs;
     (grad, [[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]])
 }
 
 /// OpenCV's `adjustLocalExtrema`: up to five Newton steps on the DoG's quadratic model, then
 /// the contrast test `|D| * layers >= contrast_threshold` and the edge test
 /// `tr^2 * e < (e + 1)^2 * det`.
-#[allow(clippy::too_many_arguments)]
 fn refine(
-    dog: &[Vec<f32>],
-    w: usize,
+    dog: &Dog<'_>,
     h: usize,
     octave: u8,
     layer: usize,
@@ -260,12 +357,13 @@ fn refine(
     c: usize,
     params: &ExtremaParams,
 ) -> Option<Candidate> {
+    let w = dog.w;
     let (mut layer, mut r, mut c) = (layer as isize, r as isize, c as isize);
     let border = IMG_BORDER as isize;
     let mut offset = [0.0f32; 3];
     let mut converged = false;
     for _ in 0..MAX_INTERP_STEPS {
-        let (grad, hess) = derivatives(dog, w, layer as usize, r as usize, c as usize);
+        let (grad, hess) = derivatives(dog, layer as usize, r as usize, c as usize);
         let x = solve3(hess, grad).unwrap_or([0.0; 3]);
         offset = [-x[0], -x[1], -x[2]];
         let [xc, xr, xi] = offset;
@@ -294,10 +392,10 @@ fn refine(
         return None;
     }
     let (layer, r, c) = (layer as usize, r as usize, c as usize);
-    let (grad, hess) = derivatives(dog, w, layer, r, c);
+    let (grad, hess) = derivatives(dog, layer, r, c);
     let [xc, xr, xi] = offset;
     let t = grad[0] * xc + grad[1] * xr + grad[2] * xi;
-    let contrast = dog[layer][r * w + c] * IMG_SCALE + t * 0.5;
+    let contrast = dog.at(layer, r * w + c) * IMG_SCALE + t * 0.5;
     let strong = contrast.abs() * params.layers as f32 >= params.contrast_threshold;
     if !strong || contrast.is_nan() {
         return None;
@@ -350,17 +448,15 @@ mod tests {
     fn refinement_finds_the_quadratic_peak() {
         let (w, h, layers) = (21usize, 21usize, 3usize);
         let (px, py, ps) = (10.3f32, 9.8f32, 2.2f32);
-        let dog: Vec<Vec<f32>> = (0..layers + 2)
-            .map(|s| {
-                (0..w * h)
-                    .map(|i| {
-                        let (x, y) = ((i % w) as f32, (i / w) as f32);
-                        let d = (x - px).powi(2) + (y - py).powi(2) + 0.5 * (s as f32 - ps).powi(2);
-                        60.0 - 0.8 * d
-                    })
-                    .collect()
-            })
-            .collect();
+        // Gaussian layers whose differences are the quadratic: G[0] = 0, G[s + 1] = G[s] + D[s].
+        let mut gauss = vec![0.0f32; (layers + 3) * w * h];
+        for s in 0..layers + 2 {
+            for i in 0..w * h {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let d = (x - px).powi(2) + (y - py).powi(2) + 0.5 * (s as f32 - ps).powi(2);
+                gauss[(s + 1) * w * h + i] = gauss[s * w * h + i] + 60.0 - 0.8 * d;
+            }
+        }
         let params = ExtremaParams {
             layers,
             contrast_threshold: 0.04,
@@ -368,7 +464,7 @@ mod tests {
         };
         let mut out = Vec::new();
         find_extrema(
-            &dog,
+            &gauss,
             w,
             h,
             0,

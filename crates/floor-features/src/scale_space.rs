@@ -1,7 +1,8 @@
 //! The Gaussian scale space: initial image, octaves of blurred images, differences of
 //! Gaussians.
 
-use crate::blur::{BlurScratch, Kernel, blur};
+use crate::blur::{BlurScratch, Kernel, blur_row, radius};
+use crate::extrema::Scan;
 use alloc::vec::Vec;
 
 /// OpenCV's assumed blur of the input image (`SIFT_INIT_SIGMA`).
@@ -105,73 +106,85 @@ pub(crate) fn ensure(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
     &mut v[..n]
 }
 
-/// One octave's stored Gaussian layers `1..=layers` (the ones keypoints are described in).
+/// One octave's Gaussian layers `0..layers + 3`.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Octave {
     pub(crate) w: usize,
     pub(crate) h: usize,
-    /// `layers` images of `w * h` pixels, layer `l` at `(l - 1) * w * h`.
+    /// `layers + 3` images of `w * h` pixels, layer `l` at `l * w * h`.
     pub(crate) gauss: Vec<f32>,
 }
 
 impl Octave {
-    /// Gaussian layer `l` (`1..=layers`).
+    /// Gaussian layer `l`.
     pub(crate) fn layer(&self, l: usize) -> &[f32] {
         let n = self.w * self.h;
-        &self.gauss[(l - 1) * n..l * n]
+        &self.gauss[l * n..(l + 1) * n]
     }
 }
 
-/// Scratch images of one octave: layer 0 (`base`) and the two layers above `layers`
-/// (`top`), and the `layers + 2` DoGs.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct OctaveScratch {
-    pub(crate) base: Vec<f32>,
-    pub(crate) top: [Vec<f32>; 2],
-    pub(crate) dog: Vec<Vec<f32>>,
-    pub(crate) blur: BlurScratch,
+/// Where an octave's layer 0 comes from.
+pub(crate) enum Base<'a> {
+    /// Blurred from this `w x h` image with this kernel.
+    Blur(&'a [f32], &'a Kernel),
+    /// Already in layer 0 (decimated from the octave below).
+    Ready,
 }
 
-impl OctaveScratch {
-    /// Builds the Gaussians `1..layers + 3` from `base` (already filled, `w x h`) straight
-    /// into `octave` (layers `1..=layers`) and `top`, then the DoGs.
-    pub(crate) fn build(
-        &mut self,
-        w: usize,
-        h: usize,
-        kernels: &[Kernel],
-        layers: usize,
-        octave: &mut Octave,
-    ) {
-        let n = w * h;
-        octave.w = w;
-        octave.h = h;
-        ensure(&mut octave.gauss, layers * n);
-        self.dog.resize_with(layers + 2, Vec::new);
-        let (top0, top1) = self.top.split_at_mut(1);
-        let (top0, top1) = (ensure(&mut top0[0], n), ensure(&mut top1[0], n));
-        let mut dogs = self.dog.iter_mut().map(|d| ensure(d, n));
-        let stored = &mut octave.gauss[..layers * n];
-        let bs = &mut self.blur;
-        blur(
-            &self.base[..n],
-            &mut stored[..n],
-            dogs.next(),
-            w,
-            h,
-            &kernels[0],
-            bs,
-        );
-        for l in 1..layers {
-            let (done, rest) = stored.split_at_mut(l * n);
-            let src = &done[(l - 1) * n..];
-            blur(src, &mut rest[..n], dogs.next(), w, h, &kernels[l], bs);
+/// Builds the Gaussians of `octave` (of its `w x h`, layer 0 from `base`, then each layer from
+/// the one below with `kernels[l - 1]`) and scans them for extrema into `scan`.
+///
+/// Row-pipelined: at step `t`, layer `l` computes its row `t - lag[l]`, where `lag[l]` is
+/// the sum of the kernel radii up to layer `l`, so every row a layer reads was written a
+/// few steps before and is still in cache; the scan tests each row as soon as the top
+/// layer has it. The result is the same as blurring each layer whole.
+pub(crate) fn build_octave(
+    octave: &mut Octave,
+    base: Base<'_>,
+    kernels: &[Kernel],
+    layers: usize,
+    blur: &mut BlurScratch,
+    scan: &mut Scan<'_>,
+) {
+    let (w, h) = (octave.w, octave.h);
+    let n = w * h;
+    let n_layers = layers + 3;
+    let gauss = ensure(&mut octave.gauss, n_layers * n);
+    let mut lag = [0usize; MAX_LAYERS + 3];
+    for l in 1..n_layers {
+        lag[l] = lag[l - 1] + radius(&kernels[l - 1]);
+    }
+    let last = lag[n_layers - 1];
+    for t in 0..h + last {
+        if let Base::Blur(src, kernel) = base {
+            if t < h {
+                blur_row(src, &mut gauss[t * w..t * w + w], t, w, h, kernel, blur);
+            }
         }
-        let last = &stored[(layers - 1) * n..];
-        blur(last, top0, dogs.next(), w, h, &kernels[layers], bs);
-        blur(top0, top1, dogs.next(), w, h, &kernels[layers + 1], bs);
+        for l in 1..n_layers {
+            let Some(y) = t.checked_sub(lag[l]).filter(|&y| y < h) else {
+                continue;
+            };
+            let (below, this) = gauss.split_at_mut(l * n);
+            let src = &below[(l - 1) * n..];
+            blur_row(
+                src,
+                &mut this[y * w..y * w + w],
+                y,
+                w,
+                h,
+                &kernels[l - 1],
+                blur,
+            );
+        }
+        if let Some(y) = t.checked_sub(last) {
+            scan.push_row(gauss, y);
+        }
     }
 }
+
+/// Most scales per octave ([`crate::SiftConfig::octave_layers`]).
+pub(crate) const MAX_LAYERS: usize = 8;
 
 #[cfg(test)]
 mod tests {
@@ -210,5 +223,48 @@ mod tests {
         assert_eq!(octave_count(1616, 1216, -1), 9);
         assert_eq!(octave_count(808, 608, 0), 7);
         assert_eq!(octave_count(16, 16, 0), 2);
+    }
+    /// The row pipeline gives bit for bit what blurring each layer whole gives, on images
+    /// smaller than the kernels (every row reflected) and larger.
+    #[test]
+    fn pipelined_octave_equals_whole_layer_blurs() {
+        use crate::blur::blur;
+        use crate::extrema::{ExtremaParams, ExtremaScratch};
+        let layers = 3;
+        let kernels = layer_kernels(1.6, layers);
+        let bk = base_kernel(1.6, false);
+        let params = ExtremaParams {
+            layers,
+            contrast_threshold: 0.04,
+            edge_threshold: 10.0,
+        };
+        for (w, h) in [(9usize, 7usize), (70, 41)] {
+            let n = w * h;
+            let src: Vec<f32> = (0..n).map(|i| ((i * 7919) % 251) as f32).collect();
+            let mut octave = Octave {
+                w,
+                h,
+                gauss: Vec::new(),
+            };
+            let mut es = ExtremaScratch::default();
+            let mut scan = Scan::new(&mut es, w, h, &params);
+            let mut bs = BlurScratch::default();
+            build_octave(
+                &mut octave,
+                Base::Blur(&src, &bk),
+                &kernels,
+                layers,
+                &mut bs,
+                &mut scan,
+            );
+            let mut want = vec![0.0f32; n];
+            blur(&src, &mut want, w, h, &bk, &mut bs);
+            assert_eq!(octave.layer(0), &want[..], "{w}x{h} layer 0");
+            for l in 1..layers + 3 {
+                let prev = want.clone();
+                blur(&prev, &mut want, w, h, &kernels[l - 1], &mut bs);
+                assert_eq!(octave.layer(l), &want[..], "{w}x{h} layer {l}");
+            }
+        }
     }
 }
