@@ -105,6 +105,14 @@ pub enum Error {
         /// Which parameter and what it must be.
         what: String,
     },
+    /// OpenCV refused an operation (feature `opencv`): a capture that cannot be opened or
+    /// read, an image it cannot convert, a solver that threw.
+    OpenCv {
+        /// What was being done, with the file or device where there is one.
+        operation: String,
+        /// OpenCV's message.
+        message: String,
+    },
 }
 
 impl Error {
@@ -121,7 +129,7 @@ impl Error {
             | Self::Image { path, .. }
             | Self::ImageSize { path, .. } => Some(path),
             Self::FloorTooSmall { path, .. } => path.as_deref(),
-            Self::InvalidArgument { .. } => None,
+            Self::InvalidArgument { .. } | Self::OpenCv { .. } => None,
         }
     }
 
@@ -267,6 +275,7 @@ impl fmt::Display for Error {
                 )
             }
             Self::InvalidArgument { what } => write!(f, "invalid argument: {what}"),
+            Self::OpenCv { operation, message } => write!(f, "OpenCV: {operation}: {message}"),
         }
     }
 }

@@ -2,6 +2,8 @@
 #![forbid(unsafe_code)]
 
 mod atomic;
+#[cfg(feature = "opencv")]
+pub mod cv;
 pub mod dataset;
 mod error;
 pub mod image;

@@ -1,7 +1,7 @@
 //! Camera sources: anything that yields grey frames with timestamps.
 //!
-//! A video file or V4L2 device through OpenCV's `VideoCapture` (feature `opencv`) is planned;
-//! see the crate README.
+//! A dataset folder ([`DatasetSource`]), a plain folder of images ([`FolderSource`]) and, with
+//! the `opencv` feature, a video file or V4L2 device (`cv::VideoSource`).
 
 use std::path::{Path, PathBuf};
 
