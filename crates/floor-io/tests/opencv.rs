@@ -4,9 +4,12 @@
 //! capture round trips.
 #![cfg(feature = "opencv")]
 
+#[path = "common/fits.rs"]
+mod fits;
 #[path = "../../floor-features/tests/common/mod.rs"]
 mod scene;
 
+use fits::{grid_error, pairs};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_io::cv::{
     self, CvRansac, OpenCvSift, OpenCvSiftConfig, VideoSource, estimate_affine_partial_2d,
@@ -16,7 +19,7 @@ use floor_io::{FrameSource, GrayImage};
 use floor_pose::{
     Correspondence, HomographyEstimator, RansacConfig, SimilarityEstimator, Transform2, ransac,
 };
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 use scene::{Photometry, Scene, Warp, evaluate, median, render};
 
 const W: usize = 404;
@@ -159,43 +162,6 @@ fn pure_rust_sift_against_opencv_on_rotated_floor_pairs() {
         println!("mean {what}: ours {o:.3}, OpenCV {t:.3}");
         assert!(o >= t - 0.03, "{what}: ours {o:.3}, OpenCV {t:.3}");
     }
-}
-
-/// Correspondences of a known similarity with uniform outliers and 0.3 px noise.
-fn pairs(
-    rng: &mut rand_pcg::Pcg64Mcg,
-    truth: &dyn Fn([f64; 2]) -> [f64; 2],
-    n: usize,
-    outliers: f64,
-) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
-    let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    let (mut src, mut dst) = (Vec::new(), Vec::new());
-    for _ in 0..n {
-        let p = [unit() * 800.0, unit() * 600.0];
-        let q = if unit() < outliers {
-            [unit() * 800.0, unit() * 600.0]
-        } else {
-            let q = truth(p);
-            let (a, b) = (unit() * std::f64::consts::TAU, unit().max(1e-12));
-            let r = 0.3 * (-2.0 * b.ln()).sqrt();
-            [q[0] + r * a.cos(), q[1] + r * a.sin()]
-        };
-        src.push(p);
-        dst.push(q);
-    }
-    (src, dst)
-}
-
-fn grid_error(a: &dyn Fn([f64; 2]) -> [f64; 2], b: &dyn Fn([f64; 2]) -> [f64; 2]) -> f64 {
-    let mut worst: f64 = 0.0;
-    for y in (0..=600).step_by(100) {
-        for x in (0..=800).step_by(100) {
-            let p = [f64::from(x), f64::from(y)];
-            let (u, v) = (a(p), b(p));
-            worst = worst.max(((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt());
-        }
-    }
-    worst
 }
 
 #[test]
