@@ -59,67 +59,91 @@ pub fn distance_squared(a: &Descriptor, b: &Descriptor) -> u32 {
 }
 
 /// Sum of squares of a descriptor's bytes.
-fn norm_squared(d: &Descriptor) -> u32 {
+fn norm_squared(d: &Descriptor) -> i32 {
+    // At most 128 * 255^2 < 2^31.
     d.as_bytes()
         .iter()
-        .map(|&x| u32::from(x) * u32::from(x))
+        .map(|&x| i32::from(x) * i32::from(x))
         .sum()
 }
 
-/// Dot product of a descriptor widened to `i16` with a `u8` descriptor.
+// 128 * 255^2 fits an i32 with room to spare, so every norm, dot product and distance does.
+const _: () = assert!(DESCRIPTOR_LEN as u64 * 255 * 255 <= i32::MAX as u64);
+const _: () = assert!(DESCRIPTOR_LEN % LANES_I16 == 0);
+
+/// `i16` lanes of one 256-bit vector: the chunk the dot-product kernel works in.
+const LANES_I16: usize = 16;
+/// Chunks per descriptor.
+const CHUNKS: usize = DESCRIPTOR_LEN / LANES_I16;
+/// Query descriptors per kernel call.
+const KERNEL_QUERIES: usize = 4;
+/// Query descriptors per tile: their distances to the whole train set are computed before
+/// the tile's rows and columns are scanned. Each widened train pair serves the whole tile.
+const TILE_QUERIES: usize = 2 * KERNEL_QUERIES;
+
+/// A descriptor widened to `i16`, the operand type of the 16-bit multiply-add.
+type Wide = [i16; DESCRIPTOR_LEN];
+
+fn widen_into(d: &Descriptor, out: &mut Wide) {
+    for (o, &b) in out.iter_mut().zip(d.as_bytes()) {
+        *o = i16::from(b);
+    }
+}
+
+/// `acc[k] += a[2k] b[2k] + a[2k+1] b[2k+1]` over one 16-lane chunk: exactly the operation of
+/// `vpmaddwd` (x86-64-v3) followed by a 32-bit add, and written in its shape so that the
+/// compiler emits it. Wrapping adds: no overflow check in the hot loop (none can happen, the
+/// sums are bounded by the assertion on `DESCRIPTOR_LEN` above).
+#[inline(always)]
+fn madd(acc: &mut [i32; 8], a: &[i16; LANES_I16], b: &[i16; LANES_I16]) {
+    for (k, s) in acc.iter_mut().enumerate() {
+        let pair = i32::from(a[2 * k]) * i32::from(b[2 * k])
+            + i32::from(a[2 * k + 1]) * i32::from(b[2 * k + 1]);
+        *s = s.wrapping_add(pair);
+    }
+}
+
+/// The 4 x 2 dot products of four query and two train descriptors (all widened).
 ///
-/// Kept out of line on purpose: compiled on its own, the reduction becomes 16-bit widening
-/// multiply-adds (`vpmaddwd` on x86-64-v3); inlined into the matching loop, the compiler
-/// widened to 32 bits (`vpmulld`) instead and ran half as fast (measured with
-/// `benches/cpu_time.rs`).
+/// A register block: per 16-lane chunk, six loads feed eight multiply-adds into eight
+/// accumulators, so each loaded chunk is used two or four times (14 of the 16 vector
+/// registers). Out of line, so that the kernel is compiled on its own (inlined into the scan,
+/// the compiler's register allocation and instruction choice were worse).
 #[inline(never)]
-fn dot(q: &[i16; DESCRIPTOR_LEN], t: &[u8; DESCRIPTOR_LEN]) -> u32 {
-    // Every product is non-negative and the sum is at most 128 * 255^2 < 2^31.
-    q.iter()
-        .zip(t)
-        .map(|(&a, &b)| i32::from(a) * i32::from(b))
-        .sum::<i32>()
-        .unsigned_abs()
+fn dots_4x2(q: &[Wide; KERNEL_QUERIES], t: &[Wide; 2]) -> [[i32; 2]; KERNEL_QUERIES] {
+    let mut acc = [[[0i32; 8]; 2]; KERNEL_QUERIES];
+    for c in 0..CHUNKS {
+        let at = c * LANES_I16;
+        let chunk = |w: &Wide| -> [i16; LANES_I16] { core::array::from_fn(|k| w[at + k]) };
+        let (t0, t1) = (chunk(&t[0]), chunk(&t[1]));
+        for (acc_r, q_r) in acc.iter_mut().zip(q) {
+            let a = chunk(q_r);
+            madd(&mut acc_r[0], &a, &t0);
+            madd(&mut acc_r[1], &a, &t1);
+        }
+    }
+    acc.map(|r| r.map(|lanes| lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))))
 }
 
-/// [`dot`] of two query descriptors with one train descriptor: the train bytes are loaded
-/// and widened once for both.
-#[inline(never)]
-fn dot2(
-    a: &[i16; DESCRIPTOR_LEN],
-    b: &[i16; DESCRIPTOR_LEN],
-    t: &[u8; DESCRIPTOR_LEN],
-) -> (u32, u32) {
-    let da = a
-        .iter()
-        .zip(t)
-        .map(|(&x, &y)| i32::from(x) * i32::from(y))
-        .sum::<i32>();
-    let db = b
-        .iter()
-        .zip(t)
-        .map(|(&x, &y)| i32::from(x) * i32::from(y))
-        .sum::<i32>();
-    (da.unsigned_abs(), db.unsigned_abs())
-}
-
-/// The nearest and second-nearest distances seen so far, and the nearest index.
+/// The nearest and second-nearest distances of one query, and the nearest index.
 #[derive(Clone, Copy)]
 struct Nearest {
-    d1: u32,
-    d2: u32,
+    d1: i32,
+    d2: i32,
     best: u32,
 }
 
 impl Nearest {
     const NONE: Self = Self {
-        d1: u32::MAX,
-        d2: u32::MAX,
+        d1: i32::MAX,
+        d2: i32::MAX,
         best: 0,
     };
 
-    #[inline(always)]
-    fn offer(&mut self, d: u32, index: u32) {
+    /// Takes `d` at `index`, which must be above every index offered before: the sequential
+    /// definition that [`of_row`](Self::of_row) is tested against.
+    #[cfg(test)]
+    fn offer(&mut self, d: i32, index: u32) {
         if d < self.d1 {
             self.d2 = self.d1;
             self.d1 = d;
@@ -128,20 +152,37 @@ impl Nearest {
             self.d2 = d;
         }
     }
-}
 
-fn widen(d: &Descriptor) -> [i16; DESCRIPTOR_LEN] {
-    core::array::from_fn(|i| i16::from(d.0[i]))
+    /// Nearest and second nearest over `row`, of which `d1` is the minimum: the lowest index
+    /// at `d1`, and as second the smallest distance left after taking out that one (so an
+    /// exact tie gives `d2 == d1`).
+    ///
+    /// One pass of plain reductions (a count, a masked index minimum and a masked minimum),
+    /// which vectorise, instead of the data-dependent branches of [`offer`](Self::offer).
+    fn of_row(row: &[i32], d1: i32) -> Self {
+        let (mut best, mut ties, mut above) = (u32::MAX, 0u32, i32::MAX);
+        for (i, &d) in (0u32..).zip(row) {
+            best = best.min(if d == d1 { i } else { u32::MAX });
+            ties += u32::from(d == d1);
+            above = above.min(if d > d1 { d } else { i32::MAX });
+        }
+        Self {
+            d1,
+            d2: if ties > 1 { d1 } else { above },
+            best,
+        }
+    }
 }
-
-// 128 * 255^2 fits a u32 with room to spare.
-const _: () = assert!(DESCRIPTOR_LEN as u64 * 255 * 255 <= u32::MAX as u64);
 
 /// Matches every query descriptor to its nearest train descriptor and keeps those that pass
 /// the tests of `config`, in query order.
 ///
 /// Ties are broken towards the lower index. A train set of one descriptor passes every
 /// ratio test (there is no second neighbour). `N` bounds both slices and the output.
+///
+/// Distances are exact integers, computed as `|q|^2 + |t|^2 - 2 q.t` with 16-bit multiply-adds
+/// over tiles of [`TILE_QUERIES`] queries by the whole train set; besides the output it uses
+/// about `(4 TILE_QUERIES + 24) N` bytes of stack plus 2.5 KiB (11 KiB at `N = 256`).
 ///
 /// # Errors
 ///
@@ -168,64 +209,82 @@ pub fn match_descriptors<const N: usize>(
     if query.is_empty() || train.is_empty() {
         return Ok(out);
     }
+    let (n, m) = (query.len(), train.len());
     // |q - t|^2 = |q|^2 + |t|^2 - 2 q.t, exact in integers (and never negative).
-    let mut train_norms = [0u32; N];
-    for (t, n) in train.iter().zip(train_norms.iter_mut()) {
-        *n = norm_squared(t);
+    let mut train_norms = [0i32; N];
+    for (t, nrm) in train.iter().zip(train_norms.iter_mut()) {
+        *nrm = norm_squared(t);
     }
-    // Per query: best train and the best and second-best distances. Per train: best query
-    // (ties to the lower query index: queries are offered in order).
+    let train_norms = &train_norms[..m];
+    // Per query: best train and the best and second-best distances. Per train: best query,
+    // ties to the lower query index (tiles and their rows are scanned in query order).
     let mut row_best = [Nearest::NONE; N];
-    let mut col_best = [(u32::MAX, 0u32); N];
-    let n = query.len();
-    let mut qi = 0usize;
-    // Two queries per pass over the train set.
-    while qi + 1 < n {
-        let (qa, qb) = (&query[qi], &query[qi + 1]);
-        let (wa, wb) = (widen(qa), widen(qb));
-        let (na, nb) = (norm_squared(qa), norm_squared(qb));
-        let (mut ra, mut rb) = (Nearest::NONE, Nearest::NONE);
-        let trains = train.iter().zip(&train_norms).zip(col_best.iter_mut());
-        for (ti, ((t, &tn), col)) in trains.enumerate() {
-            let (pa, pb) = dot2(&wa, &wb, t.as_bytes());
-            let (da, db) = ((na + tn) - 2 * pa, (nb + tn) - 2 * pb);
-            ra.offer(da, ti as u32);
-            rb.offer(db, ti as u32);
-            if da < col.0 {
-                *col = (da, qi as u32);
-            }
-            if db < col.0 {
-                *col = (db, qi as u32 + 1);
+    let mut col_distance = [i32::MAX; N];
+    let mut col_query = [0u32; N];
+    let mut tile = [[0i32; N]; TILE_QUERIES];
+    let mut wide_query = [[[0i16; DESCRIPTOR_LEN]; KERNEL_QUERIES]; 2];
+    let mut wide_train = [[0i16; DESCRIPTOR_LEN]; 2];
+    for (tile_index, queries) in query.chunks(TILE_QUERIES).enumerate() {
+        let q0 = tile_index * TILE_QUERIES;
+        // Rows past the last query stay zero; their distances are never read.
+        for (w, q) in wide_query
+            .as_flattened_mut()
+            .iter_mut()
+            .zip(queries.iter().map(Some).chain(core::iter::repeat(None)))
+        {
+            match q {
+                Some(q) => widen_into(q, w),
+                None => w.fill(0),
             }
         }
-        row_best[qi] = ra;
-        row_best[qi + 1] = rb;
-        qi += 2;
-    }
-    if qi < n {
-        let q = &query[qi];
-        let (w, qn) = (widen(q), norm_squared(q));
-        let mut r = Nearest::NONE;
-        let trains = train.iter().zip(&train_norms).zip(col_best.iter_mut());
-        for (ti, ((t, &tn), col)) in trains.enumerate() {
-            let d = (qn + tn) - 2 * dot(&w, t.as_bytes());
-            r.offer(d, ti as u32);
-            if d < col.0 {
-                *col = (d, qi as u32);
+        let mut ti = 0;
+        while ti < m {
+            let pair = &train[ti..m.min(ti + 2)];
+            widen_into(&pair[0], &mut wide_train[0]);
+            match pair.get(1) {
+                Some(t) => widen_into(t, &mut wide_train[1]),
+                None => wide_train[1].fill(0),
             }
+            for (half, wq) in wide_query.iter().enumerate() {
+                let dots = dots_4x2(wq, &wide_train);
+                let rows = &mut tile[half * KERNEL_QUERIES..(half + 1) * KERNEL_QUERIES];
+                for (row, d) in rows.iter_mut().zip(dots) {
+                    for (slot, v) in row[ti..].iter_mut().zip(d).take(pair.len()) {
+                        *slot = v;
+                    }
+                }
+            }
+            ti += 2;
         }
-        row_best[qi] = r;
+        for (r, (row, q)) in tile.iter_mut().zip(queries).enumerate() {
+            let qi = q0 + r;
+            let qn = norm_squared(q);
+            let row = &mut row[..m];
+            let mut d1 = i32::MAX;
+            let columns = col_distance.iter_mut().zip(col_query.iter_mut());
+            for ((d, &tn), (cd, cq)) in row.iter_mut().zip(train_norms).zip(columns) {
+                *d = (qn + tn) - 2 * *d;
+                d1 = d1.min(*d);
+                if *d < *cd {
+                    *cd = *d;
+                    *cq = qi as u32;
+                }
+            }
+            row_best[qi] = Nearest::of_row(row, d1);
+        }
     }
     let ratio2 = f64::from(ratio) * f64::from(ratio);
     for (qi, &Nearest { d1, d2, best }) in row_best.iter().take(n).enumerate() {
+        // Distances are never negative (exact arithmetic), so the casts keep their values.
+        let (d1, d2) = (d1.unsigned_abs(), d2.unsigned_abs());
         if d1 > config.max_distance_squared {
             continue;
         }
-        // A single train descriptor has no second neighbour: d2 stays u32::MAX.
-        if ratio < 1.0 && train.len() > 1 && f64::from(d1) >= ratio2 * f64::from(d2) {
+        // A single train descriptor has no second neighbour.
+        if ratio < 1.0 && m > 1 && f64::from(d1) >= ratio2 * f64::from(d2) {
             continue;
         }
-        if config.mutual && col_best[best as usize].1 != qi as u32 {
+        if config.mutual && col_query[best as usize] != qi as u32 {
             continue;
         }
         // At most one match per query and query.len() <= N: the push cannot fail.
@@ -304,22 +363,50 @@ mod tests {
         out
     }
 
+    fn wide(d: &Descriptor) -> Wide {
+        let mut w = [0; DESCRIPTOR_LEN];
+        widen_into(d, &mut w);
+        w
+    }
+
     #[test]
     fn dot_form_is_exact() {
         let mut rng = Pcg64::seed_from_u64(4);
         let mut ds = random_descriptors(&mut rng, 30);
         ds.push(Descriptor([255; DESCRIPTOR_LEN]));
         ds.push(Descriptor::ZERO);
-        for a in &ds {
-            let wide = widen(a);
-            for b in &ds {
-                let via_dot = norm_squared(a) + norm_squared(b) - 2 * dot(&wide, b.as_bytes());
-                assert_eq!(via_dot, a.distance_squared(b));
-                let (x, y) = dot2(&wide, &widen(b), a.as_bytes());
-                assert_eq!(
-                    (x, y),
-                    (dot(&wide, a.as_bytes()), dot(&widen(b), a.as_bytes()))
-                );
+        ds.push(Descriptor([255; DESCRIPTOR_LEN]));
+        ds.push(Descriptor([255; DESCRIPTOR_LEN]));
+        for q in ds.chunks_exact(4) {
+            let wq = [wide(&q[0]), wide(&q[1]), wide(&q[2]), wide(&q[3])];
+            for t in ds.chunks_exact(2) {
+                let dots = dots_4x2(&wq, &[wide(&t[0]), wide(&t[1])]);
+                for (r, a) in q.iter().enumerate() {
+                    for (c, b) in t.iter().enumerate() {
+                        let via_dot = norm_squared(a) + norm_squared(b) - 2 * dots[r][c];
+                        assert_eq!(via_dot.unsigned_abs(), a.distance_squared(b));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn nearest_of_row_equals_sequential_offers() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        for len in [1usize, 2, 7, 8, 9, 16, 17, 40, 256] {
+            for spread in [3u32, 1000] {
+                let row: std::vec::Vec<i32> =
+                    (0..len).map(|_| (rng.next_u32() % spread) as i32).collect();
+                let mut want = Nearest::NONE;
+                for (i, &d) in row.iter().enumerate() {
+                    want.offer(d, i as u32);
+                }
+                let got = Nearest::of_row(&row, row.iter().copied().min().unwrap());
+                assert_eq!((got.d1, got.best), (want.d1, want.best), "{row:?}");
+                if len > 1 {
+                    assert_eq!(got.d2, want.d2, "{row:?}");
+                }
             }
         }
     }
