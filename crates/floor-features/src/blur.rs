@@ -88,6 +88,94 @@ fn block<const L: usize>(
     out[x..x + L].copy_from_slice(&acc);
 }
 
+/// `out[x..x + L]` of [`symmetric_sum`] with fused multiply-adds where the build targets
+/// them (x86-64 with AVX and FMA, as the workspace's `x86-64-v3` does), else [`block`].
+#[inline(always)]
+fn fast_block<const L: usize>(
+    out: &mut [f32],
+    centre: &[f32],
+    k: &[f32],
+    pairs: &[(&[f32], &[f32])],
+    x: usize,
+) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+    if L % 8 == 0 {
+        // SAFETY: this code is only compiled for targets with AVX and FMA (the `cfg`
+        // above), which is what `fma::block` requires of the CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            fma::block::<L>(out, centre, k, pairs, x);
+        }
+        return;
+    }
+    block::<L>(out, centre, k, pairs, x);
+}
+
+/// The AVX + FMA block: per tap one `vaddps` and one `vfmadd` per eight lanes instead of
+/// an add, a multiply and an add (a third fewer floating-point operations in the blur).
+/// Bit for bit [`block`] with every `acc += k * s` rounded once, as `libm::fmaf` rounds
+/// it (tested against that reference).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+#[allow(unsafe_code)]
+mod fma {
+    use core::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps,
+        _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+
+    /// Eight floats from `s[at..at + 8]`.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn load(s: &[f32], at: usize) -> __m256 {
+        let s = &s[at..at + 8];
+        // SAFETY: `s` is a bounds-checked slice of exactly eight floats; `loadu` has no
+        // alignment requirement.
+        unsafe { _mm256_loadu_ps(s.as_ptr()) }
+    }
+
+    /// `v` into `s[at..at + 8]`.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn store(s: &mut [f32], at: usize, v: __m256) {
+        let s = &mut s[at..at + 8];
+        // SAFETY: `s` is a bounds-checked, exclusively borrowed slice of exactly eight
+        // floats; `storeu` has no alignment requirement.
+        unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) }
+    }
+
+    /// `out[x..x + L]` of `symmetric_sum`, `L` a multiple of 8 (at most 64: eight
+    /// accumulators in registers).
+    #[inline]
+    #[target_feature(enable = "avx,fma")]
+    pub(super) fn block<const L: usize>(
+        out: &mut [f32],
+        centre: &[f32],
+        k: &[f32],
+        pairs: &[(&[f32], &[f32])],
+        x: usize,
+    ) {
+        let mut acc = [_mm256_setzero_ps(); 8];
+        let acc = &mut acc[..L / 8];
+        let centre = &centre[x..x + L];
+        let k0 = _mm256_set1_ps(k[0]);
+        for (v, a) in acc.iter_mut().enumerate() {
+            *a = _mm256_mul_ps(k0, load(centre, 8 * v));
+        }
+        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
+            let (ra, rb) = (&ra[x..x + L], &rb[x..x + L]);
+            let kv = _mm256_set1_ps(kt);
+            for (v, a) in acc.iter_mut().enumerate() {
+                let sum = _mm256_add_ps(load(ra, 8 * v), load(rb, 8 * v));
+                *a = _mm256_fmadd_ps(kv, sum, *a);
+            }
+        }
+        let out = &mut out[x..x + L];
+        for (v, &a) in acc.iter().enumerate() {
+            store(out, 8 * v, a);
+        }
+    }
+}
+
 /// `out[x] = k[0] * c[x] + sum_t k[t] * (a_t[x] + b_t[x])` over whole rows, with the rows
 /// `pairs[t - 1] = (a_t, b_t)`, all at least `out.len()` long. The sums stay in registers
 /// per block of [`LANES`] columns. A row that is not a multiple of the block ends with one
@@ -100,17 +188,17 @@ fn symmetric_sum(out: &mut [f32], centre: &[f32], k: &[f32], pairs: &[(&[f32], &
     let w = out.len();
     if w >= LANES {
         for b in 0..w / LANES {
-            block::<LANES>(out, centre, k, pairs, b * LANES);
+            fast_block::<LANES>(out, centre, k, pairs, b * LANES);
         }
         if w % LANES != 0 {
-            block::<LANES>(out, centre, k, pairs, w - LANES);
+            fast_block::<LANES>(out, centre, k, pairs, w - LANES);
         }
     } else if w >= NARROW {
         for b in 0..w / NARROW {
-            block::<NARROW>(out, centre, k, pairs, b * NARROW);
+            fast_block::<NARROW>(out, centre, k, pairs, b * NARROW);
         }
         if w % NARROW != 0 {
-            block::<NARROW>(out, centre, k, pairs, w - NARROW);
+            fast_block::<NARROW>(out, centre, k, pairs, w - NARROW);
         }
     } else {
         for x in 0..w {
@@ -252,10 +340,21 @@ mod tests {
                 .collect();
             let mut out = vec![0.0; w];
             symmetric_sum(&mut out, &rows[r], k, &pairs);
+            // With AVX + FMA every lane of a block of at least 8 rounds `acc + k * s` once.
+            let fused = cfg!(all(
+                target_arch = "x86_64",
+                target_feature = "avx",
+                target_feature = "fma"
+            )) && w >= NARROW;
             for x in 0..w {
                 let mut acc = k[0] * rows[r][x];
                 for t in 1..=r {
-                    acc += k[t] * (rows[r - t][x] + rows[r + t][x]);
+                    let sum = rows[r - t][x] + rows[r + t][x];
+                    acc = if fused {
+                        libm::fmaf(k[t], sum, acc)
+                    } else {
+                        acc + k[t] * sum
+                    };
                 }
                 assert_eq!(out[x].to_bits(), acc.to_bits(), "w {w} x {x}");
             }
