@@ -2,6 +2,7 @@
 //! and quantisation to `u8` (OpenCV's `calcSIFTDescriptor`).
 
 use crate::fastmath::{atan2_deg, exp_neg, floor_small, small_int, sqrt};
+use crate::prefetch::prefetch_row;
 use alloc::vec::Vec;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
@@ -18,6 +19,9 @@ const INT_FCTR: f32 = 512.0;
 /// Largest sampling radius (pixels of the octave image); OpenCV clamps to the image
 /// diagonal, which our size limit keeps below this anyway.
 const MAX_RADIUS: usize = 1024;
+
+/// Rows fetched ahead in the window loop.
+const PREFETCH_ROWS: isize = 6;
 
 /// Where and how to sample one descriptor, in the octave's pixel frame.
 #[derive(Clone, Copy, Debug)]
@@ -158,7 +162,18 @@ pub(crate) fn describe(
     }
     s.cell.clear();
     s.cell.resize(m, 0);
+    // Rows `r - 1 ..= r + 1` are read at row `r`: fetch ahead of use.
+    let fetch = |r: isize| {
+        if r <= r_hi + 1 {
+            let ru = r as usize;
+            prefetch_row(&img[ru * w + c_lo as usize - 1..ru * w + c_lo as usize + m + 1]);
+        }
+    };
+    for r in r_lo - 1..(r_lo - 1 + PREFETCH_ROWS).min(r_hi + 2) {
+        fetch(r);
+    }
     for r in r_lo..=r_hi {
+        fetch(r + PREFETCH_ROWS - 1);
         let i = (r - pr) as f32 - fy;
         let wy = exp_neg(i * i * inv_hw2 * -exp_scale);
         let ru = r as usize;

@@ -187,7 +187,14 @@ impl Sift {
             };
             octave.w = w;
             octave.h = h;
-            let mut scan = Scan::new(&mut self.extrema, w, h, &params);
+            let mut scan = Scan::new(
+                &mut self.extrema,
+                &mut self.candidates,
+                o as u8,
+                w,
+                h,
+                &params,
+            );
             build_octave(
                 octave,
                 base,
@@ -196,7 +203,7 @@ impl Sift {
                 &mut self.blur,
                 &mut scan,
             );
-            scan.finish(&octave.gauss, o as u8, &mut self.candidates);
+            scan.finish(&octave.gauss);
         }
     }
 

@@ -56,10 +56,17 @@ pub(crate) struct ExtremaScratch {
     bmax: Vec<Vec<f32>>,
     bmin: Vec<Vec<f32>>,
     mask: Vec<u8>,
-    /// Pixels that passed the 26-neighbour test, in scan order (row, layer, column), to be
-    /// refined once the octave is complete.
+    /// Pixels that passed the 26-neighbour test, in scan order (row, layer, column); those
+    /// from `next` on are not refined yet.
     hits: Vec<Hit>,
+    next: usize,
+    /// Hits whose refinement wandered past the rows built so far, refined at the end.
+    later: Vec<Hit>,
 }
+
+/// Rows a hit waits for before it is refined in the pipeline (steps of up to
+/// `REFINE_LAG - 1` rows down need nothing more; farther ones wait for the end).
+const REFINE_LAG: usize = 3;
 
 /// A pixel that passed the 26-neighbour test.
 #[derive(Clone, Copy, Debug)]
@@ -111,6 +118,8 @@ fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
 /// count as extrema).
 pub(crate) struct Scan<'a> {
     s: &'a mut ExtremaScratch,
+    out: &'a mut Vec<Candidate>,
+    octave: u8,
     w: usize,
     h: usize,
     params: ExtremaParams,
@@ -118,9 +127,12 @@ pub(crate) struct Scan<'a> {
 }
 
 impl<'a> Scan<'a> {
-    /// A scan of a `w x h` octave with `params.layers + 3` Gaussian layers.
+    /// A scan of octave `octave`, `w x h` with `params.layers + 3` Gaussian layers, that
+    /// appends its refined extrema to `out`.
     pub(crate) fn new(
         s: &'a mut ExtremaScratch,
+        out: &'a mut Vec<Candidate>,
+        octave: u8,
         w: usize,
         h: usize,
         params: &ExtremaParams,
@@ -146,8 +158,12 @@ impl<'a> Scan<'a> {
         s.mask.clear();
         s.mask.resize(w, 0);
         s.hits.clear();
+        s.later.clear();
+        s.next = 0;
         Self {
             s,
+            out,
+            octave,
             w,
             h,
             params: *params,
@@ -180,6 +196,39 @@ impl<'a> Scan<'a> {
         }
         if y > IMG_BORDER {
             self.test_row(y - 1);
+        }
+        self.refine_ready(gauss, y);
+    }
+
+    /// Refines the hits at least [`REFINE_LAG`] rows above `y`, while their rows are in
+    /// cache; every layer has rows `..= max_row`.
+    fn refine_ready(&mut self, gauss: &[f32], max_row: usize) {
+        let dog = Dog {
+            gauss,
+            w: self.w,
+            n: self.w * self.h,
+        };
+        let s = &mut *self.s;
+        while let Some(&hit) = s.hits.get(s.next) {
+            if hit.r as usize + REFINE_LAG > max_row && max_row + 1 < self.h {
+                break;
+            }
+            s.next += 1;
+            let (layer, r, c) = (usize::from(hit.layer), hit.r as usize, hit.c as usize);
+            match refine(
+                &dog,
+                self.h,
+                self.octave,
+                layer,
+                r,
+                c,
+                &self.params,
+                max_row,
+            ) {
+                Ok(Some(k)) => self.out.push(k),
+                Ok(None) => {}
+                Err(Later) => s.later.push(hit),
+            }
         }
     }
 
@@ -232,18 +281,22 @@ impl<'a> Scan<'a> {
         }
     }
 
-    /// Refines every hit against the complete layers `gauss` and appends the extrema that
-    /// pass the contrast and edge tests, in scan order.
-    pub(crate) fn finish(self, gauss: &[f32], octave: u8, out: &mut Vec<Candidate>) {
+    /// Refines the remaining hits against the complete layers `gauss`. The candidates come
+    /// out in another order than the scan's when a refinement had to wait; the detector's
+    /// ordering does not depend on it (duplicates are identical in every field).
+    pub(crate) fn finish(mut self, gauss: &[f32]) {
+        let last = self.h.saturating_sub(1);
+        self.refine_ready(gauss, last);
         let dog = Dog {
             gauss,
             w: self.w,
             n: self.w * self.h,
         };
-        for hit in &self.s.hits {
+        for &hit in &self.s.later {
             let (layer, r, c) = (usize::from(hit.layer), hit.r as usize, hit.c as usize);
-            if let Some(k) = refine(&dog, self.h, octave, layer, r, c, &self.params) {
-                out.push(k);
+            if let Ok(Some(k)) = refine(&dog, self.h, self.octave, layer, r, c, &self.params, last)
+            {
+                self.out.push(k);
             }
         }
     }
@@ -276,11 +329,11 @@ pub(crate) fn find_extrema(
     scratch: &mut ExtremaScratch,
     out: &mut Vec<Candidate>,
 ) {
-    let mut scan = Scan::new(scratch, w, h, params);
+    let mut scan = Scan::new(scratch, out, octave, w, h, params);
     for y in 0..h {
         scan.push_row(gauss, y);
     }
-    scan.finish(gauss, octave, out);
+    scan.finish(gauss);
 }
 
 /// Solves `H x = b` for a symmetric 3x3 `H` by Gaussian elimination with partial pivoting;
@@ -345,9 +398,15 @@ fn derivatives(dog: &Dog<'_>, layer: usize, r: usize, c: usize) -> ([f32; 3], [[
     (grad, [[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]])
 }
 
+/// A refinement that needs rows the pipeline has not built yet.
+#[derive(Debug)]
+struct Later;
+
 /// OpenCV's `adjustLocalExtrema`: up to five Newton steps on the DoG's quadratic model, then
 /// the contrast test `|D| * layers >= contrast_threshold` and the edge test
-/// `tr^2 * e < (e + 1)^2 * det`.
+/// `tr^2 * e < (e + 1)^2 * det`. [`Later`] if a step needs a row past `max_row` (the last
+/// row every layer has so far).
+#[allow(clippy::too_many_arguments)]
 fn refine(
     dog: &Dog<'_>,
     h: usize,
@@ -356,13 +415,17 @@ fn refine(
     r: usize,
     c: usize,
     params: &ExtremaParams,
-) -> Option<Candidate> {
+    max_row: usize,
+) -> Result<Option<Candidate>, Later> {
     let w = dog.w;
     let (mut layer, mut r, mut c) = (layer as isize, r as isize, c as isize);
     let border = IMG_BORDER as isize;
     let mut offset = [0.0f32; 3];
     let mut converged = false;
     for _ in 0..MAX_INTERP_STEPS {
+        if r as usize + 1 > max_row {
+            return Err(Later);
+        }
         let (grad, hess) = derivatives(dog, layer as usize, r as usize, c as usize);
         let x = solve3(hess, grad).unwrap_or([0.0; 3]);
         offset = [-x[0], -x[1], -x[2]];
@@ -373,7 +436,7 @@ fn refine(
         }
         let big = (i32::MAX / 3) as f32;
         if !(xi.abs() <= big && xr.abs() <= big && xc.abs() <= big) {
-            return None;
+            return Ok(None);
         }
         c += libm::rintf(xc) as isize;
         r += libm::rintf(xr) as isize;
@@ -385,11 +448,11 @@ fn refine(
             || r < border
             || r >= h as isize - border
         {
-            return None;
+            return Ok(None);
         }
     }
     if !converged {
-        return None;
+        return Ok(None);
     }
     let (layer, r, c) = (layer as usize, r as usize, c as usize);
     let (grad, hess) = derivatives(dog, layer, r, c);
@@ -398,7 +461,7 @@ fn refine(
     let contrast = dog.at(layer, r * w + c) * IMG_SCALE + t * 0.5;
     let strong = contrast.abs() * params.layers as f32 >= params.contrast_threshold;
     if !strong || contrast.is_nan() {
-        return None;
+        return Ok(None);
     }
     let (dxx, dyy, dxy) = (hess[0][0], hess[1][1], hess[0][1]);
     let tr = dxx + dyy;
@@ -406,9 +469,9 @@ fn refine(
     let e = params.edge_threshold;
     let curved = det > 0.0 && tr * tr * e < (e + 1.0) * (e + 1.0) * det;
     if !curved {
-        return None;
+        return Ok(None);
     }
-    Some(Candidate {
+    Ok(Some(Candidate {
         octave,
         layer: layer as u8,
         r: r as u32,
@@ -417,7 +480,7 @@ fn refine(
         y: r as f32 + xr,
         xi,
         response: contrast.abs(),
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -474,6 +537,19 @@ mod tests {
         );
         assert_eq!(out.len(), 1);
         let k = out[0];
+        // The same peak refined directly: it waits while its rows are not all built.
+        let dog = Dog {
+            gauss: &gauss,
+            w,
+            n: w * h,
+        };
+        let (r, c) = (k.r as usize, k.c as usize);
+        let layer = usize::from(k.layer);
+        assert!(refine(&dog, h, 0, layer, r, c, &params, r).is_err());
+        assert_eq!(
+            refine(&dog, h, 0, layer, r, c, &params, r + 1).ok(),
+            Some(Some(k))
+        );
         assert!((k.x - px).abs() < 1e-3 && (k.y - py).abs() < 1e-3, "{k:?}");
         assert!((f32::from(k.layer) + k.xi - ps).abs() < 1e-3, "{k:?}");
     }

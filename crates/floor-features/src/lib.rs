@@ -21,6 +21,7 @@ mod extrema;
 mod fastmath;
 mod image;
 mod orientation;
+mod prefetch;
 mod scale_space;
 
 pub use config::SiftConfig;

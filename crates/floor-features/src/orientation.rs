@@ -2,6 +2,7 @@
 //! and the peak search of `findScaleSpaceExtrema`).
 
 use crate::fastmath::{atan2_deg, sqrt};
+use crate::prefetch::prefetch_row;
 
 /// Histogram bins (`SIFT_ORI_HIST_BINS`).
 pub(crate) const ORI_BINS: usize = 36;
@@ -11,6 +12,8 @@ const ORI_RADIUS: f32 = 4.5;
 const ORI_SIG_FCTR: f32 = 1.5;
 /// Peaks within this ratio of the maximum give extra keypoints (`SIFT_ORI_PEAK_RATIO`).
 const ORI_PEAK_RATIO: f32 = 0.8;
+/// Rows fetched ahead in the window loop.
+const PREFETCH_ROWS: usize = 6;
 /// Largest window radius we allocate for (scales past this are clamped to it).
 const MAX_RADIUS: usize = 255;
 
@@ -51,7 +54,17 @@ pub(crate) fn orientation_histogram(
     // 2^23: adding and subtracting it rounds a small non-negative float half to even, as
     // OpenCV's cvRound does.
     const ROUND: f32 = 8_388_608.0;
+    // Rows `y - 1 ..= y + 1` are read at row `y`: fetch ahead of use.
+    let fetch = |y: usize| {
+        if y <= y1 + 1 {
+            prefetch_row(&img[y * w + x0 - 1..y * w + x0 + m + 1]);
+        }
+    };
+    for y in y0 - 1..(y0 - 1 + PREFETCH_ROWS).min(y1 + 2) {
+        fetch(y);
+    }
     for y in y0..=y1 {
+        fetch(y + PREFETCH_ROWS - 1);
         let wy = wt[y + radius - r];
         let row = &img[y * w + x0 - 1..y * w + x0 + m + 1];
         let up = &img[(y - 1) * w + x0..(y - 1) * w + x0 + m];

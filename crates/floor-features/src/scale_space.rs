@@ -247,7 +247,8 @@ mod tests {
                 gauss: Vec::new(),
             };
             let mut es = ExtremaScratch::default();
-            let mut scan = Scan::new(&mut es, w, h, &params);
+            let mut out = Vec::new();
+            let mut scan = Scan::new(&mut es, &mut out, 0, w, h, &params);
             let mut bs = BlurScratch::default();
             build_octave(
                 &mut octave,
