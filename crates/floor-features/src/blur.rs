@@ -57,6 +57,7 @@ pub(crate) fn reflect101(i: isize, n: usize) -> usize {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct BlurScratch {
     row: Vec<f32>,
+    pairs: Vec<(usize, usize)>,
 }
 
 /// Lanes accumulated in registers per step of the wide inner loop (eight AVX registers).
@@ -71,17 +72,19 @@ const MAX_RADIUS: usize = 64;
 #[inline(always)]
 fn block<const L: usize>(
     out: &mut [f32],
-    centre: &[f32],
+    base: &[f32],
+    centre: usize,
     k: &[f32],
-    pairs: &[(&[f32], &[f32])],
+    pairs: &[(usize, usize)],
     x: usize,
 ) {
     let mut acc = [0.0f32; L];
-    for (a, &c) in acc.iter_mut().zip(&centre[x..x + L]) {
+    for (a, &c) in acc.iter_mut().zip(&base[centre + x..centre + x + L]) {
         *a = k[0] * c;
     }
-    for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
-        for ((a, &p), &q) in acc.iter_mut().zip(&ra[x..x + L]).zip(&rb[x..x + L]) {
+    for (&kt, &(pa, pb)) in k[1..].iter().zip(pairs) {
+        let (ra, rb) = (&base[pa + x..pa + x + L], &base[pb + x..pb + x + L]);
+        for ((a, &p), &q) in acc.iter_mut().zip(ra).zip(rb) {
             *a += kt * (p + q);
         }
     }
@@ -93,9 +96,10 @@ fn block<const L: usize>(
 #[inline(always)]
 fn fast_block<const L: usize>(
     out: &mut [f32],
-    centre: &[f32],
+    base: &[f32],
+    centre: usize,
     k: &[f32],
-    pairs: &[(&[f32], &[f32])],
+    pairs: &[(usize, usize)],
     x: usize,
 ) {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
@@ -104,11 +108,11 @@ fn fast_block<const L: usize>(
         // above), which is what `fma::block` requires of the CPU.
         #[allow(unsafe_code)]
         unsafe {
-            fma::block::<L>(out, centre, k, pairs, x);
+            fma::block::<L>(out, base, centre, k, pairs, x);
         }
         return;
     }
-    block::<L>(out, centre, k, pairs, x);
+    block::<L>(out, base, centre, k, pairs, x);
 }
 
 /// The AVX + FMA block: per tap one `vaddps` and one `vfmadd` per eight lanes instead of
@@ -149,20 +153,21 @@ mod fma {
     #[target_feature(enable = "avx,fma")]
     pub(super) fn block<const L: usize>(
         out: &mut [f32],
-        centre: &[f32],
+        base: &[f32],
+        centre: usize,
         k: &[f32],
-        pairs: &[(&[f32], &[f32])],
+        pairs: &[(usize, usize)],
         x: usize,
     ) {
         let mut acc = [_mm256_setzero_ps(); 8];
         let acc = &mut acc[..L / 8];
-        let centre = &centre[x..x + L];
+        let centre = &base[centre + x..centre + x + L];
         let k0 = _mm256_set1_ps(k[0]);
         for (v, a) in acc.iter_mut().enumerate() {
             *a = _mm256_mul_ps(k0, load(centre, 8 * v));
         }
-        for (&kt, &(ra, rb)) in k[1..].iter().zip(pairs) {
-            let (ra, rb) = (&ra[x..x + L], &rb[x..x + L]);
+        for (&kt, &(pa, pb)) in k[1..].iter().zip(pairs) {
+            let (ra, rb) = (&base[pa + x..pa + x + L], &base[pb + x..pb + x + L]);
             let kv = _mm256_set1_ps(kt);
             for (v, a) in acc.iter_mut().enumerate() {
                 let sum = _mm256_add_ps(load(ra, 8 * v), load(rb, 8 * v));
@@ -176,33 +181,39 @@ mod fma {
     }
 }
 
-/// `out[x] = k[0] * c[x] + sum_t k[t] * (a_t[x] + b_t[x])` over whole rows, with the rows
-/// `pairs[t - 1] = (a_t, b_t)`, all at least `out.len()` long. The sums stay in registers
-/// per block of [`LANES`] columns. A row that is not a multiple of the block ends with one
-/// block flush with its end, overlapping the one before: every output is computed by the
-/// same operations in the same order wherever its block starts, so the overlap rewrites
-/// identical values, and no column runs in the slow scalar loop (only rows shorter than
-/// [`NARROW`] do).
+/// `out[x] = k[0] * c[x] + sum_t k[t] * (a_t[x] + b_t[x])` over whole rows, where `c`,
+/// `a_t` and `b_t` are the rows of `base` starting at `centre` and `pairs[t - 1] = (a, b)`,
+/// each at least `out.len()` long. The sums stay in registers per block of [`LANES`]
+/// columns. A row that is not a multiple of the block ends with one block flush with its
+/// end, overlapping the one before: every output is computed by the same operations in the
+/// same order wherever its block starts, so the overlap rewrites identical values, and no
+/// column runs in the slow scalar loop (only rows shorter than [`NARROW`] do).
 #[inline(always)]
-fn symmetric_sum(out: &mut [f32], centre: &[f32], k: &[f32], pairs: &[(&[f32], &[f32])]) {
+fn symmetric_sum(
+    out: &mut [f32],
+    base: &[f32],
+    centre: usize,
+    k: &[f32],
+    pairs: &[(usize, usize)],
+) {
     let w = out.len();
     if w >= LANES {
         for b in 0..w / LANES {
-            fast_block::<LANES>(out, centre, k, pairs, b * LANES);
+            fast_block::<LANES>(out, base, centre, k, pairs, b * LANES);
         }
         if w % LANES != 0 {
-            fast_block::<LANES>(out, centre, k, pairs, w - LANES);
+            fast_block::<LANES>(out, base, centre, k, pairs, w - LANES);
         }
     } else if w >= NARROW {
         for b in 0..w / NARROW {
-            fast_block::<NARROW>(out, centre, k, pairs, b * NARROW);
+            fast_block::<NARROW>(out, base, centre, k, pairs, b * NARROW);
         }
         if w % NARROW != 0 {
-            fast_block::<NARROW>(out, centre, k, pairs, w - NARROW);
+            fast_block::<NARROW>(out, base, centre, k, pairs, w - NARROW);
         }
     } else {
         for x in 0..w {
-            block::<1>(out, centre, k, pairs, x);
+            block::<1>(out, base, centre, k, pairs, x);
         }
     }
 }
@@ -226,28 +237,21 @@ pub(crate) fn blur_row(
         scratch.row.resize(w + 2 * r, 0.0);
     }
     let row = &mut scratch.row[..w + 2 * r];
-    let empty: &[f32] = &[];
-    let mut vpairs = [(empty, empty); MAX_RADIUS];
-    let centre = &src[y * w..y * w + w];
-    for (t, p) in vpairs.iter_mut().enumerate().take(r) {
-        let ya = reflect101(y as isize - (t + 1) as isize, h);
-        let yb = reflect101((y + t + 1) as isize, h);
-        *p = (&src[ya * w..ya * w + w], &src[yb * w..yb * w + w]);
-    }
-    symmetric_sum(&mut row[r..r + w], centre, k, &vpairs[..r]);
+    let pairs = &mut scratch.pairs;
+    pairs.clear();
+    pairs.extend((1..=r).map(|t| {
+        let ya = reflect101(y as isize - t as isize, h);
+        let yb = reflect101((y + t) as isize, h);
+        (ya * w, yb * w)
+    }));
+    symmetric_sum(&mut row[r..r + w], src, y * w, k, pairs);
     for t in 1..=r {
         row[r - t] = row[r + reflect101(-(t as isize), w)];
         row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
     }
-    let row: &[f32] = row;
-    let mut hpairs = [(empty, empty); MAX_RADIUS];
-    for (t, p) in hpairs.iter_mut().enumerate().take(r) {
-        *p = (
-            &row[r - t - 1..r - t - 1 + w],
-            &row[r + t + 1..r + t + 1 + w],
-        );
-    }
-    symmetric_sum(&mut out[..w], &row[r..r + w], k, &hpairs[..r]);
+    pairs.clear();
+    pairs.extend((1..=r).map(|t| (r - t, r + t)));
+    symmetric_sum(&mut out[..w], row, r, k, pairs);
 }
 
 /// The radius [`blur_row`] uses for `kernel` (at most [`MAX_RADIUS`]).
