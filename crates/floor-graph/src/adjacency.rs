@@ -7,9 +7,10 @@ use crate::{EdgeWeight, Graph, GraphError};
 /// neither counted in degrees nor given any coefficient.
 ///
 /// Only `O(N)` numbers are stored (positions, `D^-1/2`, k-NN radii); the `N x N` weights are
-/// recomputed from positions row by row whenever `Â` is applied, so applying it needs no
-/// buffer beyond one row on the stack. [`fill_dense`](Self::fill_dense) and
-/// [`apply_dense`](Self::apply_dense) trade `4 N^2` bytes of caller memory for not recomputing.
+/// recomputed from positions four rows at a time whenever `Â` is applied, so applying it
+/// needs no buffer beyond five rows (`20 N` bytes) on the stack.
+/// [`fill_dense`](Self::fill_dense) and [`apply_dense`](Self::apply_dense) trade `4 N^2`
+/// bytes of caller memory for not recomputing.
 ///
 /// Feature matrices are row-major `f32` slices with one row per slot: row `i` starts at
 /// `i * stride` and its first `cols` entries are used. Rows of padding slots are written as zero.
@@ -66,10 +67,19 @@ impl<const N: usize> NormalizedAdjacency<N> {
                 }
             }
         }
+        // Degrees from the upper triangle only (the weights are symmetric): each weight is
+        // computed once and added to both of its nodes.
+        let mut degree = [1.0f32; N];
         for i in 0..len {
-            adj.weight_row(i, &mut row);
-            let degree: f32 = 1.0 + row[..len].iter().sum::<f32>();
-            adj.inv_sqrt_degree[i] = 1.0 / libm::sqrtf(degree);
+            adj.weight_row_from(i, i + 1, &mut row);
+            let upper = &row[i + 1..len];
+            degree[i] += upper.iter().sum::<f32>();
+            for (d, &w) in degree[i + 1..len].iter_mut().zip(upper) {
+                *d += w;
+            }
+        }
+        for (s, &d) in adj.inv_sqrt_degree[..len].iter_mut().zip(&degree[..len]) {
+            *s = 1.0 / libm::sqrtf(d);
         }
         Ok(adj)
     }
@@ -122,49 +132,66 @@ impl<const N: usize> NormalizedAdjacency<N> {
         row[len..].fill(f32::INFINITY);
     }
 
-    /// The raw weights `w_ij` of row `i` of `A` (no self-loop: `row[i] = 0`; padding 0).
-    fn weight_row(&self, i: usize, row: &mut [f32; N]) {
-        let len = self.len;
-        let (xi, yi) = (self.xs[i], self.ys[i]);
-        let a = self.inv_two_sigma_sq;
-        let pairs = row[..len]
-            .iter_mut()
-            .zip(self.xs[..len].iter().zip(&self.ys[..len]));
-        match self.weight {
-            EdgeWeight::Distance => {
-                for (r, (&x, &y)) in pairs {
-                    let (dx, dy) = (x - xi, y - yi);
-                    *r = crate::math::sqrt(dx * dx + dy * dy);
-                }
-            }
-            EdgeWeight::Gaussian { .. } => {
-                for (r, (&x, &y)) in pairs {
-                    let (dx, dy) = (x - xi, y - yi);
-                    *r = crate::math::exp(-(dx * dx + dy * dy) * a);
-                }
-            }
-            EdgeWeight::Knn { .. } => {
-                let ri = self.knn_radius_sq[i];
-                for ((r, (&x, &y)), &rj) in pairs.zip(&self.knn_radius_sq[..len]) {
-                    let (dx, dy) = (x - xi, y - yi);
-                    let d2 = dx * dx + dy * dy;
-                    let w = crate::math::exp(-d2 * a);
-                    *r = if d2 <= ri || d2 <= rj { w } else { 0.0 };
-                }
-            }
-        }
-        row[i] = 0.0;
-        row[len..].fill(0.0);
+    /// The raw weights `w_ij` of row `i` of `A` for `j` in `start..len` (no self-loop:
+    /// `row[i] = 0` if `i >= start`); the rest of `row` is left as it was.
+    fn weight_row_from(&self, i: usize, start: usize, row: &mut [f32; N]) {
+        self.row_from::<false>(i, start, row);
     }
 
     /// Row `i` of `Â` (padding 0).
     fn coefficient_row(&self, i: usize, row: &mut [f32; N]) {
-        self.weight_row(i, row);
-        let di = self.inv_sqrt_degree[i];
-        for (r, &dj) in row.iter_mut().zip(&self.inv_sqrt_degree) {
-            *r *= di * dj;
+        self.row_from::<true>(i, 0, row);
+        row[self.len..].fill(0.0);
+    }
+
+    /// Weights of row `i` for `j` in `start..len`, times `D_ii^-1/2 D_jj^-1/2` if `SCALED`
+    /// (and then with the self-loop coefficient `1 / D_ii` at `i`), else with `0` at `i`.
+    /// One loop per edge function, so that each vectorises with its scaling fused in.
+    #[inline(always)]
+    fn row_from<const SCALED: bool>(&self, i: usize, start: usize, row: &mut [f32; N]) {
+        let len = self.len;
+        if start >= len {
+            return;
         }
-        row[i] = di * di;
+        let (xi, yi) = (self.xs[i], self.ys[i]);
+        let a = self.inv_two_sigma_sq;
+        let di = self.inv_sqrt_degree[i];
+        // `w * (di * dj)`, or `w` unscaled.
+        let scale = |w: f32, dj: f32| if SCALED { w * (di * dj) } else { w };
+        let pairs = row[start..len]
+            .iter_mut()
+            .zip(self.xs[start..len].iter().zip(&self.ys[start..len]))
+            .zip(&self.inv_sqrt_degree[start..len]);
+        match self.weight {
+            EdgeWeight::Distance => {
+                for ((r, (&x, &y)), &dj) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = scale(crate::math::sqrt(dx * dx + dy * dy), dj);
+                }
+            }
+            EdgeWeight::Gaussian { .. } => {
+                for ((r, (&x, &y)), &dj) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = scale(crate::math::exp_nonpositive(-(dx * dx + dy * dy) * a), dj);
+                }
+            }
+            EdgeWeight::Knn { .. } => {
+                let ri = self.knn_radius_sq[i];
+                for (((r, (&x, &y)), &dj), &rj) in pairs.zip(&self.knn_radius_sq[start..len]) {
+                    let (dx, dy) = (x - xi, y - yi);
+                    let d2 = dx * dx + dy * dy;
+                    let w = crate::math::exp_nonpositive(-d2 * a);
+                    *r = if d2 <= ri || d2 <= rj {
+                        scale(w, dj)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        if i >= start {
+            row[i] = if SCALED { di * di } else { 0.0 };
+        }
     }
 
     /// `output = Â input`, recomputing the weights from positions.
@@ -181,14 +208,39 @@ impl<const N: usize> NormalizedAdjacency<N> {
         check_matrix::<N>(input.len(), cols, stride)?;
         check_matrix::<N>(output.len(), cols, stride)?;
         let mut row = [0.0f32; N];
-        for (i, out) in output.chunks_exact_mut(stride).take(N).enumerate() {
-            let out = &mut out[..cols];
-            if i >= self.len {
-                out.fill(0.0);
+        let mut block = [[0.0f32; N]; ROW_BLOCK];
+        for (b, rows) in output
+            .chunks_exact_mut(stride * ROW_BLOCK)
+            .take(N / ROW_BLOCK)
+            .enumerate()
+        {
+            let i0 = b * ROW_BLOCK;
+            if i0 >= self.len {
+                for out in rows.chunks_exact_mut(stride) {
+                    out[..cols].fill(0.0);
+                }
                 continue;
             }
-            self.coefficient_row(i, &mut row);
-            accumulate_row(out, &row[..self.len], input, stride);
+            for (r, coefficients) in block.iter_mut().enumerate() {
+                if i0 + r < self.len {
+                    self.coefficient_row(i0 + r, coefficients);
+                } else {
+                    coefficients.fill(0.0);
+                }
+            }
+            propagate_rows(rows, &block, self.len, input, cols, stride);
+        }
+        // N not a multiple of ROW_BLOCK: the last rows one at a time.
+        for i in (N / ROW_BLOCK) * ROW_BLOCK..N {
+            let Some(out) = output.get_mut(i * stride..(i + 1) * stride) else {
+                break;
+            };
+            if i < self.len {
+                self.coefficient_row(i, &mut row);
+                accumulate_row(&mut out[..cols], &row[..self.len], input, stride);
+            } else {
+                out[..cols].fill(0.0);
+            }
         }
         Ok(())
     }
@@ -239,6 +291,80 @@ impl<const N: usize> NormalizedAdjacency<N> {
             }
         }
         Ok(())
+    }
+}
+
+/// Output rows per register block of [`propagate_rows`].
+const ROW_BLOCK: usize = 4;
+/// Output columns per register block of [`propagate_rows`]: two AVX registers.
+const COL_BLOCK: usize = 16;
+
+/// `rows[r][..cols] = sum_{j < len} block[r][j] * input[j][..cols]` for the [`ROW_BLOCK`]
+/// rows of `rows` (row `r` at `r * stride`). Rows whose coefficients are all zero (padding)
+/// come out zero.
+///
+/// A register block of [`ROW_BLOCK`] x [`COL_BLOCK`] accumulators (8 AVX registers) runs
+/// down the input rows: each loaded input segment is used by four output rows, so the input
+/// is streamed a quarter as often as row by row, and the eight independent accumulators keep
+/// both floating-point units busy. Each sum runs over `j` in order.
+fn propagate_rows<const N: usize>(
+    rows: &mut [f32],
+    block: &[[f32; N]; ROW_BLOCK],
+    len: usize,
+    input: &[f32],
+    cols: usize,
+    stride: usize,
+) {
+    let len = len.min(N);
+    let mut c0 = 0;
+    while c0 + COL_BLOCK <= cols {
+        propagate_block::<N, COL_BLOCK>(rows, block, len, input, stride, c0);
+        c0 += COL_BLOCK;
+    }
+    while c0 + 8 <= cols {
+        propagate_block::<N, 8>(rows, block, len, input, stride, c0);
+        c0 += 8;
+    }
+    while c0 < cols {
+        propagate_block::<N, 1>(rows, block, len, input, stride, c0);
+        c0 += 1;
+    }
+}
+
+#[inline(always)]
+fn propagate_block<const N: usize, const C: usize>(
+    rows: &mut [f32],
+    block: &[[f32; N]; ROW_BLOCK],
+    len: usize,
+    input: &[f32],
+    stride: usize,
+    c0: usize,
+) {
+    let mut acc = [[0.0f32; C]; ROW_BLOCK];
+    let [b0, b1, b2, b3] = block;
+    let coefficients = b0[..len]
+        .iter()
+        .zip(&b1[..len])
+        .zip(&b2[..len])
+        .zip(&b3[..len]);
+    for ((((&w0, &w1), &w2), &w3), x) in coefficients.zip(input.chunks_exact(stride)) {
+        // Always `Some`: `c0 + C <= cols <= stride`.
+        let Some(x) = x
+            .get(c0..c0 + C)
+            .and_then(|x| <&[f32; C]>::try_from(x).ok())
+        else {
+            continue;
+        };
+        for (acc, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
+            for (a, &v) in acc.iter_mut().zip(x) {
+                *a = crate::math::mul_add(w, v, *a);
+            }
+        }
+    }
+    for (r, acc) in acc.iter().enumerate() {
+        if let Some(out) = rows.get_mut(r * stride + c0..r * stride + c0 + C) {
+            out.copy_from_slice(acc);
+        }
     }
 }
 

@@ -41,6 +41,28 @@ pub fn exp(x: f32) -> f32 {
     }
 }
 
+/// [`exp`] for `x <= 0`, the Gaussian edge weights' case: the same value for every such `x`
+/// (the same operations), without the upper clamp and the NaN test, which the adjacency's
+/// inner loops paid for on every coefficient. A NaN argument gives a finite value here
+/// (coordinates are checked finite before they get this far).
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f32) -> f32 {
+    let xc = x.max(-87.0);
+    let t = xc * LOG2_E + ROUND_MAGIC;
+    let n_bits = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits());
+    let n = t - ROUND_MAGIC;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
+    let y = p * scale;
+    if x < -87.3 { 0.0 } else { y }
+}
+
 /// `sqrt(x)` for `x >= 0` (and `+inf`), within 2 units in the last place: a reciprocal square
 /// root from the exponent bits refined by Newton steps. Unlike `libm::sqrtf` it is plain
 /// arithmetic, so loops over it vectorise. Negative input gives NaN.
@@ -108,6 +130,18 @@ pub fn sigmoid(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_nonpositive_is_exp() {
+        let mut x = 0.0f32;
+        while x >= -100.0 {
+            assert_eq!(exp_nonpositive(x).to_bits(), exp(x).to_bits(), "{x}");
+            x -= 0.000_73;
+        }
+        for x in [0.0, -0.0, -87.0, -87.3, -87.31, -1e30, f32::NEG_INFINITY] {
+            assert_eq!(exp_nonpositive(x).to_bits(), exp(x).to_bits(), "{x}");
+        }
+    }
 
     #[test]
     fn exp_matches_libm_over_its_range() {
