@@ -3,46 +3,16 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use floor_gcn::{ModelConfig, Scratch, Weights, WeightsRepr, embed, init_glorot};
-use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint, NormalizedAdjacency};
-use rand_core::{RngCore, SeedableRng};
+use floor_gcn::{Scratch, Weights, embed};
+use floor_graph::{EdgeWeight, NormalizedAdjacency};
+use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 use std::hint::black_box;
 
-const IMAGE: ImageSize = ImageSize::new(808, 608);
+#[path = "support/data.rs"]
+mod data;
 
-fn unit(rng: &mut Pcg64) -> f32 {
-    (rng.next_u32() >> 8) as f32 / 16_777_216.0
-}
-
-fn graph<const N: usize>(rng: &mut Pcg64) -> Box<Graph<N>> {
-    let kps: Vec<Keypoint> = (0..N)
-        .map(|_| Keypoint::at(unit(rng) * 807.0, unit(rng) * 607.0, unit(rng)))
-        .collect();
-    let descs: Vec<Descriptor> = (0..N)
-        .map(|_| {
-            let mut d = [0u8; 128];
-            for b in &mut d {
-                if unit(rng) > 0.4 {
-                    *b = (rng.next_u32() % 161) as u8;
-                }
-            }
-            Descriptor(d)
-        })
-        .collect();
-    Box::new(Graph::from_features(IMAGE, &kps, &descs).unwrap())
-}
-
-fn weights_file(edge: EdgeWeight, rng: &mut Pcg64) -> Vec<u8> {
-    let mut config = ModelConfig::paper();
-    config.edge_weight = edge;
-    let mut t = vec![0.0; config.tensor_len().unwrap()];
-    init_glorot(&config, rng, &mut t).unwrap();
-    let repr = WeightsRepr::new(config, &t);
-    let mut buf = vec![0u8; repr.buffer_len().unwrap()];
-    repr.emit(&mut buf).unwrap();
-    buf
-}
+use data::{graph, unit, weights_file};
 
 fn bench_n<const N: usize>(c: &mut Criterion, name: &str, edge: EdgeWeight) {
     let mut rng = Pcg64::seed_from_u64(N as u64);

@@ -96,8 +96,8 @@ impl Embedding {
 /// file's pooling over the graph's `len()` nodes (padding is never read) and its output
 /// normalisation.
 ///
-/// No allocation; besides `scratch` it uses about `24 N` bytes of stack (the adjacency and
-/// one row of it) plus about 4 KiB of fixed arrays.
+/// No allocation; besides `scratch` it uses about `36 N` bytes of stack (the adjacency and,
+/// while it is applied, five rows of it) plus about 4 KiB of fixed arrays.
 ///
 /// # Errors
 /// - [`Error::LayerTooWide`] if a layer is wider than `W`;

@@ -1,0 +1,91 @@
+//! CPU time per call of `embed` and its propagation at N = 256, from this thread's scheduler
+//! statistics (`/proc/thread-self/schedstat`, Linux). On a shared, loaded machine criterion's
+//! wall-clock figures include the time spent waiting for a core; these do not. Each figure is
+//! the median over 9 rounds of at least 0.5 s CPU each.
+//! `cargo bench -p floor-gcn --bench cpu_time`
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::hint::black_box;
+
+use floor_gcn::{Scratch, Weights, embed};
+use floor_graph::{EdgeWeight, NormalizedAdjacency};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg64;
+
+#[path = "support/data.rs"]
+mod data;
+
+fn cpu_ns() -> u64 {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
+    s.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+fn median_cpu_ns(name: &str, mut f: impl FnMut()) {
+    let start = cpu_ns();
+    let mut calls = 0u64;
+    while cpu_ns() - start < 50_000_000 {
+        f();
+        calls += 1;
+    }
+    let per_round = (calls * 10).max(1);
+    let mut rounds: Vec<f64> = (0..9)
+        .map(|_| {
+            let t = cpu_ns();
+            for _ in 0..per_round {
+                f();
+            }
+            (cpu_ns() - t) as f64 / per_round as f64
+        })
+        .collect();
+    rounds.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    println!(
+        "{name:32} median {:>10.2} us  (min {:.2}, max {:.2}; {per_round} calls/round)",
+        rounds[4] / 1e3,
+        rounds[0] / 1e3,
+        rounds[8] / 1e3
+    );
+}
+
+const N: usize = 256;
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` does not: then only check it runs.
+    let benching = std::env::args().any(|a| a == "--bench");
+    if !benching || std::fs::metadata("/proc/thread-self/schedstat").is_err() {
+        return;
+    }
+    let gaussian = EdgeWeight::Gaussian { sigma: 0.1 };
+    for (name, edge) in [
+        ("embed_gaussian_256", gaussian),
+        ("embed_knn8_256", EdgeWeight::Knn { k: 8, sigma: 0.1 }),
+        ("embed_distance_256", EdgeWeight::Distance),
+    ] {
+        let mut rng = Pcg64::seed_from_u64(N as u64);
+        let g = data::graph::<N>(&mut rng);
+        let bytes = data::weights_file(edge, &mut rng);
+        let weights = Weights::parse(&bytes).unwrap();
+        let mut scratch = Box::new(Scratch::<N>::new());
+        median_cpu_ns(name, || {
+            black_box(embed(black_box(&weights), black_box(&g), &mut scratch).unwrap());
+        });
+    }
+    let mut rng = Pcg64::seed_from_u64(N as u64);
+    let g = data::graph::<N>(&mut rng);
+    let input: Vec<f32> = (0..N * 64).map(|_| data::unit(&mut rng)).collect();
+    let mut output = vec![0.0f32; N * 64];
+    median_cpu_ns("propagation_gaussian_256", || {
+        let adj = NormalizedAdjacency::new(black_box(&g), gaussian).unwrap();
+        for cols in [64, 32, 16] {
+            adj.apply(&input, &mut output, cols, 64).unwrap();
+        }
+        black_box(&output);
+    });
+    median_cpu_ns("adjacency_new_gaussian_256", || {
+        black_box(NormalizedAdjacency::new(black_box(&g), gaussian).unwrap());
+    });
+    let adj = NormalizedAdjacency::new(&g, gaussian).unwrap();
+    median_cpu_ns("apply_gaussian_cols64_256", || {
+        adj.apply(black_box(&input), &mut output, 64, 64).unwrap();
+        black_box(&output);
+    });
+}
