@@ -339,11 +339,10 @@ mod tests {
                         .collect()
                 })
                 .collect();
-            let pairs: Vec<(&[f32], &[f32])> = (1..=r)
-                .map(|t| (rows[r - t].as_slice(), rows[r + t].as_slice()))
-                .collect();
+            let base: Vec<f32> = rows.concat();
+            let pairs: Vec<(usize, usize)> = (1..=r).map(|t| ((r - t) * w, (r + t) * w)).collect();
             let mut out = vec![0.0; w];
-            symmetric_sum(&mut out, &rows[r], k, &pairs);
+            symmetric_sum(&mut out, &base, r * w, k, &pairs);
             // With AVX + FMA every lane of a block of at least 8 rounds `acc + k * s` once.
             let fused = cfg!(all(
                 target_arch = "x86_64",
