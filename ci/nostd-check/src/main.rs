@@ -170,6 +170,22 @@ fn localize_api(weights_file: &[u8], graph: &Graph<N>) -> f32 {
             total += fix.pose.x as f32;
         }
     }
+    // Feature voting, re-ranked, with a pose prior: the new strategies stay allocation-free.
+    let voting = Config {
+        strategy: floor_localize::Strategy::Voting(floor_localize::FeatureVoting::default()),
+        rerank: Some(8),
+        ..Config::default()
+    };
+    if let Ok(localizer) = Localizer::new(weights, map, voting) {
+        let prior = floor_localize::Prior {
+            x: 0.0,
+            y: 0.0,
+            radius: black_box(0.05),
+        };
+        if let Ok(fix) = localizer.locate_near(graph, &prior, &mut scratch, &mut rng) {
+            total += fix.pose.yaw as f32;
+        }
+    }
     if let Ok(baseline) = BaselineLocalizer::new(map, Config::default()) {
         if let Ok(fix) = baseline.locate(graph, &mut scratch, &mut rng) {
             total += fix.pose.y as f32;
@@ -194,7 +210,16 @@ fn db_api(query: &[f32]) -> f32 {
     // The reader needs no allocator: parse whatever bytes it is given and search them.
     let bytes = black_box(&[0u8; 64][..]);
     match floor_db::Map::parse(bytes) {
-        Ok(map) => map.search(query, 3).map_or(-1.0, |hits| hits.len() as f32),
+        Ok(map) => {
+            let exact = map.search(query, 3).map_or(-1.0, |hits| hits.len() as f32);
+            let ivf = map
+                .search_ivf(query, 3, 8)
+                .map_or(-1.0, |hits| hits.len() as f32);
+            let votes = map
+                .vote_index()
+                .map_or(0, |index| index.nearest(&[black_box(3u8); 16], 4, 4).len());
+            exact + ivf + votes as f32
+        }
         Err(_) => 0.0,
     }
 }

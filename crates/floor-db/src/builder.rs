@@ -6,9 +6,42 @@ use alloc::vec::Vec;
 use floor_graph::container::{Tag, Writer, encoded_len};
 use floor_graph::{Descriptor, Keypoint};
 
-use crate::format::{CAMR_LEN, DESC_LEN, INFO_LEN, KPT_LEN, POSE_LEN};
+use crate::format::{CAMR_LEN, DESC_LEN, INFO_LEN, KCOD_HEADER, KPT_LEN, POSE_LEN};
 use crate::index::MAX_DIM;
+use crate::pca::{MAX_PCA_DIMS, pca_len};
+use crate::train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
 use crate::{CameraInfo, FORMAT, MapError, Quantization, VERSION_MINOR, tag};
+
+/// The descriptor index for feature voting (section `vidx`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VoteOptions {
+    /// PCA components per entry, `1..=MAX_PCA_DIMS`.
+    pub dims: usize,
+    /// Entries per image: its strongest keypoints (by response).
+    pub per_image: usize,
+    /// Entries per kd-tree leaf, about.
+    pub leaf: usize,
+}
+
+impl Default for VoteOptions {
+    /// 16 components, 32 entries per image, leaves of 8.
+    fn default() -> Self {
+        Self {
+            dims: 16,
+            per_image: 32,
+            leaf: 8,
+        }
+    }
+}
+
+/// Compressed keypoint storage (section `KCOD` instead of `DESC`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompressOptions {
+    /// PCA code bytes per keypoint descriptor, `1..=MAX_PCA_DIMS`.
+    pub dims: usize,
+    /// Keypoints kept per image: its strongest (by response), strongest first.
+    pub max_keypoints: usize,
+}
 
 /// One mapped image as the builder takes it.
 #[derive(Clone, Copy, Debug)]
@@ -35,7 +68,12 @@ pub struct MapBuilder {
     embeddings: Vec<f32>,
     offsets: Vec<u32>,
     positions: Vec<[f32; 2]>,
+    responses: Vec<f32>,
     descriptors: Vec<Descriptor>,
+    vote: Option<VoteOptions>,
+    compress: Option<CompressOptions>,
+    cell_side: Option<f64>,
+    ivf: Option<(usize, u64)>,
 }
 
 impl MapBuilder {
@@ -76,8 +114,81 @@ impl MapBuilder {
             embeddings: Vec::new(),
             offsets: vec![0],
             positions: Vec::new(),
+            responses: Vec::new(),
             descriptors: Vec::new(),
+            vote: None,
+            compress: None,
+            cell_side: None,
+            ivf: None,
         })
+    }
+
+    /// Also write a descriptor index for feature voting (and the PCA basis it needs).
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for `dims` outside `1..=MAX_PCA_DIMS`, or zero entries per
+    /// image or per leaf.
+    pub fn vote_index(&mut self, options: VoteOptions) -> Result<&mut Self, MapError> {
+        if options.dims == 0 || options.dims > MAX_PCA_DIMS {
+            return Err(MapError::BadInput {
+                what: "descriptor index dimensions must be 1..=32",
+                image: 0,
+            });
+        }
+        if options.per_image == 0 || options.leaf == 0 {
+            return Err(MapError::BadInput {
+                what: "descriptor index needs entries per image and per leaf",
+                image: 0,
+            });
+        }
+        self.vote = Some(options);
+        Ok(self)
+    }
+
+    /// Store keypoint descriptors as PCA codes, and at most `max_keypoints` per image.
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for `dims` outside `1..=MAX_PCA_DIMS` or no keypoints kept.
+    pub fn compress_keypoints(&mut self, options: CompressOptions) -> Result<&mut Self, MapError> {
+        if options.dims == 0 || options.dims > MAX_PCA_DIMS || options.max_keypoints == 0 {
+            return Err(MapError::BadInput {
+                what: "compressed keypoints need 1..=32 code bytes and at least one keypoint",
+                image: 0,
+            });
+        }
+        self.compress = Some(options);
+        Ok(self)
+    }
+
+    /// Also write spatial cells of `side` metres over the mapped poses (for a pose prior).
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for a side that is not finite and positive.
+    pub fn spatial_cells(&mut self, side: f64) -> Result<&mut Self, MapError> {
+        if !(side.is_finite() && side > 0.0) {
+            return Err(MapError::BadInput {
+                what: "cell side must be finite and positive",
+                image: 0,
+            });
+        }
+        self.cell_side = Some(side);
+        Ok(self)
+    }
+
+    /// Also write an inverted file: `lists` k-means centroids over the embeddings (trained
+    /// with `seed`) and their image lists.
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for `lists` outside `1..=2^20`.
+    pub fn inverted_file(&mut self, lists: usize, seed: u64) -> Result<&mut Self, MapError> {
+        if lists == 0 || lists > crate::ivf::MAX_LISTS {
+            return Err(MapError::BadInput {
+                what: "inverted file lists must be 1..=2^20",
+                image: 0,
+            });
+        }
+        self.ivf = Some((lists, seed));
+        Ok(self)
     }
 
     /// Number of images added.
@@ -131,6 +242,8 @@ impl MapBuilder {
         self.embeddings.extend_from_slice(image.embedding);
         self.positions
             .extend(image.keypoints.iter().map(|k| [k.x, k.y]));
+        self.responses
+            .extend(image.keypoints.iter().map(|k| k.response));
         self.descriptors.extend_from_slice(image.descriptors);
         self.offsets.push(total);
         Ok(())
@@ -166,84 +279,259 @@ impl MapBuilder {
         }
     }
 
+    /// The indices (into the added keypoints) of image `i`'s `count` strongest keypoints,
+    /// strongest first, ties to the earlier keypoint.
+    fn strongest(&self, i: usize, count: usize) -> Vec<usize> {
+        let (lo, hi) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+        let mut order: Vec<usize> = (lo..hi).collect();
+        order.sort_by(|&a, &b| {
+            self.responses[b]
+                .total_cmp(&self.responses[a])
+                .then(a.cmp(&b))
+        });
+        order.truncate(count);
+        order
+    }
+
     /// Writes the map file.
     ///
     /// # Errors
     /// [`MapError::Container`] if the file would exceed the 4 GiB the format addresses.
     pub fn build(&self) -> Result<Vec<u8>, MapError> {
         let images = self.poses.len();
-        let keypoints = self.positions.len();
         let too_large = MapError::Container(floor_graph::container::ContainerError::TooLarge);
-        let mul = |a: usize, b: usize| a.checked_mul(b).ok_or(too_large);
-        let layout: [(Tag, usize); 7] = [
-            (tag::INFO, INFO_LEN),
-            (tag::CAMR, CAMR_LEN),
-            (tag::POSE, mul(images, POSE_LEN)?),
-            (tag::EMBD, mul(images, self.dim)?),
-            (tag::KOFF, mul(images + 1, 4)?),
-            (tag::KPTS, mul(keypoints, KPT_LEN)?),
-            (tag::DESC, mul(keypoints, DESC_LEN)?),
-        ];
-        let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1))?];
-        let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout)?;
+        // The keypoints stored, image by image.
+        let mut kept: Vec<usize> = Vec::with_capacity(self.positions.len());
+        let mut offsets: Vec<u32> = Vec::with_capacity(images + 1);
+        offsets.push(0);
+        for i in 0..images {
+            match self.compress {
+                Some(c) => kept.extend(self.strongest(i, c.max_keypoints)),
+                None => kept.extend(self.offsets[i] as usize..self.offsets[i + 1] as usize),
+            }
+            offsets.push(u32::try_from(kept.len()).map_err(|_| too_large)?);
+        }
+        let keypoints = kept.len();
+        let pca_dims = self
+            .vote
+            .map(|v| v.dims)
+            .max(self.compress.map(|c| c.dims))
+            .unwrap_or(0);
+        let pca: Option<TrainedPca> = (pca_dims > 0).then(|| {
+            let all: Vec<[u8; DESC_LEN]> = self.descriptors.iter().map(|d| d.0).collect();
+            train_pca(&all, pca_dims)
+        });
+
         let frac_bits = self.frac_bits();
         let scale = self.scale();
-        let mut fill = |i: usize, f: &mut dyn FnMut(&mut [u8])| {
-            if let Some(body) = w.body_mut(i) {
-                f(body);
+        let mut sections: Vec<(Tag, Vec<u8>)> = Vec::new();
+
+        let mut info = vec![0u8; INFO_LEN];
+        info[0..4].copy_from_slice(&(images as u32).to_le_bytes());
+        info[4..8].copy_from_slice(&(keypoints as u32).to_le_bytes());
+        info[8..12].copy_from_slice(&(self.dim as u32).to_le_bytes());
+        info[12] = self.quantization.code();
+        info[13] = frac_bits;
+        info[14..16].copy_from_slice(&self.nodes.to_le_bytes());
+        info[16..20].copy_from_slice(&scale.to_le_bytes());
+        info[24..32].copy_from_slice(&self.model.to_le_bytes());
+        sections.push((tag::INFO, info));
+
+        let mut camr = vec![0u8; CAMR_LEN];
+        camr[0..4].copy_from_slice(&self.camera.width.to_le_bytes());
+        camr[4..8].copy_from_slice(&self.camera.height.to_le_bytes());
+        camr[8..16].copy_from_slice(&self.camera.metres_per_pixel.to_le_bytes());
+        for (k, v) in self.camera.mount.iter().enumerate() {
+            camr[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
+        }
+        sections.push((tag::CAMR, camr));
+
+        let mut pose = Vec::with_capacity(images * POSE_LEN);
+        for p in &self.poses {
+            for v in p {
+                pose.extend_from_slice(&v.to_le_bytes());
             }
-        };
-        fill(0, &mut |b| {
-            b[0..4].copy_from_slice(&(images as u32).to_le_bytes());
-            b[4..8].copy_from_slice(&(keypoints as u32).to_le_bytes());
-            b[8..12].copy_from_slice(&(self.dim as u32).to_le_bytes());
-            b[12] = self.quantization.code();
-            b[13] = frac_bits;
-            b[14..16].copy_from_slice(&self.nodes.to_le_bytes());
-            b[16..20].copy_from_slice(&scale.to_le_bytes());
-            b[24..32].copy_from_slice(&self.model.to_le_bytes());
-        });
-        fill(1, &mut |b| {
-            b[0..4].copy_from_slice(&self.camera.width.to_le_bytes());
-            b[4..8].copy_from_slice(&self.camera.height.to_le_bytes());
-            b[8..16].copy_from_slice(&self.camera.metres_per_pixel.to_le_bytes());
-            for (k, v) in self.camera.mount.iter().enumerate() {
-                b[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
-            }
-        });
-        fill(2, &mut |b| {
-            for (chunk, pose) in b.chunks_exact_mut(POSE_LEN).zip(&self.poses) {
-                for (k, v) in pose.iter().enumerate() {
-                    chunk[8 * k..8 * k + 8].copy_from_slice(&v.to_le_bytes());
-                }
-            }
-        });
-        fill(3, &mut |b| {
-            for (code, &v) in b.iter_mut().zip(&self.embeddings) {
-                *code = self.quantize(v, scale);
-            }
-        });
-        fill(4, &mut |b| {
-            for (chunk, o) in b.chunks_exact_mut(4).zip(&self.offsets) {
-                chunk.copy_from_slice(&o.to_le_bytes());
-            }
-        });
+        }
+        sections.push((tag::POSE, pose));
+        let embd = self.embeddings.iter().map(|&v| self.quantize(v, scale));
+        sections.push((tag::EMBD, embd.collect()));
+        sections.push((
+            tag::KOFF,
+            offsets.iter().flat_map(|o| o.to_le_bytes()).collect(),
+        ));
+
         let unit = f32::from(1u16 << frac_bits);
-        fill(5, &mut |b| {
-            for (chunk, p) in b.chunks_exact_mut(KPT_LEN).zip(&self.positions) {
-                for (k, &v) in p.iter().enumerate() {
-                    let fixed = round(v * unit).clamp(0.0, f32::from(u16::MAX)) as u16;
-                    chunk[2 * k..2 * k + 2].copy_from_slice(&fixed.to_le_bytes());
+        let mut kpts = Vec::with_capacity(keypoints * KPT_LEN);
+        for &j in &kept {
+            for &v in &self.positions[j] {
+                let fixed = round(v * unit).clamp(0.0, f32::from(u16::MAX)) as u16;
+                kpts.extend_from_slice(&fixed.to_le_bytes());
+            }
+        }
+        sections.push((tag::KPTS, kpts));
+        match (self.compress, &pca) {
+            (Some(c), Some(pca)) => {
+                let mut body = Vec::with_capacity(KCOD_HEADER + keypoints * c.dims);
+                body.extend_from_slice(&(c.dims as u16).to_le_bytes());
+                body.extend_from_slice(&[0, 0]);
+                for &j in &kept {
+                    pca.project(&self.descriptors[j].0, c.dims, &mut body);
                 }
+                sections.push((tag::KCOD, body));
             }
-        });
-        fill(6, &mut |b| {
-            for (chunk, d) in b.chunks_exact_mut(DESC_LEN).zip(&self.descriptors) {
-                chunk.copy_from_slice(d.as_bytes());
+            _ => {
+                let body = kept.iter().flat_map(|&j| self.descriptors[j].0);
+                sections.push((tag::DESC, body.collect()));
             }
-        });
+        }
+        if let Some(pca) = &pca {
+            let mut body = Vec::with_capacity(pca_len(pca_dims));
+            body.extend_from_slice(&(pca_dims as u16).to_le_bytes());
+            body.extend_from_slice(&[0, 0]);
+            body.extend_from_slice(&pca.scale.to_le_bytes());
+            for v in pca.mean.iter().chain(pca.basis.iter().flatten()) {
+                body.extend_from_slice(&v.to_le_bytes());
+            }
+            sections.push((tag::PCAB, body));
+        }
+        if let (Some(v), Some(pca)) = (self.vote, &pca) {
+            sections.push((tag::VIDX, self.vote_section(v, pca)?));
+        }
+        if let Some(side) = self.cell_side {
+            sections.push((tag::CELL, self.cell_section(side)?));
+        }
+        if let Some((lists, seed)) = self.ivf {
+            sections.push((tag::IVFL, self.ivf_section(lists, seed)));
+        }
+
+        let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
+        let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1))?];
+        let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout)?;
+        for (i, (_, body)) in sections.iter().enumerate() {
+            if let Some(b) = w.body_mut(i) {
+                b.copy_from_slice(body);
+            }
+        }
         w.finish();
         Ok(out)
+    }
+
+    fn vote_section(&self, v: VoteOptions, pca: &TrainedPca) -> Result<Vec<u8>, MapError> {
+        let mut codes = Vec::new();
+        let mut owners = Vec::new();
+        for i in 0..self.poses.len() {
+            for j in self.strongest(i, v.per_image) {
+                pca.project(&self.descriptors[j].0, v.dims, &mut codes);
+                owners.push(i as u32);
+            }
+        }
+        let entries = owners.len();
+        if u32::try_from(entries).is_err() {
+            return Err(MapError::Container(
+                floor_graph::container::ContainerError::TooLarge,
+            ));
+        }
+        let depth = kd_depth(entries, v.leaf);
+        let (nodes, order) = kd_tree(&codes, v.dims, depth);
+        let mut body = Vec::new();
+        body.extend_from_slice(&(entries as u32).to_le_bytes());
+        body.extend_from_slice(&(v.dims as u16).to_le_bytes());
+        body.push(depth);
+        body.push(0);
+        body.extend(nodes.iter().flatten());
+        for &e in &order {
+            let e = e as usize;
+            body.extend_from_slice(&codes[e * v.dims..(e + 1) * v.dims]);
+        }
+        for &e in &order {
+            body.extend_from_slice(&owners[e as usize].to_le_bytes());
+        }
+        Ok(body)
+    }
+
+    fn cell_section(&self, side: f64) -> Result<Vec<u8>, MapError> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in &self.poses {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        if self.poses.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        let span = |a: usize| libm::floor((hi[a] - lo[a]) / side) as usize + 1;
+        let (columns, rows) = (span(0), span(1));
+        if columns
+            .checked_mul(rows)
+            .is_none_or(|c| c > crate::cells::MAX_CELLS)
+        {
+            return Err(MapError::BadInput {
+                what: "more than 2^24 spatial cells: choose a larger cell side",
+                image: 0,
+            });
+        }
+        let cell_of = |p: &[f64; 3]| {
+            let c = (libm::floor((p[0] - lo[0]) / side) as usize).min(columns - 1);
+            let r = (libm::floor((p[1] - lo[1]) / side) as usize).min(rows - 1);
+            r * columns + c
+        };
+        let mut counts = vec![0u32; columns * rows + 1];
+        for p in &self.poses {
+            counts[cell_of(p) + 1] += 1;
+        }
+        for c in 1..counts.len() {
+            counts[c] += counts[c - 1];
+        }
+        let mut ids = vec![0u32; self.poses.len()];
+        let mut fill = counts.clone();
+        for (i, p) in self.poses.iter().enumerate() {
+            let c = cell_of(p);
+            ids[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        let mut body = Vec::new();
+        body.extend_from_slice(&lo[0].to_le_bytes());
+        body.extend_from_slice(&lo[1].to_le_bytes());
+        body.extend_from_slice(&side.to_le_bytes());
+        body.extend_from_slice(&(columns as u32).to_le_bytes());
+        body.extend_from_slice(&(rows as u32).to_le_bytes());
+        body.extend_from_slice(&(ids.len() as u32).to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+        body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+        Ok(body)
+    }
+
+    fn ivf_section(&self, lists: usize, seed: u64) -> Vec<u8> {
+        let images = self.poses.len();
+        let lists = lists.min(images.max(1));
+        let (centroids, assigned) = if images == 0 {
+            (vec![0.0; lists * self.dim], Vec::new())
+        } else {
+            kmeans(&self.embeddings, self.dim, lists, 10, seed)
+        };
+        let mut counts = vec![0u32; lists + 1];
+        for &a in &assigned {
+            counts[a as usize + 1] += 1;
+        }
+        for c in 1..counts.len() {
+            counts[c] += counts[c - 1];
+        }
+        let mut ids = vec![0u32; images];
+        let mut fill = counts.clone();
+        for (i, &a) in assigned.iter().enumerate() {
+            ids[fill[a as usize] as usize] = i as u32;
+            fill[a as usize] += 1;
+        }
+        let mut body = Vec::new();
+        body.extend_from_slice(&(lists as u32).to_le_bytes());
+        body.extend_from_slice(&(self.dim as u32).to_le_bytes());
+        body.extend_from_slice(&0u64.to_le_bytes());
+        body.extend(centroids.iter().flat_map(|c| c.to_le_bytes()));
+        body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+        body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+        body
     }
 }
 

@@ -52,6 +52,12 @@ pub enum MapError {
         /// The `k` asked for.
         k: usize,
     },
+    /// The probe count of an inverted-file search is zero or above
+    /// [`MAX_PROBES`](crate::MAX_PROBES).
+    BadProbes {
+        /// The probes asked for.
+        probes: usize,
+    },
     /// The builder was given inconsistent input (named field, image index).
     BadInput {
         /// What is wrong.
@@ -96,6 +102,13 @@ impl fmt::Display for MapError {
                 "query embedding has {found} finite values, the map's embeddings have {expected}"
             ),
             Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", crate::MAX_K),
+            Self::BadProbes { probes } => {
+                write!(
+                    f,
+                    "probes = {probes} out of range 1..={}",
+                    crate::MAX_PROBES
+                )
+            }
             Self::BadInput { what, image } => write!(f, "map builder: image {image}: {what}"),
         }
     }

@@ -4,7 +4,11 @@ use floor_graph::container::{Container, Format, Tag};
 use heapless::Vec as HVec;
 
 use crate::MapError;
-use crate::index::{Hit, MAX_K, search_exact};
+use crate::cells::Cells;
+use crate::index::{Hit, MAX_K, TopK, check_query, row_distance, search_exact};
+use crate::ivf::InvertedFile;
+use crate::pca::Pca;
+use crate::vote::VoteIndex;
 
 /// The container format of map files: magic `FMAP`, major version 1.
 pub const FORMAT: Format = Format {
@@ -14,7 +18,11 @@ pub const FORMAT: Format = Format {
 };
 /// The minor version this crate writes. Any minor of major 1 is read; a minor bump only adds
 /// optional sections.
-pub const VERSION_MINOR: u16 = 0;
+///
+/// Minor 1 adds the optional sections `pcab`, `vidx`, `cell` and `ivfl`, and the
+/// alternative `KCOD` to `DESC` (compressed keypoint descriptors; a reader of minor 0 refuses
+/// such a file as having an unknown required section, as it must).
+pub const VERSION_MINOR: u16 = 1;
 
 /// Section tags of the map file.
 pub mod tag {
@@ -35,8 +43,20 @@ pub mod tag {
     /// Keypoint descriptors, 128 bytes each.
     pub const DESC: Tag = Tag(*b"DESC");
 
+    /// Keypoint descriptors as PCA codes instead of `DESC` (compressed storage): a `u16`
+    /// code length, a reserved `u16` = 0, then that many bytes per keypoint.
+    pub const KCOD: Tag = Tag(*b"KCOD");
+    /// Optional: the PCA basis of descriptors (needed by `vidx` and `KCOD`).
+    pub const PCAB: Tag = Tag(*b"pcab");
+    /// Optional: the descriptor index for feature voting.
+    pub const VIDX: Tag = Tag(*b"vidx");
+    /// Optional: spatial cells for a pose prior.
+    pub const CELL: Tag = Tag(*b"cell");
+    /// Optional: the inverted file (coarse quantizer and lists) over the embeddings.
+    pub const IVFL: Tag = Tag(*b"ivfl");
+
     /// Every required section this version reads.
-    pub const KNOWN: [Tag; 7] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC];
+    pub const KNOWN: [Tag; 8] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC, KCOD];
 }
 
 /// Byte offsets inside the fixed-size sections.
@@ -121,25 +141,25 @@ pub struct CameraInfo {
     pub mount: [f64; 3],
 }
 
-fn u16_at(b: &[u8], at: usize) -> u16 {
+pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
     b.get(at..at + 2)
         .and_then(|s| s.try_into().ok())
         .map_or(0, u16::from_le_bytes)
 }
-fn u32_at(b: &[u8], at: usize) -> u32 {
+pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
     b.get(at..at + 4)
         .and_then(|s| s.try_into().ok())
         .map_or(0, u32::from_le_bytes)
 }
-fn u64_at(b: &[u8], at: usize) -> u64 {
+pub(crate) fn u64_at(b: &[u8], at: usize) -> u64 {
     b.get(at..at + 8)
         .and_then(|s| s.try_into().ok())
         .map_or(0, u64::from_le_bytes)
 }
-fn f32_at(b: &[u8], at: usize) -> f32 {
+pub(crate) fn f32_at(b: &[u8], at: usize) -> f32 {
     f32::from_bits(u32_at(b, at))
 }
-fn f64_at(b: &[u8], at: usize) -> f64 {
+pub(crate) fn f64_at(b: &[u8], at: usize) -> f64 {
     f64::from_bits(u64_at(b, at))
 }
 
@@ -164,7 +184,16 @@ pub struct Map<'a> {
     offsets: &'a [u8],
     positions: &'a [u8],
     descriptors: &'a [u8],
+    codes: &'a [u8],
+    code_dims: usize,
+    pca: Option<Pca<'a>>,
+    vote: Option<VoteIndex<'a>>,
+    cells: Option<Cells<'a>>,
+    ivf: Option<InvertedFile<'a>>,
 }
+
+/// Length of the `KCOD` header.
+pub(crate) const KCOD_HEADER: usize = 4;
 
 fn expect_len(tag: Tag, body: &[u8], expected: Option<usize>) -> Result<(), MapError> {
     let expected = expected.ok_or(MapError::BadField {
@@ -263,8 +292,66 @@ impl<'a> Map<'a> {
         )?;
         let positions = container.require(tag::KPTS)?;
         expect_len(tag::KPTS, positions, keypoints.checked_mul(KPT_LEN))?;
-        let descriptors = container.require(tag::DESC)?;
-        expect_len(tag::DESC, descriptors, keypoints.checked_mul(DESC_LEN))?;
+        let pca = match container.section(tag::PCAB) {
+            Some(body) => Some(Pca::parse(tag::PCAB, body)?),
+            None => None,
+        };
+        let (descriptors, codes, code_dims) = match container.section(tag::KCOD) {
+            None => {
+                let descriptors = container.require(tag::DESC)?;
+                expect_len(tag::DESC, descriptors, keypoints.checked_mul(DESC_LEN))?;
+                (descriptors, &[][..], 0)
+            }
+            Some(body) => {
+                if container.section(tag::DESC).is_some() {
+                    return Err(MapError::BadField {
+                        tag: tag::KCOD,
+                        field: "present together with DESC",
+                    });
+                }
+                let pca = pca.ok_or(MapError::Container(
+                    floor_graph::container::ContainerError::MissingSection { tag: tag::PCAB },
+                ))?;
+                let dims = usize::from(u16_at(body, 0));
+                if body.len() < KCOD_HEADER || dims == 0 || dims > pca.dims() {
+                    return Err(MapError::BadField {
+                        tag: tag::KCOD,
+                        field: "code length (1..=PCA components)",
+                    });
+                }
+                if u16_at(body, 2) != 0 {
+                    return Err(MapError::BadField {
+                        tag: tag::KCOD,
+                        field: "reserved",
+                    });
+                }
+                expect_len(
+                    tag::KCOD,
+                    body,
+                    keypoints
+                        .checked_mul(dims)
+                        .and_then(|n| n.checked_add(KCOD_HEADER)),
+                )?;
+                (&[][..], &body[KCOD_HEADER..], dims)
+            }
+        };
+        let vote = match container.section(tag::VIDX) {
+            Some(body) => {
+                let pca = pca.ok_or(MapError::Container(
+                    floor_graph::container::ContainerError::MissingSection { tag: tag::PCAB },
+                ))?;
+                Some(VoteIndex::parse(tag::VIDX, body, images, pca.dims())?)
+            }
+            None => None,
+        };
+        let cells = match container.section(tag::CELL) {
+            Some(body) => Some(Cells::parse(tag::CELL, body, images)?),
+            None => None,
+        };
+        let ivf = match container.section(tag::IVFL) {
+            Some(body) => Some(InvertedFile::parse(tag::IVFL, body, images, dim)?),
+            None => None,
+        };
 
         for (index, p) in poses.chunks_exact(POSE_LEN).enumerate() {
             if !(0..3).all(|k| f64_at(p, 8 * k).is_finite()) {
@@ -320,6 +407,12 @@ impl<'a> Map<'a> {
             offsets,
             positions,
             descriptors,
+            codes,
+            code_dims,
+            pca,
+            vote,
+            cells,
+            ivf,
         })
     }
 
@@ -412,11 +505,138 @@ impl<'a> Map<'a> {
         if i >= self.images {
             return None;
         }
+        let d = self.code_dims;
         Some(ImageKeypoints {
             positions: self.positions.get(start * KPT_LEN..end * KPT_LEN)?,
-            descriptors: self.descriptors.get(start * DESC_LEN..end * DESC_LEN)?,
+            descriptors: if d == 0 {
+                self.descriptors.get(start * DESC_LEN..end * DESC_LEN)?
+            } else {
+                &[]
+            },
+            codes: self.codes.get(start * d..end * d)?,
+            code_dims: d,
             frac_bits: self.frac_bits,
         })
+    }
+
+    /// Bytes per stored keypoint descriptor code if the map stores PCA codes (`KCOD`), or
+    /// `None` for full 128-byte descriptors.
+    pub const fn keypoint_code_dims(&self) -> Option<usize> {
+        if self.code_dims == 0 {
+            None
+        } else {
+            Some(self.code_dims)
+        }
+    }
+    /// The descriptor PCA basis, if the map has one.
+    pub const fn pca(&self) -> Option<&Pca<'a>> {
+        self.pca.as_ref()
+    }
+    /// The descriptor index for feature voting, if the map has one.
+    pub const fn vote_index(&self) -> Option<&VoteIndex<'a>> {
+        self.vote.as_ref()
+    }
+    /// The spatial cells, if the map has them.
+    pub const fn cells(&self) -> Option<&Cells<'a>> {
+        self.cells.as_ref()
+    }
+    /// The inverted file, if the map has one.
+    pub const fn inverted_file(&self) -> Option<&InvertedFile<'a>> {
+        self.ivf.as_ref()
+    }
+    /// Bytes of each section, in file order.
+    pub fn sections(&self) -> impl Iterator<Item = (Tag, usize)> + 'a {
+        self.container.sections().map(|(t, b)| (t, b.len()))
+    }
+
+    /// Calls `visit` with every image whose pose position lies within `radius` metres of
+    /// `centre`, in increasing image order when the map has no cells (cell by cell, each in
+    /// increasing order, when it has). Uses the spatial cells when present, else scans
+    /// every pose.
+    pub fn for_each_near(&self, centre: [f64; 2], radius: f64, mut visit: impl FnMut(u32)) {
+        let near = |i: u32| {
+            self.pose(i as usize).is_some_and(|p| {
+                let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
+                dx * dx + dy * dy <= radius * radius
+            })
+        };
+        match &self.cells {
+            Some(cells) => {
+                let Some(([c0, c1], [r0, r1])) = cells.cover(centre, radius) else {
+                    return;
+                };
+                for row in r0..=r1 {
+                    for column in c0..=c1 {
+                        for i in cells.cell(column, row) {
+                            if near(i) {
+                                visit(i);
+                            }
+                        }
+                    }
+                }
+            }
+            None => {
+                for i in 0..self.images as u32 {
+                    if near(i) {
+                        visit(i);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The `k` nearest images to `query` among those within `radius` of `centre` (a pose
+    /// prior, tracking mode), exact over that subset.
+    ///
+    /// # Errors
+    /// As [`search`](Self::search).
+    pub fn search_near(
+        &self,
+        query: &[f32],
+        k: usize,
+        centre: [f64; 2],
+        radius: f64,
+    ) -> Result<HVec<Hit, MAX_K>, MapError> {
+        check_query(self.dim, query, k)?;
+        let mut best = TopK::<MAX_K>::new(k);
+        self.for_each_near(centre, radius, |image| {
+            if let Some(d) = row_distance(
+                self.embeddings,
+                self.dim,
+                self.quantization,
+                self.scale,
+                query,
+                image as usize,
+            ) {
+                best.offer(image as usize, d);
+            }
+        });
+        Ok(best.hits)
+    }
+
+    /// The `k` nearest images to `query` by the inverted file: exact distances over the
+    /// images of the `probes` lists whose centroids are nearest.
+    ///
+    /// # Errors
+    /// As [`search`](Self::search); [`MapError::Container`] with `MissingSection` if the map
+    /// has no inverted file; [`MapError::BadProbes`] for `probes` outside `1..=MAX_PROBES`.
+    pub fn search_ivf(
+        &self,
+        query: &[f32],
+        k: usize,
+        probes: usize,
+    ) -> Result<HVec<Hit, MAX_K>, MapError> {
+        let ivf = self.ivf.as_ref().ok_or(MapError::Container(
+            floor_graph::container::ContainerError::MissingSection { tag: tag::IVFL },
+        ))?;
+        ivf.search(
+            self.embeddings,
+            self.quantization,
+            self.scale,
+            query,
+            k,
+            probes,
+        )
     }
 
     /// The `k` nearest images to `query` by squared Euclidean distance to the decoded
@@ -442,6 +662,8 @@ impl<'a> Map<'a> {
 pub struct ImageKeypoints<'a> {
     positions: &'a [u8],
     descriptors: &'a [u8],
+    codes: &'a [u8],
+    code_dims: usize,
     frac_bits: u8,
 }
 
@@ -463,7 +685,22 @@ impl<'a> ImageKeypoints<'a> {
         let s = 1.0 / f32::from(1u16 << self.frac_bits);
         Some([f32::from(u16_at(p, 0)) * s, f32::from(u16_at(p, 2)) * s])
     }
-    /// Descriptor of keypoint `j`.
+    /// Bytes per descriptor code when the map stores PCA codes ([`Map::keypoint_code_dims`]),
+    /// else 0.
+    pub const fn code_dims(&self) -> usize {
+        self.code_dims
+    }
+    /// The PCA code of keypoint `j`, in a map with compressed descriptors.
+    pub fn code(&self, j: usize) -> Option<&'a [u8]> {
+        if self.code_dims == 0 {
+            return None;
+        }
+        self.codes
+            .get(j.checked_mul(self.code_dims)?..)?
+            .get(..self.code_dims)
+    }
+    /// Descriptor of keypoint `j` (`None` in a map with compressed descriptors: see
+    /// [`code`](Self::code)).
     pub fn descriptor(&self, j: usize) -> Option<&'a [u8; DESC_LEN]> {
         self.descriptors
             .get(j.checked_mul(DESC_LEN)?..)?

@@ -33,21 +33,19 @@ pub fn search_exact(
     query: &[f32],
     k: usize,
 ) -> Result<HVec<Hit, MAX_K>, MapError> {
-    if query.len() != dim || dim == 0 || dim > MAX_DIM || !query.iter().all(|v| v.is_finite()) {
-        return Err(MapError::BadQuery {
-            expected: dim,
-            found: query.len(),
-        });
-    }
-    if k == 0 || k > MAX_K {
-        return Err(MapError::BadK { k });
-    }
-    let mut best = TopK::new(k);
+    check_query(dim, query, k)?;
+    let mut best = TopK::<MAX_K>::new(k);
     match (quantization, dim) {
-        (Quantization::SymmetricI8, 16) => scan::<16>(codes, query, scale, decode_i8, &mut best),
-        (Quantization::SymmetricI8, 32) => scan::<32>(codes, query, scale, decode_i8, &mut best),
+        (Quantization::SymmetricI8, 16) => {
+            scan::<16, MAX_K>(codes, query, scale, decode_i8, &mut best)
+        }
+        (Quantization::SymmetricI8, 32) => {
+            scan::<32, MAX_K>(codes, query, scale, decode_i8, &mut best)
+        }
         (Quantization::SymmetricI8, _) => scan_dyn(codes, dim, query, scale, decode_i8, &mut best),
-        (Quantization::SqrtU8, 16) => scan::<16>(codes, query, scale, decode_sqrt, &mut best),
+        (Quantization::SqrtU8, 16) => {
+            scan::<16, MAX_K>(codes, query, scale, decode_sqrt, &mut best)
+        }
         (_, _) => scan_dyn(codes, dim, query, scale, decode_sqrt, &mut best),
     }
     Ok(best.hits)
@@ -65,23 +63,23 @@ fn decode_sqrt(code: u8, scale: f32) -> f32 {
 }
 
 /// The `k` best hits so far, nearest first.
-struct TopK {
+pub(crate) struct TopK<const C: usize = MAX_K> {
     k: usize,
-    hits: HVec<Hit, MAX_K>,
+    pub(crate) hits: HVec<Hit, C>,
     worst: f32,
 }
 
-impl TopK {
-    fn new(k: usize) -> Self {
+impl<const C: usize> TopK<C> {
+    pub(crate) fn new(k: usize) -> Self {
         Self {
-            k,
+            k: k.min(C),
             hits: HVec::new(),
             worst: f32::INFINITY,
         }
     }
 
     #[inline(always)]
-    fn offer(&mut self, image: usize, distance: f32) {
+    pub(crate) fn offer(&mut self, image: usize, distance: f32) {
         if distance >= self.worst && self.hits.len() == self.k {
             return;
         }
@@ -112,12 +110,12 @@ impl TopK {
 
 /// Scan with the dimension known at compile time, so each row is a few vector operations.
 #[inline(always)]
-fn scan<const D: usize>(
+fn scan<const D: usize, const C: usize>(
     codes: &[u8],
     query: &[f32],
     scale: f32,
     decode: impl Fn(u8, f32) -> f32,
-    best: &mut TopK,
+    best: &mut TopK<C>,
 ) {
     let Ok(q) = <&[f32; D]>::try_from(query) else {
         return;
@@ -150,13 +148,13 @@ fn tree_sum<const D: usize>(d: &mut [f32; D]) -> f32 {
     d[0]
 }
 
-fn scan_dyn(
+fn scan_dyn<const C: usize>(
     codes: &[u8],
     dim: usize,
     query: &[f32],
     scale: f32,
     decode: impl Fn(u8, f32) -> f32,
-    best: &mut TopK,
+    best: &mut TopK<C>,
 ) {
     for (image, row) in codes.chunks_exact(dim).enumerate() {
         let distance: f32 = row
@@ -169,4 +167,66 @@ fn scan_dyn(
             .sum();
         best.offer(image, distance);
     }
+}
+
+/// Checks a query and `k` as [`search_exact`] does.
+pub(crate) fn check_query(dim: usize, query: &[f32], k: usize) -> Result<(), MapError> {
+    if query.len() != dim || dim == 0 || dim > MAX_DIM || !query.iter().all(|v| v.is_finite()) {
+        return Err(MapError::BadQuery {
+            expected: dim,
+            found: query.len(),
+        });
+    }
+    if k == 0 || k > MAX_K {
+        return Err(MapError::BadK { k });
+    }
+    Ok(())
+}
+
+/// Squared distance between `query` and row `image` of `codes`, or `None` past the end.
+#[inline(always)]
+pub(crate) fn row_distance(
+    codes: &[u8],
+    dim: usize,
+    quantization: Quantization,
+    scale: f32,
+    query: &[f32],
+    image: usize,
+) -> Option<f32> {
+    let row = codes.get(image.checked_mul(dim)?..)?.get(..dim)?;
+    Some(match (quantization, dim) {
+        (Quantization::SymmetricI8, 16) => fixed::<16>(row, query, scale, decode_i8)?,
+        (Quantization::SymmetricI8, 32) => fixed::<32>(row, query, scale, decode_i8)?,
+        (Quantization::SymmetricI8, _) => dynamic(row, query, scale, decode_i8),
+        (Quantization::SqrtU8, 16) => fixed::<16>(row, query, scale, decode_sqrt)?,
+        (_, _) => dynamic(row, query, scale, decode_sqrt),
+    })
+}
+
+#[inline(always)]
+fn fixed<const D: usize>(
+    row: &[u8],
+    query: &[f32],
+    scale: f32,
+    decode: impl Fn(u8, f32) -> f32,
+) -> Option<f32> {
+    let q = <&[f32; D]>::try_from(query).ok()?;
+    let row = <&[u8; D]>::try_from(row).ok()?;
+    let mut d = [0.0f32; D];
+    for ((d, &c), &q) in d.iter_mut().zip(row).zip(q) {
+        let e = q - decode(c, scale);
+        *d = e * e;
+    }
+    Some(tree_sum(&mut d))
+}
+
+#[inline(always)]
+fn dynamic(row: &[u8], query: &[f32], scale: f32, decode: impl Fn(u8, f32) -> f32) -> f32 {
+    row.iter()
+        .zip(query)
+        .map(|(&c, &q)| {
+            let e = q - decode(c, scale);
+            e * e
+        })
+        .sum()
 }

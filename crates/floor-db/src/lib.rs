@@ -15,12 +15,22 @@ extern crate alloc;
 
 #[cfg(feature = "alloc")]
 mod builder;
+mod cells;
 mod error;
 mod format;
 mod index;
+mod ivf;
+mod pca;
+#[cfg(feature = "alloc")]
+mod train;
+mod vote;
 
 #[cfg(feature = "alloc")]
-pub use builder::{MapBuilder, MapImage};
+pub use builder::{CompressOptions, MapBuilder, MapImage, VoteOptions};
+pub use cells::Cells;
 pub use error::MapError;
 pub use format::{CameraInfo, FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
 pub use index::{Hit, MAX_K, search_exact};
+pub use ivf::{InvertedFile, MAX_PROBES};
+pub use pca::{MAX_PCA_DIMS, Pca, Projector};
+pub use vote::{MAX_VOTE_NEIGHBOURS, VoteHit, VoteIndex};

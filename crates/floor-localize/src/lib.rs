@@ -17,5 +17,7 @@ mod stage;
 
 pub use error::LocalizeError;
 pub use localizer::{BaselineLocalizer, Localizer};
-pub use retrieval::{BaselineScan, EmbeddingKnn, Retrieval};
-pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status};
+pub use retrieval::{
+    BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Prior, Retrieval,
+};
+pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status, Strategy};

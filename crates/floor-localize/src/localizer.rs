@@ -6,13 +6,20 @@ use floor_graph::Graph;
 use rand_core::RngCore;
 
 use crate::LocalizeError;
-use crate::retrieval::{BaselineScan, EmbeddingKnn, Retrieval};
-use crate::stage::{Config, Fix, Scratch, check_frame, locate_from_neighbours};
+use crate::retrieval::{BaselineScan, EmbeddingKnn, Prior, Retrieval, missing};
+use crate::stage::{
+    Config, Fix, MAX_NEIGHBOURS, Scratch, Strategy, candidates, check_frame, fuse_candidates,
+    rerank,
+};
+use floor_db::tag;
+use heapless::Vec as HVec;
 
-/// Graph -> embedding -> `k` nearest map images -> matching, robust fits, fusion -> [`Fix`].
+/// Graph -> retrieval ([`Config::strategy`]: embedding kNN or feature voting, optionally
+/// re-ranked by geometric verification, optionally restricted by a pose prior) -> matching,
+/// robust fits, fusion -> [`Fix`].
 #[derive(Clone, Copy, Debug)]
 pub struct Localizer<'a> {
-    retrieval: EmbeddingKnn<'a>,
+    weights: Weights<'a>,
     map: Map<'a>,
     config: Config,
 }
@@ -23,7 +30,10 @@ impl<'a> Localizer<'a> {
     /// # Errors
     /// [`LocalizeError::Map`] with `ModelMismatch` if the map was built with other weights,
     /// [`LocalizeError::DimensionMismatch`], [`LocalizeError::EmptyMap`],
-    /// [`LocalizeError::BadK`].
+    /// [`LocalizeError::BadK`] (also for a re-ranking count below `k` or above
+    /// [`MAX_NEIGHBOURS`]), [`LocalizeError::Map`] with `MissingSection` if the strategy needs
+    /// an index the map lacks (`vidx` for voting, `ivfl` for probes), `BadProbes` for a probe
+    /// count out of range.
     pub fn new(weights: Weights<'a>, map: Map<'a>, config: Config) -> Result<Self, LocalizeError> {
         let identity = weights.identity();
         if map.model_identity() != identity {
@@ -40,11 +50,84 @@ impl<'a> Localizer<'a> {
             });
         }
         check_config(&map, &config)?;
+        match config.strategy {
+            Strategy::Voting(_) if map.vote_index().is_none() => return Err(missing(tag::VIDX)),
+            Strategy::Embedding { probes: Some(_) } if map.inverted_file().is_none() => {
+                return Err(missing(tag::IVFL));
+            }
+            Strategy::Embedding {
+                probes: Some(probes),
+            } if probes == 0 || probes > floor_db::MAX_PROBES => {
+                return Err(LocalizeError::Map(floor_db::MapError::BadProbes { probes }));
+            }
+            _ => {}
+        }
+        if let Some(candidates) = config.rerank
+            && !(config.k..=MAX_NEIGHBOURS).contains(&candidates)
+        {
+            return Err(LocalizeError::BadK { k: candidates });
+        }
         Ok(Self {
-            retrieval: EmbeddingKnn { weights },
+            weights,
             map,
             config,
         })
+    }
+
+    /// The first retrieval stage alone: the map images the strategy proposes (`rerank` of
+    /// them if re-ranking is on, else `k`), best first, before any fit.
+    ///
+    /// # Errors
+    /// As [`locate`](Self::locate).
+    pub fn retrieve<const N: usize>(
+        &self,
+        graph: &Graph<N>,
+        scratch: &mut Scratch<N>,
+        prior: Option<&Prior>,
+    ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
+        let count = self.config.rerank.unwrap_or(self.config.k);
+        check_frame(&self.map, graph, count)?;
+        match self.config.strategy {
+            Strategy::Embedding { probes } => EmbeddingKnn {
+                weights: self.weights,
+                probes,
+            }
+            .retrieve(&self.map, graph, scratch, count, prior),
+            Strategy::Voting(voting) => voting.retrieve(&self.map, graph, scratch, count, prior),
+        }
+    }
+
+    /// Localizes one frame with a pose prior (tracking mode): only map images within
+    /// `prior.radius` of `(prior.x, prior.y)` are considered.
+    ///
+    /// # Errors
+    /// As [`locate`](Self::locate).
+    pub fn locate_near<const N: usize, R: RngCore>(
+        &self,
+        graph: &Graph<N>,
+        prior: &Prior,
+        scratch: &mut Scratch<N>,
+        rng: &mut R,
+    ) -> Result<Fix, LocalizeError> {
+        self.locate_prior(graph, Some(prior), scratch, rng)
+    }
+
+    fn locate_prior<const N: usize, R: RngCore>(
+        &self,
+        graph: &Graph<N>,
+        prior: Option<&Prior>,
+        scratch: &mut Scratch<N>,
+        rng: &mut R,
+    ) -> Result<Fix, LocalizeError> {
+        let retrieved = self.retrieve(graph, scratch, prior)?;
+        let mut found = candidates(&self.map, graph, &retrieved, &self.config, scratch, rng)?;
+        let neighbours = if self.config.rerank.is_some() {
+            rerank(&mut found, self.config.k);
+            found.iter().map(|&(image, _)| image).collect()
+        } else {
+            retrieved
+        };
+        fuse_candidates(&self.map, &found, neighbours, &self.config)
     }
 
     /// The parameters.
@@ -68,14 +151,7 @@ impl<'a> Localizer<'a> {
         scratch: &mut Scratch<N>,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
-        locate_with(
-            &self.retrieval,
-            &self.map,
-            &self.config,
-            graph,
-            scratch,
-            rng,
-        )
+        self.locate_prior(graph, None, scratch, rng)
     }
 }
 
@@ -132,6 +208,7 @@ fn locate_with<S: Retrieval, const N: usize, R: RngCore>(
     rng: &mut R,
 ) -> Result<Fix, LocalizeError> {
     check_frame(map, graph, config.k)?;
-    let neighbours = retrieval.retrieve(map, graph, scratch, config.k)?;
-    locate_from_neighbours(map, graph, neighbours, config, scratch, rng)
+    let neighbours = retrieval.retrieve(map, graph, scratch, config.k, None)?;
+    let found = candidates(map, graph, &neighbours, config, scratch, rng)?;
+    fuse_candidates(map, &found, neighbours, config)
 }

@@ -1,33 +1,63 @@
 //! Retrieval strategies: which map images a frame is matched against.
 
-use floor_db::Map;
+use floor_db::{Map, MapError, tag};
 use floor_gcn::{Weights, embed};
-use floor_graph::Graph;
+use floor_graph::container::ContainerError;
+use floor_graph::{Descriptor, Graph};
 use heapless::Vec as HVec;
 
 use crate::LocalizeError;
 use crate::stage::{MAX_NEIGHBOURS, Scratch};
 
+/// Most index entries one frame descriptor votes through.
+pub const MAX_VOTES_PER_NODE: usize = 8;
+
+/// A pose prior (tracking mode): only map images whose pose lies within `radius` metres of
+/// `(x, y)` are retrieved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prior {
+    /// Camera position `x`, metres, map frame.
+    pub x: f64,
+    /// Camera position `y`, metres, map frame.
+    pub y: f64,
+    /// Search radius, metres.
+    pub radius: f64,
+}
+
+impl Prior {
+    pub(crate) fn admits(&self, map: &Map<'_>, image: u32) -> bool {
+        map.pose(image as usize).is_some_and(|p| {
+            let (dx, dy) = (p[0] - self.x, p[1] - self.y);
+            dx * dx + dy * dy <= self.radius * self.radius
+        })
+    }
+}
+
 /// Chooses the `k` map images a frame is matched against, best first.
 pub trait Retrieval {
-    /// The `k` best map images for `graph`.
+    /// The (at most) `k` best map images for `graph`, restricted to `prior` if given.
     ///
     /// # Errors
-    /// Whatever the strategy's stages refuse (encoder, map search).
+    /// Whatever the strategy's stages refuse (encoder, map search, a missing index).
     fn retrieve<const N: usize>(
         &self,
         map: &Map<'_>,
         graph: &Graph<N>,
         scratch: &mut Scratch<N>,
         k: usize,
+        prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError>;
 }
 
-/// The paper's retrieval: embed the graph, take the `k` nearest map embeddings.
+/// The paper's retrieval: embed the graph, take the `k` nearest map embeddings (exactly, or
+/// through the map's inverted file with `probes` lists).
 #[derive(Clone, Copy, Debug)]
 pub struct EmbeddingKnn<'w> {
     /// The encoder's weights (the ones the map was built with).
     pub weights: Weights<'w>,
+    /// Probe this many inverted-file lists instead of scanning every embedding (`None`:
+    /// exact). Needs a map with an inverted file.
+    pub probes: Option<usize>,
 }
 
 impl Retrieval for EmbeddingKnn<'_> {
@@ -37,16 +67,122 @@ impl Retrieval for EmbeddingKnn<'_> {
         graph: &Graph<N>,
         scratch: &mut Scratch<N>,
         k: usize,
+        prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
         let embedding = embed(&self.weights, graph, &mut scratch.gcn)?;
-        let hits = map.search(embedding.as_slice(), k)?;
+        let hits = match (prior, self.probes) {
+            (Some(p), _) => map.search_near(embedding.as_slice(), k, [p.x, p.y], p.radius)?,
+            (None, Some(probes)) => map.search_ivf(embedding.as_slice(), k, probes)?,
+            (None, None) => map.search(embedding.as_slice(), k)?,
+        };
         Ok(hits.iter().map(|h| h.image).collect())
     }
 }
 
+/// Feature voting (Micro-GPS style): each frame descriptor, projected by the map's PCA,
+/// looks up its `neighbours` nearest entries in the map's descriptor index and votes once for
+/// each image they belong to; the `k` images with most votes win (ties to the lower index).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FeatureVoting {
+    /// Index entries each frame descriptor votes through, `1..=MAX_VOTES_PER_NODE`.
+    pub neighbours: usize,
+    /// kd-tree leaves visited per lookup (best bin first); more is slower and nearer exact.
+    pub leaves: usize,
+}
+
+impl Default for FeatureVoting {
+    /// 4 neighbours, 4 leaves.
+    fn default() -> Self {
+        Self {
+            neighbours: 4,
+            leaves: 4,
+        }
+    }
+}
+
+/// The error for a map without the named section.
+pub(crate) fn missing(tag: floor_graph::container::Tag) -> LocalizeError {
+    LocalizeError::Map(MapError::Container(ContainerError::MissingSection { tag }))
+}
+
+impl Retrieval for FeatureVoting {
+    fn retrieve<const N: usize>(
+        &self,
+        map: &Map<'_>,
+        graph: &Graph<N>,
+        scratch: &mut Scratch<N>,
+        k: usize,
+        prior: Option<&Prior>,
+    ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
+        let (Some(pca), Some(index)) = (map.pca(), map.vote_index()) else {
+            return Err(missing(tag::VIDX));
+        };
+        scratch.projector.load(pca);
+        let m = self.neighbours.clamp(1, MAX_VOTES_PER_NODE);
+        let dims = index.dims().min(floor_db::MAX_PCA_DIMS);
+        let mut cast = 0usize;
+        for (node, d) in graph.descriptors().iter().enumerate() {
+            let mut code = [0u8; floor_db::MAX_PCA_DIMS];
+            scratch.projector.project(&d.0, &mut code[..dims]);
+            let hits = index.nearest(&code[..dims], m, self.leaves.max(1));
+            let Some(slots) = scratch.votes.get_mut(node) else {
+                break;
+            };
+            let mut used = 0;
+            for h in &hits {
+                if prior.is_some_and(|p| !p.admits(map, h.image))
+                    || slots[..used].contains(&h.image)
+                {
+                    continue;
+                }
+                slots[used] = h.image;
+                used += 1;
+            }
+            // Unused slots hold u32::MAX, which names no image.
+            slots[used..].fill(u32::MAX);
+            cast = node + 1;
+        }
+        let votes = scratch.votes[..cast].as_flattened_mut();
+        votes.sort_unstable();
+        Ok(top_by_votes(votes, k))
+    }
+}
+
+/// The `k` most frequent values of sorted `votes` (ignoring `u32::MAX`), most first, ties to
+/// the lower value.
+fn top_by_votes(votes: &[u32], k: usize) -> HVec<u32, MAX_NEIGHBOURS> {
+    let k = k.min(MAX_NEIGHBOURS);
+    let mut best: HVec<(usize, u32), MAX_NEIGHBOURS> = HVec::new();
+    let mut i = 0;
+    while i < votes.len() {
+        let image = votes[i];
+        let mut j = i;
+        while j < votes.len() && votes[j] == image {
+            j += 1;
+        }
+        if image != u32::MAX {
+            let count = j - i;
+            // Images arrive in increasing order: a later one must have strictly more votes.
+            let at = best
+                .iter()
+                .position(|&(c, _)| c < count)
+                .unwrap_or(best.len());
+            if at < k {
+                if best.len() == k {
+                    best.pop();
+                }
+                let _ = best.insert(at, (count, image));
+            }
+        }
+        i = j;
+    }
+    best.iter().map(|&(_, image)| image).collect()
+}
+
 /// The paper's baseline: for every map image, the mean over the frame's nodes of the
 /// distance to the nearest of the image's descriptors; the `k` smallest win. Exhaustive and
-/// slow on purpose: it is the accuracy yardstick and the speed comparison.
+/// slow on purpose: it is the accuracy yardstick and the speed comparison. Needs full
+/// descriptors (a map with compressed keypoints gives no candidates).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BaselineScan;
 
@@ -57,20 +193,24 @@ impl Retrieval for BaselineScan {
         graph: &Graph<N>,
         _scratch: &mut Scratch<N>,
         k: usize,
+        prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
         let mut best: HVec<(f32, u32), MAX_NEIGHBOURS> = HVec::new();
         for image in 0..map.len() {
+            if prior.is_some_and(|p| !p.admits(map, image as u32)) {
+                continue;
+            }
             let Some(stored) = map.keypoints(image) else {
                 continue;
             };
-            if stored.is_empty() {
+            if stored.is_empty() || stored.descriptor(0).is_none() {
                 continue;
             }
             let mut total = 0.0f32;
             for q in graph.descriptors() {
                 let nearest = (0..stored.len().min(N))
                     .filter_map(|j| stored.descriptor(j))
-                    .map(|d| q.distance_squared(&floor_graph::Descriptor(*d)))
+                    .map(|d| q.distance_squared(&Descriptor(*d)))
                     .min()
                     .unwrap_or(u32::MAX);
                 total += floor_graph::math::sqrt(nearest as f32);

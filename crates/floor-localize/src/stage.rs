@@ -11,6 +11,7 @@ use heapless::Vec as HVec;
 use rand_core::RngCore;
 
 use crate::LocalizeError;
+use crate::retrieval::{FeatureVoting, MAX_VOTES_PER_NODE};
 
 /// Most map images one frame is matched against.
 pub const MAX_NEIGHBOURS: usize = floor_db::MAX_K;
@@ -29,11 +30,30 @@ pub enum EstimatorKind {
     Homography,
 }
 
+/// The first retrieval stage of the [`Localizer`](crate::Localizer).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Strategy {
+    /// The paper's embedding kNN ([`EmbeddingKnn`](crate::EmbeddingKnn)): exact, or through
+    /// the map's inverted file with `probes` lists.
+    Embedding {
+        /// Inverted-file lists probed; `None` scans every embedding.
+        probes: Option<usize>,
+    },
+    /// Feature voting over the map's descriptor index ([`FeatureVoting`]).
+    Voting(FeatureVoting),
+}
+
 /// Localizer parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
     /// Map images retrieved and matched (the paper's neighbours), `1..=MAX_NEIGHBOURS`.
     pub k: usize,
+    /// How candidates are retrieved.
+    pub strategy: Strategy,
+    /// Geometric re-ranking: retrieve this many candidates (`k..=MAX_NEIGHBOURS`), fit each,
+    /// and keep the `k` with most RANSAC inliers. `None`: the first `k` retrieved.
+    pub rerank: Option<usize>,
     /// The transform fitted per neighbour.
     pub estimator: EstimatorKind,
     /// Descriptor matching.
@@ -49,6 +69,8 @@ impl Default for Config {
     fn default() -> Self {
         Self {
             k: 3,
+            strategy: Strategy::Embedding { probes: None },
+            rerank: None,
             estimator: EstimatorKind::Rigid,
             matching: MatchConfig::default(),
             ransac: RansacConfig::default(),
@@ -101,13 +123,17 @@ impl Fix {
     }
 }
 
-/// Working memory of a localizer for graphs of `N` nodes: the encoder's scratch and one map
-/// image's keypoints decoded for matching. About 170 KiB at `N = 256`; keep it in a
+/// Working memory of a localizer for graphs of `N` nodes: the encoder's scratch, one map
+/// image's keypoints decoded for matching, the decoded PCA basis, the frame's descriptors as
+/// PCA codes and the votes of feature voting. About 230 KiB at `N = 256`; keep it in a
 /// `static` or on the heap rather than on a small stack.
 pub struct Scratch<const N: usize> {
     pub(crate) gcn: floor_gcn::Scratch<N>,
     keypoints: [Keypoint; N],
     descriptors: [Descriptor; N],
+    query_codes: [Descriptor; N],
+    pub(crate) projector: floor_db::Projector,
+    pub(crate) votes: [[u32; MAX_VOTES_PER_NODE]; N],
 }
 
 impl<const N: usize> Scratch<N> {
@@ -117,6 +143,9 @@ impl<const N: usize> Scratch<N> {
             gcn: floor_gcn::Scratch::new(),
             keypoints: [Keypoint::default(); N],
             descriptors: [Descriptor::ZERO; N],
+            query_codes: [Descriptor::ZERO; N],
+            projector: floor_db::Projector::new(),
+            votes: [[u32::MAX; MAX_VOTES_PER_NODE]; N],
         }
     }
 }
@@ -157,35 +186,63 @@ pub(crate) fn map_camera(map: &Map<'_>) -> Result<(Camera, Pose2), LocalizeError
     Ok((camera, Pose2::new(c.mount[0], c.mount[1], c.mount[2])))
 }
 
-/// Matches `graph` against each of `neighbours` and fuses the candidates.
-pub(crate) fn locate_from_neighbours<const N: usize, R: RngCore>(
+/// Fits `graph` against each of `images`; the images with a trustworthy fit and their pose
+/// candidates, in the order given.
+pub(crate) fn candidates<const N: usize, R: RngCore>(
     map: &Map<'_>,
     graph: &Graph<N>,
-    neighbours: HVec<u32, MAX_NEIGHBOURS>,
+    images: &[u32],
     config: &Config,
     scratch: &mut Scratch<N>,
     rng: &mut R,
-) -> Result<Fix, LocalizeError> {
-    let (camera, mount) = map_camera(map)?;
-    let query =
-        Features::new(graph.keypoints(), graph.descriptors()).map_err(LocalizeError::Pose)?;
-    let mut candidates: HVec<Candidate, MAX_NEIGHBOURS> = HVec::new();
-    for &image in &neighbours {
+) -> Result<HVec<(u32, Candidate), MAX_NEIGHBOURS>, LocalizeError> {
+    let (camera, _) = map_camera(map)?;
+    let Scratch {
+        keypoints,
+        descriptors,
+        query_codes,
+        projector,
+        ..
+    } = scratch;
+    // A map with compressed keypoints is matched in its PCA code space: codes padded with
+    // zeros to descriptors, so descriptor distances are code distances.
+    let code_dims = map.keypoint_code_dims();
+    let query_descriptors: &[Descriptor] = match (code_dims, map.pca()) {
+        (Some(dims), Some(pca)) => {
+            projector.load(pca);
+            let n = graph.len().min(N);
+            for (q, d) in query_codes.iter_mut().zip(graph.descriptors()).take(n) {
+                *q = Descriptor::ZERO;
+                projector.project(&d.0, &mut q.0[..dims.min(floor_db::MAX_PCA_DIMS)]);
+            }
+            &query_codes[..n]
+        }
+        _ => graph.descriptors(),
+    };
+    let query = Features::new(graph.keypoints(), query_descriptors).map_err(LocalizeError::Pose)?;
+    let mut found: HVec<(u32, Candidate), MAX_NEIGHBOURS> = HVec::new();
+    for &image in images {
         let index = image as usize;
         let (Some(stored), Some(p)) = (map.keypoints(index), map.pose(index)) else {
             continue;
         };
         let n = stored.len().min(N);
         for j in 0..n {
-            if let (Some([x, y]), Some(d)) = (stored.position(j), stored.descriptor(j)) {
-                scratch.keypoints[j] = Keypoint::at(x, y, 0.0);
-                scratch.descriptors[j] = Descriptor(*d);
+            if let Some([x, y]) = stored.position(j) {
+                keypoints[j] = Keypoint::at(x, y, 0.0);
+            }
+            if let Some(d) = stored.descriptor(j) {
+                descriptors[j] = Descriptor(*d);
+            } else if let Some(c) = stored.code(j) {
+                descriptors[j] = Descriptor::ZERO;
+                let len = c.len().min(descriptors[j].0.len());
+                descriptors[j].0[..len].copy_from_slice(&c[..len]);
             }
         }
-        let neighbour = Features::new(&scratch.keypoints[..n], &scratch.descriptors[..n])
-            .map_err(LocalizeError::Pose)?;
+        let neighbour =
+            Features::new(&keypoints[..n], &descriptors[..n]).map_err(LocalizeError::Pose)?;
         let pose = Pose2::new(p[0], p[1], p[2]);
-        let found = match config.estimator {
+        let fit = match config.estimator {
             EstimatorKind::Rigid => {
                 fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
@@ -200,15 +257,40 @@ pub(crate) fn locate_from_neighbours<const N: usize, R: RngCore>(
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
             }
         };
-        match found {
-            // Capacity is MAX_NEIGHBOURS, the same as `neighbours`.
+        match fit {
+            // Capacity is MAX_NEIGHBOURS, the most images retrieved.
             Ok(c) => {
-                let _ = candidates.push(c);
+                let _ = found.push((image, c));
             }
             Err(e) if e.kind() == ErrorKind::Failed => {}
             Err(e) => return Err(LocalizeError::Pose(e)),
         }
     }
+    Ok(found)
+}
+
+/// Keeps the `k` candidates with most inliers (stable: ties keep the retrieval order).
+pub(crate) fn rerank(found: &mut HVec<(u32, Candidate), MAX_NEIGHBOURS>, k: usize) {
+    // Insertion sort by inliers, descending; at most 32 entries.
+    for i in 1..found.len() {
+        let mut j = i;
+        while j > 0 && found[j - 1].1.inliers < found[j].1.inliers {
+            found.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    found.truncate(k);
+}
+
+/// Fuses the candidates into a fix; `neighbours` is what the fix reports as retrieved.
+pub(crate) fn fuse_candidates(
+    map: &Map<'_>,
+    found: &[(u32, Candidate)],
+    neighbours: HVec<u32, MAX_NEIGHBOURS>,
+    config: &Config,
+) -> Result<Fix, LocalizeError> {
+    let (_, mount) = map_camera(map)?;
+    let candidates: HVec<Candidate, MAX_NEIGHBOURS> = found.iter().map(|&(_, c)| c).collect();
     match fuse::<MAX_NEIGHBOURS>(&candidates, &config.fusion) {
         Ok(estimate) => Ok(Fix {
             status: Status::Ok,

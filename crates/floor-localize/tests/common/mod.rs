@@ -106,6 +106,19 @@ pub fn map_file<const M: usize>(
     mount: [f64; 3],
     rng: &mut Pcg64,
 ) -> (Vec<u8>, Vec<[f64; 3]>) {
+    map_file_with::<M>(floor, weights, grid, spacing, mount, rng, |_| {})
+}
+
+/// As [`map_file`], with the builder's optional sections chosen by `configure`.
+pub fn map_file_with<const M: usize>(
+    floor: &Floor,
+    weights: &[u8],
+    grid: usize,
+    spacing: f64,
+    mount: [f64; 3],
+    rng: &mut Pcg64,
+    configure: impl FnOnce(&mut MapBuilder),
+) -> (Vec<u8>, Vec<[f64; 3]>) {
     let w = Weights::parse(weights).unwrap();
     let cam = CameraInfo { mount, ..camera() };
     let mut builder = MapBuilder::new(
@@ -139,5 +152,6 @@ pub fn map_file<const M: usize>(
             poses.push(pose);
         }
     }
+    configure(&mut builder);
     (builder.build().unwrap(), poses)
 }

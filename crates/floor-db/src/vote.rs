@@ -1,0 +1,251 @@
+//! The descriptor index for feature-voting retrieval (section `vidx`): PCA codes of a subset
+//! of each map image's descriptors in a flat, implicit kd-tree, each entry naming its image.
+//!
+//! Layout: a header, `2^depth - 1` split nodes in heap order (root 0, children `2n + 1`,
+//! `2n + 2`), the entries' codes in leaf order, and their image indices. The entries under
+//! the node at level `l`, position `p` are `[p * entries >> l, (p + 1) * entries >> l)`, so
+//! leaf bounds are implied and need no table. A node's left half has values `<= threshold`
+//! in its split dimension, its right half `>= threshold`.
+
+use floor_graph::container::Tag;
+use heapless::Vec as HVec;
+
+use crate::MapError;
+use crate::format::u32_at;
+
+/// Most nearest entries one descriptor query returns.
+pub const MAX_VOTE_NEIGHBOURS: usize = 16;
+/// Deepest tree a map may have.
+pub(crate) const MAX_DEPTH: u8 = 24;
+/// Unexplored branches remembered during one query.
+const PENDING: usize = 64;
+
+pub(crate) mod field {
+    pub const ENTRIES: usize = 0;
+    pub const DIMS: usize = 4;
+    pub const DEPTH: usize = 6;
+    pub const RESERVED: usize = 7;
+    pub const NODES: usize = 8;
+}
+
+/// Section length for `entries` codes of `dims` bytes in a tree of `depth`.
+pub(crate) fn vote_len(entries: usize, dims: usize, depth: u8) -> Option<usize> {
+    let nodes = (1usize << depth) - 1;
+    field::NODES
+        .checked_add(nodes.checked_mul(2)?)?
+        .checked_add(entries.checked_mul(dims.checked_add(4)?)?)
+}
+
+/// One index entry near a query code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VoteHit {
+    /// The map image the entry belongs to.
+    pub image: u32,
+    /// Squared distance between the codes.
+    pub distance: u32,
+}
+
+/// The checked descriptor index of a map.
+#[derive(Clone, Copy, Debug)]
+pub struct VoteIndex<'a> {
+    nodes: &'a [u8],
+    codes: &'a [u8],
+    images: &'a [u8],
+    entries: usize,
+    dims: usize,
+    depth: u8,
+}
+
+impl<'a> VoteIndex<'a> {
+    /// Checks the section against the map's image count and PCA dimensions.
+    pub(crate) fn parse(
+        tag: Tag,
+        body: &'a [u8],
+        images: usize,
+        pca_dims: usize,
+    ) -> Result<Self, MapError> {
+        let bad = |field| MapError::BadField { tag, field };
+        if body.len() < field::NODES {
+            return Err(MapError::SectionLength {
+                tag,
+                expected: field::NODES,
+                found: body.len(),
+            });
+        }
+        let entries = u32_at(body, field::ENTRIES) as usize;
+        let dims = usize::from(crate::format::u16_at(body, field::DIMS));
+        let depth = body[field::DEPTH];
+        if dims == 0 || dims > pca_dims {
+            return Err(bad("code dimensions (1..=PCA components)"));
+        }
+        if body[field::RESERVED] != 0 {
+            return Err(bad("reserved"));
+        }
+        // Every leaf holds at least one entry.
+        if depth > MAX_DEPTH || (1usize << depth) > entries.max(1) {
+            return Err(bad("tree depth"));
+        }
+        let expected = vote_len(entries, dims, depth).ok_or(bad("entries overflow"))?;
+        if body.len() != expected {
+            return Err(MapError::SectionLength {
+                tag,
+                expected,
+                found: body.len(),
+            });
+        }
+        let node_bytes = 2 * ((1usize << depth) - 1);
+        let (nodes, rest) = body[field::NODES..].split_at(node_bytes);
+        let (codes, image_ids) = rest.split_at(entries * dims);
+        if let Some(index) = nodes
+            .chunks_exact(2)
+            .position(|n| usize::from(n[0]) >= dims)
+        {
+            return Err(MapError::BadEntry { tag, index });
+        }
+        if let Some(index) = image_ids
+            .chunks_exact(4)
+            .position(|i| u32_at(i, 0) as usize >= images)
+        {
+            return Err(MapError::BadEntry { tag, index });
+        }
+        Ok(Self {
+            nodes,
+            codes,
+            images: image_ids,
+            entries,
+            dims,
+            depth,
+        })
+    }
+
+    /// Number of entries.
+    pub const fn len(&self) -> usize {
+        self.entries
+    }
+    /// Whether there are none.
+    pub const fn is_empty(&self) -> bool {
+        self.entries == 0
+    }
+    /// Code bytes per entry (the first `dims` PCA components).
+    pub const fn dims(&self) -> usize {
+        self.dims
+    }
+    /// Tree depth (leaves = `2^depth`).
+    pub const fn depth(&self) -> u8 {
+        self.depth
+    }
+
+    /// Entry `e`: its code and image.
+    pub fn entry(&self, e: usize) -> Option<(&'a [u8], u32)> {
+        let code = self
+            .codes
+            .get(e.checked_mul(self.dims)?..)?
+            .get(..self.dims)?;
+        let image = self.images.get(e.checked_mul(4)?..)?.get(..4)?;
+        Some((code, u32_at(image, 0)))
+    }
+
+    fn leaf_range(&self, leaf: usize) -> (usize, usize) {
+        let n = self.entries as u64;
+        let d = u32::from(self.depth);
+        (
+            ((leaf as u64 * n) >> d) as usize,
+            (((leaf as u64 + 1) * n) >> d) as usize,
+        )
+    }
+
+    /// The (at most) `m` nearest entries to `code` (its first `dims` bytes), nearest first,
+    /// visiting at most `max_leaves` leaves best-bin-first. Exact when `max_leaves` covers
+    /// every leaf. A short `code`, `m = 0` or an empty index give no hits.
+    pub fn nearest(
+        &self,
+        code: &[u8],
+        m: usize,
+        max_leaves: usize,
+    ) -> HVec<VoteHit, MAX_VOTE_NEIGHBOURS> {
+        let mut best: HVec<VoteHit, MAX_VOTE_NEIGHBOURS> = HVec::new();
+        let m = m.min(MAX_VOTE_NEIGHBOURS);
+        let Some(q) = code.get(..self.dims) else {
+            return best;
+        };
+        if m == 0 || self.entries == 0 {
+            return best;
+        }
+        let inner = (1usize << self.depth) - 1;
+        // (lower bound, node), kept sorted with the smallest bound last.
+        let mut pending: HVec<(u32, u32), PENDING> = HVec::new();
+        let _ = pending.push((0, 0));
+        let mut visited = 0;
+        while let Some((bound, start)) = pending.pop() {
+            if visited >= max_leaves
+                || (best.len() == m && best.last().is_some_and(|w| bound >= w.distance))
+            {
+                break;
+            }
+            let mut node = start as usize;
+            while node < inner {
+                let (dim, threshold) = match self.nodes.get(2 * node..2 * node + 2) {
+                    Some(&[d, t]) => (usize::from(d), t),
+                    _ => return best,
+                };
+                let diff = i32::from(q.get(dim).copied().unwrap_or(0)) - i32::from(threshold);
+                let (near, far) = if diff < 0 {
+                    (2 * node + 1, 2 * node + 2)
+                } else {
+                    (2 * node + 2, 2 * node + 1)
+                };
+                let far_bound = bound.max((diff * diff) as u32);
+                push_pending(&mut pending, far_bound, far as u32);
+                node = near;
+            }
+            let (lo, hi) = self.leaf_range(node - inner);
+            for e in lo..hi {
+                let Some((c, image)) = self.entry(e) else {
+                    continue;
+                };
+                let distance = distance(q, c);
+                if best.len() == m && best.last().is_some_and(|w| distance >= w.distance) {
+                    continue;
+                }
+                let at = best
+                    .iter()
+                    .position(|h| h.distance > distance)
+                    .unwrap_or(best.len());
+                if best.len() == m {
+                    best.pop();
+                }
+                let _ = best.insert(at.min(best.len()), VoteHit { image, distance });
+            }
+            visited += 1;
+        }
+        best
+    }
+}
+
+/// Inserts keeping the smallest bound last; when full, the largest bound is dropped.
+fn push_pending(pending: &mut HVec<(u32, u32), PENDING>, bound: u32, node: u32) {
+    let at = pending
+        .iter()
+        .position(|&(b, _)| b < bound)
+        .unwrap_or(pending.len());
+    if pending.is_full() {
+        if at == 0 {
+            return;
+        }
+        pending.remove(0);
+        let _ = pending.insert(at - 1, (bound, node));
+    } else {
+        let _ = pending.insert(at, (bound, node));
+    }
+}
+
+#[inline(always)]
+pub(crate) fn distance(a: &[u8], b: &[u8]) -> u32 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| {
+            let d = i32::from(x) - i32::from(y);
+            (d * d) as u32
+        })
+        .sum()
+}

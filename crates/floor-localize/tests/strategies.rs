@@ -1,0 +1,250 @@
+//! Every retrieval strategy on the synthetic keypoint floor: voting, re-ranking, the pose
+//! prior, compressed keypoints; and refusals of maps that lack the index a strategy needs.
+
+mod common;
+
+use common::*;
+use floor_db::{CompressOptions, Map, VoteOptions};
+use floor_gcn::Weights;
+use floor_graph::Graph;
+use floor_localize::{
+    Config, FeatureVoting, LocalizeError, Localizer, Prior, Scratch, Status, Strategy,
+};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg64;
+
+const POSITION_TOL_M: f64 = 5e-6;
+
+struct Setup {
+    floor: Floor,
+    weights: Vec<u8>,
+    plain: Vec<u8>,
+    indexed: Vec<u8>,
+    compressed: Vec<u8>,
+}
+
+fn setup() -> Setup {
+    let floor = Floor::random(&mut Pcg64::seed_from_u64(11), 0.1, 6000);
+    let weights = weights_file(5);
+    let build = |configure: &dyn Fn(&mut floor_db::MapBuilder)| {
+        map_file_with::<N>(
+            &floor,
+            &weights,
+            5,
+            0.025,
+            [0.0; 3],
+            &mut Pcg64::seed_from_u64(12),
+            |b| configure(b),
+        )
+        .0
+    };
+    let plain = build(&|_| {});
+    let indexed = build(&|b| {
+        b.vote_index(VoteOptions::default()).unwrap();
+        b.spatial_cells(0.02).unwrap();
+        b.inverted_file(4, 7).unwrap();
+    });
+    let compressed = build(&|b| {
+        b.vote_index(VoteOptions::default()).unwrap();
+        b.compress_keypoints(CompressOptions {
+            dims: 24,
+            max_keypoints: 64,
+        })
+        .unwrap();
+    });
+    Setup {
+        floor,
+        weights,
+        plain,
+        indexed,
+        compressed,
+    }
+}
+
+fn query(floor: &Floor, rng: &mut Pcg64) -> ([f64; 3], Box<Graph<N>>) {
+    let truth = [
+        0.01 + unit(rng) * 0.08,
+        0.01 + unit(rng) * 0.08,
+        (unit(rng) * 2.0 - 1.0) * std::f64::consts::PI,
+    ];
+    let (kps, descs) = floor.view(truth, 0.05, rng);
+    (
+        truth,
+        Box::new(Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap()),
+    )
+}
+
+fn error(fix: &floor_localize::Fix, truth: [f64; 3]) -> f64 {
+    ((fix.pose.x - truth[0]).powi(2) + (fix.pose.y - truth[1]).powi(2)).sqrt()
+}
+
+#[test]
+fn voting_reranking_and_prior_recover_random_poses() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let map = Map::parse(&s.indexed).unwrap();
+    let voting = Strategy::Voting(FeatureVoting::default());
+    let configs = [
+        ("voting", voting, None),
+        ("voting, re-ranked 8 -> 3", voting, Some(8)),
+        (
+            "embedding, re-ranked 25 -> 3",
+            Strategy::Embedding { probes: None },
+            Some(25),
+        ),
+    ];
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(3);
+    for (name, strategy, rerank) in configs {
+        let config = Config {
+            strategy,
+            rerank,
+            ..Config::default()
+        };
+        let localizer = Localizer::new(weights, map, config).unwrap();
+        for _ in 0..6 {
+            let (truth, graph) = query(&s.floor, &mut rng);
+            let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
+            assert_eq!(fix.status, Status::Ok, "{name}");
+            assert!(
+                error(&fix, truth) < POSITION_TOL_M,
+                "{name}: {}",
+                error(&fix, truth)
+            );
+            assert_eq!(fix.neighbours.len(), 3, "{name}");
+            // With a prior around the truth, every neighbour lies within its radius.
+            let prior = Prior {
+                x: truth[0] + 0.003,
+                y: truth[1] - 0.002,
+                radius: 0.03,
+            };
+            let fix = localizer
+                .locate_near(&graph, &prior, &mut scratch, &mut rng)
+                .unwrap();
+            assert_eq!(fix.status, Status::Ok, "{name} with prior");
+            assert!(error(&fix, truth) < POSITION_TOL_M);
+            for &i in &fix.neighbours {
+                let p = map.pose(i as usize).unwrap();
+                assert!((p[0] - prior.x).hypot(p[1] - prior.y) <= prior.radius);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_prior_far_away_fails_rather_than_guesses() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let map = Map::parse(&s.indexed).unwrap();
+    let mut rng = Pcg64::seed_from_u64(5);
+    let (_, graph) = query(&s.floor, &mut rng);
+    let mut scratch = Box::new(Scratch::<N>::new());
+    for strategy in [
+        Strategy::Voting(FeatureVoting::default()),
+        Strategy::Embedding { probes: None },
+    ] {
+        let config = Config {
+            strategy,
+            ..Config::default()
+        };
+        let localizer = Localizer::new(weights, map, config).unwrap();
+        let prior = Prior {
+            x: 5.0,
+            y: 5.0,
+            radius: 0.01,
+        };
+        let fix = localizer
+            .locate_near(&graph, &prior, &mut scratch, &mut rng)
+            .unwrap();
+        assert_eq!(fix.status, Status::Failed);
+        assert!(fix.neighbours.is_empty());
+    }
+}
+
+#[test]
+fn inverted_file_with_every_list_probed_equals_exact_search() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let map = Map::parse(&s.indexed).unwrap();
+    let exact = Localizer::new(weights, map, Config::default()).unwrap();
+    let ivf = Localizer::new(
+        weights,
+        map,
+        Config {
+            strategy: Strategy::Embedding { probes: Some(4) },
+            ..Config::default()
+        },
+    )
+    .unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(6);
+    for _ in 0..5 {
+        let (_, graph) = query(&s.floor, &mut rng);
+        let a = exact.retrieve(&graph, &mut scratch, None).unwrap();
+        let b = ivf.retrieve(&graph, &mut scratch, None).unwrap();
+        let mut a: Vec<u32> = a.to_vec();
+        let mut b: Vec<u32> = b.to_vec();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn compressed_keypoints_keep_the_pose_exact() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let map = Map::parse(&s.compressed).unwrap();
+    assert_eq!(map.keypoint_code_dims(), Some(24));
+    assert!(
+        s.compressed.len() * 3 < s.plain.len(),
+        "{} vs {}",
+        s.compressed.len(),
+        s.plain.len()
+    );
+    let config = Config {
+        strategy: Strategy::Voting(FeatureVoting::default()),
+        ..Config::default()
+    };
+    let localizer = Localizer::new(weights, map, config).unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(7);
+    for _ in 0..6 {
+        let (truth, graph) = query(&s.floor, &mut rng);
+        let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
+        assert_eq!(fix.status, Status::Ok);
+        assert!(
+            error(&fix, truth) < 2.0 * POSITION_TOL_M,
+            "{}",
+            error(&fix, truth)
+        );
+    }
+}
+
+#[test]
+fn strategies_refuse_maps_without_their_index() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let plain = Map::parse(&s.plain).unwrap();
+    for strategy in [
+        Strategy::Voting(FeatureVoting::default()),
+        Strategy::Embedding { probes: Some(2) },
+    ] {
+        let config = Config {
+            strategy,
+            ..Config::default()
+        };
+        assert!(matches!(
+            Localizer::new(weights, plain, config),
+            Err(LocalizeError::Map(_))
+        ));
+    }
+    let config = Config {
+        rerank: Some(2),
+        ..Config::default()
+    };
+    assert_eq!(
+        Localizer::new(weights, plain, config).unwrap_err(),
+        LocalizeError::BadK { k: 2 }
+    );
+}
