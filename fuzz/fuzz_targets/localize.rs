@@ -1,0 +1,183 @@
+//! The Localizer and the baseline on arbitrary frames against a small valid map (built once,
+//! seeded): never a panic; a frame is refused with an error or answered with a fix, and an
+//! `Ok` fix has a finite pose with yaw in `[-pi, pi)`, at most `k` neighbours and a positive
+//! inlier count. Frames are either arbitrary keypoints, or a map image's keypoints moved by an
+//! arbitrary rigid motion plus per-keypoint noise, so the fuzzer also reaches the fits and
+//! the fusion that only matching frames get to.
+#![no_main]
+
+use std::cell::RefCell;
+use std::sync::OnceLock;
+
+use arbitrary::Arbitrary;
+use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
+use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
+use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
+use floor_localize::{BaselineLocalizer, Config, EstimatorKind, Localizer, Scratch, Status};
+use libfuzzer_sys::fuzz_target;
+use rand_core::{RngCore, SeedableRng};
+use rand_pcg::Pcg64;
+
+const N: usize = 32;
+const WIDTH: u32 = 160;
+const HEIGHT: u32 = 120;
+const MPP: f64 = 0.000_5;
+const GRID: usize = 2;
+const SPACING: f64 = 0.02;
+
+struct Fixture {
+    weights: Vec<u8>,
+    map: Vec<u8>,
+}
+
+fn unit(rng: &mut Pcg64) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Seeded random weights and a 2 x 2 map of a random keypoint floor.
+fn fixture() -> &'static Fixture {
+    static FIXTURE: OnceLock<Fixture> = OnceLock::new();
+    FIXTURE.get_or_init(|| {
+        let mut rng = Pcg64::seed_from_u64(9);
+        let floor: Vec<([f64; 2], Descriptor, f32)> = (0..800)
+            .map(|_| {
+                let p = [unit(&mut rng) * 0.14 - 0.05, unit(&mut rng) * 0.14 - 0.05];
+                let mut d = [0u8; 128];
+                for b in &mut d {
+                    *b = (rng.next_u32() % 120) as u8;
+                }
+                (p, Descriptor(d), unit(&mut rng) as f32 + 0.01)
+            })
+            .collect();
+        let mut config = ModelConfig::paper();
+        config.edge_weight = EdgeWeight::Gaussian { sigma: 0.1 };
+        config.pooling = Pooling::Mean;
+        config.output = Output::L2;
+        let mut tensors = vec![0.0f32; config.tensor_len().unwrap()];
+        floor_gcn::init_glorot(&config, &mut rng, &mut tensors).unwrap();
+        let weights = WeightsRepr::new(config, &tensors).to_vec().unwrap();
+        let w = Weights::parse(&weights).unwrap();
+        let camera = CameraInfo { width: WIDTH, height: HEIGHT, metres_per_pixel: MPP, mount: [0.0; 3] };
+        let mut builder = MapBuilder::new(
+            camera,
+            w.identity(),
+            N as u16,
+            w.config().embedding_len(),
+            Quantization::SymmetricI8,
+        )
+        .unwrap();
+        let mut scratch = Box::new(GcnScratch::<N>::new());
+        let (cu, cv) = ((f64::from(WIDTH) - 1.0) / 2.0, (f64::from(HEIGHT) - 1.0) / 2.0);
+        for i in 0..GRID * GRID {
+            let pose = [(i / GRID) as f64 * SPACING, (i % GRID) as f64 * SPACING, unit(&mut rng) * 6.0 - 3.0];
+            let (s, c) = pose[2].sin_cos();
+            let (mut kps, mut descs) = (Vec::new(), Vec::new());
+            for (p, d, r) in &floor {
+                let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
+                let u = cu + (c * dx + s * dy) / MPP;
+                let v = cv - (-s * dx + c * dy) / MPP;
+                if u >= 2.0 && v >= 2.0 && u <= f64::from(WIDTH) - 3.0 && v <= f64::from(HEIGHT) - 3.0 {
+                    kps.push(Keypoint::at(u as f32, v as f32, *r));
+                    descs.push(*d);
+                }
+            }
+            let graph = Graph::<N>::from_features(ImageSize::new(WIDTH, HEIGHT), &kps, &descs).unwrap();
+            let e = floor_gcn::embed(&w, &graph, &mut scratch).unwrap();
+            builder
+                .add(&MapImage {
+                    pose,
+                    embedding: e.as_slice(),
+                    keypoints: graph.keypoints(),
+                    descriptors: graph.descriptors(),
+                })
+                .unwrap();
+        }
+        Fixture { weights, map: builder.build().unwrap() }
+    })
+}
+
+#[derive(Arbitrary, Debug)]
+struct Input {
+    /// Even: a moved map image; odd: arbitrary keypoints.
+    mode: u8,
+    image: u8,
+    k: u8,
+    estimator: u8,
+    baseline: bool,
+    /// RANSAC's iteration cap, 1..=256 (the default 2000 only slows the fuzzer down).
+    iterations: u8,
+    seed: u64,
+    /// Rigid motion in pixels and radians (moved map image), or the image size (arbitrary).
+    shift: (f32, f32, f32),
+    size: (u16, u16),
+    points: Vec<(f32, f32, f32, u8, u8)>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Box<Scratch<N>>> = RefCell::new(Box::new(Scratch::new()));
+}
+
+fuzz_target!(|input: Input| {
+    let fixture = fixture();
+    let weights = Weights::parse(&fixture.weights).unwrap();
+    let map = Map::parse(&fixture.map).unwrap();
+    let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
+    let mut image = ImageSize::new(WIDTH, HEIGHT);
+    if input.mode % 2 == 0 {
+        let stored = map.keypoints(usize::from(input.image) % map.len()).unwrap();
+        let (dx, dy, yaw) = input.shift;
+        let (s, c) = (yaw.sin(), yaw.cos());
+        let (cu, cv) = ((WIDTH as f32 - 1.0) / 2.0, (HEIGHT as f32 - 1.0) / 2.0);
+        for j in 0..stored.len() {
+            let [x, y] = stored.position(j).unwrap();
+            let noise = input.points.get(j).map_or((0.0, 0.0), |p| (p.0, p.1));
+            let (a, b) = (x - cu, y - cv);
+            let u = cu + c * a - s * b + dx + noise.0;
+            let v = cv + s * a + c * b + dy + noise.1;
+            if u >= 0.0 && v >= 0.0 && u <= WIDTH as f32 - 1.0 && v <= HEIGHT as f32 - 1.0 {
+                keypoints.push(Keypoint::at(u, v, 1.0 + j as f32));
+                descriptors.push(Descriptor(*stored.descriptor(j).unwrap()));
+            }
+        }
+    } else {
+        if input.mode % 4 == 3 {
+            image = ImageSize::new(u32::from(input.size.0), u32::from(input.size.1));
+        }
+        for &(x, y, r, a, b) in &input.points {
+            keypoints.push(Keypoint::at(x, y, r));
+            let mut d = [a; 128];
+            d[usize::from(b % 128)] = b;
+            descriptors.push(Descriptor(d));
+        }
+    }
+    let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else { return };
+    let k = 1 + usize::from(input.k) % map.len();
+    let mut config = Config {
+        k,
+        estimator: match input.estimator % 3 {
+            0 => EstimatorKind::Rigid,
+            1 => EstimatorKind::Similarity,
+            _ => EstimatorKind::Homography,
+        },
+        ..Config::default()
+    };
+    config.ransac.max_iterations = 1 + u32::from(input.iterations);
+    let mut rng = Pcg64::seed_from_u64(input.seed);
+    let fix = SCRATCH.with(|scratch| {
+        let scratch = &mut **scratch.borrow_mut();
+        if input.baseline {
+            BaselineLocalizer::new(map, config).unwrap().locate(&graph, scratch, &mut rng)
+        } else {
+            Localizer::new(weights, map, config).unwrap().locate(&graph, scratch, &mut rng)
+        }
+    });
+    let Ok(fix) = fix else { return };
+    assert!(fix.neighbours.len() <= k);
+    if fix.status == Status::Ok {
+        assert!(fix.pose.is_finite() && fix.camera_pose.is_finite(), "{fix:?}");
+        let pi = std::f64::consts::PI;
+        assert!((-pi..pi).contains(&fix.camera_pose.yaw), "{fix:?}");
+        assert!(fix.inliers > 0 && fix.used >= 1 && fix.used <= k, "{fix:?}");
+        assert!(fix.covariance.iter().flatten().all(|v| !v.is_nan()), "{fix:?}");
+    }
+});
