@@ -35,7 +35,7 @@ pub const MIN_SIDE: u32 = 16;
 /// Longest accepted image side, pixels.
 pub const MAX_SIDE: u32 = 8192;
 /// Most pixels accepted in one image, 2048 x 2048. The detector's buffers take about
-/// 212 bytes per input pixel with upsampling (0.9 GB at this limit) and 56 without.
+/// 148 bytes per input pixel with upsampling (0.62 GB at this limit) and 36 without.
 pub const MAX_PIXELS: usize = 2048 * 2048;
 
 /// Keypoints and their descriptors, index for index.

@@ -1,7 +1,7 @@
 //! Dominant orientations from a 36-bin gradient histogram (OpenCV's `calcOrientationHist`
 //! and the peak search of `findScaleSpaceExtrema`).
 
-use crate::fastmath::{atan2_deg, sqrt};
+use crate::fastmath::{atan2_deg, exp_neg, sqrt};
 use crate::prefetch::prefetch_row;
 
 /// Histogram bins (`SIFT_ORI_HIST_BINS`).
@@ -30,12 +30,12 @@ pub(crate) fn orientation_histogram(
 ) -> f32 {
     let radius = (libm::rintf(ORI_RADIUS * scale).max(0.0) as usize).min(MAX_RADIUS);
     let sigma = ORI_SIG_FCTR * scale;
-    let exp_scale = -1.0 / (2.0 * sigma * sigma);
+    let exp_scale = 1.0 / (2.0 * sigma * sigma);
     let mut wt = [0.0f32; 2 * MAX_RADIUS + 1];
     let wt = &mut wt[..2 * radius + 1];
     for (k, v) in wt.iter_mut().enumerate() {
         let d = k as f32 - radius as f32;
-        *v = libm::expf(d * d * exp_scale);
+        *v = exp_neg(d * d * exp_scale);
     }
     let mut raw = [0.0f32; ORI_BINS + 4];
     let bins_per_deg = ORI_BINS as f32 / 360.0;
