@@ -59,6 +59,64 @@ impl CameraModel {
         [cu + q[0] / s, cv - q[1] / s]
     }
 
+    /// The footprint's corners on the floor for a camera at `pose`, counter-clockwise.
+    pub fn footprint_corners(&self, pose: &Pose2) -> [[f64; 2]; 4] {
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        // Pixel squares span -0.5 .. W - 0.5; +v is -y, so this order is counter-clockwise.
+        [
+            self.pixel_to_floor(pose, -0.5, h - 0.5),
+            self.pixel_to_floor(pose, w - 0.5, h - 0.5),
+            self.pixel_to_floor(pose, w - 0.5, -0.5),
+            self.pixel_to_floor(pose, -0.5, -0.5),
+        ]
+    }
+
+    /// The fraction of the footprint of a camera at `a` that a camera at `b` also sees, in
+    /// `[0, 1]` (exact: the two rectangles are clipped against each other). DESIGN.md's
+    /// retrieval relevance is `overlap(query, map image) >= 0.5`.
+    pub fn overlap(&self, a: &Pose2, b: &Pose2) -> f64 {
+        let pa = self.footprint_corners(a);
+        let [fw, fh] = self.footprint();
+        let (dx, dy) = (a.x - b.x, a.y - b.y);
+        if dx * dx + dy * dy >= fw * fw + fh * fh || fw * fh <= 0.0 {
+            return 0.0;
+        }
+        let clip = self.footprint_corners(b);
+        // Sutherland-Hodgman: a convex polygon clipped by each edge of a convex one stays
+        // convex and has at most 4 + 4 vertices.
+        let mut poly: Vec<[f64; 2]> = pa.to_vec();
+        for i in 0..4 {
+            let (e0, e1) = (clip[i], clip[(i + 1) % 4]);
+            let side =
+                |p: [f64; 2]| (e1[0] - e0[0]) * (p[1] - e0[1]) - (e1[1] - e0[1]) * (p[0] - e0[0]);
+            let input = std::mem::take(&mut poly);
+            for (j, &cur) in input.iter().enumerate() {
+                let prev = input[(j + input.len() - 1) % input.len()];
+                let (sc, sp) = (side(cur), side(prev));
+                if (sc >= 0.0) != (sp >= 0.0) {
+                    let t = sp / (sp - sc);
+                    poly.push([
+                        prev[0] + t * (cur[0] - prev[0]),
+                        prev[1] + t * (cur[1] - prev[1]),
+                    ]);
+                }
+                if sc >= 0.0 {
+                    poly.push(cur);
+                }
+            }
+            if poly.is_empty() {
+                return 0.0;
+            }
+        }
+        let twice_area: f64 = (0..poly.len())
+            .map(|i| {
+                let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+                p[0] * q[1] - q[0] * p[1]
+            })
+            .sum();
+        (0.5 * twice_area / (fw * fh)).clamp(0.0, 1.0)
+    }
+
     /// Checks that the sizes are positive and the scale is finite and positive.
     ///
     /// # Errors
@@ -115,5 +173,49 @@ mod tests {
         assert!(p[0].abs() < 1e-12 && (p[1] - 0.001).abs() < 1e-12);
         let back = cam.floor_to_pixel(&pose, p);
         assert!((back[0] - 3.0).abs() < 1e-9 && (back[1] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn overlap_of_shifted_and_rotated_footprints() {
+        let cam = CameraModel::HALF;
+        let [fw, fh] = cam.footprint();
+        let a = Pose2::new(0.3, 0.2, 0.4);
+        assert!((cam.overlap(&a, &a) - 1.0).abs() < 1e-12);
+        // Shifted by a quarter of the width along the image's +u axis: three quarters seen.
+        let (s, c) = a.yaw.sin_cos();
+        let b = Pose2::new(a.x + 0.25 * fw * c, a.y + 0.25 * fw * s, a.yaw);
+        assert!(
+            (cam.overlap(&a, &b) - 0.75).abs() < 1e-9,
+            "{}",
+            cam.overlap(&a, &b)
+        );
+        // Far apart: nothing.
+        assert_eq!(cam.overlap(&a, &Pose2::new(a.x + 2.0 * fw, a.y, 0.0)), 0.0);
+        // Same centre, rotated by 90 degrees: the central fh x fh square of a (fh < fw).
+        let r = Pose2::new(a.x, a.y, a.yaw + core::f64::consts::FRAC_PI_2);
+        let expect = fh * fh / (fw * fh);
+        assert!((cam.overlap(&a, &r) - expect).abs() < 1e-9);
+        // Against a dense point count at a random-ish pose.
+        let q = Pose2::new(a.x + 0.3 * fw, a.y - 0.2 * fh, a.yaw + 0.7);
+        let n = 400;
+        let mut inside = 0;
+        for i in 0..n {
+            for j in 0..n {
+                let u = (f64::from(i) + 0.5) / f64::from(n) * f64::from(cam.width) - 0.5;
+                let v = (f64::from(j) + 0.5) / f64::from(n) * f64::from(cam.height) - 0.5;
+                let [pu, pv] = cam.floor_to_pixel(&q, cam.pixel_to_floor(&a, u, v));
+                if (-0.5..f64::from(cam.width) - 0.5).contains(&pu)
+                    && (-0.5..f64::from(cam.height) - 0.5).contains(&pv)
+                {
+                    inside += 1;
+                }
+            }
+        }
+        let counted = f64::from(inside) / f64::from(n * n);
+        assert!(
+            (cam.overlap(&a, &q) - counted).abs() < 0.01,
+            "{} vs {counted}",
+            cam.overlap(&a, &q)
+        );
     }
 }
