@@ -191,6 +191,7 @@ pub(crate) fn describe(
         if k0 >= k1 {
             continue;
         }
+        let (k0, k1) = pad_to_lanes(k0, k1, m);
         let (up, down, row) = (&up[k0..k1], &down[k0..k1], &row[k0..k1 + 2]);
         for ((((((((rf, cf), ob), m2), cell), &wx), &u), &d), (&j, (&left, &right))) in s.rfrac
             [k0..k1]
@@ -260,6 +261,22 @@ pub(crate) fn describe(
         }
     }
     quantise(&mut dst)
+}
+
+/// Lanes of the vectorised per-sample pass (AVX: eight floats).
+const SAMPLE_LANES: usize = 8;
+
+/// `k0..k1` widened within `0..m` to a multiple of [`SAMPLE_LANES`] where `m` allows, so
+/// that the per-sample pass runs whole vectors and never its scalar remainder loop (which
+/// costs several vectors' time per sample). The extra columns are outside the grid (the
+/// range is already a superset of the inside ones): they get weight 0 and are skipped.
+fn pad_to_lanes(k0: usize, k1: usize, m: usize) -> (usize, usize) {
+    let len = (k1 - k0).div_ceil(SAMPLE_LANES) * SAMPLE_LANES;
+    if len > m {
+        return (k0, k1);
+    }
+    let hi = (k0 + len).min(m);
+    (hi - len, hi)
 }
 
 /// The index range `k` in `0..m` where `-1 < a * (j_first + k) + base < D` may hold
@@ -365,5 +382,17 @@ mod tests {
         let diff: u32 = a.distance_squared(&b);
         assert!(diff < 50, "squared distance {diff}");
         assert_ne!(a, Descriptor::ZERO);
+    }
+    #[test]
+    fn padded_ranges_cover_and_stay_inside() {
+        for m in 1..40 {
+            for k0 in 0..m {
+                for k1 in k0 + 1..=m {
+                    let (a, b) = pad_to_lanes(k0, k1, m);
+                    assert!(a <= k0 && b >= k1 && b <= m, "{k0}..{k1} in {m}: {a}..{b}");
+                    assert!((b - a) % SAMPLE_LANES == 0 || (b, a) == (k1, k0));
+                }
+            }
+        }
     }
 }
