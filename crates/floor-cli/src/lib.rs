@@ -1,7 +1,16 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+pub mod bench;
+pub mod common;
+pub mod demo;
+pub mod embed;
+pub mod eval;
+pub mod features;
 pub mod import;
+pub mod locate;
+pub mod map;
+pub mod model;
 pub mod synth;
 
 use clap::{Parser, Subcommand};
@@ -22,10 +31,26 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 #[non_exhaustive]
 pub enum Command {
+    /// The whole job on a small synthetic floor: synthesise, map, localize, print the table.
+    Demo(demo::DemoArgs),
     /// Render a synthetic map set and query set (dataset folders) with exact ground truth.
     Synth(synth::SynthArgs),
     /// Import another dataset's poses (Micro-GPS / HD Ground database.txt) as a dataset folder.
     Import(import::ImportArgs),
+    /// Build a map file from a mapping dataset.
+    Map(map::MapArgs),
+    /// Localize a dataset's frames against a map; writes estimate.tum and frames.csv.
+    Locate(locate::LocateCmd),
+    /// Localize a query set with ground truth and report accuracy, recall and latency.
+    Eval(eval::EvalArgs),
+    /// SIFT keypoints and descriptors of one image, as JSON.
+    Features(features::FeaturesArgs),
+    /// The graph and embedding of one image, as JSON.
+    Embed(embed::EmbedArgs),
+    /// Inspect a weights file.
+    Model(model::ModelArgs),
+    /// Per-stage speed, ours and the baseline, on a map and a query set.
+    Bench(bench::BenchArgs),
 }
 
 /// Runs a parsed command line.
@@ -36,6 +61,14 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Synth(args) => synth::run(&args),
         Command::Import(args) => import::run(&args),
+        Command::Demo(args) => demo::run(&args),
+        Command::Map(args) => map::run(&args),
+        Command::Locate(args) => locate::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Features(args) => features::run(&args),
+        Command::Embed(args) => embed::run(&args),
+        Command::Model(args) => model::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }
 

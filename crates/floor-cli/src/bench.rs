@@ -1,0 +1,101 @@
+//! `floor bench`: per-stage speed of the inference path on one core, ours and the paper's
+//! baseline on the same map in the same run (medians and 95th percentiles).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use floor_io::Dataset;
+
+use crate::CliError;
+use crate::common::{EstimatorArg, FeatureArgs, LocateArgs, PositionArg};
+use crate::eval::report;
+use crate::locate::localize;
+
+/// Arguments of `floor bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// The map file (e.g. from `floor map`, or the `floor.fmap` a `floor demo --out DIR`
+    /// leaves behind).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Query dataset folder.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Weights file the map was built with (default: the built-in model).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Neighbours.
+    #[arg(long, default_value_t = 3)]
+    pub k: usize,
+    /// Skip the baseline (it is slow on large maps).
+    #[arg(long)]
+    pub no_baseline: bool,
+}
+
+/// Runs `floor bench`: both SIFT modes, ours, and the baseline.
+///
+/// # Errors
+/// As `floor eval`.
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let dataset = Dataset::open(&args.dataset)?;
+    let mut rows = Vec::new();
+    for (fast, baseline) in [(true, false), (false, false), (true, true)] {
+        if baseline && args.no_baseline {
+            continue;
+        }
+        let locate = LocateArgs {
+            model: args.model.clone(),
+            nodes: None,
+            k: args.k,
+            position: PositionArg::Projected,
+            estimator: EstimatorArg::Rigid,
+            retrieval: None,
+            probes: None,
+            rerank: None,
+            baseline,
+            seed: 1,
+            features: FeatureArgs { fast },
+        };
+        let (map, results) = localize(&args.map, &dataset, &locate, true)?;
+        let rep = report(&map, &dataset, args.k, &results)?;
+        let name = match (fast, baseline) {
+            (_, true) => "baseline (paper), SIFT fast",
+            (true, _) => "ours, SIFT fast",
+            (false, _) => "ours, SIFT upsampled",
+        };
+        rows.push((name, rep));
+    }
+    let first = rows.first().map(|r| &r.1).ok_or("nothing measured")?;
+    println!(
+        "{} frames ({}x{} px), {} map images, k = {}, one core\n",
+        first.frames,
+        dataset.meta().camera.width,
+        dataset.meta().camera.height,
+        first.map_images,
+        args.k
+    );
+    println!("| run | features | graph | embedding | graph -> pose | image -> pose |");
+    println!("| --- | ---: | ---: | ---: | ---: | ---: |");
+    for (name, r) in &rows {
+        let cell = |l: crate::eval::Latency| format!("{:.3} / {:.3}", l.median_ms, l.p95_ms);
+        println!(
+            "| {name} | {} | {} | {} | {} | {} |",
+            cell(r.features),
+            cell(r.graph),
+            cell(r.embedding),
+            cell(r.graph_to_pose),
+            cell(r.total)
+        );
+    }
+    println!("\nmedian / p95, ms");
+    if let (Some((_, ours)), Some((_, base))) = (
+        rows.first(),
+        rows.iter().find(|r| r.0.starts_with("baseline")),
+    ) {
+        println!(
+            "baseline / ours, graph -> pose: {:.0}x",
+            base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms
+        );
+    }
+    Ok(())
+}

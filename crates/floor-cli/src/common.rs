@@ -1,0 +1,559 @@
+//! What several commands share: the model, the feature front end, the node-count dispatch,
+//! map building and localizing a dataset frame by frame with per-stage timings.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
+use floor_features::{ImageView, Sift, SiftConfig};
+use floor_gcn::{Scratch as GcnScratch, Weights};
+use floor_graph::{Descriptor, Graph, ImageSize, Keypoint};
+use floor_io::{CameraModel, Dataset, GrayImage, Pose2};
+use floor_localize::{
+    BaselineLocalizer, Config, EstimatorKind, FeatureVoting, Fix, Localizer, Scratch, Status,
+    Strategy,
+};
+use floor_pose::PositionMode;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+
+use crate::CliError;
+
+/// The default model, `models/default.fgcn`, built into the binary.
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../../models/default.fgcn");
+
+/// Node counts the commands are compiled for (`Graph<N>` is sized at compile time).
+pub const NODE_COUNTS: [usize; 6] = [16, 32, 64, 128, 256, 512];
+
+/// Calls `$f::<N>($args)` for the runtime node count `$n`, or returns an error naming the
+/// supported counts.
+macro_rules! with_nodes {
+    ($n:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        match $n {
+            16 => $f::<16>($($arg),*),
+            32 => $f::<32>($($arg),*),
+            64 => $f::<64>($($arg),*),
+            128 => $f::<128>($($arg),*),
+            256 => $f::<256>($($arg),*),
+            512 => $f::<512>($($arg),*),
+            n => Err(format!(
+                "--nodes {n} is not supported; use one of {:?}",
+                $crate::common::NODE_COUNTS
+            )
+            .into()),
+        }
+    };
+}
+pub(crate) use with_nodes;
+
+/// A weights file in memory and where it came from.
+#[derive(Debug)]
+pub struct Model {
+    /// The file's bytes.
+    pub bytes: Vec<u8>,
+    /// `models/default.fgcn (built in)` or the path.
+    pub name: String,
+}
+
+impl Model {
+    /// Reads `path`, or the built-in default model; checks it whole.
+    ///
+    /// # Errors
+    /// The file cannot be read, or floor-gcn refuses it (the message names the problem).
+    pub fn load(path: Option<&Path>) -> Result<Self, CliError> {
+        let (bytes, name) = match path {
+            Some(p) => (
+                std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+                p.display().to_string(),
+            ),
+            None => (
+                DEFAULT_MODEL.to_vec(),
+                "models/default.fgcn (built in)".to_owned(),
+            ),
+        };
+        Weights::parse(&bytes).map_err(|e| format!("{name}: not a usable weights file: {e}"))?;
+        Ok(Self { bytes, name })
+    }
+
+    /// The checked view.
+    ///
+    /// # Errors
+    /// Never after [`Model::load`]; kept fallible so no path can panic.
+    pub fn weights(&self) -> Result<Weights<'_>, CliError> {
+        Ok(Weights::parse(&self.bytes)?)
+    }
+}
+
+/// Options of the feature front end.
+#[derive(Clone, Copy, Debug, Args)]
+pub struct FeatureArgs {
+    /// SIFT without the initial 2x upsampling (faster; the camera-rate mode).
+    #[arg(long)]
+    pub fast: bool,
+}
+
+impl FeatureArgs {
+    /// The detector, keeping the `nodes` strongest keypoints.
+    ///
+    /// # Errors
+    /// floor-features refuses the configuration.
+    pub fn sift(&self, nodes: usize) -> Result<Sift, CliError> {
+        let config = if self.fast {
+            SiftConfig::fast()
+        } else {
+            SiftConfig::default()
+        };
+        Ok(Sift::new(config.with_max_features(nodes))?)
+    }
+}
+
+/// Keypoints and descriptors of one image.
+pub type Features = (Vec<Keypoint>, Vec<Descriptor>);
+
+/// Runs SIFT on a grey image.
+///
+/// # Errors
+/// floor-features refuses the image (too small, too large).
+pub fn features(sift: &mut Sift, image: &GrayImage) -> Result<Features, CliError> {
+    let (w, h) = image.dimensions();
+    let view = ImageView::packed(image.as_raw().as_slice(), w, h)?;
+    let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
+    sift.detect_and_compute(view, &mut keypoints, &mut descriptors)?;
+    Ok((keypoints, descriptors))
+}
+
+/// The graph of the `N` strongest keypoints.
+///
+/// # Errors
+/// Fewer than 3 usable keypoints, or keypoints off the image.
+pub fn graph<const N: usize>(
+    size: (u32, u32),
+    (keypoints, descriptors): &Features,
+) -> Result<Box<Graph<N>>, CliError> {
+    Ok(Box::new(Graph::from_features(
+        ImageSize::new(size.0, size.1),
+        keypoints,
+        descriptors,
+    )?))
+}
+
+/// A progress bar on stderr for `len` items (hidden when stderr is not a terminal).
+pub fn progress(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    if let Ok(style) =
+        ProgressStyle::with_template("{msg:>10} {wide_bar} {pos}/{len} {elapsed_precise} eta {eta}")
+    {
+        bar.set_style(style);
+    }
+    bar.set_message(what.to_owned());
+    bar
+}
+
+/// The camera of a dataset as the map stores it.
+pub fn camera_info(dataset: &Dataset) -> CameraInfo {
+    let meta = dataset.meta();
+    CameraInfo {
+        width: meta.camera.width,
+        height: meta.camera.height,
+        metres_per_pixel: meta.camera.meters_per_pixel,
+        mount: [meta.mount.x, meta.mount.y, meta.mount.yaw],
+    }
+}
+
+/// Optional map sections.
+#[derive(Clone, Copy, Debug, Args)]
+pub struct MapOptions {
+    /// Add the descriptor index for feature voting (`--retrieval voting`): this many
+    /// strongest descriptors per image, PCA-reduced to 16 bytes.
+    #[arg(long, default_value_t = 32)]
+    pub vote_per_image: usize,
+    /// Leave the descriptor index out.
+    #[arg(long)]
+    pub no_vote_index: bool,
+    /// Store keypoint descriptors as PCA codes of this many bytes (and at most
+    /// `--keep-keypoints` per image) instead of 128-byte SIFT descriptors.
+    #[arg(long)]
+    pub compress: Option<usize>,
+    /// Keypoints kept per image with `--compress`.
+    #[arg(long, default_value_t = 256)]
+    pub keep_keypoints: usize,
+    /// Spatial cells of this side, metres, for the pose prior (tracking mode).
+    #[arg(long)]
+    pub cells: Option<f64>,
+    /// Inverted-file index with this many lists (large maps; `--probes` at query time).
+    #[arg(long)]
+    pub ivf: Option<usize>,
+}
+
+impl Default for MapOptions {
+    fn default() -> Self {
+        Self {
+            vote_per_image: 32,
+            no_vote_index: false,
+            compress: None,
+            keep_keypoints: 256,
+            cells: None,
+            ivf: None,
+        }
+    }
+}
+
+impl MapOptions {
+    fn apply(&self, builder: &mut MapBuilder) -> Result<(), CliError> {
+        if !self.no_vote_index {
+            builder.vote_index(floor_db::VoteOptions {
+                per_image: self.vote_per_image,
+                ..floor_db::VoteOptions::default()
+            })?;
+        }
+        if let Some(dims) = self.compress {
+            builder.compress_keypoints(floor_db::CompressOptions {
+                dims,
+                max_keypoints: self.keep_keypoints,
+            })?;
+        }
+        if let Some(side) = self.cells {
+            builder.spatial_cells(side)?;
+        }
+        if let Some(lists) = self.ivf {
+            builder.inverted_file(lists, 1)?;
+        }
+        Ok(())
+    }
+}
+
+/// Builds a map file from a mapping dataset: features, graphs and embeddings on every core,
+/// then the images in dataset order.
+///
+/// # Errors
+/// An image cannot be read or has too few keypoints, or the map builder refuses an entry;
+/// the message names the image.
+pub fn build_map<const N: usize>(
+    dataset: &Dataset,
+    model: &Model,
+    feature_args: &FeatureArgs,
+    options: &MapOptions,
+    show_progress: bool,
+) -> Result<Vec<u8>, CliError> {
+    let weights = model.weights()?;
+    let dim = weights.config().embedding_len();
+    let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
+    let mut builder = MapBuilder::new(
+        camera_info(dataset),
+        weights.identity(),
+        nodes,
+        dim,
+        Quantization::SymmetricI8,
+    )?;
+    options.apply(&mut builder)?;
+    let bar = if show_progress {
+        progress(dataset.len(), "map")
+    } else {
+        ProgressBar::hidden()
+    };
+    type Entry<const N: usize> = (Box<Graph<N>>, Vec<f32>, Pose2);
+    let entries: Vec<Result<Entry<N>, CliError>> = (0..dataset.len())
+        .into_par_iter()
+        .map_init(
+            || (feature_args.sift(N), Box::new(GcnScratch::<N>::new())),
+            |(sift, scratch), i| {
+                let name = &dataset.frames()[i].image;
+                let sift = sift.as_mut().map_err(|e| e.to_string())?;
+                let image = dataset.load_image(i)?;
+                let feats = features(sift, &image).map_err(|e| format!("{name}: {e}"))?;
+                let g =
+                    graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
+                let e = floor_gcn::embed(&weights, &g, scratch)
+                    .map_err(|e| format!("{name}: embedding: {e}"))?;
+                let pose = dataset
+                    .camera_pose(i)
+                    .ok_or_else(|| format!("{name}: a map image needs a pose"))?;
+                bar.inc(1);
+                Ok((g, e.as_slice().to_vec(), pose))
+            },
+        )
+        .collect();
+    bar.finish_and_clear();
+    for (i, entry) in entries.into_iter().enumerate() {
+        let (g, embedding, pose) = entry?;
+        builder
+            .add(&MapImage {
+                pose: [pose.x, pose.y, pose.yaw],
+                embedding: &embedding,
+                keypoints: g.keypoints(),
+                descriptors: g.descriptors(),
+            })
+            .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
+    }
+    Ok(builder.build()?)
+}
+
+/// Position modes on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PositionArg {
+    /// The query centre projected through each neighbour's fitted transform (sub-pixel).
+    Projected,
+    /// The neighbours' own positions, as the paper does.
+    Paper,
+}
+
+/// Estimators on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EstimatorArg {
+    /// Rotation and translation (3 DoF).
+    Rigid,
+    /// Rotation, translation and scale within 0.9..1.1 (4 DoF).
+    Similarity,
+    /// Homography (8 DoF), the paper's choice.
+    Homography,
+}
+
+/// Retrieval strategies on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RetrievalArg {
+    /// The embedding's nearest map images (the paper's stage 2).
+    Embedding,
+    /// Feature voting over the map's descriptor index.
+    Voting,
+}
+
+/// Localizer options shared by `locate`, `eval` and `demo`.
+#[derive(Clone, Debug, Args)]
+pub struct LocateArgs {
+    /// Weights file (default: the built-in `models/default.fgcn`). Must be the one the map
+    /// was built with.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Graph nodes per query frame (the map's own count by default).
+    #[arg(long)]
+    pub nodes: Option<usize>,
+    /// Neighbours retrieved and matched.
+    #[arg(long, default_value_t = 3)]
+    pub k: usize,
+    /// Where positions come from.
+    #[arg(long, value_enum, default_value_t = PositionArg::Projected)]
+    pub position: PositionArg,
+    /// Transform fitted per neighbour.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Rigid)]
+    pub estimator: EstimatorArg,
+    /// Retrieval strategy (default: the Localizer's default).
+    #[arg(long, value_enum)]
+    pub retrieval: Option<RetrievalArg>,
+    /// Inverted-file lists probed by the embedding search (maps built with `--ivf`).
+    #[arg(long)]
+    pub probes: Option<usize>,
+    /// Re-rank this many retrieved candidates by RANSAC inliers down to k.
+    #[arg(long)]
+    pub rerank: Option<usize>,
+    /// The paper's baseline (descriptor distances to every map image) instead of the
+    /// embedding search.
+    #[arg(long)]
+    pub baseline: bool,
+    /// RANSAC seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Feature options.
+    #[command(flatten)]
+    pub features: FeatureArgs,
+}
+
+impl LocateArgs {
+    /// The Localizer configuration these options select.
+    pub fn config(&self) -> Config {
+        let defaults = Config::default();
+        let strategy = match (self.retrieval, defaults.strategy) {
+            (Some(RetrievalArg::Voting), _) => Strategy::Voting(FeatureVoting::default()),
+            (Some(RetrievalArg::Embedding), _) => Strategy::Embedding {
+                probes: self.probes,
+            },
+            (None, Strategy::Embedding { .. }) => Strategy::Embedding {
+                probes: self.probes,
+            },
+            (None, other) => other,
+        };
+        let mut config = Config {
+            k: self.k,
+            strategy,
+            rerank: self.rerank.or(defaults.rerank),
+            estimator: match self.estimator {
+                EstimatorArg::Rigid => EstimatorKind::Rigid,
+                EstimatorArg::Similarity => EstimatorKind::Similarity,
+                EstimatorArg::Homography => EstimatorKind::Homography,
+            },
+            ..Config::default()
+        };
+        config.fusion.mode = match self.position {
+            PositionArg::Projected => PositionMode::Projected,
+            PositionArg::Paper => PositionMode::Neighbour,
+        };
+        config
+    }
+}
+
+/// One localized frame.
+#[derive(Clone, Debug)]
+pub struct FrameResult {
+    /// Seconds.
+    pub timestamp: f64,
+    /// Image path as the dataset names it.
+    pub image: String,
+    /// The fix; `None` when the frame could not even be turned into a graph.
+    pub fix: Option<Fix>,
+    /// Why the frame failed before the pose stage, if it did.
+    pub error: Option<String>,
+    /// Ground truth `base_link`, if the dataset has it.
+    pub truth: Option<Pose2>,
+    /// Seconds spent in SIFT.
+    pub features_s: f64,
+    /// Seconds building the graph.
+    pub graph_s: f64,
+    /// Seconds computing the embedding alone (measured separately; 0 for the baseline).
+    pub embed_s: f64,
+    /// Seconds from graph to pose (embedding, search, matching, fits, fusion).
+    pub locate_s: f64,
+}
+
+impl FrameResult {
+    /// Whether the fix is usable.
+    pub fn ok(&self) -> bool {
+        self.fix.as_ref().is_some_and(|f| f.status == Status::Ok)
+    }
+
+    /// Graph -> pose plus features and graph, seconds.
+    pub fn total_s(&self) -> f64 {
+        self.features_s + self.graph_s + self.locate_s
+    }
+}
+
+/// Localizes every frame of `dataset` against `map_bytes`, one core, in order.
+///
+/// # Errors
+/// The map or model is refused, they do not belong together, the camera differs, or an
+/// image cannot be read. Frames with too few keypoints are `failed` results, not errors.
+pub fn localize_dataset<const N: usize>(
+    map_bytes: &[u8],
+    model: &Model,
+    dataset: &Dataset,
+    args: &LocateArgs,
+    show_progress: bool,
+) -> Result<Vec<FrameResult>, CliError> {
+    let weights = model.weights()?;
+    let map = Map::parse(map_bytes)?;
+    check_camera(&map, dataset.meta().camera)?;
+    let config = args.config();
+    let localizer = Localizer::new(weights, map, config)
+        .map_err(|e| format!("{}: {e} (was the map built with {}?)", "map", model.name))?;
+    let baseline = BaselineLocalizer::new(map, config)?;
+    let mut sift = args.features.sift(N)?;
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut gcn = Box::new(GcnScratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(args.seed);
+    let bar = if show_progress {
+        progress(dataset.len(), "locate")
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut out = Vec::with_capacity(dataset.len());
+    for (i, rec) in dataset.frames().iter().enumerate() {
+        let image = dataset.load_image(i)?;
+        let mut r = FrameResult {
+            timestamp: rec.timestamp,
+            image: rec.image.clone(),
+            fix: None,
+            error: None,
+            truth: rec.pose,
+            features_s: 0.0,
+            graph_s: 0.0,
+            embed_s: 0.0,
+            locate_s: 0.0,
+        };
+        let t = Instant::now();
+        let feats = features(&mut sift, &image);
+        r.features_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let g = feats.and_then(|f| graph::<N>(image.dimensions(), &f));
+        r.graph_s = t.elapsed().as_secs_f64();
+        match g {
+            Err(e) => r.error = Some(e.to_string()),
+            Ok(g) => {
+                if !args.baseline {
+                    let t = Instant::now();
+                    floor_gcn::embed(&weights, &g, &mut gcn)?;
+                    r.embed_s = t.elapsed().as_secs_f64();
+                }
+                let t = Instant::now();
+                let fix = if args.baseline {
+                    baseline.locate(&g, &mut scratch, &mut rng)
+                } else {
+                    localizer.locate(&g, &mut scratch, &mut rng)
+                };
+                r.locate_s = t.elapsed().as_secs_f64();
+                match fix {
+                    Ok(f) => r.fix = Some(f),
+                    Err(e) => r.error = Some(e.to_string()),
+                }
+            }
+        }
+        out.push(r);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(out)
+}
+
+/// Refuses a query set whose camera is not the map's.
+///
+/// # Errors
+/// Size or scale differ.
+pub fn check_camera(map: &Map<'_>, camera: CameraModel) -> Result<(), CliError> {
+    let c = map.camera();
+    let same_scale =
+        (c.metres_per_pixel - camera.meters_per_pixel).abs() <= 1e-9 * camera.meters_per_pixel;
+    if c.width != camera.width || c.height != camera.height || !same_scale {
+        return Err(format!(
+            "the map's camera is {}x{} px at {} m/px, the dataset's {}x{} px at {} m/px",
+            c.width,
+            c.height,
+            c.metres_per_pixel,
+            camera.width,
+            camera.height,
+            camera.meters_per_pixel
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// The map's node count, for query graphs of the same size.
+///
+/// # Errors
+/// The map is refused.
+pub fn map_nodes(map_bytes: &[u8]) -> Result<usize, CliError> {
+    Ok(usize::from(Map::parse(map_bytes)?.nodes()))
+}
+
+/// Reads a map file.
+///
+/// # Errors
+/// It cannot be read.
+pub fn read_map(path: &Path) -> Result<Vec<u8>, CliError> {
+    Ok(std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?)
+}
+
+/// Median of `v` (sorted in place); NaN when empty.
+pub fn median(v: &mut [f64]) -> f64 {
+    quantile(v, 0.5)
+}
+
+/// The `q` quantile of `v` by nearest rank (sorted in place); NaN when empty.
+pub fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    v[i]
+}

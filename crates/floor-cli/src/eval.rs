@@ -1,0 +1,344 @@
+//! `floor eval`: localize a query set with ground truth and report DESIGN.md's figures:
+//! unaligned position and rotation errors, failure and success rates, retrieval recall@k
+//! and per-stage latency; optionally as JSON and SVG plots.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use floor_db::Map;
+use floor_io::{CameraModel, Dataset, Pose2};
+use serde::Serialize;
+
+use crate::CliError;
+use crate::common::{FrameResult, LocateArgs, median, quantile};
+use crate::locate::{localize, write_run};
+
+/// Arguments of `floor eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The map file.
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Query dataset folder with ground truth.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Localizer options.
+    #[command(flatten)]
+    pub locate: LocateArgs,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write `estimate.tum` and `frames.csv` here.
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Write `trajectory.svg` (truth coloured by error) and `errors.svg` (histogram) here.
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Median and 95th percentile, milliseconds.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Latency {
+    /// Median.
+    pub median_ms: f64,
+    /// 95th percentile.
+    pub p95_ms: f64,
+}
+
+impl Latency {
+    fn of(mut seconds: Vec<f64>) -> Self {
+        for s in &mut seconds {
+            *s *= 1e3;
+        }
+        Self {
+            median_ms: median(&mut seconds),
+            p95_ms: quantile(&mut seconds, 0.95),
+        }
+    }
+}
+
+/// The figures of one evaluation.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Report {
+    /// Query frames.
+    pub frames: usize,
+    /// Map images.
+    pub map_images: usize,
+    /// Neighbours retrieved.
+    pub k: usize,
+    /// Median position error of successful fixes, mm.
+    pub median_position_mm: f64,
+    /// 95th percentile of the position error, mm.
+    pub p95_position_mm: f64,
+    /// Median rotation error, degrees.
+    pub median_rotation_deg: f64,
+    /// Fraction of frames without a usable fix.
+    pub failure_rate: f64,
+    /// Fraction of frames with a fix within 5 mm.
+    pub success_rate: f64,
+    /// `(j, recall@j)` for j = 1, 3, ... up to k: at least one of the first j neighbours
+    /// covers half of the query's footprint.
+    pub recall: Vec<(usize, f64)>,
+    /// SIFT.
+    pub features: Latency,
+    /// Graph building.
+    pub graph: Latency,
+    /// The embedding alone (0 for the baseline).
+    pub embedding: Latency,
+    /// Graph -> pose: embedding, search, matching, fits, fusion.
+    pub graph_to_pose: Latency,
+    /// Image -> pose.
+    pub total: Latency,
+}
+
+/// Errors of successful fixes against ground truth: `(position mm, rotation deg)` per frame,
+/// `None` for failed frames or frames without truth.
+pub fn errors(results: &[FrameResult]) -> Vec<Option<(f64, f64)>> {
+    results
+        .iter()
+        .map(|r| {
+            let (f, t) = (r.fix.as_ref()?, r.truth?);
+            if !r.ok() {
+                return None;
+            }
+            let (dx, dy) = (f.pose.x - t.x, f.pose.y - t.y);
+            Some((
+                1e3 * (dx * dx + dy * dy).sqrt(),
+                floor_pose::angle_distance(f.pose.yaw, t.yaw).to_degrees(),
+            ))
+        })
+        .collect()
+}
+
+/// Computes the report.
+///
+/// # Errors
+/// The map is refused or a frame has no ground truth.
+pub fn report(
+    map_bytes: &[u8],
+    dataset: &Dataset,
+    k: usize,
+    results: &[FrameResult],
+) -> Result<Report, CliError> {
+    let map = Map::parse(map_bytes)?;
+    let camera = dataset.meta().camera;
+    let errs = errors(results);
+    let n = results.len();
+    let mut pos: Vec<f64> = errs.iter().flatten().map(|e| e.0).collect();
+    let mut rot: Vec<f64> = errs.iter().flatten().map(|e| e.1).collect();
+    let under_5mm = pos.iter().filter(|&&e| e < 5.0).count();
+    let failed = results.iter().filter(|r| !r.ok()).count();
+    let mut hits = vec![0usize; k];
+    for (i, r) in results.iter().enumerate() {
+        let truth = dataset.camera_pose(i).ok_or_else(|| {
+            format!(
+                "{}: frame {i} has no ground truth",
+                dataset.root().display()
+            )
+        })?;
+        let Some(fix) = &r.fix else { continue };
+        if let Some(first) = fix
+            .neighbours
+            .iter()
+            .position(|&id| relevant(&map, &camera, &truth, id as usize))
+        {
+            for h in hits.iter_mut().skip(first) {
+                *h += 1;
+            }
+        }
+    }
+    let mut recall: Vec<(usize, f64)> = [1, 3, 5, 15]
+        .into_iter()
+        .filter(|&j| j < k)
+        .chain([k])
+        .map(|j| {
+            (
+                j,
+                hits.get(j - 1).copied().unwrap_or(0) as f64 / n.max(1) as f64,
+            )
+        })
+        .collect();
+    recall.dedup_by_key(|r| r.0);
+    let lat = |f: fn(&FrameResult) -> f64| Latency::of(results.iter().map(f).collect());
+    Ok(Report {
+        frames: n,
+        map_images: map.len(),
+        k,
+        median_position_mm: median(&mut pos),
+        p95_position_mm: quantile(&mut pos, 0.95),
+        median_rotation_deg: median(&mut rot),
+        failure_rate: failed as f64 / n.max(1) as f64,
+        success_rate: under_5mm as f64 / n.max(1) as f64,
+        recall,
+        features: lat(|r| r.features_s),
+        graph: lat(|r| r.graph_s),
+        embedding: lat(|r| r.embed_s),
+        graph_to_pose: lat(|r| r.locate_s),
+        total: lat(FrameResult::total_s),
+    })
+}
+
+fn relevant(map: &Map<'_>, camera: &CameraModel, query: &Pose2, id: usize) -> bool {
+    map.pose(id)
+        .is_some_and(|p| camera.overlap(query, &Pose2::new(p[0], p[1], p[2])) >= 0.5)
+}
+
+impl Report {
+    /// The header of [`Report::row`].
+    pub fn header() -> String {
+        "| localizer | median position (mm) | p95 (mm) | median rotation (deg) | failed | under 5 mm | recall@k | graph -> pose median / p95 (ms) | image -> pose median (ms) |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |".to_owned()
+    }
+
+    /// One markdown table row.
+    pub fn row(&self, name: &str) -> String {
+        let recall: Vec<String> = self
+            .recall
+            .iter()
+            .map(|(j, r)| format!("@{j} {r:.3}"))
+            .collect();
+        format!(
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.1} % | {} | {:.3} / {:.3} | {:.2} |",
+            self.median_position_mm,
+            self.p95_position_mm,
+            self.median_rotation_deg,
+            100.0 * self.failure_rate,
+            100.0 * self.success_rate,
+            recall.join(", "),
+            self.graph_to_pose.median_ms,
+            self.graph_to_pose.p95_ms,
+            self.total.median_ms
+        )
+    }
+
+    /// Per-stage latency as a markdown table.
+    pub fn stages(&self) -> String {
+        let mut s = "| stage | median (ms) | p95 (ms) |\n| --- | ---: | ---: |\n".to_owned();
+        for (name, l) in [
+            ("features (SIFT)", self.features),
+            ("graph", self.graph),
+            ("embedding", self.embedding),
+            (
+                "graph -> pose (embedding, search, pose)",
+                self.graph_to_pose,
+            ),
+            ("image -> pose", self.total),
+        ] {
+            let _ = writeln!(s, "| {name} | {:.3} | {:.3} |", l.median_ms, l.p95_ms);
+        }
+        s
+    }
+}
+
+/// Writes the two SVG plots.
+///
+/// # Errors
+/// The folder or a file cannot be written.
+pub fn write_plots(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let errs = errors(results);
+    let truths: Vec<Pose2> = results.iter().filter_map(|r| r.truth).collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for t in &truths {
+        (x0, y0, x1, y1) = (x0.min(t.x), y0.min(t.y), x1.max(t.x), y1.max(t.y));
+    }
+    let span = (x1 - x0).max(y1 - y0).max(1e-6);
+    let worst = errs.iter().flatten().map(|e| e.0).fold(1e-6, f64::max);
+    let mut svg = String::from(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"680\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"640\" height=\"680\" fill=\"white\"/>\n",
+    );
+    for (r, e) in results.iter().zip(&errs) {
+        let Some(t) = r.truth else { continue };
+        let (px, py) = (
+            20.0 + 600.0 * (t.x - x0) / span,
+            620.0 - 600.0 * (t.y - y0) / span,
+        );
+        let colour = match e {
+            Some((mm, _)) => {
+                let f = (mm / worst).clamp(0.0, 1.0);
+                format!(
+                    "rgb({},{},60)",
+                    (255.0 * f) as u8,
+                    (200.0 * (1.0 - f)) as u8
+                )
+            }
+            None => "black".to_owned(),
+        };
+        let _ = writeln!(
+            svg,
+            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"{colour}\"/>"
+        );
+    }
+    let _ = writeln!(
+        svg,
+        "<text x=\"20\" y=\"650\">query poses (truth), green 0 mm to red {worst:.4} mm position error, black failed; {:.3} m across</text>\n</svg>",
+        span
+    );
+    floor_io::write_bytes_atomic(&dir.join("trajectory.svg"), svg.as_bytes())?;
+
+    let bins = 20;
+    let mut counts = vec![0usize; bins];
+    for (mm, _) in errs.iter().flatten() {
+        counts[((mm / worst * bins as f64) as usize).min(bins - 1)] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1).max(1);
+    let mut svg = String::from(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"360\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"640\" height=\"360\" fill=\"white\"/>\n",
+    );
+    for (i, &c) in counts.iter().enumerate() {
+        let h = 280.0 * c as f64 / top as f64;
+        let _ = writeln!(
+            svg,
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"28\" height=\"{h:.1}\" fill=\"steelblue\"><title>{c}</title></rect>",
+            20.0 + 30.0 * i as f64,
+            300.0 - h
+        );
+    }
+    let _ = writeln!(
+        svg,
+        "<text x=\"20\" y=\"320\">position error, 0 to {worst:.4} mm in {bins} bins; tallest bin {top} frames</text>\n</svg>"
+    );
+    floor_io::write_bytes_atomic(&dir.join("errors.svg"), svg.as_bytes())?;
+    Ok(())
+}
+
+/// Runs `floor eval`.
+///
+/// # Errors
+/// As [`localize`], [`report`], [`write_run`] and [`write_plots`].
+pub fn run(args: &EvalArgs) -> Result<(), CliError> {
+    let dataset = Dataset::open(&args.dataset)?;
+    if !dataset.has_groundtruth() {
+        return Err(format!("{}: eval needs groundtruth.tum", args.dataset.display()).into());
+    }
+    let (map, results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
+    let k = args.locate.k;
+    let rep = report(&map, &dataset, k, &results)?;
+    if let Some(dir) = &args.run {
+        write_run(dir, &results)?;
+    }
+    if let Some(dir) = &args.plots {
+        write_plots(dir, &results)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+    } else {
+        let name = if args.locate.baseline {
+            "baseline (paper)"
+        } else {
+            "ours"
+        };
+        println!(
+            "{} query frames against {} map images, k = {k}\n\n{}\n{}\n\n{}",
+            rep.frames,
+            rep.map_images,
+            Report::header(),
+            rep.row(name),
+            rep.stages()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! The `floor` binary end to end on a tiny synthetic floor: synth -> map -> locate -> eval,
+//! the inspection commands, and the errors a person gets for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn floor(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_floor"))
+        .args(args)
+        .output()
+        .expect("the floor binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = floor(args);
+    assert!(
+        out.status.success(),
+        "floor {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = floor(args);
+    assert!(!out.status.success(), "floor {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("floor-cli-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+    fn join(&self, s: &str) -> String {
+        self.0.join(s).to_string_lossy().into_owned()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn synth_map_locate_eval_on_a_tiny_floor() {
+    let dir = TempDir::new("pipeline");
+    let root = dir.join("floor");
+    ok(&[
+        "synth",
+        "--out",
+        &root,
+        "--half",
+        "--area",
+        "0.05",
+        "--texture",
+        "asphalt",
+        "--queries",
+        "6",
+        "--quiet",
+    ]);
+    let map = dir.join("floor.fmap");
+    ok(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--out",
+        &map,
+        "--fast",
+        "--quiet",
+    ]);
+    assert!(Path::new(&map).metadata().unwrap().len() > 1000);
+    let run = dir.join("run");
+    ok(&[
+        "locate",
+        "--map",
+        &map,
+        "--dataset",
+        &format!("{root}/query"),
+        "--out",
+        &run,
+        "--fast",
+        "--quiet",
+    ]);
+    let frames = std::fs::read_to_string(format!("{run}/frames.csv")).unwrap();
+    let mut lines = frames.lines();
+    assert_eq!(
+        lines.next(),
+        Some("timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms")
+    );
+    assert_eq!(lines.count(), 6);
+    let tum = std::fs::read_to_string(format!("{run}/estimate.tum")).unwrap();
+    let oks = frames.lines().filter(|l| l.contains(",ok,")).count();
+    assert_eq!(tum.lines().count(), oks);
+    for l in tum.lines() {
+        let f: Vec<f64> = l.split(' ').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(f.len(), 8);
+        assert_eq!((f[3], f[4], f[5]), (0.0, 0.0, 0.0));
+    }
+
+    let plots = dir.join("plots");
+    let json = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &format!("{root}/query"),
+        "--fast",
+        "--json",
+        "--plots",
+        &plots,
+        "--quiet",
+    ]);
+    let rep: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(rep["frames"], 6);
+    // Every query overlaps the 2 x 2 map: the pose stage decides, and it is exact here.
+    assert!(rep["failure_rate"].as_f64().unwrap() <= 1.0 / 6.0, "{rep}");
+    assert!(rep["median_position_mm"].as_f64().unwrap() < 0.5, "{rep}");
+    assert!(
+        std::fs::read_to_string(format!("{plots}/trajectory.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
+    assert!(
+        std::fs::read_to_string(format!("{plots}/errors.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
+
+    let table = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &format!("{root}/query"),
+        "--fast",
+        "--baseline",
+        "--position",
+        "paper",
+        "--estimator",
+        "homography",
+        "--quiet",
+    ]);
+    assert!(table.contains("| baseline (paper) |"), "{table}");
+
+    // Feature voting and re-ranking against a map with compressed keypoints and cells.
+    let small = dir.join("small.fmap");
+    ok(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--out",
+        &small,
+        "--fast",
+        "--quiet",
+        "--compress",
+        "24",
+        "--keep-keypoints",
+        "128",
+        "--cells",
+        "0.02",
+    ]);
+    assert!(
+        Path::new(&small).metadata().unwrap().len() < Path::new(&map).metadata().unwrap().len()
+    );
+    let json = ok(&[
+        "eval",
+        "--map",
+        &small,
+        "--dataset",
+        &format!("{root}/query"),
+        "--fast",
+        "--json",
+        "--retrieval",
+        "voting",
+        "--rerank",
+        "4",
+        "--quiet",
+    ]);
+    let rep: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(rep["failure_rate"].as_f64().unwrap() <= 1.0 / 6.0, "{rep}");
+
+    // Inspection commands on one of the frames.
+    let image = format!("{root}/query/images/000000.png");
+    let feats: serde_json::Value =
+        serde_json::from_str(&ok(&["features", &image, "--n", "64", "--fast"])).unwrap();
+    let kps = feats["keypoints"].as_array().unwrap();
+    assert!(!kps.is_empty() && kps.len() <= 64);
+    assert_eq!(kps[0]["descriptor"].as_array().unwrap().len(), 128);
+    let emb: serde_json::Value =
+        serde_json::from_str(&ok(&["embed", &image, "--nodes", "64", "--fast"])).unwrap();
+    assert!(emb["nodes"].as_array().unwrap().len() <= 64);
+    assert!(!emb["embedding"].as_array().unwrap().is_empty());
+
+    // Errors name the file and the problem.
+    let err = fails(&[
+        "locate",
+        "--map",
+        &map,
+        "--dataset",
+        &dir.join("nowhere"),
+        "--out",
+        &run,
+    ]);
+    assert!(err.contains("nowhere"), "{err}");
+    let broken = dir.join("broken.fmap");
+    let mut bytes = std::fs::read(&map).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x40;
+    std::fs::write(&broken, &bytes).unwrap();
+    let err = fails(&[
+        "eval",
+        "--map",
+        &broken,
+        "--dataset",
+        &format!("{root}/query"),
+    ]);
+    assert!(err.contains("broken.fmap"), "{err}");
+    let err = fails(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--nodes",
+        "100",
+        "--out",
+        &map,
+    ]);
+    assert!(err.contains("--nodes 100"), "{err}");
+}
+
+#[test]
+fn model_show_lists_options_and_tensors() {
+    let text = ok(&["model", "show"]);
+    assert!(text.contains("layer widths"), "{text}");
+    let json: serde_json::Value = serde_json::from_str(&ok(&["model", "show", "--json"])).unwrap();
+    let tensors = json["tensors"].as_array().unwrap();
+    assert_eq!(tensors[0]["name"], "layer0.weight");
+    assert_eq!(tensors[0]["shape"][0], 128);
+    let dir = TempDir::new("model");
+    let bad = dir.join("bad.fgcn");
+    std::fs::write(&bad, b"FGCN but not really a weights file").unwrap();
+    let err = fails(&["model", "show", &bad]);
+    assert!(err.contains("bad.fgcn"), "{err}");
+}
