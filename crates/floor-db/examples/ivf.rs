@@ -3,6 +3,7 @@
 //!
 //! ```sh
 //! cargo run --release -p floor-db --example ivf -- [--sizes 2232,100000,1000000] [--queries 200]
+//!     [--lists L] [--probes 1,4,16,64] [--kinds floor,uniform]
 //! ```
 //!
 //! Two kinds of entries: `floor`, a smooth random 2-D manifold in 16-d (a floor position
@@ -106,6 +107,17 @@ fn main() {
         .map(|s| s.parse().expect("size"))
         .collect();
     let queries: usize = get("--queries").map_or(200, |q| q.parse().expect("queries"));
+    let lists_arg: Option<usize> = get("--lists").map(|l| l.parse().expect("lists"));
+    let probe_counts: Vec<usize> = get("--probes")
+        .unwrap_or_else(|| "1,4,16,64".into())
+        .split(',')
+        .map(|s| s.parse().expect("probes"))
+        .collect();
+    let kinds: Vec<String> = get("--kinds")
+        .unwrap_or_else(|| "floor,uniform".into())
+        .split(',')
+        .map(String::from)
+        .collect();
     let camera = CameraInfo {
         width: 808,
         height: 608,
@@ -117,7 +129,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|");
     for &n in &sizes {
-        for kind in ["floor", "uniform"] {
+        for kind in kinds.iter().map(String::as_str) {
             let mut rng = Rng(n as u64 ^ 0x1234);
             let manifold = Manifold::new(&mut rng);
             let side = (n as f64 / 2232.0).sqrt();
@@ -131,10 +143,12 @@ fn main() {
             };
             let entries: Vec<([f64; 2], [f32; DIM])> = (0..n).map(|_| draw(&mut rng)).collect();
             let qs: Vec<[f32; DIM]> = (0..queries).map(|_| draw(&mut rng).1).collect();
-            let lists = ((n as f64).sqrt() as usize)
-                .clamp(8, 2048)
-                .next_power_of_two()
-                / 2;
+            let lists = lists_arg.unwrap_or(
+                ((n as f64).sqrt() as usize)
+                    .clamp(8, 2048)
+                    .next_power_of_two()
+                    / 2,
+            );
             let t = Instant::now();
             let mut b = MapBuilder::new(camera, 1, 256, DIM, Quantization::SymmetricI8).unwrap();
             for (p, e) in &entries {
@@ -176,7 +190,7 @@ fn main() {
                 );
             };
             run("exact, i8 codes", None);
-            for probes in [1, 4, 16, 64] {
+            for &probes in &probe_counts {
                 if probes <= lists {
                     run("inverted file", Some(probes));
                 }

@@ -524,13 +524,32 @@ impl MapBuilder {
             ids[fill[a as usize] as usize] = i as u32;
             fill[a as usize] += 1;
         }
+        let dim = self.dim;
+        let residual = |i: usize, d: usize| {
+            self.embeddings[i * dim + d] - centroids[assigned[i] as usize * dim + d]
+        };
+        let max = (0..images)
+            .flat_map(|i| (0..dim).map(move |d| (i, d)))
+            .fold(0.0f32, |m, (i, d)| m.max(residual(i, d).abs()));
+        let rscale = if max > 0.0 && max.is_finite() {
+            max / 127.0
+        } else {
+            1.0
+        };
         let mut body = Vec::new();
         body.extend_from_slice(&(lists as u32).to_le_bytes());
         body.extend_from_slice(&(self.dim as u32).to_le_bytes());
-        body.extend_from_slice(&0u64.to_le_bytes());
+        body.extend_from_slice(&rscale.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
         body.extend(centroids.iter().flat_map(|c| c.to_le_bytes()));
         body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
         body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+        for &i in &ids {
+            for d in 0..dim {
+                let c = round(residual(i as usize, d) / rscale).clamp(-127.0, 127.0);
+                body.push((c as i8) as u8);
+            }
+        }
         body
     }
 }

@@ -629,14 +629,7 @@ impl<'a> Map<'a> {
         let ivf = self.ivf.as_ref().ok_or(MapError::Container(
             floor_graph::container::ContainerError::MissingSection { tag: tag::IVFL },
         ))?;
-        ivf.search(
-            self.embeddings,
-            self.quantization,
-            self.scale,
-            query,
-            k,
-            probes,
-        )
+        ivf.search(query, k, probes)
     }
 
     /// The `k` nearest images to `query` by squared Euclidean distance to the decoded

@@ -1,14 +1,18 @@
 //! The inverted file for large maps (section `ivfl`): a k-means coarse quantizer over the
 //! embeddings and, per centroid, the contiguous list of the images assigned to it.
 //!
-//! Layout: a 16-byte header (lists `u32`, dimension `u32` = the map's, reserved `u64` = 0),
-//! `lists * dim` centroid values `f32`, `lists + 1` increasing `u32` offsets, then every
-//! image index once, list by list, increasing within a list.
+//! Layout: a 16-byte header (lists `u32`, dimension `u32` = the map's, residual scale `f32`,
+//! reserved `u32` = 0), `lists * dim` centroid values `f32`, `lists + 1` increasing `u32`
+//! offsets, every image index once, list by list, increasing within a list, then each of
+//! those images' residual codes (`dim` bytes, symmetric i8: `embedding - centroid =
+//! code * residual scale`), in the same order. The residuals are about as large as a list's
+//! radius, so their codes are much finer than the map's `EMBD` codes, and a probed list is
+//! one contiguous scan.
 
 use floor_graph::container::Tag;
 use heapless::Vec as HVec;
 
-use crate::format::{f32_at, u32_at, u64_at};
+use crate::format::{f32_at, u32_at};
 use crate::index::{Hit, MAX_K, TopK, check_query, row_distance};
 use crate::{MapError, Quantization};
 
@@ -20,7 +24,8 @@ pub(crate) const MAX_LISTS: usize = 1 << 20;
 pub(crate) mod field {
     pub const LISTS: usize = 0;
     pub const DIM: usize = 4;
-    pub const RESERVED: usize = 8;
+    pub const SCALE: usize = 8;
+    pub const RESERVED: usize = 12;
     pub const CENTROIDS: usize = 16;
 }
 
@@ -29,7 +34,7 @@ pub(crate) fn ivf_len(lists: usize, dim: usize, images: usize) -> Option<usize> 
     field::CENTROIDS
         .checked_add(lists.checked_mul(dim)?.checked_mul(4)?)?
         .checked_add(lists.checked_add(1)?.checked_mul(4)?)?
-        .checked_add(images.checked_mul(4)?)
+        .checked_add(images.checked_mul(dim.checked_add(4)?)?)
 }
 
 /// The checked inverted file of a map.
@@ -38,6 +43,8 @@ pub struct InvertedFile<'a> {
     centroids: &'a [u8],
     offsets: &'a [u8],
     ids: &'a [u8],
+    residuals: &'a [u8],
+    scale: f32,
     lists: usize,
     dim: usize,
 }
@@ -64,8 +71,12 @@ impl<'a> InvertedFile<'a> {
         if u32_at(body, field::DIM) as usize != dim {
             return Err(bad("dimension (must equal the embeddings')"));
         }
-        if u64_at(body, field::RESERVED) != 0 {
+        if u32_at(body, field::RESERVED) != 0 {
             return Err(bad("reserved"));
+        }
+        let scale = f32_at(body, field::SCALE);
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(bad("residual scale"));
         }
         let expected = ivf_len(lists, dim, images).ok_or(bad("lists overflow"))?;
         if body.len() != expected {
@@ -76,7 +87,8 @@ impl<'a> InvertedFile<'a> {
             });
         }
         let (centroids, rest) = body[field::CENTROIDS..].split_at(lists * dim * 4);
-        let (offsets, ids) = rest.split_at((lists + 1) * 4);
+        let (offsets, rest) = rest.split_at((lists + 1) * 4);
+        let (ids, residuals) = rest.split_at(images * 4);
         if let Some(index) = centroids
             .chunks_exact(4)
             .position(|v| !f32_at(v, 0).is_finite())
@@ -104,6 +116,8 @@ impl<'a> InvertedFile<'a> {
             centroids,
             offsets,
             ids,
+            residuals,
+            scale,
             lists,
             dim,
         })
@@ -112,6 +126,11 @@ impl<'a> InvertedFile<'a> {
     /// Number of lists.
     pub const fn lists(&self) -> usize {
         self.lists
+    }
+
+    /// Embedding units per residual code step.
+    pub const fn residual_scale(&self) -> f32 {
+        self.scale
     }
 
     /// The images of list `l`.
@@ -148,12 +167,10 @@ impl<'a> InvertedFile<'a> {
         best.hits
     }
 
-    /// The `k` nearest images among those in the `probes` lists nearest to `query`.
+    /// The `k` nearest images among those in the `probes` lists nearest to `query`, by the
+    /// residual codes: `|q - c - r|^2` for centroid `c` and decoded residual `r`.
     pub(crate) fn search(
         &self,
-        codes: &[u8],
-        quantization: Quantization,
-        scale: f32,
         query: &[f32],
         k: usize,
         probes: usize,
@@ -163,11 +180,29 @@ impl<'a> InvertedFile<'a> {
             return Err(MapError::BadProbes { probes });
         }
         let mut best = TopK::<MAX_K>::new(k);
+        let mut shifted = [0.0f32; crate::index::MAX_DIM];
+        let shifted = &mut shifted[..self.dim];
         for list in self.nearest_lists(query, probes) {
-            for image in self.list(list.image as usize) {
-                if let Some(d) =
-                    row_distance(codes, self.dim, quantization, scale, query, image as usize)
-                {
+            let l = list.image as usize;
+            let centroid = self.centroids.get(4 * l * self.dim..).unwrap_or_default();
+            for (j, s) in shifted.iter_mut().enumerate() {
+                *s = query[j] - f32_at(centroid, 4 * j);
+            }
+            let lo = u32_at(self.offsets, 4 * l) as usize;
+            let hi = u32_at(self.offsets, 4 * (l + 1)) as usize;
+            let rows = self
+                .residuals
+                .get(lo * self.dim..hi.max(lo) * self.dim)
+                .unwrap_or_default();
+            for (e, image) in (lo..hi).zip(self.list(l)) {
+                if let Some(d) = row_distance(
+                    rows,
+                    self.dim,
+                    Quantization::SymmetricI8,
+                    self.scale,
+                    shifted,
+                    e - lo,
+                ) {
                     best.offer(image as usize, d);
                 }
             }

@@ -190,11 +190,18 @@ fn optional_sections_round_trip() {
                 let mut seen: Vec<u32> = (0..ivf.lists()).flat_map(|l| ivf.list(l)).collect();
                 seen.sort_unstable();
                 prop_assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
+                // Every list probed: every image scored by its residual code, so each distance
+                // is within the residual quantization of the f32 distance.
                 let q: Vec<f32> = (0..dim).map(|_| rng.random_range(-1.0..1.0f32)).collect();
-                let exact = map.search(&q, 5).unwrap();
-                let approx = map.search_ivf(&q, 5, ivf.lists()).unwrap();
-                let d = |h: &[floor_db::Hit]| h.iter().map(|h| h.distance).collect::<Vec<_>>();
-                prop_assert_eq!(d(&exact), d(&approx));
+                let approx = map.search_ivf(&q, n.min(32), ivf.lists()).unwrap();
+                prop_assert_eq!(approx.len(), n.min(32));
+                prop_assert!(approx.windows(2).all(|w| w[0].distance <= w[1].distance));
+                let half_step = 0.5 * ivf.residual_scale() * (dim as f32).sqrt() + 1e-5;
+                for h in &approx {
+                    let e = &ims[h.image as usize].embedding;
+                    let truth: f32 = e.iter().zip(&q).map(|(a, b)| (a - b) * (a - b)).sum();
+                    prop_assert!((h.distance.sqrt() - truth.sqrt()).abs() <= half_step);
+                }
 
                 // Keypoints: all with descriptors, or the strongest 3 with codes.
                 for (i, im) in ims.iter().enumerate() {
@@ -329,11 +336,14 @@ fn damaged_optional_sections_are_refused_by_name() {
             tag::IVFL,
             Box::new(|b: &mut Vec<u8>| b.pop().map(|_| ()).unwrap_or(())),
         ),
+        (tag::IVFL, Box::new(set_u32(8, 0))),
+        (tag::IVFL, Box::new(set_u32(12, 1))),
+        // The last image index (6 images of 4 residual bytes follow it).
         (
             tag::IVFL,
             Box::new(|b: &mut Vec<u8>| {
-                let n = b.len();
-                b[n - 4..].copy_from_slice(&6u32.to_le_bytes());
+                let at = b.len() - 6 * 4 - 4;
+                b[at..at + 4].copy_from_slice(&6u32.to_le_bytes());
             }),
         ),
         (tag::KCOD, Box::new(|b: &mut Vec<u8>| b[0] = 0)),

@@ -27,7 +27,16 @@ fn bench(c: &mut Criterion) {
     let w = Weights::parse(&weights).unwrap();
     let m = Map::parse(&map).unwrap();
     eprintln!("map: {} images, {} bytes", m.len(), map.len());
-    let localizer = Localizer::new(w, m, Config::default()).unwrap();
+    // Embedding kNN without re-ranking: the paper's pipeline, as in the earlier figures.
+    let localizer = Localizer::new(
+        w,
+        m,
+        Config {
+            rerank: None,
+            ..Config::default()
+        },
+    )
+    .unwrap();
     let baseline = BaselineLocalizer::new(m, Config::default()).unwrap();
     let queries: Vec<Box<Graph<NODES>>> = (0..16)
         .map(|_| {

@@ -30,7 +30,7 @@ impl<'a> Localizer<'a> {
     /// # Errors
     /// [`LocalizeError::Map`] with `ModelMismatch` if the map was built with other weights,
     /// [`LocalizeError::DimensionMismatch`], [`LocalizeError::EmptyMap`],
-    /// [`LocalizeError::BadK`] (also for a re-ranking count below `k` or above
+    /// [`LocalizeError::BadK`] (also for a re-ranking count of 0 or above
     /// [`MAX_NEIGHBOURS`]), [`LocalizeError::Map`] with `MissingSection` if the strategy needs
     /// an index the map lacks (`vidx` for voting, `ivfl` for probes), `BadProbes` for a probe
     /// count out of range.
@@ -63,7 +63,7 @@ impl<'a> Localizer<'a> {
             _ => {}
         }
         if let Some(candidates) = config.rerank
-            && !(config.k..=MAX_NEIGHBOURS).contains(&candidates)
+            && !(1..=MAX_NEIGHBOURS).contains(&candidates)
         {
             return Err(LocalizeError::BadK { k: candidates });
         }
@@ -74,8 +74,8 @@ impl<'a> Localizer<'a> {
         })
     }
 
-    /// The first retrieval stage alone: the map images the strategy proposes (`rerank` of
-    /// them if re-ranking is on, else `k`), best first, before any fit.
+    /// The first retrieval stage alone: the map images the strategy proposes (the larger of
+    /// `rerank` and `k` if re-ranking is on, else `k`), best first, before any fit.
     ///
     /// # Errors
     /// As [`locate`](Self::locate).
@@ -85,7 +85,10 @@ impl<'a> Localizer<'a> {
         scratch: &mut Scratch<N>,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
-        let count = self.config.rerank.unwrap_or(self.config.k);
+        let count = self
+            .config
+            .rerank
+            .map_or(self.config.k, |c| c.max(self.config.k));
         check_frame(&self.map, graph, count)?;
         match self.config.strategy {
             Strategy::Embedding { probes } => EmbeddingKnn {
@@ -94,6 +97,14 @@ impl<'a> Localizer<'a> {
             }
             .retrieve(&self.map, graph, scratch, count, prior),
             Strategy::Voting(voting) => voting.retrieve(&self.map, graph, scratch, count, prior),
+            Strategy::Auto(voting) if self.map.vote_index().is_some() => {
+                voting.retrieve(&self.map, graph, scratch, count, prior)
+            }
+            Strategy::Auto(_) => EmbeddingKnn {
+                weights: self.weights,
+                probes: None,
+            }
+            .retrieve(&self.map, graph, scratch, count, prior),
         }
     }
 

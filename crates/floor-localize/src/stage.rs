@@ -42,6 +42,9 @@ pub enum Strategy {
     },
     /// Feature voting over the map's descriptor index ([`FeatureVoting`]).
     Voting(FeatureVoting),
+    /// Feature voting if the map has a descriptor index, else exact embedding kNN: the
+    /// default, since voting retrieves best and fastest where it can (see the README).
+    Auto(FeatureVoting),
 }
 
 /// Localizer parameters.
@@ -51,8 +54,9 @@ pub struct Config {
     pub k: usize,
     /// How candidates are retrieved.
     pub strategy: Strategy,
-    /// Geometric re-ranking: retrieve this many candidates (`k..=MAX_NEIGHBOURS`), fit each,
-    /// and keep the `k` with most RANSAC inliers. `None`: the first `k` retrieved.
+    /// Geometric re-ranking: retrieve this many candidates (`1..=MAX_NEIGHBOURS`; at least
+    /// `k` are retrieved), fit each, and keep the `k` with most RANSAC inliers. `None`: the
+    /// first `k` retrieved, fitted and fused.
     pub rerank: Option<usize>,
     /// The transform fitted per neighbour.
     pub estimator: EstimatorKind,
@@ -65,12 +69,14 @@ pub struct Config {
 }
 
 impl Default for Config {
-    /// `k = 3` (the paper's best), rigid fits and the defaults of floor-pose.
+    /// `k = 3` (the paper's best), [`Strategy::Auto`] with the default [`FeatureVoting`],
+    /// re-ranking of 8 candidates (the fastest configuration without failures on rendered
+    /// SIFT floors, see the README), rigid fits and the defaults of floor-pose.
     fn default() -> Self {
         Self {
             k: 3,
-            strategy: Strategy::Embedding { probes: None },
-            rerank: None,
+            strategy: Strategy::Auto(FeatureVoting::default()),
+            rerank: Some(8),
             estimator: EstimatorKind::Rigid,
             matching: MatchConfig::default(),
             ransac: RansacConfig::default(),

@@ -209,5 +209,6 @@ fn bad_frames_and_maps_are_refused_or_failed() {
     let graph = Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap();
     let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
     assert_eq!(fix.status, Status::Failed);
-    assert_eq!(fix.neighbours.len(), 3);
+    // Re-ranking (on by default) keeps only images with a fit: here none, or a few spurious.
+    assert!(fix.neighbours.len() <= 3);
 }

@@ -162,15 +162,15 @@ fn a_prior_far_away_fails_rather_than_guesses() {
 }
 
 #[test]
-fn inverted_file_with_every_list_probed_equals_exact_search() {
+fn inverted_file_with_every_list_probed_scores_every_image() {
     let s = setup();
     let weights = Weights::parse(&s.weights).unwrap();
     let map = Map::parse(&s.indexed).unwrap();
-    let exact = Localizer::new(weights, map, Config::default()).unwrap();
     let ivf = Localizer::new(
         weights,
         map,
         Config {
+            k: map.len(),
             strategy: Strategy::Embedding { probes: Some(4) },
             ..Config::default()
         },
@@ -178,15 +178,11 @@ fn inverted_file_with_every_list_probed_equals_exact_search() {
     .unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
     let mut rng = Pcg64::seed_from_u64(6);
-    for _ in 0..5 {
+    for _ in 0..3 {
         let (_, graph) = query(&s.floor, &mut rng);
-        let a = exact.retrieve(&graph, &mut scratch, None).unwrap();
-        let b = ivf.retrieve(&graph, &mut scratch, None).unwrap();
-        let mut a: Vec<u32> = a.to_vec();
-        let mut b: Vec<u32> = b.to_vec();
-        a.sort_unstable();
-        b.sort_unstable();
-        assert_eq!(a, b);
+        let mut got: Vec<u32> = ivf.retrieve(&graph, &mut scratch, None).unwrap().to_vec();
+        got.sort_unstable();
+        assert_eq!(got, (0..map.len() as u32).collect::<Vec<_>>());
     }
 }
 
@@ -239,12 +235,39 @@ fn strategies_refuse_maps_without_their_index() {
             Err(LocalizeError::Map(_))
         ));
     }
-    let config = Config {
-        rerank: Some(2),
-        ..Config::default()
-    };
-    assert_eq!(
-        Localizer::new(weights, plain, config).unwrap_err(),
-        LocalizeError::BadK { k: 2 }
-    );
+    for bad in [0, 33] {
+        let config = Config {
+            rerank: Some(bad),
+            ..Config::default()
+        };
+        assert_eq!(
+            Localizer::new(weights, plain, config).unwrap_err(),
+            LocalizeError::BadK { k: bad }
+        );
+    }
+}
+
+#[test]
+fn the_default_votes_where_the_map_has_an_index_and_embeds_elsewhere() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(9);
+    let (_, graph) = query(&s.floor, &mut rng);
+    for (bytes, explicit) in [
+        (&s.indexed, Strategy::Voting(FeatureVoting::default())),
+        (&s.plain, Strategy::Embedding { probes: None }),
+    ] {
+        let map = Map::parse(bytes).unwrap();
+        let auto = Localizer::new(weights, map, Config::default()).unwrap();
+        let config = Config {
+            strategy: explicit,
+            ..Config::default()
+        };
+        let same = Localizer::new(weights, map, config).unwrap();
+        assert_eq!(
+            auto.retrieve(&graph, &mut scratch, None).unwrap(),
+            same.retrieve(&graph, &mut scratch, None).unwrap()
+        );
+    }
 }
