@@ -25,7 +25,9 @@ command -v qemu-system-arm >/dev/null || {
 if [[ "${1:-}" != "--no-regenerate" ]]; then
     echo "== host: data files and host fixes"
     cargo run --release -q -p floor-embedded-host -- data
-    git diff --quiet -- data 2>/dev/null || echo "note: data/ differs from the committed files"
+    if git rev-parse --git-dir >/dev/null 2>&1 && ! git diff --quiet -- data; then
+        echo "note: data/ as regenerated differs from the committed files (git diff data/)"
+    fi
 fi
 
 echo "== firmware build ($TARGET)"
