@@ -79,7 +79,9 @@ impl<const N: usize> NormalizedAdjacency<N> {
             }
         }
         for (s, &d) in adj.inv_sqrt_degree[..len].iter_mut().zip(&degree[..len]) {
-            *s = 1.0 / libm::sqrtf(d);
+            // The vectorising square root: libm's is legacy-SSE inline assembly, and one call per
+            // node inside AVX code cost more than the whole loop should.
+            *s = 1.0 / crate::math::sqrt(d);
         }
         Ok(adj)
     }
