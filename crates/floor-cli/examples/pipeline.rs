@@ -5,19 +5,25 @@
 //!
 //! ```sh
 //! floor synth --out /tmp/floor --area 0.15 --half --queries 40
-//! cargo run --release -p floor-cli --example pipeline -- /tmp/floor [--fast] [--k 3]
+//! cargo run --release -p floor-cli --example pipeline -- /tmp/floor [--fast] [--k 3] [--strategies]
 //! ```
+//!
+//! `--strategies` also builds the map with a descriptor index, and compressed (PCA codes,
+//! fewer keypoints), and adds rows for feature voting, re-ranking and the compressed map, with
+//! recall@k (a retrieved image overlapping the query footprint by at least half) and bytes.
 #![allow(missing_docs)]
 
 use std::error::Error;
 use std::time::Instant;
 
-use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
+use floor_db::{CameraInfo, CompressOptions, Map, MapBuilder, MapImage, Quantization, VoteOptions};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
 use floor_graph::{EdgeWeight, Graph, ImageSize};
 use floor_io::{Dataset, GrayImage};
-use floor_localize::{BaselineLocalizer, Config, Fix, Localizer, Scratch, Status};
+use floor_localize::{
+    BaselineLocalizer, Config, FeatureVoting, Fix, Localizer, Scratch, Status, Strategy,
+};
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -44,15 +50,47 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// Fraction of the footprint of camera pose `q` inside that of `m` (16 x 12 sample points).
+fn overlap(q: [f64; 3], m: [f64; 3], w: f64, h: f64) -> f64 {
+    let (qs, qc) = q[2].sin_cos();
+    let (ms, mc) = m[2].sin_cos();
+    let mut inside = 0;
+    for i in 0..16 {
+        for j in 0..12 {
+            let a = ((i as f64 + 0.5) / 16.0 - 0.5) * w;
+            let b = ((j as f64 + 0.5) / 12.0 - 0.5) * h;
+            let (x, y) = (q[0] + qc * a - qs * b, q[1] + qs * a + qc * b);
+            let (dx, dy) = (x - m[0], y - m[1]);
+            let (u, v) = (mc * dx + ms * dy, -ms * dx + mc * dy);
+            if u.abs() <= w / 2.0 && v.abs() <= h / 2.0 {
+                inside += 1;
+            }
+        }
+    }
+    f64::from(inside) / 192.0
+}
+
 #[derive(Default)]
 struct Tally {
     position_mm: Vec<f64>,
     yaw_deg: Vec<f64>,
     failed: usize,
     seconds: Vec<f64>,
+    found: usize,
 }
 
 impl Tally {
+    fn recall(&mut self, fix: &Fix, truth: &floor_io::Pose2, poses: &[[f64; 3]], wh: [f64; 2]) {
+        let q = [truth.x, truth.y, truth.yaw];
+        if fix
+            .neighbours
+            .iter()
+            .any(|&i| overlap(q, poses[i as usize], wh[0], wh[1]) >= 0.5)
+        {
+            self.found += 1;
+        }
+    }
+
     fn add(&mut self, fix: &Fix, truth: &floor_io::Pose2, seconds: f64) {
         self.seconds.push(seconds);
         if fix.status != Status::Ok {
@@ -68,13 +106,14 @@ impl Tally {
     fn row(&mut self, name: &str, frames: usize) {
         let under_5mm = self.position_mm.iter().filter(|&&e| e < 5.0).count();
         println!(
-            "| {name} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.1} % | {:.2} |",
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.1} % | {:.2} | {:.3} |",
             median(&mut self.position_mm.clone()),
             self.position_mm.iter().copied().fold(0.0, f64::max),
             median(&mut self.yaw_deg),
             100.0 * self.failed as f64 / frames as f64,
             100.0 * under_5mm as f64 / frames as f64,
             1000.0 * median(&mut self.seconds),
+            self.found as f64 / frames as f64,
         );
     }
 }
@@ -85,6 +124,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         .get(1)
         .ok_or("usage: pipeline DATASET_ROOT [--fast] [--k K]")?;
     let fast = args.iter().any(|a| a == "--fast");
+    let strategies = args.iter().any(|a| a == "--strategies");
     let k_arg = args
         .iter()
         .position(|a| a == "--k")
@@ -122,18 +162,53 @@ fn main() -> Result<(), Box<dyn Error>> {
         dim,
         Quantization::SymmetricI8,
     )?;
+    let new_builder = || {
+        MapBuilder::new(
+            info,
+            weights.identity(),
+            N as u16,
+            dim,
+            Quantization::SymmetricI8,
+        )
+    };
+    let mut indexed = new_builder()?;
+    indexed.vote_index(VoteOptions::default())?;
+    let compressions = [(16usize, 48usize), (16, 64), (24, 64), (32, 96)];
+    let mut compressed = Vec::new();
+    for &(dims, max_keypoints) in &compressions {
+        let mut b = new_builder()?;
+        // 16 index entries per image instead of 32: the index is then about 320 bytes.
+        b.vote_index(VoteOptions {
+            per_image: 16,
+            ..VoteOptions::default()
+        })?;
+        b.compress_keypoints(CompressOptions {
+            dims,
+            max_keypoints,
+        })?;
+        compressed.push(b);
+    }
+    let mut map_poses = Vec::new();
     let mut gcn = Box::new(GcnScratch::<N>::new());
     let started = Instant::now();
     for i in 0..map_set.len() {
         let g = graph(&mut sift, &map_set.load_image(i)?)?;
         let e = floor_gcn::embed(&weights, &g, &mut gcn)?;
         let p = map_set.camera_pose(i).ok_or("map frame without pose")?;
-        builder.add(&MapImage {
+        let image = MapImage {
             pose: [p.x, p.y, p.yaw],
             embedding: e.as_slice(),
             keypoints: g.keypoints(),
             descriptors: g.descriptors(),
-        })?;
+        };
+        builder.add(&image)?;
+        map_poses.push([p.x, p.y, p.yaw]);
+        if strategies {
+            indexed.add(&image)?;
+            for b in &mut compressed {
+                b.add(&image)?;
+            }
+        }
     }
     let map_file = builder.build()?;
     let map = Map::parse(&map_file)?;
@@ -158,6 +233,56 @@ fn main() -> Result<(), Box<dyn Error>> {
         },
     )?;
     let baseline = BaselineLocalizer::new(map, Config::default())?;
+    let wh = [
+        f64::from(info.width) * info.metres_per_pixel,
+        f64::from(info.height) * info.metres_per_pixel,
+    ];
+    // The extra maps and their localizers (only with --strategies).
+    let mut extra_files: Vec<(String, Vec<u8>)> = Vec::new();
+    if strategies {
+        extra_files.push(("full keypoints + descriptor index".into(), indexed.build()?));
+        for (b, &(dims, kp)) in compressed.iter().zip(&compressions) {
+            extra_files.push((
+                format!("compressed: {kp} keypoints x {dims}-byte codes"),
+                b.build()?,
+            ));
+        }
+    }
+    let mut extra: Vec<(String, Localizer<'_>, Tally)> = Vec::new();
+    for (name, file) in &extra_files {
+        let m = Map::parse(file)?;
+        let per = file.len() as f64 / m.len() as f64;
+        println!(
+            "map {name}: {} bytes, {per:.0} bytes per image, {:.2} MB/m^2 at 2232 images/m^2",
+            file.len(),
+            per * 2232.0 / 1e6
+        );
+        let voting = Strategy::Voting(FeatureVoting::default());
+        let mut rows = vec![(
+            format!("{name}: voting, k = 3"),
+            Config {
+                strategy: voting,
+                ..Config::default()
+            },
+        )];
+        rows.push((
+            format!("{name}: voting top-8 re-ranked to 3"),
+            Config {
+                strategy: voting,
+                rerank: Some(8),
+                ..Config::default()
+            },
+        ));
+        for (row, config) in rows {
+            extra.push((row, Localizer::new(weights, m, config)?, Tally::default()));
+        }
+    }
+    let per = map_file.len() as f64 / map.len() as f64;
+    println!(
+        "map full keypoints: {} bytes, {per:.0} bytes per image, {:.2} MB/m^2 at 2232 images/m^2",
+        map_file.len(),
+        per * 2232.0 / 1e6
+    );
     let mut scratch = Box::new(Scratch::<N>::new());
     let mut rng = Pcg64::seed_from_u64(2);
     let (mut ours, mut paper, mut sift_s) = (Tally::default(), Tally::default(), Vec::new());
@@ -172,9 +297,17 @@ fn main() -> Result<(), Box<dyn Error>> {
         let t = Instant::now();
         let fix = localizer.locate(&g, &mut scratch, &mut rng)?;
         ours.add(&fix, &truth, t.elapsed().as_secs_f64());
+        ours.recall(&fix, &truth, &map_poses, wh);
         let t = Instant::now();
         let fix = baseline.locate(&g, &mut scratch, &mut rng)?;
         paper.add(&fix, &truth, t.elapsed().as_secs_f64());
+        paper.recall(&fix, &truth, &map_poses, wh);
+        for (_, l, tally) in &mut extra {
+            let t = Instant::now();
+            let fix = l.locate(&g, &mut scratch, &mut rng)?;
+            tally.add(&fix, &truth, t.elapsed().as_secs_f64());
+            tally.recall(&fix, &truth, &map_poses, wh);
+        }
     }
     let frames = query_set.len();
     println!(
@@ -184,10 +317,13 @@ fn main() -> Result<(), Box<dyn Error>> {
         1000.0 * median(&mut sift_s)
     );
     println!(
-        "| localizer | median position error (mm) | max (mm) | median yaw error (deg) | failed | under 5 mm | graph -> pose median (ms) |"
+        "| localizer | median position error (mm) | max (mm) | median yaw error (deg) | failed | under 5 mm | graph -> pose median (ms) | recall@k |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     ours.row(&format!("embedding kNN, untrained, k = {k}"), frames);
     paper.row("baseline (paper), k = 3", frames);
+    for (name, _, tally) in &mut extra {
+        tally.row(name, frames);
+    }
     Ok(())
 }

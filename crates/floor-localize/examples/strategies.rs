@@ -163,11 +163,7 @@ fn main() {
         [0.0; 3],
         &mut Pcg64::seed_from_u64(7),
         |b| {
-            b.vote_index(VoteOptions {
-                per_image: 16,
-                ..VoteOptions::default()
-            })
-            .unwrap();
+            b.vote_index(VoteOptions::default()).unwrap();
             b.spatial_cells(0.02).unwrap();
             b.inverted_file(64, 3).unwrap();
             b.compress_keypoints(compress).unwrap();
@@ -260,20 +256,6 @@ fn main() {
             voting(4, 4),
             None,
             Some(0.02),
-        ),
-        (
-            "compressed map: voting m=4, 1 leaf".into(),
-            true,
-            voting(4, 1),
-            None,
-            None,
-        ),
-        (
-            "compressed map: embedding kNN exact".into(),
-            true,
-            embedding,
-            None,
-            None,
         ),
         (
             "compressed map: voting m=4, 4 leaves".into(),
