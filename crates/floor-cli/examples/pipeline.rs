@@ -173,13 +173,20 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let mut indexed = new_builder()?;
     indexed.vote_index(VoteOptions::default())?;
-    let compressions = [(16usize, 48usize), (16, 64), (24, 64), (32, 96)];
+    // (code bytes, keypoints kept, descriptor index entries) per image.
+    let compressions = [
+        (16usize, 48usize, 16usize),
+        (16, 64, 16),
+        (24, 64, 16),
+        (32, 96, 16),
+        (16, 48, 32),
+        (16, 64, 32),
+    ];
     let mut compressed = Vec::new();
-    for &(dims, max_keypoints) in &compressions {
+    for &(dims, max_keypoints, per_image) in &compressions {
         let mut b = new_builder()?;
-        // 16 index entries per image instead of 32: the index is then about 320 bytes.
         b.vote_index(VoteOptions {
-            per_image: 16,
+            per_image,
             ..VoteOptions::default()
         })?;
         b.compress_keypoints(CompressOptions {
@@ -241,9 +248,9 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut extra_files: Vec<(String, Vec<u8>)> = Vec::new();
     if strategies {
         extra_files.push(("full keypoints + descriptor index".into(), indexed.build()?));
-        for (b, &(dims, kp)) in compressed.iter().zip(&compressions) {
+        for (b, &(dims, kp, entries)) in compressed.iter().zip(&compressions) {
             extra_files.push((
-                format!("compressed: {kp} keypoints x {dims}-byte codes"),
+                format!("compressed: {kp} keypoints x {dims}-byte codes, {entries} index entries"),
                 b.build()?,
             ));
         }

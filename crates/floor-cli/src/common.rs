@@ -345,7 +345,8 @@ pub struct LocateArgs {
     /// Inverted-file lists probed by the embedding search (maps built with `--ivf`).
     #[arg(long)]
     pub probes: Option<usize>,
-    /// Re-rank this many retrieved candidates by RANSAC inliers down to k.
+    /// Re-rank this many retrieved candidates by RANSAC inliers down to k (0: no
+    /// re-ranking; default: the Localizer's default).
     #[arg(long)]
     pub rerank: Option<usize>,
     /// The paper's baseline (descriptor distances to every map image) instead of the
@@ -377,7 +378,11 @@ impl LocateArgs {
         let mut config = Config {
             k: self.k,
             strategy,
-            rerank: self.rerank.or(defaults.rerank),
+            rerank: match self.rerank {
+                Some(0) => None,
+                Some(r) => Some(r),
+                None => defaults.rerank,
+            },
             estimator: match self.estimator {
                 EstimatorArg::Rigid => EstimatorKind::Rigid,
                 EstimatorArg::Similarity => EstimatorKind::Similarity,
@@ -390,6 +395,32 @@ impl LocateArgs {
             PositionArg::Paper => PositionMode::Neighbour,
         };
         config
+    }
+}
+
+impl LocateArgs {
+    /// A short name of the configuration, for table rows.
+    pub fn describe(&self) -> String {
+        if self.baseline {
+            return "baseline (paper)".to_owned();
+        }
+        let c = self.config();
+        let mut s = match c.strategy {
+            Strategy::Embedding { probes: None } => "embedding kNN".to_owned(),
+            Strategy::Embedding { probes: Some(p) } => format!("embedding IVF, {p} probes"),
+            Strategy::Voting(_) => "feature voting".to_owned(),
+            _ => "feature voting (embedding kNN if the map has no index)".to_owned(),
+        };
+        if let Some(r) = c.rerank {
+            s += &format!(", re-ranked top {r}");
+        }
+        if self.position == PositionArg::Paper {
+            s += ", paper positions";
+        }
+        if self.estimator != EstimatorArg::Rigid {
+            s += &format!(", {:?}", self.estimator).to_lowercase();
+        }
+        s
     }
 }
 

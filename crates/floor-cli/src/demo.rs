@@ -9,7 +9,7 @@ use clap::{Args, Parser};
 use floor_io::Dataset;
 
 use crate::common::{
-    EstimatorArg, FeatureArgs, LocateArgs, MapOptions, Model, PositionArg, build_map,
+    EstimatorArg, FeatureArgs, LocateArgs, MapOptions, Model, PositionArg, RetrievalArg, build_map,
     localize_dataset,
 };
 use crate::eval::{Report, report};
@@ -23,10 +23,10 @@ pub struct DemoArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Side of the mapped square, metres.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.25)]
     pub area: f64,
     /// Query frames (random poses, any yaw).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 100)]
     pub queries: usize,
     /// Floor kind.
     #[arg(long, value_enum, default_value_t = Texture::Asphalt)]
@@ -124,13 +124,17 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         features: args.features,
     };
     let ours = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
+    let name_ours = format!("ours ({})", locate.describe());
+    let r_ours = report(&map, &query_set, args.k, &ours)?;
+    crate::locate::write_run(&root.join("run"), &ours)?;
+    locate.retrieval = Some(RetrievalArg::Embedding);
+    locate.rerank = Some(0);
+    let knn = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
+    let name_knn = format!("ours ({}, learned model alone)", locate.describe());
+    let r_knn = report(&map, &query_set, args.k, &knn)?;
     locate.baseline = true;
     let base = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
-    crate::locate::write_run(&root.join("run"), &ours)?;
-    let (r_ours, r_base) = (
-        report(&map, &query_set, args.k, &ours)?,
-        report(&map, &query_set, args.k, &base)?,
-    );
+    let r_base = report(&map, &query_set, args.k, &base)?;
 
     let cam = query_set.meta().camera;
     println!(
@@ -150,10 +154,8 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         args.k
     );
     println!("{}", Report::header());
-    println!(
-        "{}",
-        r_ours.row("ours (embedding kNN, projected positions)")
-    );
+    println!("{}", r_ours.row(&name_ours));
+    println!("{}", r_knn.row(&name_knn));
     println!("{}", r_base.row("baseline (paper)"));
     println!(
         "\ngraph -> pose: ours {:.3} ms, baseline {:.3} ms median: {:.0}x faster on this {}-image map\n",

@@ -326,17 +326,13 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
-        let name = if args.locate.baseline {
-            "baseline (paper)"
-        } else {
-            "ours"
-        };
+        let name = args.locate.describe();
         println!(
             "{} query frames against {} map images, k = {k}\n\n{}\n{}\n\n{}",
             rep.frames,
             rep.map_images,
             Report::header(),
-            rep.row(name),
+            rep.row(&name),
             rep.stages()
         );
     }
