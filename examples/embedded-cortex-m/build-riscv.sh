@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 TARGET=riscv32imac-unknown-none-elf
-ELF=target/$TARGET/release/floor-embedded-riscv
+ELF=${CARGO_TARGET_DIR:-target}/$TARGET/release/floor-embedded-riscv
 MIN_TEXT=65536
 
 cargo build --release -q -p floor-embedded-riscv --target "$TARGET"

@@ -14,8 +14,8 @@ cd "$(dirname "$0")"
 POSITION_TOL_M=1e-6   # one micrometre (the fixes are ~1e-6 m from the truth themselves)
 YAW_TOL_RAD=1e-5      # ten microradians
 TARGET=thumbv7em-none-eabihf
-ELF=target/$TARGET/release/floor-embedded-cortex-m
-OUT=target/qemu-output.txt
+ELF=${CARGO_TARGET_DIR:-target}/$TARGET/release/floor-embedded-cortex-m
+OUT=${CARGO_TARGET_DIR:-target}/qemu-output.txt
 
 command -v qemu-system-arm >/dev/null || {
     echo "qemu-system-arm missing (Debian: apt-get install -y qemu-system-arm)" >&2
