@@ -1,0 +1,103 @@
+//! Retrieval recall@1/3/5/15 of weights files, of their untrained twins and of the mean SIFT
+//! descriptor, on the query sets of `floor synth` folders, as a markdown table.
+//!
+//! ```sh
+//! cargo run --release -p floor-train --example eval -- --data /work/data-train/asphalt \
+//!     --queries 0..600 --model models/default.fgcn --untrained --mean-sift
+//! ```
+#![allow(missing_docs)]
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use clap::Parser;
+use floor_gcn::Weights;
+use floor_train::data::Floor;
+use floor_train::eval::{Embedder, floor_recall};
+use floor_train::features::FeatureCache;
+use floor_train::model::Model;
+use rand_core::SeedableRng;
+
+#[derive(Parser)]
+struct Cli {
+    /// `floor synth` folders to evaluate on.
+    #[arg(long = "data", required = true, num_args = 1..)]
+    data: Vec<PathBuf>,
+    /// Query frames, `A..B`.
+    #[arg(long, default_value = "0..200", value_parser = parse_range)]
+    queries: Range<usize>,
+    /// Weights files.
+    #[arg(long = "model", num_args = 1..)]
+    models: Vec<PathBuf>,
+    /// Also each model's configuration with Glorot weights (seed 1), untrained.
+    #[arg(long)]
+    untrained: bool,
+    /// Also the mean of the N strongest SIFT descriptors as the embedding.
+    #[arg(long)]
+    mean_sift: bool,
+    /// Graph nodes (default: each model's trained N; 256 for the mean descriptor).
+    #[arg(long)]
+    nodes: Option<usize>,
+    /// Feature cache folder.
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// Upsampled SIFT instead of the fast mode.
+    #[arg(long)]
+    upsampled: bool,
+}
+
+fn parse_range(s: &str) -> Result<Range<usize>, String> {
+    let (a, b) = s.split_once("..").ok_or("expected A..B")?;
+    Ok(a.parse().map_err(|_| "bad start")?..b.parse().map_err(|_| "bad end")?)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let cli = Cli::parse();
+    let sift = if cli.upsampled {
+        floor_features::SiftConfig::default()
+    } else {
+        floor_features::SiftConfig::fast()
+    };
+    let cache = FeatureCache::new(floor_train::default_cache_dir(cli.cache.as_deref()), sift);
+    let floors = cli
+        .data
+        .iter()
+        .map(|p| Floor::open(p, &cache).map(|(f, _)| f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let files: Vec<(String, Vec<u8>)> = cli
+        .models
+        .iter()
+        .map(|p| Ok((p.display().to_string(), std::fs::read(p)?)))
+        .collect::<Result<_, std::io::Error>>()?;
+    println!("| embedding | floor | queries | recall@1 | recall@3 | recall@5 | recall@15 |");
+    println!("|---|---|---|---|---|---|---|");
+    let row = |name: &str, floor: &Floor, r: &floor_train::eval::Recall| {
+        println!(
+            "| {name} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            floor.name, r.queries, r.at[0], r.at[1], r.at[2], r.at[3]
+        );
+    };
+    for (name, bytes) in &files {
+        let weights = Weights::parse(bytes)?;
+        let nodes = cli.nodes.unwrap_or(weights.config().trained_nodes as usize);
+        for floor in &floors {
+            let r = floor_recall(Embedder::Weights(&weights), floor, &cli.queries, nodes)?;
+            row(name, floor, &r);
+        }
+        if cli.untrained {
+            let model = Model::init(*weights.config(), &mut rand_pcg::Pcg64::seed_from_u64(1))?;
+            for floor in &floors {
+                let r = floor_recall(Embedder::Model(&model), floor, &cli.queries, nodes)?;
+                row(&format!("{name} untrained"), floor, &r);
+            }
+        }
+    }
+    if cli.mean_sift {
+        let nodes = cli.nodes.unwrap_or(256);
+        for floor in &floors {
+            let r = floor_recall(Embedder::MeanSift, floor, &cli.queries, nodes)?;
+            row(&format!("mean SIFT descriptor, N = {nodes}"), floor, &r);
+        }
+    }
+    Ok(())
+}

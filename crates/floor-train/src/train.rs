@@ -1,0 +1,681 @@
+//! The training run: options, the loop, early stopping, the weights file and the log.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::ValueEnum;
+use floor_features::SiftConfig;
+use floor_gcn::{Activation, ModelConfig, Output, Pooling};
+use floor_graph::EdgeWeight;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand_core::{RngCore, SeedableRng};
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::Error;
+use crate::adam::AdamW;
+use crate::data::{Anchor, Floor, FrameRef, Level, PairRules, anchors, sample_pair};
+use crate::eval::{Embedder, Recall, floor_recall};
+use crate::features::FeatureCache;
+use crate::graph::{Augment, DenseGraph, augment, dense_graph};
+use crate::loss::contrastive;
+use crate::model::Model;
+
+/// Edge-weight function (floor-graph's `EdgeWeight`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeKind {
+    /// Pixel distance (the paper).
+    Distance,
+    /// `exp(-d^2 / 2 sigma^2)` on coordinates over the image diagonal.
+    Gaussian,
+    /// Gaussian kept between k nearest neighbours.
+    Knn,
+}
+
+/// Pooling (floor-gcn's `Pooling`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoolingKind {
+    /// SimGNN attention (the paper).
+    Attention,
+    /// Mean of node features.
+    Mean,
+}
+
+/// Output normalisation (floor-gcn's `Output`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputKind {
+    /// Softmax (the paper).
+    Softmax,
+    /// Unit Euclidean norm.
+    L2,
+    /// None.
+    Identity,
+}
+
+/// Nonlinearity between layers (floor-gcn's `Activation`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActivationKind {
+    /// ReLU (the paper).
+    Relu,
+    /// None.
+    Identity,
+}
+
+/// SIFT mode of the cached features.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SiftMode {
+    /// OpenCV's defaults without upsampling (the 60 Hz mode, `SiftConfig::fast`).
+    Fast,
+    /// OpenCV's defaults (2x upsampling first).
+    Upsampled,
+}
+
+/// Options of a training run (`floor train`).
+#[derive(Clone, Debug, clap::Args, Serialize)]
+pub struct TrainArgs {
+    /// Training floors: folders written by `floor synth` (`map/`, and `query/` for query
+    /// anchors and validation).
+    #[arg(long = "data", required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
+    /// Validation floors (default: the training floors); their query frames in
+    /// `--val-queries` decide early stopping.
+    #[arg(long = "val-data", num_args = 1..)]
+    pub val_data: Vec<PathBuf>,
+    /// Query frames of each training floor used as anchors, `A..B` (`0..0` for none: map
+    /// images only, as the paper).
+    #[arg(long, default_value = "0..300", value_parser = parse_range)]
+    pub train_queries: Range<usize>,
+    /// Query frames of each validation floor used for validation recall, `A..B`.
+    #[arg(long, default_value = "300..400", value_parser = parse_range)]
+    pub val_queries: Range<usize>,
+    /// Skip map images as anchors (train on query anchors only).
+    #[arg(long)]
+    pub no_map_anchors: bool,
+    /// Output weights file (`.fgcn`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// JSON training log (default: the output path with `.json`).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Feature cache folder (default: `$XDG_CACHE_HOME/floor-train` or `~/.cache/floor-train`).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// SIFT mode.
+    #[arg(long, value_enum, default_value_t = SiftMode::Fast)]
+    pub sift: SiftMode,
+    /// Graph nodes `N` (the strongest keypoints).
+    #[arg(long, default_value_t = 256)]
+    pub nodes: usize,
+    /// Layer widths after the 128 descriptor inputs, comma-separated; the last is the
+    /// embedding size.
+    #[arg(long, value_delimiter = ',', default_value = "64,64,32")]
+    pub widths: Vec<usize>,
+    /// Edge weights.
+    #[arg(long, value_enum, default_value_t = EdgeKind::Gaussian)]
+    pub edge: EdgeKind,
+    /// Gaussian kernel width, image diagonals (gaussian, knn).
+    #[arg(long, default_value_t = 0.1)]
+    pub sigma: f32,
+    /// Neighbours per node (knn).
+    #[arg(long, default_value_t = 8)]
+    pub knn_k: u16,
+    /// Pooling.
+    #[arg(long, value_enum, default_value_t = PoolingKind::Mean)]
+    pub pooling: PoolingKind,
+    /// Output normalisation.
+    #[arg(long, value_enum, default_value_t = OutputKind::L2)]
+    pub output: OutputKind,
+    /// Nonlinearity between layers.
+    #[arg(long, value_enum, default_value_t = ActivationKind::Relu)]
+    pub activation: ActivationKind,
+    /// Contrastive margin (embedding distance beyond which negatives cost nothing).
+    #[arg(long, default_value_t = 1.0)]
+    pub margin: f32,
+    /// Adam step size.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f32,
+    /// Decoupled weight decay.
+    #[arg(long, default_value_t = 1e-4)]
+    pub weight_decay: f32,
+    /// Anchors per mini-batch (each gives one positive and one negative pair).
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    /// Most epochs (one epoch: every anchor once).
+    #[arg(long, default_value_t = 100)]
+    pub epochs: usize,
+    /// Epochs of the easy and medium levels; the rest is hard.
+    #[arg(long, value_delimiter = ',', default_value = "3,3")]
+    pub curriculum: Vec<usize>,
+    /// Train without curriculum: every anchor draws its level at random.
+    #[arg(long)]
+    pub no_curriculum: bool,
+    /// Stop after this many epochs of the last level without a better validation recall.
+    #[arg(long, default_value_t = 10)]
+    pub patience: usize,
+    /// The `k` of the validation recall that early stopping watches (1, 3, 5 or 15).
+    #[arg(long, default_value_t = 3)]
+    pub stop_k: usize,
+    /// A positive covers at least this fraction of the anchor's footprint.
+    #[arg(long, default_value_t = 0.5)]
+    pub positive_overlap: f32,
+    /// A negative covers at most this fraction of the anchor's footprint.
+    #[arg(long, default_value_t = 0.1)]
+    pub negative_overlap: f32,
+    /// Augmentation: probability of dropping each keypoint.
+    #[arg(long, default_value_t = 0.0)]
+    pub dropout: f32,
+    /// Augmentation: probability of rotating a view (keypoints leaving the frame are lost).
+    #[arg(long, default_value_t = 0.0)]
+    pub rotate: f32,
+    /// Augmentation: smallest side fraction of a random crop (1: none).
+    #[arg(long, default_value_t = 1.0)]
+    pub crop_min: f32,
+    /// Keep every bias at zero (no learned offset of the embedding; an offset learned on the
+    /// training floors can crowd out the differences between images of another floor kind
+    /// once the output is L2-normalised).
+    #[arg(long)]
+    pub freeze_bias: bool,
+    /// Stop starting epochs after this many seconds (the best model so far is kept).
+    #[arg(long, default_value_t = 840.0)]
+    pub time_limit: f64,
+    /// Seed of initialisation, shuffling, pair choice and augmentation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_range(s: &str) -> Result<Range<usize>, String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("expected A..B, got {s:?}"))?;
+    let a: usize = a.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    let b: usize = b.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if b < a {
+        return Err(format!("{s:?}: end before start"));
+    }
+    Ok(a..b)
+}
+
+impl TrainArgs {
+    /// The model configuration these options describe.
+    ///
+    /// # Errors
+    /// [`Error::Format`] for bad widths or edge parameters.
+    pub fn model_config(&self) -> Result<ModelConfig, Error> {
+        let mut widths = vec![floor_graph::DESCRIPTOR_LEN];
+        widths.extend(&self.widths);
+        let mut c = ModelConfig::with_widths(&widths)?;
+        c.edge_weight = match self.edge {
+            EdgeKind::Distance => EdgeWeight::Distance,
+            EdgeKind::Gaussian => EdgeWeight::Gaussian { sigma: self.sigma },
+            EdgeKind::Knn => EdgeWeight::Knn {
+                k: self.knn_k,
+                sigma: self.sigma,
+            },
+        };
+        c.pooling = match self.pooling {
+            PoolingKind::Attention => Pooling::Attention,
+            PoolingKind::Mean => Pooling::Mean,
+        };
+        c.output = match self.output {
+            OutputKind::Softmax => Output::Softmax,
+            OutputKind::L2 => Output::L2,
+            OutputKind::Identity => Output::Identity,
+        };
+        c.activation = match self.activation {
+            ActivationKind::Relu => Activation::Relu,
+            ActivationKind::Identity => Activation::Identity,
+        };
+        c.trained_nodes = u32::try_from(self.nodes).map_err(|_| Error::invalid("--nodes"))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The SIFT configuration of the features.
+    pub fn sift_config(&self) -> SiftConfig {
+        match self.sift {
+            SiftMode::Fast => SiftConfig::fast(),
+            SiftMode::Upsampled => SiftConfig::default(),
+        }
+    }
+
+    /// The feature cache folder.
+    pub fn cache_dir(&self) -> PathBuf {
+        default_cache_dir(self.cache.as_deref())
+    }
+
+    fn augment(&self) -> Augment {
+        Augment {
+            dropout: self.dropout,
+            rotate: self.rotate,
+            crop_min: self.crop_min,
+        }
+    }
+
+    /// The level of epoch `epoch` (from 0).
+    pub fn level(&self, epoch: usize) -> Level {
+        if self.no_curriculum {
+            return Level::Mixed;
+        }
+        let easy = self.curriculum.first().copied().unwrap_or(0);
+        let medium = self.curriculum.get(1).copied().unwrap_or(0);
+        if epoch < easy {
+            Level::Easy
+        } else if epoch < easy + medium {
+            Level::Medium
+        } else {
+            Level::Hard
+        }
+    }
+}
+
+/// `dir`, else `$XDG_CACHE_HOME/floor-train`, else `~/.cache/floor-train`, else a temp folder.
+pub fn default_cache_dir(dir: Option<&Path>) -> PathBuf {
+    if let Some(d) = dir {
+        return d.to_path_buf();
+    }
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME") {
+        return PathBuf::from(x).join("floor-train");
+    }
+    if let Some(h) = std::env::var_os("HOME") {
+        return PathBuf::from(h).join(".cache").join("floor-train");
+    }
+    std::env::temp_dir().join("floor-train")
+}
+
+/// One epoch in the log.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpochLog {
+    /// Epoch, from 1.
+    pub epoch: usize,
+    /// Curriculum level.
+    pub level: Level,
+    /// Mean loss per anchor (positive plus negative pair).
+    pub loss: f64,
+    /// Mean loss of the positive pairs.
+    pub positive_loss: f64,
+    /// Mean loss of the negative pairs.
+    pub negative_loss: f64,
+    /// Validation recall (all validation floors pooled).
+    pub val: Recall,
+    /// Seconds since the start of training (after feature loading).
+    pub seconds: f64,
+}
+
+/// The outcome of [`run`].
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Where the weights went.
+    pub out: PathBuf,
+    /// Where the log went.
+    pub log: PathBuf,
+    /// Epochs run.
+    pub epochs: usize,
+    /// Epoch of the written model (from 1; 0 = the untrained model was best).
+    pub best_epoch: usize,
+    /// Its validation recall.
+    pub best: Recall,
+    /// Validation recall of the untrained model.
+    pub untrained: Recall,
+    /// Training anchors.
+    pub anchors: usize,
+    /// Images whose features had to be computed (not in the cache).
+    pub computed_features: usize,
+    /// Seconds for loading data and features.
+    pub load_seconds: f64,
+    /// Seconds of training (after loading).
+    pub train_seconds: f64,
+}
+
+#[derive(Serialize)]
+struct Log<'a> {
+    args: &'a TrainArgs,
+    model: String,
+    summary: &'a Summary,
+    loadavg_start: String,
+    loadavg_end: String,
+    epochs: &'a [EpochLog],
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default()
+}
+
+fn open_floors(
+    paths: &[PathBuf],
+    cache: &FeatureCache,
+    bar: &ProgressBar,
+) -> Result<(Vec<Floor>, usize), Error> {
+    let mut floors = Vec::new();
+    let mut fresh = 0;
+    for p in paths {
+        bar.set_message(format!("features of {}", p.display()));
+        let (f, n) = Floor::open(p, cache)?;
+        fresh += n;
+        floors.push(f);
+    }
+    Ok((floors, fresh))
+}
+
+fn frame(floors: &[Floor], r: FrameRef) -> &crate::data::Frame {
+    let f = &floors[r.floor];
+    if r.query {
+        &f.queries[r.index]
+    } else {
+        &f.map[r.index]
+    }
+}
+
+/// Loss and gradient of one anchor (a positive and a negative pair).
+struct Item {
+    positive: f32,
+    negative: f32,
+    grad: Vec<f32>,
+}
+
+fn anchor_step(
+    model: &Model,
+    floors: &[Floor],
+    anchor: &Anchor,
+    level: Level,
+    args: &TrainArgs,
+    seed: u64,
+) -> Result<Item, Error> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (p, n) = sample_pair(anchor, level, &mut rng);
+    let floor = &floors[anchor.frame.floor];
+    let size = floor.image_size();
+    let aug = args.augment();
+    let c = model.config;
+    let build = |f: &crate::data::Frame, rng: &mut Pcg64| -> Result<DenseGraph, Error> {
+        if aug.is_none() {
+            dense_graph(&f.features, size, args.nodes, c.edge_weight, c.input_scale)
+        } else {
+            let a = augment(&f.features, size, &aug, rng);
+            // A view that lost almost every keypoint is not a graph: use the image as it is.
+            let a = if a.keypoints.len() < floor_graph::MIN_NODES {
+                &f.features
+            } else {
+                &a
+            };
+            dense_graph(a, size, args.nodes, c.edge_weight, c.input_scale)
+        }
+    };
+    let ga = build(frame(floors, anchor.frame), &mut rng)?;
+    let gp = build(&floor.map[p as usize], &mut rng)?;
+    let gn = build(&floor.map[n as usize], &mut rng)?;
+    let (fa, fp, fn_) = (model.forward(&ga), model.forward(&gp), model.forward(&gn));
+    let d = fa.embedding.len();
+    let (mut g_a, mut g_p, mut g_n) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
+    let positive = contrastive(
+        &fa.embedding,
+        &fp.embedding,
+        true,
+        args.margin,
+        1.0,
+        &mut g_a,
+        &mut g_p,
+    );
+    let negative = contrastive(
+        &fa.embedding,
+        &fn_.embedding,
+        false,
+        args.margin,
+        1.0,
+        &mut g_a,
+        &mut g_n,
+    );
+    let mut grad = vec![0.0; model.tensors.len()];
+    model.backward(&ga, &fa, &g_a, &mut grad);
+    model.backward(&gp, &fp, &g_p, &mut grad);
+    if g_n.iter().any(|&v| v != 0.0) {
+        model.backward(&gn, &fn_, &g_n, &mut grad);
+    }
+    Ok(Item {
+        positive,
+        negative,
+        grad,
+    })
+}
+
+/// Validation recall of `embedder` over `floors` (queries `range`), pooled.
+///
+/// # Errors
+/// Graph or encoder errors.
+pub fn validate(
+    embedder: Embedder<'_>,
+    floors: &[Floor],
+    range: &Range<usize>,
+    nodes: usize,
+) -> Result<Recall, Error> {
+    let parts = floors
+        .iter()
+        .map(|f| floor_recall(embedder, f, range, nodes))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Recall::pooled(&parts))
+}
+
+fn better(a: &Recall, b: &Recall, k: usize) -> bool {
+    let (x, y) = (a.at_k(k), b.at_k(k));
+    x > y + 1e-12 || ((x - y).abs() <= 1e-12 && a.mrr > b.mrr + 1e-12)
+}
+
+/// Trains a model as `args` says, writes the best one (by validation recall@`stop_k`) and the
+/// log, and returns the summary.
+///
+/// # Errors
+/// Bad options, unreadable datasets, SIFT or graph errors, unwritable outputs.
+pub fn run(args: &TrainArgs) -> Result<Summary, Error> {
+    if args.threads > 0 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(args.threads)
+            .build()
+            .map_err(|e| Error::invalid(format!("thread pool: {e}")))?;
+        return pool.install(|| run_inner(args));
+    }
+    run_inner(args)
+}
+
+fn run_inner(args: &TrainArgs) -> Result<Summary, Error> {
+    let config = args.model_config()?;
+    if !crate::eval::RECALL_KS.contains(&args.stop_k) {
+        return Err(Error::invalid("--stop-k must be 1, 3, 5 or 15"));
+    }
+    if args.batch == 0 {
+        return Err(Error::invalid("--batch must be at least 1"));
+    }
+    let loadavg_start = loadavg();
+    let started = Instant::now();
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    let cache = FeatureCache::new(args.cache_dir(), args.sift_config());
+    let (floors, mut fresh) = open_floors(&args.data, &cache, &bar)?;
+    let val_paths = if args.val_data.is_empty() {
+        &args.data
+    } else {
+        &args.val_data
+    };
+    let val_floors = if val_paths == &args.data {
+        floors.clone()
+    } else {
+        let (v, n) = open_floors(val_paths, &cache, &bar)?;
+        fresh += n;
+        v
+    };
+    let rules = PairRules {
+        positive_overlap: args.positive_overlap,
+        negative_overlap: args.negative_overlap,
+    };
+    let mut anchor_list = anchors(&floors, &args.train_queries, &rules);
+    if args.no_map_anchors {
+        anchor_list.retain(|a| a.frame.query);
+    }
+    if anchor_list.is_empty() {
+        return Err(Error::invalid(
+            "no training anchors (no frame has both a positive and a negative)",
+        ));
+    }
+    let load_seconds = started.elapsed().as_secs_f64();
+    let train_start = Instant::now();
+
+    let mut rng = Pcg64::seed_from_u64(args.seed);
+    let mut model = Model::init(config, &mut rng)?;
+    let untrained = validate(
+        Embedder::Model(&model),
+        &val_floors,
+        &args.val_queries,
+        args.nodes,
+    )?;
+    let mut best = (0usize, untrained.clone(), model.clone());
+    let mut adam = AdamW::new(model.tensors.len(), args.lr, args.weight_decay);
+    let mut epochs: Vec<EpochLog> = Vec::new();
+    let mut since_best = 0usize;
+    let last_level_start = if args.no_curriculum {
+        0
+    } else {
+        args.curriculum.iter().take(2).sum()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} epoch {pos}/{len} {elapsed} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    bar.set_length(args.epochs as u64);
+    let mut order: Vec<usize> = (0..anchor_list.len()).collect();
+    for epoch in 0..args.epochs {
+        let epoch_start = Instant::now();
+        let level = args.level(epoch);
+        for i in (1..order.len()).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+        let (mut sum_p, mut sum_n) = (0.0f64, 0.0f64);
+        for chunk in order.chunks(args.batch) {
+            let seeds: Vec<(usize, u64)> = chunk.iter().map(|&a| (a, rng.next_u64())).collect();
+            let items: Vec<Result<Item, Error>> = seeds
+                .par_iter()
+                .map(|&(a, s)| anchor_step(&model, &floors, &anchor_list[a], level, args, s))
+                .collect();
+            let mut grad = vec![0.0f32; model.tensors.len()];
+            let inv = 1.0 / chunk.len() as f32;
+            for item in items {
+                let item = item?;
+                sum_p += f64::from(item.positive);
+                sum_n += f64::from(item.negative);
+                for (g, v) in grad.iter_mut().zip(&item.grad) {
+                    *g += v * inv;
+                }
+            }
+            if args.freeze_bias {
+                for l in 0..model.config.layers() {
+                    if let Some(r) = model.config.bias_range(l) {
+                        grad[r].fill(0.0);
+                    }
+                }
+            }
+            adam.step(&mut model.tensors, &grad);
+        }
+        let count = order.len() as f64;
+        let val = validate(
+            Embedder::Model(&model),
+            &val_floors,
+            &args.val_queries,
+            args.nodes,
+        )?;
+        let record = EpochLog {
+            epoch: epoch + 1,
+            level,
+            loss: (sum_p + sum_n) / count,
+            positive_loss: sum_p / count,
+            negative_loss: sum_n / count,
+            val: val.clone(),
+            seconds: train_start.elapsed().as_secs_f64(),
+        };
+        bar.set_position(epoch as u64 + 1);
+        bar.set_message(format!(
+            "{level:?} loss {:.4} val r@1 {:.3} r@3 {:.3} r@5 {:.3} r@15 {:.3}",
+            record.loss, val.at[0], val.at[1], val.at[2], val.at[3]
+        ));
+        if args.quiet {
+            eprintln!(
+                "epoch {} {:?} loss {:.4} (+{:.4} -{:.4}) val r@1 {:.3} r@3 {:.3} r@5 {:.3} r@15 {:.3} mrr {:.3} {:.0} s",
+                record.epoch,
+                level,
+                record.loss,
+                record.positive_loss,
+                record.negative_loss,
+                val.at[0],
+                val.at[1],
+                val.at[2],
+                val.at[3],
+                val.mrr,
+                record.seconds
+            );
+        }
+        epochs.push(record);
+        if better(&val, &best.1, args.stop_k) {
+            best = (epoch + 1, val, model.clone());
+            since_best = 0;
+        } else if epoch >= last_level_start {
+            since_best += 1;
+        }
+        if epoch >= last_level_start && since_best >= args.patience {
+            break;
+        }
+        let spent = train_start.elapsed().as_secs_f64();
+        if spent + epoch_start.elapsed().as_secs_f64() > args.time_limit {
+            break;
+        }
+    }
+    bar.finish_and_clear();
+
+    let bytes = best.2.to_fgcn()?;
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
+    }
+    floor_io::write_bytes_atomic(&args.out, &bytes)?;
+    let log_path = args
+        .log
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("json"));
+    let summary = Summary {
+        out: args.out.clone(),
+        log: log_path.clone(),
+        epochs: epochs.len(),
+        best_epoch: best.0,
+        best: best.1,
+        untrained,
+        anchors: anchor_list.len(),
+        computed_features: fresh,
+        load_seconds,
+        train_seconds: train_start.elapsed().as_secs_f64(),
+    };
+    let log = Log {
+        args,
+        model: format!("{:?}", best.2.config),
+        summary: &summary,
+        loadavg_start,
+        loadavg_end: loadavg(),
+        epochs: &epochs,
+    };
+    let text =
+        serde_json::to_string_pretty(&log).map_err(|e| Error::invalid(format!("log: {e}")))?;
+    floor_io::write_bytes_atomic(&log_path, text.as_bytes())?;
+    Ok(summary)
+}

@@ -1,0 +1,114 @@
+//! Feature cache, overlaps and a whole (tiny) training run, twice for reproducibility.
+
+mod common;
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use floor_features::SiftConfig;
+use floor_io::{CameraModel, Dataset, Pose2};
+use floor_train::data::overlap;
+use floor_train::features::FeatureCache;
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("floor-train-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn footprint_overlap() {
+    let camera = CameraModel {
+        width: 404,
+        height: 304,
+        meters_per_pixel: 0.00027,
+    };
+    let p = Pose2::new(0.1, 0.1, 0.3);
+    assert_eq!(overlap(&camera, &p, &p), 1.0);
+    assert_eq!(overlap(&camera, &p, &Pose2::new(0.5, 0.1, 0.3)), 0.0);
+    // Same centre, a quarter turn: the 304 x 304 square in common, 304 / 404 of the image.
+    let q = Pose2::new(0.1, 0.1, 0.3 + core::f64::consts::FRAC_PI_2);
+    let o = overlap(&camera, &p, &q);
+    assert!((o - 304.0 / 404.0).abs() < 0.05, "{o}");
+    // Half a width to the side along +u: half the image.
+    let (s, c) = 0.3f64.sin_cos();
+    let shift = 0.5 * 404.0 * 0.00027;
+    let r = Pose2::new(0.1 + c * shift, 0.1 + s * shift, 0.3);
+    let o = overlap(&camera, &p, &r);
+    assert!((o - 0.5).abs() < 0.05, "{o}");
+}
+
+#[derive(Parser)]
+struct Cli {
+    #[command(flatten)]
+    args: floor_train::TrainArgs,
+}
+
+#[test]
+fn cache_then_train_reproducibly() {
+    let dir = scratch_dir("train");
+    let data = dir.join("floor");
+    common::tiny_floor(&data, 5);
+    let cache_dir = dir.join("cache");
+
+    // The cache: the first load computes, the second reads the same features.
+    let cache = FeatureCache::new(&cache_dir, SiftConfig::fast());
+    let map = Dataset::open_map(data.join("map")).unwrap();
+    let (first, fresh) = cache.load(&map).unwrap();
+    assert_eq!(fresh, map.len());
+    let (second, fresh) = cache.load(&map).unwrap();
+    assert_eq!(fresh, 0);
+    assert_eq!(first, second);
+    assert!(first.iter().all(|f| f.keypoints.len() >= 3));
+    let queries = Dataset::open(data.join("query")).unwrap();
+    assert_eq!(cache.load(&queries).unwrap().1, queries.len());
+    // Another configuration is another cache file.
+    let other = FeatureCache::new(&cache_dir, SiftConfig::default());
+    assert_ne!(other.file_for(map.root()), cache.file_for(map.root()));
+
+    let run = |name: &str| {
+        let out = dir.join(name);
+        let cli = Cli::parse_from([
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--train-queries",
+            "0..6",
+            "--val-queries",
+            "6..12",
+            "--out",
+            out.to_str().unwrap(),
+            "--cache",
+            cache_dir.to_str().unwrap(),
+            "--nodes",
+            "32",
+            "--widths",
+            "8,4",
+            "--epochs",
+            "3",
+            "--curriculum",
+            "1,1",
+            "--batch",
+            "8",
+            "--rotate",
+            "0.5",
+            "--dropout",
+            "0.1",
+            "--quiet",
+        ]);
+        let summary = floor_train::run(&cli.args).unwrap();
+        assert_eq!(summary.computed_features, 0, "features come from the cache");
+        assert!(summary.anchors > 0);
+        let log: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&summary.log).unwrap()).unwrap();
+        assert_eq!(log["epochs"].as_array().unwrap().len(), summary.epochs);
+        std::fs::read(&out).unwrap()
+    };
+    let a = run("a.fgcn");
+    let b = run("b.fgcn");
+    assert_eq!(a, b, "same seed, same model");
+    let weights = floor_gcn::Weights::parse(&a).unwrap();
+    assert_eq!(weights.config().embedding_len(), 4);
+    let _ = std::fs::remove_dir_all(&dir);
+}
