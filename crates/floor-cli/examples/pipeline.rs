@@ -236,6 +236,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         map,
         Config {
             k,
+            // The paper's pipeline: embedding kNN, no re-ranking (the map has no index).
+            rerank: None,
             ..Config::default()
         },
     )?;
@@ -269,6 +271,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             format!("{name}: voting, k = 3"),
             Config {
                 strategy: voting,
+                rerank: None,
                 ..Config::default()
             },
         )];
