@@ -69,64 +69,9 @@ fn norm_squared(d: &Descriptor) -> i32 {
 
 // 128 * 255^2 fits an i32 with room to spare, so every norm, dot product and distance does.
 const _: () = assert!(DESCRIPTOR_LEN as u64 * 255 * 255 <= i32::MAX as u64);
-const _: () = assert!(DESCRIPTOR_LEN % LANES_I16 == 0);
-
-/// `i16` lanes of one 256-bit vector: the chunk the dot-product kernel works in.
-const LANES_I16: usize = 16;
-/// Chunks per descriptor.
-const CHUNKS: usize = DESCRIPTOR_LEN / LANES_I16;
-/// Query descriptors per kernel call.
-const KERNEL_QUERIES: usize = 4;
-/// Query descriptors per tile: their distances to the whole train set are computed before
-/// the tile's rows and columns are scanned. Each widened train pair serves the whole tile.
-const TILE_QUERIES: usize = 2 * KERNEL_QUERIES;
-
-/// A descriptor widened to `i16`, the operand type of the 16-bit multiply-add.
-type Wide = [i16; DESCRIPTOR_LEN];
-
-fn widen_into(d: &Descriptor, out: &mut Wide) {
-    for (o, &b) in out.iter_mut().zip(d.as_bytes()) {
-        *o = i16::from(b);
-    }
-}
-
-/// `acc[k] += a[2k] b[2k] + a[2k+1] b[2k+1]` over one 16-lane chunk: exactly the operation of
-/// `vpmaddwd` (x86-64-v3) followed by a 32-bit add, and written in its shape so that the
-/// compiler emits it. Wrapping adds: no overflow check in the hot loop (none can happen, the
-/// sums are bounded by the assertion on `DESCRIPTOR_LEN` above).
-#[inline(always)]
-fn madd(acc: &mut [i32; 8], a: &[i16; LANES_I16], b: &[i16; LANES_I16]) {
-    for (k, s) in acc.iter_mut().enumerate() {
-        let pair = i32::from(a[2 * k]) * i32::from(b[2 * k])
-            + i32::from(a[2 * k + 1]) * i32::from(b[2 * k + 1]);
-        *s = s.wrapping_add(pair);
-    }
-}
-
-/// The 4 x 2 dot products of four query and two train descriptors (all widened).
-///
-/// A register block: per 16-lane chunk, six loads feed eight multiply-adds into eight
-/// accumulators, so each loaded chunk is used two or four times (14 of the 16 vector
-/// registers). Out of line, so that the kernel is compiled on its own (inlined into the scan,
-/// the compiler's register allocation and instruction choice were worse).
-#[inline(never)]
-fn dots_4x2(q: &[Wide; KERNEL_QUERIES], t: &[Wide; 2]) -> [[i32; 2]; KERNEL_QUERIES] {
-    let mut acc = [[[0i32; 8]; 2]; KERNEL_QUERIES];
-    for c in 0..CHUNKS {
-        let at = c * LANES_I16;
-        let chunk = |w: &Wide| -> [i16; LANES_I16] { core::array::from_fn(|k| w[at + k]) };
-        let (t0, t1) = (chunk(&t[0]), chunk(&t[1]));
-        for (acc_r, q_r) in acc.iter_mut().zip(q) {
-            let a = chunk(q_r);
-            madd(&mut acc_r[0], &a, &t0);
-            madd(&mut acc_r[1], &a, &t1);
-        }
-    }
-    acc.map(|r| r.map(|lanes| lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))))
-}
 
 /// The nearest and second-nearest distances of one query, and the nearest index.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Nearest {
     d1: i32,
     d2: i32,
@@ -141,8 +86,13 @@ impl Nearest {
     };
 
     /// Takes `d` at `index`, which must be above every index offered before: the sequential
-    /// definition that [`of_row`](Self::of_row) is tested against.
-    #[cfg(test)]
+    /// definition, used by the portable kernel, and the one [`of_row`](Self::of_row) is tested
+    /// against.
+    #[cfg(any(
+        test,
+        not(any(target_arch = "x86", target_arch = "x86_64", target_arch = "aarch64"))
+    ))]
+    #[inline(always)]
     fn offer(&mut self, d: i32, index: u32) {
         if d < self.d1 {
             self.d2 = self.d1;
@@ -158,7 +108,13 @@ impl Nearest {
     /// exact tie gives `d2 == d1`).
     ///
     /// One pass of plain reductions (a count, a masked index minimum and a masked minimum),
-    /// which vectorise, instead of the data-dependent branches of [`offer`](Self::offer).
+    /// which vectorise, instead of the data-dependent branches of `offer`.
+    #[cfg(any(
+        test,
+        target_arch = "x86",
+        target_arch = "x86_64",
+        target_arch = "aarch64"
+    ))]
     fn of_row(row: &[i32], d1: i32) -> Self {
         let (mut best, mut ties, mut above) = (u32::MAX, 0u32, i32::MAX);
         for (i, &d) in (0u32..).zip(row) {
@@ -174,15 +130,284 @@ impl Nearest {
     }
 }
 
+/// A matching kernel. From the query and train sets (both non-empty, at most `N` each) and
+/// `train_norms[i] = |train[i]|^2`, it fills per query its [`Nearest`] train descriptor
+/// (`rows[..query.len()]`), and per train descriptor its nearest query, ties to the lower
+/// query index (`col_query[..train.len()]`). The kernels give bit-identical results.
+type Scan<const N: usize> =
+    fn(&[Descriptor], &[Descriptor], &[i32], &mut [Nearest; N], &mut [u32; N]);
+
+/// The kernel of [`match_descriptors`] on this target: the tiled one where wide SIMD
+/// registers make it pay (x86 with `vpmaddwd`, measured; aarch64, whose 32 NEON registers
+/// hold its register block: reasoned, not measured).
+#[cfg(any(target_arch = "x86", target_arch = "x86_64", target_arch = "aarch64"))]
+fn scan_for_target<const N: usize>() -> Scan<N> {
+    tiled::scan::<N>
+}
+
+/// The kernel of [`match_descriptors`] on this target: the portable one (Cortex-M, RISC-V;
+/// on the Cortex-M7 the tiled kernel's register block spills and costs far more
+/// instructions, measured under QEMU).
+#[cfg(not(any(target_arch = "x86", target_arch = "x86_64", target_arch = "aarch64")))]
+fn scan_for_target<const N: usize>() -> Scan<N> {
+    portable::scan::<N>
+}
+
+/// The SIMD kernel: tiles of [`TILE_QUERIES`](tiled::TILE_QUERIES) queries by the whole train
+/// set, `q.t` in 4 x 2 register blocks of 16-bit multiply-adds, then one vectorised pass per
+/// row. Besides the output it uses about `(4 TILE_QUERIES + 12) N` bytes of stack plus 2.5 KiB.
+#[cfg(any(
+    test,
+    target_arch = "x86",
+    target_arch = "x86_64",
+    target_arch = "aarch64"
+))]
+mod tiled {
+    use floor_graph::{DESCRIPTOR_LEN, Descriptor};
+
+    use super::{Nearest, norm_squared};
+
+    /// `i16` lanes of one 256-bit vector: the chunk the dot-product kernel works in.
+    const LANES_I16: usize = 16;
+    /// Chunks per descriptor.
+    const CHUNKS: usize = DESCRIPTOR_LEN / LANES_I16;
+    /// Query descriptors per kernel call.
+    const KERNEL_QUERIES: usize = 4;
+    /// Query descriptors per tile: their distances to the whole train set are computed
+    /// before the tile's rows and columns are scanned. Each widened train pair serves the
+    /// whole tile.
+    pub(super) const TILE_QUERIES: usize = 2 * KERNEL_QUERIES;
+
+    const _: () = assert!(DESCRIPTOR_LEN % LANES_I16 == 0);
+
+    /// A descriptor widened to `i16`, the operand type of the 16-bit multiply-add.
+    pub(super) type Wide = [i16; DESCRIPTOR_LEN];
+
+    pub(super) fn widen_into(d: &Descriptor, out: &mut Wide) {
+        for (o, &b) in out.iter_mut().zip(d.as_bytes()) {
+            *o = i16::from(b);
+        }
+    }
+
+    /// `acc[k] += a[2k] b[2k] + a[2k+1] b[2k+1]` over one 16-lane chunk: exactly the
+    /// operation of `vpmaddwd` (x86-64-v3) followed by a 32-bit add, and written in its shape
+    /// so that the compiler emits it. Wrapping adds: no overflow check in the hot loop (none
+    /// can happen, the sums are bounded by the assertion on `DESCRIPTOR_LEN`).
+    #[inline(always)]
+    fn madd(acc: &mut [i32; 8], a: &[i16; LANES_I16], b: &[i16; LANES_I16]) {
+        for (k, s) in acc.iter_mut().enumerate() {
+            let pair = i32::from(a[2 * k]) * i32::from(b[2 * k])
+                + i32::from(a[2 * k + 1]) * i32::from(b[2 * k + 1]);
+            *s = s.wrapping_add(pair);
+        }
+    }
+
+    /// The 4 x 2 dot products of four query and two train descriptors (all widened).
+    ///
+    /// A register block: per 16-lane chunk, six loads feed eight multiply-adds into eight
+    /// accumulators, so each loaded chunk is used two or four times (14 of the 16 vector
+    /// registers). Out of line, so that the kernel is compiled on its own (inlined into the
+    /// scan, the compiler's register allocation and instruction choice were worse).
+    #[inline(never)]
+    pub(super) fn dots_4x2(
+        q: &[Wide; KERNEL_QUERIES],
+        t: &[Wide; 2],
+    ) -> [[i32; 2]; KERNEL_QUERIES] {
+        let mut acc = [[[0i32; 8]; 2]; KERNEL_QUERIES];
+        for c in 0..CHUNKS {
+            let at = c * LANES_I16;
+            let chunk = |w: &Wide| -> [i16; LANES_I16] { core::array::from_fn(|k| w[at + k]) };
+            let (t0, t1) = (chunk(&t[0]), chunk(&t[1]));
+            for (acc_r, q_r) in acc.iter_mut().zip(q) {
+                let a = chunk(q_r);
+                madd(&mut acc_r[0], &a, &t0);
+                madd(&mut acc_r[1], &a, &t1);
+            }
+        }
+        acc.map(|r| r.map(|lanes| lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))))
+    }
+
+    /// See [`Scan`](super::Scan).
+    pub(super) fn scan<const N: usize>(
+        query: &[Descriptor],
+        train: &[Descriptor],
+        train_norms: &[i32],
+        row_best: &mut [Nearest; N],
+        col_query: &mut [u32; N],
+    ) {
+        let m = train.len();
+        // Ties to the lower query index: tiles and their rows are scanned in query order.
+        let mut col_distance = [i32::MAX; N];
+        let mut tile = [[0i32; N]; TILE_QUERIES];
+        let mut wide_query = [[[0i16; DESCRIPTOR_LEN]; KERNEL_QUERIES]; 2];
+        let mut wide_train = [[0i16; DESCRIPTOR_LEN]; 2];
+        for (tile_index, queries) in query.chunks(TILE_QUERIES).enumerate() {
+            let q0 = tile_index * TILE_QUERIES;
+            // Rows past the last query stay zero; their distances are never read.
+            for (w, q) in wide_query
+                .as_flattened_mut()
+                .iter_mut()
+                .zip(queries.iter().map(Some).chain(core::iter::repeat(None)))
+            {
+                match q {
+                    Some(q) => widen_into(q, w),
+                    None => w.fill(0),
+                }
+            }
+            let mut ti = 0;
+            while ti < m {
+                let pair = &train[ti..m.min(ti + 2)];
+                widen_into(&pair[0], &mut wide_train[0]);
+                match pair.get(1) {
+                    Some(t) => widen_into(t, &mut wide_train[1]),
+                    None => wide_train[1].fill(0),
+                }
+                for (half, wq) in wide_query.iter().enumerate() {
+                    let dots = dots_4x2(wq, &wide_train);
+                    let rows = &mut tile[half * KERNEL_QUERIES..(half + 1) * KERNEL_QUERIES];
+                    for (row, d) in rows.iter_mut().zip(dots) {
+                        for (slot, v) in row[ti..].iter_mut().zip(d).take(pair.len()) {
+                            *slot = v;
+                        }
+                    }
+                }
+                ti += 2;
+            }
+            for (r, (row, q)) in tile.iter_mut().zip(queries).enumerate() {
+                let qi = q0 + r;
+                let qn = norm_squared(q);
+                let row = &mut row[..m];
+                let mut d1 = i32::MAX;
+                let columns = col_distance.iter_mut().zip(col_query.iter_mut());
+                for ((d, &tn), (cd, cq)) in row.iter_mut().zip(train_norms).zip(columns) {
+                    *d = (qn + tn) - 2 * *d;
+                    d1 = d1.min(*d);
+                    if *d < *cd {
+                        *cd = *d;
+                        *cq = qi as u32;
+                    }
+                }
+                row_best[qi] = Nearest::of_row(row, d1);
+            }
+        }
+    }
+}
+
+/// The scalar kernel (Cortex-M, RISC-V), two queries per pass over the train set: each train
+/// descriptor's bytes are loaded once for both, and the running nearest / second nearest /
+/// column minimum are kept in registers with branches, no row buffer. Besides the output it
+/// uses about `4 N` bytes of stack plus 0.5 KiB.
+#[cfg(any(
+    test,
+    not(any(target_arch = "x86", target_arch = "x86_64", target_arch = "aarch64"))
+))]
+mod portable {
+    use floor_graph::{DESCRIPTOR_LEN, Descriptor};
+
+    use super::{Nearest, norm_squared};
+
+    /// A query descriptor widened to `i16`.
+    type Wide = [i16; DESCRIPTOR_LEN];
+
+    fn widen(d: &Descriptor) -> Wide {
+        core::array::from_fn(|i| i16::from(d.0[i]))
+    }
+
+    /// Dot product of a widened query descriptor with a train descriptor. Out of line, so
+    /// that the reduction is compiled on its own.
+    #[inline(never)]
+    fn dot(q: &Wide, t: &[u8; DESCRIPTOR_LEN]) -> i32 {
+        // Every product is non-negative and the sum is at most 128 * 255^2 < 2^31.
+        q.iter()
+            .zip(t)
+            .map(|(&a, &b)| i32::from(a) * i32::from(b))
+            .fold(0i32, i32::wrapping_add)
+    }
+
+    /// [`dot`] of two query descriptors with one train descriptor: the train bytes are
+    /// loaded once for both.
+    #[inline(never)]
+    fn dot2(a: &Wide, b: &Wide, t: &[u8; DESCRIPTOR_LEN]) -> (i32, i32) {
+        let da = a
+            .iter()
+            .zip(t)
+            .map(|(&x, &y)| i32::from(x) * i32::from(y))
+            .fold(0i32, i32::wrapping_add);
+        let db = b
+            .iter()
+            .zip(t)
+            .map(|(&x, &y)| i32::from(x) * i32::from(y))
+            .fold(0i32, i32::wrapping_add);
+        (da, db)
+    }
+
+    /// See [`Scan`](super::Scan).
+    pub(super) fn scan<const N: usize>(
+        query: &[Descriptor],
+        train: &[Descriptor],
+        train_norms: &[i32],
+        row_best: &mut [Nearest; N],
+        col_query: &mut [u32; N],
+    ) {
+        // Ties to the lower query index: queries are offered in order.
+        let mut col_distance = [i32::MAX; N];
+        let n = query.len();
+        let mut qi = 0usize;
+        while qi + 1 < n {
+            let (qa, qb) = (&query[qi], &query[qi + 1]);
+            let (wa, wb) = (widen(qa), widen(qb));
+            let (na, nb) = (norm_squared(qa), norm_squared(qb));
+            let (mut ra, mut rb) = (Nearest::NONE, Nearest::NONE);
+            let columns = col_distance.iter_mut().zip(col_query.iter_mut());
+            let trains = (0u32..).zip(train).zip(train_norms).zip(columns);
+            for (((ti, t), &tn), (cd, cq)) in trains {
+                let (pa, pb) = dot2(&wa, &wb, t.as_bytes());
+                let (da, db) = ((na + tn) - 2 * pa, (nb + tn) - 2 * pb);
+                ra.offer(da, ti);
+                rb.offer(db, ti);
+                if da < *cd {
+                    *cd = da;
+                    *cq = qi as u32;
+                }
+                if db < *cd {
+                    *cd = db;
+                    *cq = qi as u32 + 1;
+                }
+            }
+            row_best[qi] = ra;
+            row_best[qi + 1] = rb;
+            qi += 2;
+        }
+        if qi < n {
+            let q = &query[qi];
+            let (w, qn) = (widen(q), norm_squared(q));
+            let mut r = Nearest::NONE;
+            let columns = col_distance.iter_mut().zip(col_query.iter_mut());
+            let trains = (0u32..).zip(train).zip(train_norms).zip(columns);
+            for (((ti, t), &tn), (cd, cq)) in trains {
+                let d = (qn + tn) - 2 * dot(&w, t.as_bytes());
+                r.offer(d, ti);
+                if d < *cd {
+                    *cd = d;
+                    *cq = qi as u32;
+                }
+            }
+            row_best[qi] = r;
+        }
+    }
+}
+
 /// Matches every query descriptor to its nearest train descriptor and keeps those that pass
 /// the tests of `config`, in query order.
 ///
 /// Ties are broken towards the lower index. A train set of one descriptor passes every
 /// ratio test (there is no second neighbour). `N` bounds both slices and the output.
 ///
-/// Distances are exact integers, computed as `|q|^2 + |t|^2 - 2 q.t` with 16-bit multiply-adds
-/// over tiles of [`TILE_QUERIES`] queries by the whole train set; besides the output it uses
-/// about `(4 TILE_QUERIES + 24) N` bytes of stack plus 2.5 KiB (11 KiB at `N = 256`).
+/// Distances are exact integers, computed as `|q|^2 + |t|^2 - 2 q.t`. The kernel depends on
+/// the target, the results do not: on x86 and aarch64, 16-bit multiply-adds over tiles of
+/// eight queries by the whole train set (besides the output about `44 N` bytes of stack plus
+/// 2.5 KiB, 11 KiB at `N = 256`); elsewhere (Cortex-M, RISC-V), two queries per pass with
+/// scalar multiply-adds (about `16 N` bytes plus 0.5 KiB).
 ///
 /// # Errors
 ///
@@ -192,6 +417,17 @@ pub fn match_descriptors<const N: usize>(
     query: &[Descriptor],
     train: &[Descriptor],
     config: &MatchConfig,
+) -> Result<Vec<Match, N>, PoseError> {
+    match_with::<N>(query, train, config, scan_for_target::<N>())
+}
+
+/// [`match_descriptors`] with the given kernel.
+#[inline(always)]
+fn match_with<const N: usize>(
+    query: &[Descriptor],
+    train: &[Descriptor],
+    config: &MatchConfig,
+    scan: Scan<N>,
 ) -> Result<Vec<Match, N>, PoseError> {
     let ratio = config.ratio;
     if !(ratio > 0.0 && ratio <= 1.0) {
@@ -215,64 +451,16 @@ pub fn match_descriptors<const N: usize>(
     for (t, nrm) in train.iter().zip(train_norms.iter_mut()) {
         *nrm = norm_squared(t);
     }
-    let train_norms = &train_norms[..m];
-    // Per query: best train and the best and second-best distances. Per train: best query,
-    // ties to the lower query index (tiles and their rows are scanned in query order).
+    // Per query: best train and the best and second-best distances. Per train: best query.
     let mut row_best = [Nearest::NONE; N];
-    let mut col_distance = [i32::MAX; N];
     let mut col_query = [0u32; N];
-    let mut tile = [[0i32; N]; TILE_QUERIES];
-    let mut wide_query = [[[0i16; DESCRIPTOR_LEN]; KERNEL_QUERIES]; 2];
-    let mut wide_train = [[0i16; DESCRIPTOR_LEN]; 2];
-    for (tile_index, queries) in query.chunks(TILE_QUERIES).enumerate() {
-        let q0 = tile_index * TILE_QUERIES;
-        // Rows past the last query stay zero; their distances are never read.
-        for (w, q) in wide_query
-            .as_flattened_mut()
-            .iter_mut()
-            .zip(queries.iter().map(Some).chain(core::iter::repeat(None)))
-        {
-            match q {
-                Some(q) => widen_into(q, w),
-                None => w.fill(0),
-            }
-        }
-        let mut ti = 0;
-        while ti < m {
-            let pair = &train[ti..m.min(ti + 2)];
-            widen_into(&pair[0], &mut wide_train[0]);
-            match pair.get(1) {
-                Some(t) => widen_into(t, &mut wide_train[1]),
-                None => wide_train[1].fill(0),
-            }
-            for (half, wq) in wide_query.iter().enumerate() {
-                let dots = dots_4x2(wq, &wide_train);
-                let rows = &mut tile[half * KERNEL_QUERIES..(half + 1) * KERNEL_QUERIES];
-                for (row, d) in rows.iter_mut().zip(dots) {
-                    for (slot, v) in row[ti..].iter_mut().zip(d).take(pair.len()) {
-                        *slot = v;
-                    }
-                }
-            }
-            ti += 2;
-        }
-        for (r, (row, q)) in tile.iter_mut().zip(queries).enumerate() {
-            let qi = q0 + r;
-            let qn = norm_squared(q);
-            let row = &mut row[..m];
-            let mut d1 = i32::MAX;
-            let columns = col_distance.iter_mut().zip(col_query.iter_mut());
-            for ((d, &tn), (cd, cq)) in row.iter_mut().zip(train_norms).zip(columns) {
-                *d = (qn + tn) - 2 * *d;
-                d1 = d1.min(*d);
-                if *d < *cd {
-                    *cd = *d;
-                    *cq = qi as u32;
-                }
-            }
-            row_best[qi] = Nearest::of_row(row, d1);
-        }
-    }
+    scan(
+        query,
+        train,
+        &train_norms[..m],
+        &mut row_best,
+        &mut col_query,
+    );
     let ratio2 = f64::from(ratio) * f64::from(ratio);
     for (qi, &Nearest { d1, d2, best }) in row_best.iter().take(n).enumerate() {
         // Distances are never negative (exact arithmetic), so the casts keep their values.
@@ -363,9 +551,17 @@ mod tests {
         out
     }
 
-    fn wide(d: &Descriptor) -> Wide {
+    /// Both kernels, whatever the target.
+    fn kernels<const N: usize>() -> [(&'static str, Scan<N>); 2] {
+        [
+            ("tiled", tiled::scan::<N>),
+            ("portable", portable::scan::<N>),
+        ]
+    }
+
+    fn wide(d: &Descriptor) -> tiled::Wide {
         let mut w = [0; DESCRIPTOR_LEN];
-        widen_into(d, &mut w);
+        tiled::widen_into(d, &mut w);
         w
     }
 
@@ -380,7 +576,7 @@ mod tests {
         for q in ds.chunks_exact(4) {
             let wq = [wide(&q[0]), wide(&q[1]), wide(&q[2]), wide(&q[3])];
             for t in ds.chunks_exact(2) {
-                let dots = dots_4x2(&wq, &[wide(&t[0]), wide(&t[1])]);
+                let dots = tiled::dots_4x2(&wq, &[wide(&t[0]), wide(&t[1])]);
                 for (r, a) in q.iter().enumerate() {
                     for (c, b) in t.iter().enumerate() {
                         let via_dot = norm_squared(a) + norm_squared(b) - 2 * dots[r][c];
@@ -465,12 +661,13 @@ mod tests {
             // Even and odd query counts (queries are processed in pairs).
             for len in [query.len(), query.len() - 1, 1] {
                 let q = &query[..len];
+                let want = reference(q, &train, &config);
+                for (name, scan) in kernels::<128>() {
+                    let ours = match_with::<128>(q, &train, &config, scan).unwrap();
+                    assert_eq!(ours.as_slice(), want.as_slice(), "{name} {config:?} {len}");
+                }
                 let ours = match_descriptors::<128>(q, &train, &config).unwrap();
-                assert_eq!(
-                    ours.as_slice(),
-                    reference(q, &train, &config).as_slice(),
-                    "{config:?} {len}"
-                );
+                assert_eq!(ours.as_slice(), want.as_slice(), "{config:?} {len}");
             }
         }
         // The noisy copies all come back, matched to their originals.
@@ -489,10 +686,17 @@ mod tests {
         let mut rng = Pcg64::seed_from_u64(3);
         let ds = random_descriptors(&mut rng, 5);
         let cfg = MatchConfig::default();
-        assert!(match_descriptors::<8>(&[], &ds, &cfg).unwrap().is_empty());
-        assert!(match_descriptors::<8>(&ds, &[], &cfg).unwrap().is_empty());
+        for ((_, scan), (_, scan4)) in kernels::<8>().into_iter().zip(kernels::<4>()) {
+            edge_cases_with(&ds, &cfg, scan, scan4);
+        }
+    }
+
+    fn edge_cases_with(ds: &[Descriptor], cfg: &MatchConfig, scan: Scan<8>, scan4: Scan<4>) {
+        let cfg = *cfg;
+        assert!(match_with::<8>(&[], ds, &cfg, scan).unwrap().is_empty());
+        assert!(match_with::<8>(ds, &[], &cfg, scan).unwrap().is_empty());
         // One train descriptor: no second neighbour, the ratio test passes.
-        let one = match_descriptors::<8>(&ds[..1], &ds[..1], &cfg).unwrap();
+        let one = match_with::<8>(&ds[..1], &ds[..1], &cfg, scan).unwrap();
         assert_eq!(
             one.as_slice(),
             &[Match {
@@ -504,12 +708,12 @@ mod tests {
         // Identical train descriptors: the ratio test rejects the ambiguous match.
         let twins = [ds[0], ds[0]];
         assert!(
-            match_descriptors::<8>(&ds[..1], &twins, &cfg)
+            match_with::<8>(&ds[..1], &twins, &cfg, scan)
                 .unwrap()
                 .is_empty()
         );
         assert_eq!(
-            match_descriptors::<4>(&ds, &ds, &cfg),
+            match_with::<4>(ds, ds, &cfg, scan4),
             Err(PoseError::CapacityExceeded {
                 found: 5,
                 capacity: 4
@@ -518,9 +722,42 @@ mod tests {
         for ratio in [0.0, -1.0, 1.5, f32::NAN] {
             let bad = MatchConfig { ratio, ..cfg };
             assert_eq!(
-                match_descriptors::<8>(&ds, &ds, &bad),
+                match_with::<8>(ds, ds, &bad, scan),
                 Err(PoseError::BadParameter(crate::Parameter::Ratio))
             );
+        }
+    }
+
+    /// Descriptors from a few byte values (ties common) or from any bytes.
+    fn descriptor() -> impl proptest::strategy::Strategy<Value = Descriptor> {
+        use proptest::prelude::*;
+        prop_oneof![
+            prop::collection::vec(prop::sample::select(vec![0u8, 1, 2, 255]), DESCRIPTOR_LEN),
+            prop::collection::vec(any::<u8>(), DESCRIPTOR_LEN),
+        ]
+        .prop_map(|v| Descriptor(v.try_into().unwrap()))
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// Both kernels equal the reference on any sizes (odd, partial tiles, one), ties and
+        /// configurations, and the public entry equals them.
+        #[test]
+        fn kernels_are_bit_identical(
+            query in proptest::collection::vec(descriptor(), 1..=19),
+            train in proptest::collection::vec(descriptor(), 1..=19),
+            ratio in proptest::prop_oneof![proptest::strategy::Just(1.0f32), 0.01f32..1.0],
+            mutual in proptest::prelude::any::<bool>(),
+        ) {
+            let config = MatchConfig { ratio, mutual, max_distance_squared: u32::MAX };
+            let want = reference(&query, &train, &config);
+            for (name, scan) in kernels::<19>() {
+                let ours = match_with::<19>(&query, &train, &config, scan).unwrap();
+                proptest::prop_assert_eq!(ours.as_slice(), want.as_slice(), "{}", name);
+            }
+            let ours = match_descriptors::<19>(&query, &train, &config).unwrap();
+            proptest::prop_assert_eq!(ours.as_slice(), want.as_slice());
         }
     }
 }
