@@ -293,8 +293,8 @@ mod tiled {
     }
 }
 
-/// The scalar kernel (Cortex-M, RISC-V), two queries per pass over the train set: each train
-/// descriptor's bytes are loaded once for both, and the running nearest / second nearest /
+/// The portable kernel (Cortex-M, RISC-V), two queries per pass over the train set: each train
+/// word is loaded and split into 16-bit lanes once for both, and the running nearest / second nearest /
 /// column minimum are kept in registers with branches, no row buffer. Besides the output it
 /// uses about `4 N` bytes of stack plus 0.5 KiB.
 #[cfg(any(
@@ -306,38 +306,62 @@ mod portable {
 
     use super::{Nearest, norm_squared};
 
-    /// A query descriptor widened to `i16`.
-    type Wide = [i16; DESCRIPTOR_LEN];
+    /// A query descriptor as pairs of 16-bit lanes, laid out to meet a train word split by
+    /// [`halves`]: word `2j` holds bytes `4j` and `4j + 2`, word `2j + 1` bytes `4j + 1` and
+    /// `4j + 3` (low lane first).
+    type Wide = [u32; DESCRIPTOR_LEN / 2];
 
     fn widen(d: &Descriptor) -> Wide {
-        core::array::from_fn(|i| i16::from(d.0[i]))
+        let b = d.as_bytes();
+        core::array::from_fn(|w| {
+            let (j, odd) = (w / 2, w % 2);
+            u32::from(b[4 * j + odd]) | u32::from(b[4 * j + 2 + odd]) << 16
+        })
     }
 
-    /// Dot product of a widened query descriptor with a train descriptor. Out of line, so
+    /// Four train bytes as two words of 16-bit lanes: bytes 0 and 2, bytes 1 and 3.
+    #[inline(always)]
+    fn halves(t: &[u8]) -> (u32, u32) {
+        let w = u32::from_le_bytes([t[0], t[1], t[2], t[3]]);
+        (w & 0x00FF_00FF, (w >> 8) & 0x00FF_00FF)
+    }
+
+    /// `acc + lo(x) lo(y) + hi(x) hi(y)` over signed 16-bit lanes: the operation of the
+    /// Cortex-M4/M7 dual multiply-accumulate (`smlad`). Every lane here is at most 255.
+    #[inline(always)]
+    fn mac(acc: i32, x: u32, y: u32) -> i32 {
+        let lo = i32::from(x as i16) * i32::from(y as i16);
+        let hi = ((x as i32) >> 16) * ((y as i32) >> 16);
+        acc.wrapping_add(lo).wrapping_add(hi)
+    }
+
+    /// Dot product of a packed query descriptor with a train descriptor. Out of line, so
     /// that the reduction is compiled on its own.
     #[inline(never)]
     fn dot(q: &Wide, t: &[u8; DESCRIPTOR_LEN]) -> i32 {
         // Every product is non-negative and the sum is at most 128 * 255^2 < 2^31.
-        q.iter()
-            .zip(t)
-            .map(|(&a, &b)| i32::from(a) * i32::from(b))
-            .fold(0i32, i32::wrapping_add)
+        let mut acc = 0i32;
+        for (qw, tw) in q.chunks_exact(2).zip(t.chunks_exact(4)) {
+            let (e, o) = halves(tw);
+            acc = mac(mac(acc, qw[0], e), qw[1], o);
+        }
+        acc
     }
 
     /// [`dot`] of two query descriptors with one train descriptor: the train bytes are
-    /// loaded once for both.
+    /// loaded and split once for both.
     #[inline(never)]
     fn dot2(a: &Wide, b: &Wide, t: &[u8; DESCRIPTOR_LEN]) -> (i32, i32) {
-        let da = a
-            .iter()
-            .zip(t)
-            .map(|(&x, &y)| i32::from(x) * i32::from(y))
-            .fold(0i32, i32::wrapping_add);
-        let db = b
-            .iter()
-            .zip(t)
-            .map(|(&x, &y)| i32::from(x) * i32::from(y))
-            .fold(0i32, i32::wrapping_add);
+        let (mut da, mut db) = (0i32, 0i32);
+        for ((aw, bw), tw) in a
+            .chunks_exact(2)
+            .zip(b.chunks_exact(2))
+            .zip(t.chunks_exact(4))
+        {
+            let (e, o) = halves(tw);
+            da = mac(mac(da, aw[0], e), aw[1], o);
+            db = mac(mac(db, bw[0], e), bw[1], o);
+        }
         (da, db)
     }
 
@@ -407,7 +431,7 @@ mod portable {
 /// the target, the results do not: on x86 and aarch64, 16-bit multiply-adds over tiles of
 /// eight queries by the whole train set (besides the output about `44 N` bytes of stack plus
 /// 2.5 KiB, 11 KiB at `N = 256`); elsewhere (Cortex-M, RISC-V), two queries per pass with
-/// scalar multiply-adds (about `16 N` bytes plus 0.5 KiB).
+/// multiply-accumulates on packed 16-bit lanes (about `16 N` bytes plus 0.5 KiB).
 ///
 /// # Errors
 ///
