@@ -12,6 +12,7 @@ pub mod locate;
 pub mod map;
 pub mod model;
 pub mod synth;
+pub mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -37,6 +38,8 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Import another dataset's poses (Micro-GPS / HD Ground database.txt) as a dataset folder.
     Import(import::ImportArgs),
+    /// Train a GCN encoder (Siamese contrastive, curriculum) on mapping datasets.
+    Train(train::TrainArgs),
     /// Build a map file from a mapping dataset.
     Map(map::MapArgs),
     /// Localize a dataset's frames against a map; writes estimate.tum and frames.csv.
@@ -62,6 +65,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Synth(args) => synth::run(&args),
         Command::Import(args) => import::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Train(args) => train::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Locate(args) => locate::run(&args),
         Command::Eval(args) => eval::run(&args),
