@@ -107,7 +107,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     floor_io::write_bytes_atomic(&root.join("floor.fmap"), &map)?;
 
     eprintln!(
-        "3/3 localizing {} query frames, ours and the paper's baseline",
+        "3/3 localizing {} query frames: ours, the learned embedding alone, the paper's baseline",
         query_set.len()
     );
     let mut locate = LocateArgs {

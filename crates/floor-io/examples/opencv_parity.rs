@@ -17,15 +17,13 @@ use floor_features::{ImageView, Sift, SiftConfig};
 use floor_graph::{Descriptor, Keypoint};
 use floor_io::GrayImage;
 use floor_io::cv::{self, CvRansac, OpenCvSift, OpenCvSiftConfig};
-use floor_pose::{
-    Correspondence, HomographyEstimator, RansacConfig, SimilarityEstimator, Transform2, ransac,
-};
+use floor_pose::{HomographyEstimator, RansacConfig, SimilarityEstimator, Transform2, ransac};
 use rand_core::SeedableRng;
 use scene::{Photometry, Scene, Warp, evaluate, median, render};
 
 #[path = "../tests/common/fits.rs"]
 mod fits;
-use fits::{grid_error, pairs};
+use fits::{correspondences, grid_error, pairs};
 
 type Feats = (Vec<Keypoint>, Vec<Descriptor>);
 type Error = Box<dyn std::error::Error>;
@@ -219,11 +217,7 @@ fn estimators(reps: usize) -> Result<(), Error> {
         for outliers in [0.0, 0.3, 0.6] {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(42);
             let (src, dst) = pairs(&mut rng, truth, 200, outliers);
-            let corr: Vec<Correspondence> = src
-                .iter()
-                .zip(&dst)
-                .map(|(&s, &d)| Correspondence::new(s, d))
-                .collect();
+            let corr = correspondences(&src, &dst);
             let (mut t_ours, mut t_cv) = (Vec::new(), Vec::new());
             let (mut ours_fit, mut cv_fit) = (None, None);
             for _ in 0..reps {

@@ -9,16 +9,14 @@ mod fits;
 #[path = "../../floor-features/tests/common/mod.rs"]
 mod scene;
 
-use fits::{grid_error, pairs};
+use fits::{correspondences, grid_error, pairs};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_io::cv::{
     self, CvRansac, OpenCvSift, OpenCvSiftConfig, VideoSource, estimate_affine_partial_2d,
     find_homography,
 };
 use floor_io::{FrameSource, GrayImage};
-use floor_pose::{
-    Correspondence, HomographyEstimator, RansacConfig, SimilarityEstimator, Transform2, ransac,
-};
+use floor_pose::{HomographyEstimator, RansacConfig, SimilarityEstimator, Transform2, ransac};
 use rand_core::SeedableRng;
 use scene::{Photometry, Scene, Warp, evaluate, median, render};
 
@@ -180,11 +178,7 @@ fn similarity_fit_against_estimate_affine_partial_2d() {
         let theirs = estimate_affine_partial_2d(&src, &dst, &CvRansac::default())
             .unwrap()
             .expect("OpenCV found a model");
-        let corr: Vec<Correspondence> = src
-            .iter()
-            .zip(&dst)
-            .map(|(&s, &d)| Correspondence::new(s, d))
-            .collect();
+        let corr = correspondences(&src, &dst);
         let est = SimilarityEstimator::new(0.5, 2.0).unwrap();
         let ours = ransac(&est, &corr, &RansacConfig::default(), &mut rng).unwrap();
         let e_ours = grid_error(&|p| ours.model.apply(p).unwrap(), &truth);
@@ -215,11 +209,7 @@ fn homography_fit_against_find_homography() {
         let theirs = find_homography(&src, &dst, &CvRansac::default())
             .unwrap()
             .expect("OpenCV found a model");
-        let corr: Vec<Correspondence> = src
-            .iter()
-            .zip(&dst)
-            .map(|(&s, &d)| Correspondence::new(s, d))
-            .collect();
+        let corr = correspondences(&src, &dst);
         let ours = ransac(
             &HomographyEstimator,
             &corr,

@@ -1,6 +1,7 @@
 //! Correspondences of a known transform with outliers and noise, and the error of a fit: shared
 //! by `tests/opencv.rs` and `examples/opencv_parity.rs`.
 
+use floor_pose::Correspondence;
 use rand_core::RngCore;
 
 /// `n` pairs in an 800x600 image: a fraction `outliers` uniform, the rest `truth(p)` plus
@@ -40,4 +41,12 @@ pub fn grid_error(a: &dyn Fn([f64; 2]) -> [f64; 2], b: &dyn Fn([f64; 2]) -> [f64
         }
     }
     worst
+}
+
+/// The pairs as floor-pose takes them.
+pub fn correspondences(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Vec<Correspondence> {
+    src.iter()
+        .zip(dst)
+        .map(|(&s, &d)| Correspondence::new(s, d))
+        .collect()
 }
