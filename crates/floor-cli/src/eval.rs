@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use crate::CliError;
 use crate::common::{FrameResult, LocateArgs, median, quantile};
+use crate::index::{IndexRecall, index_recall};
 use crate::locate::{localize, write_run};
 
 /// Arguments of `floor eval`.
@@ -35,6 +36,10 @@ pub struct EvalArgs {
     /// Write `trajectory.svg` (truth coloured by error) and `errors.svg` (histogram) here.
     #[arg(long)]
     pub plots: Option<PathBuf>,
+    /// Also compare the map's quantized embedding search with exact `f32` search (map
+    /// embeddings rebuilt from the map's keypoints): recall@1/3/5/15 of both.
+    #[arg(long)]
+    pub index_recall: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -182,7 +187,7 @@ pub fn report(
     })
 }
 
-fn relevant(map: &Map<'_>, camera: &CameraModel, query: &Pose2, id: usize) -> bool {
+pub(crate) fn relevant(map: &Map<'_>, camera: &CameraModel, query: &Pose2, id: usize) -> bool {
     map.pose(id)
         .is_some_and(|p| camera.overlap(query, &Pose2::new(p[0], p[1], p[2])) >= 0.5)
 }
@@ -323,8 +328,32 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     if let Some(dir) = &args.plots {
         write_plots(dir, &results)?;
     }
+    let index = if args.index_recall {
+        let model = crate::common::Model::load(args.locate.model.as_deref())?;
+        let nodes = match args.locate.nodes {
+            Some(n) => n,
+            None => crate::common::map_nodes(&map)?,
+        };
+        Some(crate::common::with_nodes!(
+            nodes,
+            index_recall(&map, &model, &dataset, &args.locate, !args.quiet)
+        )?)
+    } else {
+        None
+    };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rep)?);
+        #[derive(Serialize)]
+        struct Out<'a> {
+            #[serde(flatten)]
+            report: &'a Report,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            index_recall: Option<&'a IndexRecall>,
+        }
+        let out = Out {
+            report: &rep,
+            index_recall: index.as_ref(),
+        };
+        println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         let name = args.locate.describe();
         println!(
@@ -335,6 +364,9 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
             rep.row(&name),
             rep.stages()
         );
+        if let Some(index) = &index {
+            println!("\n{}", index.table());
+        }
     }
     Ok(())
 }

@@ -8,6 +8,7 @@ pub mod embed;
 pub mod eval;
 pub mod features;
 pub mod import;
+pub mod index;
 pub mod locate;
 pub mod map;
 pub mod model;

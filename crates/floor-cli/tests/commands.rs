@@ -132,6 +132,26 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
             .starts_with("<svg")
     );
 
+    // The quantized embedding search against exact f32 search on the same queries: over the
+    // whole 4-image map both rank every image, so recall at the deepest rank agrees.
+    let json = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &format!("{root}/query"),
+        "--fast",
+        "--json",
+        "--index-recall",
+        "--quiet",
+    ]);
+    let rep: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let index = &rep["index_recall"];
+    assert_eq!(index["queries"], 6, "{rep}");
+    assert_eq!(index["quantized"][3], index["exact_f32"][3], "{rep}");
+    let same = index["same_top3"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&same), "{rep}");
+
     let table = ok(&[
         "eval",
         "--map",
@@ -184,6 +204,18 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
     ]);
     let rep: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert!(rep["failure_rate"].as_f64().unwrap() <= 1.0 / 6.0, "{rep}");
+    // Compressed keypoints cannot be re-embedded: the comparison says so.
+    let err = fails(&[
+        "eval",
+        "--map",
+        &small,
+        "--dataset",
+        &format!("{root}/query"),
+        "--fast",
+        "--index-recall",
+        "--quiet",
+    ]);
+    assert!(err.contains("without --compress"), "{err}");
 
     // Inspection commands on one of the frames.
     let image = format!("{root}/query/images/000000.png");
