@@ -3,8 +3,14 @@
 //!
 //! ```sh
 //! cargo run --release -p floor-db --example ivf -- [--sizes 2232,100000,1000000] [--queries 200]
-//!     [--lists L] [--probes 1,4,16,64] [--kinds floor,uniform]
+//!     [--lists L] [--probes 1,4,16,64] [--kinds floor,uniform] [--layouts ivfq,ivfl]
+//!     [--no-exact]
 //! ```
+//!
+//! Latency is the query thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), so waiting for a core
+//! on a loaded machine does not count; wall time is printed beside it. `--layouts` chooses
+//! the inverted file's residual codes: `ivfq` (per list and dimension, minor 2) and `ivfl`
+//! (one scale for the map, minor 1), both from the same k-means lists.
 //!
 //! Two kinds of entries: `floor`, a smooth random 2-D manifold in 16-d (a floor position
 //! mapped through random Fourier features, then normalised: the shape embeddings of a
@@ -13,6 +19,26 @@
 #![allow(missing_docs)]
 
 use std::time::Instant;
+
+#[repr(C)]
+struct Timespec {
+    sec: i64,
+    nsec: i64,
+}
+
+unsafe extern "C" {
+    fn clock_gettime(clock: i32, out: *mut Timespec) -> i32;
+}
+
+/// CPU time of the calling thread, in microseconds.
+fn thread_cpu_us() -> f64 {
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: `t` is a valid, writable timespec; the clock id is Linux's thread CPU clock.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(rc, 0, "clock_gettime");
+    t.sec as f64 * 1e6 + t.nsec as f64 * 1e-3
+}
 
 use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
 
@@ -113,6 +139,12 @@ fn main() {
         .split(',')
         .map(|s| s.parse().expect("probes"))
         .collect();
+    let layouts: Vec<String> = get("--layouts")
+        .unwrap_or_else(|| "ivfq,ivfl".into())
+        .split(',')
+        .map(String::from)
+        .collect();
+    let exact = !args.iter().any(|a| a == "--no-exact");
     let kinds: Vec<String> = get("--kinds")
         .unwrap_or_else(|| "floor,uniform".into())
         .split(',')
@@ -125,9 +157,9 @@ fn main() {
         mount: [0.0; 3],
     };
     println!(
-        "| entries | kind | lists | search | probes | recall@{K} vs exact f32 | median latency (us) | p95 (us) |"
+        "| entries | kind | lists | search | probes | recall@{K} vs exact f32 | median CPU (us) | p95 CPU (us) | median wall (us) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for &n in &sizes {
         for kind in kinds.iter().map(String::as_str) {
             let mut rng = Rng(n as u64 ^ 0x1234);
@@ -160,39 +192,67 @@ fn main() {
                 })
                 .unwrap();
             }
-            b.inverted_file(lists, 42).unwrap();
-            let bytes = b.build().unwrap();
-            let map = Map::parse(&bytes).unwrap();
-            eprintln!("{n} {kind}: built in {:.1} s", t.elapsed().as_secs_f64());
             let f32_entries: Vec<[f32; DIM]> = entries.iter().map(|e| e.1).collect();
+            drop(entries);
             let truth: Vec<Vec<u32>> = qs.iter().map(|q| exact_f32(&f32_entries, q)).collect();
-            let run = |name: &str, probes: Option<usize>| {
+            drop(f32_entries);
+            eprintln!("{n} {kind}: truth in {:.1} s", t.elapsed().as_secs_f64());
+            let run = |map: &Map<'_>, name: &str, probes: Option<usize>| {
                 let mut found = 0usize;
-                let mut us = Vec::with_capacity(queries);
+                let mut cpu = Vec::with_capacity(queries);
+                let mut wall = Vec::with_capacity(queries);
                 for (q, t) in qs.iter().zip(&truth) {
-                    let start = Instant::now();
+                    let (start, c0) = (Instant::now(), thread_cpu_us());
                     let hits = match probes {
                         None => map.search(q, K).unwrap(),
                         Some(p) => map.search_ivf(q, K, p).unwrap(),
                     };
-                    us.push(1e6 * start.elapsed().as_secs_f64());
+                    cpu.push(thread_cpu_us() - c0);
+                    wall.push(1e6 * start.elapsed().as_secs_f64());
                     found += hits.iter().filter(|h| t.contains(&h.image)).count();
                 }
-                let mut sorted = us.clone();
+                let mut sorted = cpu.clone();
                 sorted.sort_by(f64::total_cmp);
                 let p95 = sorted[(sorted.len() * 95 / 100).min(sorted.len() - 1)];
                 println!(
-                    "| {n} | {kind} | {lists} | {name} | {} | {:.4} | {:.1} | {:.1} |",
+                    "| {n} | {kind} | {lists} | {name} | {} | {:.4} | {:.1} | {:.1} | {:.1} |",
                     probes.map_or("-".into(), |p| p.to_string()),
                     found as f64 / (K * queries) as f64,
-                    median(&mut us),
-                    p95
+                    median(&mut cpu),
+                    p95,
+                    median(&mut wall),
                 );
             };
-            run("exact, i8 codes", None);
-            for &probes in &probe_counts {
-                if probes <= lists {
-                    run("inverted file", Some(probes));
+            if exact {
+                let bytes = b.build().unwrap();
+                let map = Map::parse(&bytes).unwrap();
+                run(&map, "exact, i8 codes", None);
+            }
+            for layout in layouts.iter().map(String::as_str) {
+                let t = Instant::now();
+                match layout {
+                    "ivfl" => b.inverted_file_minor1(lists, 42).unwrap(),
+                    _ => b.inverted_file(lists, 42).unwrap(),
+                };
+                let bytes = b.build().unwrap();
+                let map = Map::parse(&bytes).unwrap();
+                let section = map
+                    .sections()
+                    .find(|(t, _)| t.0 == *b"ivfq" || t.0 == *b"ivfl")
+                    .map_or(0, |s| s.1);
+                eprintln!(
+                    "{n} {kind} {layout}: built in {:.1} s, {:.1} bytes per entry",
+                    t.elapsed().as_secs_f64(),
+                    section as f64 / n as f64
+                );
+                let name = match layout {
+                    "ivfl" => "IVF, one i8 scale (ivfl)",
+                    _ => "IVF, per-list 16-bit, 8-bit scan + re-score 32 (ivfq)",
+                };
+                for &probes in &probe_counts {
+                    if probes <= lists {
+                        run(&map, name, Some(probes));
+                    }
                 }
             }
         }

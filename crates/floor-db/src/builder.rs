@@ -8,6 +8,7 @@ use floor_graph::{Descriptor, Keypoint};
 
 use crate::format::{CAMR_LEN, DESC_LEN, INFO_LEN, KCOD_HEADER, KPT_LEN, POSE_LEN};
 use crate::index::MAX_DIM;
+use crate::ivf::Layout;
 use crate::pca::{MAX_PCA_DIMS, pca_len};
 use crate::train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
 use crate::{CameraInfo, FORMAT, MapError, Quantization, VERSION_MINOR, tag};
@@ -73,7 +74,7 @@ pub struct MapBuilder {
     vote: Option<VoteOptions>,
     compress: Option<CompressOptions>,
     cell_side: Option<f64>,
-    ivf: Option<(usize, u64)>,
+    ivf: Option<(usize, u64, Layout)>,
 }
 
 impl MapBuilder {
@@ -187,7 +188,19 @@ impl MapBuilder {
                 image: 0,
             });
         }
-        self.ivf = Some((lists, seed));
+        self.ivf = Some((lists, seed, Layout::PerList));
+        Ok(self)
+    }
+
+    /// Like [`inverted_file`](Self::inverted_file), but in minor 1's `ivfl` layout (one
+    /// residual scale for the whole map, `i8` codes), so that its recall can be compared
+    /// with the current layout's and older files' reading tested.
+    ///
+    /// # Errors
+    /// As [`inverted_file`](Self::inverted_file).
+    pub fn inverted_file_minor1(&mut self, lists: usize, seed: u64) -> Result<&mut Self, MapError> {
+        self.inverted_file(lists, seed)?;
+        self.ivf = Some((lists, seed, Layout::Global));
         Ok(self)
     }
 
@@ -400,8 +413,12 @@ impl MapBuilder {
         if let Some(side) = self.cell_side {
             sections.push((tag::CELL, self.cell_section(side)?));
         }
-        if let Some((lists, seed)) = self.ivf {
-            sections.push((tag::IVFL, self.ivf_section(lists, seed)));
+        if let Some((lists, seed, layout)) = self.ivf {
+            let tag = match layout {
+                Layout::Global => tag::IVFL,
+                Layout::PerList => tag::IVFQ,
+            };
+            sections.push((tag, self.ivf_section(lists, seed, layout)));
         }
 
         let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
@@ -503,13 +520,16 @@ impl MapBuilder {
         Ok(body)
     }
 
-    fn ivf_section(&self, lists: usize, seed: u64) -> Vec<u8> {
+    /// The `ivfq` section: k-means lists, and per list and dimension the residual range
+    /// `[lo, lo + 65535 step]` its 16-bit codes span (high-byte plane, then low-byte plane).
+    fn ivf_section(&self, lists: usize, seed: u64, layout: Layout) -> Vec<u8> {
         let images = self.poses.len();
         let lists = lists.min(images.max(1));
+        let dim = self.dim;
         let (centroids, assigned) = if images == 0 {
-            (vec![0.0; lists * self.dim], Vec::new())
+            (vec![0.0; lists * dim], Vec::new())
         } else {
-            kmeans(&self.embeddings, self.dim, lists, 10, seed)
+            kmeans(&self.embeddings, dim, lists, KMEANS_ITERATIONS, seed)
         };
         let mut counts = vec![0u32; lists + 1];
         for &a in &assigned {
@@ -524,35 +544,95 @@ impl MapBuilder {
             ids[fill[a as usize] as usize] = i as u32;
             fill[a as usize] += 1;
         }
-        let dim = self.dim;
         let residual = |i: usize, d: usize| {
             self.embeddings[i * dim + d] - centroids[assigned[i] as usize * dim + d]
         };
-        let max = (0..images)
-            .flat_map(|i| (0..dim).map(move |d| (i, d)))
-            .fold(0.0f32, |m, (i, d)| m.max(residual(i, d).abs()));
-        let rscale = if max > 0.0 && max.is_finite() {
-            max / 127.0
-        } else {
-            1.0
-        };
-        let mut body = Vec::new();
-        body.extend_from_slice(&(lists as u32).to_le_bytes());
-        body.extend_from_slice(&(self.dim as u32).to_le_bytes());
-        body.extend_from_slice(&rscale.to_le_bytes());
-        body.extend_from_slice(&0u32.to_le_bytes());
-        body.extend(centroids.iter().flat_map(|c| c.to_le_bytes()));
-        body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
-        body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
-        for &i in &ids {
+        if layout == Layout::Global {
+            return global_ivf(&centroids, &counts, &ids, dim, residual);
+        }
+        let mut lo = vec![f32::INFINITY; lists * dim];
+        let mut hi = vec![f32::NEG_INFINITY; lists * dim];
+        for (i, &a) in assigned.iter().enumerate() {
             for d in 0..dim {
-                let c = round(residual(i as usize, d) / rscale).clamp(-127.0, 127.0);
-                body.push((c as i8) as u8);
+                let (r, at) = (residual(i, d), a as usize * dim + d);
+                lo[at] = lo[at].min(r);
+                hi[at] = hi[at].max(r);
             }
         }
+        let steps: Vec<f32> = lo
+            .iter_mut()
+            .zip(&hi)
+            .map(|(l, &h)| {
+                if !l.is_finite() {
+                    // An empty list: any finite range.
+                    *l = 0.0;
+                }
+                let s = (h - *l) / 65_535.0;
+                if s > 0.0 && s.is_finite() { s } else { 1.0 }
+            })
+            .collect();
+        let mut body = Vec::new();
+        body.extend_from_slice(&(lists as u32).to_le_bytes());
+        body.extend_from_slice(&(dim as u32).to_le_bytes());
+        body.extend_from_slice(&[0; 8]);
+        for table in [&centroids, &lo, &steps] {
+            body.extend(table.iter().flat_map(|c| c.to_le_bytes()));
+        }
+        body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+        body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+        let codes: Vec<u16> = ids
+            .iter()
+            .flat_map(|&i| {
+                let i = i as usize;
+                let at = assigned[i] as usize * dim;
+                (0..dim).map(move |d| (i, at + d, d))
+            })
+            .map(|(i, at, d)| {
+                round((residual(i, d) - lo[at]) / steps[at]).clamp(0.0, 65_535.0) as u16
+            })
+            .collect();
+        body.extend(codes.iter().map(|c| (c >> 8) as u8));
+        body.extend(codes.iter().map(|&c| c as u8));
         body
     }
 }
+
+/// Minor 1's `ivfl` body: one residual scale (the largest residual over 127), `i8` codes.
+fn global_ivf(
+    centroids: &[f32],
+    counts: &[u32],
+    ids: &[u32],
+    dim: usize,
+    residual: impl Fn(usize, usize) -> f32,
+) -> Vec<u8> {
+    let max = (0..ids.len())
+        .flat_map(|i| (0..dim).map(move |d| (i, d)))
+        .fold(0.0f32, |m, (i, d)| m.max(residual(i, d).abs()));
+    let rscale = if max > 0.0 && max.is_finite() {
+        max / 127.0
+    } else {
+        1.0
+    };
+    let lists = counts.len() - 1;
+    let mut body = Vec::new();
+    body.extend_from_slice(&(lists as u32).to_le_bytes());
+    body.extend_from_slice(&(dim as u32).to_le_bytes());
+    body.extend_from_slice(&rscale.to_le_bytes());
+    body.extend_from_slice(&0u32.to_le_bytes());
+    body.extend(centroids.iter().flat_map(|c| c.to_le_bytes()));
+    body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+    body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+    for &i in ids {
+        for d in 0..dim {
+            let c = round(residual(i as usize, d) / rscale).clamp(-127.0, 127.0);
+            body.push((c as i8) as u8);
+        }
+    }
+    body
+}
+
+/// Lloyd iterations of the coarse quantizer.
+const KMEANS_ITERATIONS: usize = 10;
 
 fn round(v: f32) -> f32 {
     // Round half away from zero without libm: exact for |v| < 2^23.

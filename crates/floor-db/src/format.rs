@@ -6,7 +6,7 @@ use heapless::Vec as HVec;
 use crate::MapError;
 use crate::cells::Cells;
 use crate::index::{Hit, MAX_K, TopK, check_query, row_distance, search_exact};
-use crate::ivf::InvertedFile;
+use crate::ivf::{InvertedFile, Layout};
 use crate::pca::Pca;
 use crate::vote::VoteIndex;
 
@@ -22,7 +22,10 @@ pub const FORMAT: Format = Format {
 /// Minor 1 adds the optional sections `pcab`, `vidx`, `cell` and `ivfl`, and the
 /// alternative `KCOD` to `DESC` (compressed keypoint descriptors; a reader of minor 0 refuses
 /// such a file as having an unknown required section, as it must).
-pub const VERSION_MINOR: u16 = 1;
+///
+/// Minor 2 writes the inverted file as `ivfq` (per-list, per-dimension residual codes)
+/// instead of `ivfl`; `ivfl` sections of minor 1 files are still read.
+pub const VERSION_MINOR: u16 = 2;
 
 /// Section tags of the map file.
 pub mod tag {
@@ -54,6 +57,9 @@ pub mod tag {
     pub const CELL: Tag = Tag(*b"cell");
     /// Optional: the inverted file (coarse quantizer and lists) over the embeddings.
     pub const IVFL: Tag = Tag(*b"ivfl");
+    /// Optional (minor 2): the inverted file with per-list, per-dimension residual codes,
+    /// written instead of `ivfl`.
+    pub const IVFQ: Tag = Tag(*b"ivfq");
 
     /// Every required section this version reads.
     pub const KNOWN: [Tag; 8] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC, KCOD];
@@ -348,9 +354,28 @@ impl<'a> Map<'a> {
             Some(body) => Some(Cells::parse(tag::CELL, body, images)?),
             None => None,
         };
-        let ivf = match container.section(tag::IVFL) {
-            Some(body) => Some(InvertedFile::parse(tag::IVFL, body, images, dim)?),
-            None => None,
+        let ivf = match (container.section(tag::IVFQ), container.section(tag::IVFL)) {
+            (Some(_), Some(_)) => {
+                return Err(MapError::BadField {
+                    tag: tag::IVFQ,
+                    field: "present together with ivfl",
+                });
+            }
+            (Some(body), None) => Some(InvertedFile::parse(
+                tag::IVFQ,
+                Layout::PerList,
+                body,
+                images,
+                dim,
+            )?),
+            (None, Some(body)) => Some(InvertedFile::parse(
+                tag::IVFL,
+                Layout::Global,
+                body,
+                images,
+                dim,
+            )?),
+            (None, None) => None,
         };
 
         for (index, p) in poses.chunks_exact(POSE_LEN).enumerate() {

@@ -136,7 +136,7 @@ fn scan<const D: usize, const C: usize>(
 /// Sum by halving (lanes `i` and `i + D/2` first), which vectorises; a left-to-right sum is a
 /// chain of dependent additions. `D` is a power of two here.
 #[inline(always)]
-fn tree_sum<const D: usize>(d: &mut [f32; D]) -> f32 {
+pub(crate) fn tree_sum<const D: usize>(d: &mut [f32; D]) -> f32 {
     let mut width = D;
     while width > 1 {
         width /= 2;

@@ -31,6 +31,6 @@ pub use cells::Cells;
 pub use error::MapError;
 pub use format::{CameraInfo, FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
 pub use index::{Hit, MAX_K, search_exact};
-pub use ivf::{InvertedFile, MAX_PROBES};
+pub use ivf::{InvertedFile, MAX_PROBES, RERANK};
 pub use pca::{MAX_PCA_DIMS, Pca, Projector};
 pub use vote::{MAX_VOTE_NEIGHBOURS, VoteHit, VoteIndex};

@@ -198,8 +198,9 @@ pub(crate) fn kmeans(
         .collect();
     let mut assigned = vec![0u32; sample.len()];
     for _ in 0..iterations {
+        let blocks = Blocks::new(&centroids, dim);
         for (a, &i) in assigned.iter_mut().zip(&sample) {
-            *a = nearest(&centroids, dim, row(i));
+            *a = blocks.nearest(row(i));
         }
         let mut sums = vec![0.0f64; lists * dim];
         let mut counts = vec![0usize; lists];
@@ -221,19 +222,54 @@ pub(crate) fn kmeans(
             }
         }
     }
-    let all = (0..n).map(|i| nearest(&centroids, dim, row(i))).collect();
+    let blocks = Blocks::new(&centroids, dim);
+    let all = (0..n).map(|i| blocks.nearest(row(i))).collect();
     (centroids, all)
 }
 
-fn nearest(centroids: &[f32], dim: usize, v: &[f32]) -> u32 {
-    let mut best = (f32::INFINITY, 0u32);
-    for (l, c) in centroids.chunks_exact(dim).enumerate() {
-        let d: f32 = c.iter().zip(v).map(|(a, b)| (a - b) * (a - b)).sum();
-        if d < best.0 {
-            best = (d, l as u32);
+/// Centroids transposed in blocks of [`LANES`]: value `j` of centroids `LANES b..LANES (b + 1)`
+/// side by side, so that one row meets a whole block in each vector operation. The last
+/// block is padded with far-away centroids that never win.
+struct Blocks {
+    values: Vec<[f32; LANES]>,
+    dim: usize,
+    count: usize,
+}
+
+const LANES: usize = 8;
+
+impl Blocks {
+    fn new(centroids: &[f32], dim: usize) -> Self {
+        let count = centroids.len() / dim.max(1);
+        let blocks = count.div_ceil(LANES);
+        let mut values = vec![[1e18f32; LANES]; blocks * dim];
+        for (l, c) in centroids.chunks_exact(dim).enumerate() {
+            for (j, &v) in c.iter().enumerate() {
+                values[(l / LANES) * dim + j][l % LANES] = v;
+            }
         }
+        Self { values, dim, count }
     }
-    best.1
+
+    /// The nearest centroid to `v` (the first of equals).
+    fn nearest(&self, v: &[f32]) -> u32 {
+        let mut best = (f32::INFINITY, 0usize);
+        for (b, block) in self.values.chunks_exact(self.dim.max(1)).enumerate() {
+            let mut d = [0.0f32; LANES];
+            for (column, &x) in block.iter().zip(v) {
+                for (d, &c) in d.iter_mut().zip(column) {
+                    let e = x - c;
+                    *d += e * e;
+                }
+            }
+            for (lane, &d) in d.iter().enumerate() {
+                if d < best.0 {
+                    best = (d, b * LANES + lane);
+                }
+            }
+        }
+        best.1.min(self.count.saturating_sub(1)) as u32
+    }
 }
 
 /// Builds the implicit kd-tree over `codes` (rows of `dims`): returns the split nodes in

@@ -229,6 +229,11 @@ fn optional_sections_round_trip() {
 }
 
 fn full_map() -> Vec<u8> {
+    full_map_with(false)
+}
+
+/// `full_map`, with the inverted file in minor 1's `ivfl` layout when `minor1`.
+fn full_map_with(minor1: bool) -> Vec<u8> {
     let mut rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
     let ims = images(&mut rng, 6, 4, 5);
     let mut b = builder(&ims, 4);
@@ -239,7 +244,11 @@ fn full_map() -> Vec<u8> {
     })
     .unwrap();
     b.spatial_cells(0.3).unwrap();
-    b.inverted_file(2, 1).unwrap();
+    if minor1 {
+        b.inverted_file_minor1(2, 1).unwrap();
+    } else {
+        b.inverted_file(2, 1).unwrap();
+    }
     b.compress_keypoints(CompressOptions {
         dims: 4,
         max_keypoints: 3,
@@ -289,6 +298,16 @@ fn damaged_optional_sections_are_refused_by_name() {
     let bytes = full_map();
     let map = Map::parse(&bytes).unwrap();
     assert!(map.cells().is_some() && map.inverted_file().is_some());
+    assert!(map.inverted_file().unwrap().per_list_codes());
+    // The `ivfl` cases are applied to the same map with a minor-1 inverted file.
+    let old = full_map_with(true);
+    assert!(
+        !Map::parse(&old)
+            .unwrap()
+            .inverted_file()
+            .unwrap()
+            .per_list_codes()
+    );
     let set_u32 =
         |at: usize, v: u32| move |b: &mut Vec<u8>| b[at..at + 4].copy_from_slice(&v.to_le_bytes());
     let cases: Vec<(Tag, Edit)> = vec![
@@ -346,6 +365,27 @@ fn damaged_optional_sections_are_refused_by_name() {
                 b[at..at + 4].copy_from_slice(&6u32.to_le_bytes());
             }),
         ),
+        (tag::IVFQ, Box::new(set_u32(0, 0))),
+        (tag::IVFQ, Box::new(set_u32(4, 5))),
+        (tag::IVFQ, Box::new(set_u32(8, 1))),
+        (tag::IVFQ, Box::new(set_u32(12, 1))),
+        (tag::IVFQ, Box::new(set_u32(16, f32::NAN.to_bits()))),
+        // 2 lists of 4 values: `lo` starts at 48, the steps at 80.
+        (tag::IVFQ, Box::new(set_u32(48, f32::INFINITY.to_bits()))),
+        (tag::IVFQ, Box::new(set_u32(80, 0))),
+        (tag::IVFQ, Box::new(set_u32(84, (-1.0f32).to_bits()))),
+        (
+            tag::IVFQ,
+            Box::new(|b: &mut Vec<u8>| b.pop().map(|_| ()).unwrap_or(())),
+        ),
+        // The last image index (6 images of 2 x 4 residual bytes follow it).
+        (
+            tag::IVFQ,
+            Box::new(|b: &mut Vec<u8>| {
+                let at = b.len() - 6 * 8 - 4;
+                b[at..at + 4].copy_from_slice(&6u32.to_le_bytes());
+            }),
+        ),
         (tag::KCOD, Box::new(|b: &mut Vec<u8>| b[0] = 0)),
         (tag::KCOD, Box::new(|b: &mut Vec<u8>| b[0] = 9)),
         (tag::KCOD, Box::new(|b: &mut Vec<u8>| b[2] = 1)),
@@ -355,18 +395,41 @@ fn damaged_optional_sections_are_refused_by_name() {
         ),
     ];
     for (i, (t, edit)) in cases.iter().enumerate() {
-        let damaged = rewrite(&bytes, *t, edit);
+        let base = if *t == tag::IVFL { &old } else { &bytes };
+        let damaged = rewrite(base, *t, edit);
         let e = Map::parse(&damaged).expect_err("damage must be refused");
         assert!(names(&e, *t), "case {i} ({t}): {e}");
     }
+    // Both layouts together are refused.
+    let c = Container::parse(&old, &FORMAT).unwrap();
+    let ivfl = c.section(tag::IVFL).unwrap().to_vec();
+    let both = {
+        let mut bodies: Vec<(Tag, Vec<u8>)> = Container::parse(&bytes, &FORMAT)
+            .unwrap()
+            .sections()
+            .map(|(t, b)| (t, b.to_vec()))
+            .collect();
+        bodies.push((tag::IVFL, ivfl));
+        let layout: Vec<(Tag, usize)> = bodies.iter().map(|(t, b)| (*t, b.len())).collect();
+        let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1)).unwrap()];
+        let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout).unwrap();
+        for (i, (_, b)) in bodies.iter().enumerate() {
+            w.body_mut(i).unwrap().copy_from_slice(b);
+        }
+        w.finish();
+        out
+    };
+    assert!(names(&Map::parse(&both).unwrap_err(), tag::IVFQ));
     // Every truncation and bit flip of the whole file is refused too.
-    for len in 0..bytes.len() {
-        assert!(Map::parse(&bytes[..len]).is_err());
-    }
-    for bit in 0..bytes.len() * 8 {
-        let mut d = bytes.clone();
-        d[bit / 8] ^= 1 << (bit % 8);
-        assert!(Map::parse(&d).is_err());
+    for file in [&bytes, &old] {
+        for len in 0..file.len() {
+            assert!(Map::parse(&file[..len]).is_err());
+        }
+        for bit in 0..file.len() * 8 {
+            let mut d = file.clone();
+            d[bit / 8] ^= 1 << (bit % 8);
+            assert!(Map::parse(&d).is_err());
+        }
     }
 }
 
@@ -412,4 +475,38 @@ fn a_minor_0_reader_layout_still_parses_and_kcod_needs_the_basis() {
     w.finish();
     let e = Map::parse(&out).unwrap_err();
     assert!(names(&e, tag::PCAB), "{e}");
+}
+
+#[test]
+fn a_minor_1_inverted_file_is_still_read() {
+    // `ivfl` (one residual scale, i8 codes) in a file whose header says minor 1.
+    let mut rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
+    let dim = 8;
+    let ims = images(&mut rng, 40, dim, 2);
+    let mut b = builder(&ims, dim);
+    b.inverted_file_minor1(5, 3).unwrap();
+    let current = b.build().unwrap();
+    let c = Container::parse(&current, &FORMAT).unwrap();
+    let layout: Vec<(Tag, usize)> = c.sections().map(|(t, b)| (t, b.len())).collect();
+    let mut old = vec![0u8; encoded_len(layout.iter().map(|l| l.1)).unwrap()];
+    let mut w = Writer::new(&mut old, &FORMAT, 1, &layout).unwrap();
+    for (i, (_, b)) in c.sections().enumerate() {
+        w.body_mut(i).unwrap().copy_from_slice(b);
+    }
+    w.finish();
+    let map = Map::parse(&old).unwrap();
+    assert_eq!(map.version(), (1, 1));
+    let ivf = map.inverted_file().unwrap();
+    assert!(!ivf.per_list_codes());
+    for _ in 0..10 {
+        let q: Vec<f32> = (0..dim).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+        let hits = map.search_ivf(&q, 10, ivf.lists()).unwrap();
+        assert_eq!(hits.len(), 10);
+        let half_step = 0.5 * ivf.residual_scale() * (dim as f32).sqrt() + 1e-5;
+        for h in &hits {
+            let e = &ims[h.image as usize].embedding;
+            let truth: f32 = e.iter().zip(&q).map(|(a, b)| (a - b) * (a - b)).sum();
+            assert!((h.distance.sqrt() - truth.sqrt()).abs() <= half_step);
+        }
+    }
 }
