@@ -218,10 +218,79 @@ fn symmetric_sum(
     }
 }
 
-/// Row `y` of the packed `w x h` image `src` blurred with `kernel` in both directions,
-/// into `out` (`w` pixels): the vertical pass into a padded row, then the horizontal pass.
-/// Reads rows `y - r ..= y + r` of `src` (reflected at the borders), so that an image can
-/// be blurred row by row as soon as the rows it needs exist.
+/// Rows blurred per [`blur_rows`] call by the scale-space pipeline: the vertical pass runs
+/// them strip by strip, so that the `2 r + ROWS` source rows of a 64-column strip are read
+/// from L2 once and then `ROWS - 1` more times from L1 (one row at a time, each source row
+/// would be fetched `2 r + 1` times from L2).
+pub(crate) const ROWS: usize = 4;
+
+/// Rows `y0 .. y0 + n` of the packed `w x h` image `src` blurred with `kernel` in both
+/// directions, into `out` (`n` rows of `w` pixels): the vertical pass into padded rows,
+/// then the horizontal pass. Reads rows `y0 - r ..= y0 + n - 1 + r` of `src` (reflected at
+/// the borders), so that an image can be blurred a few rows at a time as soon as the rows
+/// it needs exist. Every output is computed by the same operations in the same order
+/// whatever `y0` and `n` are (bit-identical to one row at a time).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn blur_rows(
+    src: &[f32],
+    out: &mut [f32],
+    y0: usize,
+    n: usize,
+    w: usize,
+    h: usize,
+    kernel: &Kernel,
+    scratch: &mut BlurScratch,
+) {
+    let r = radius(kernel);
+    let k = &kernel.half[..=r];
+    let ws = w + 2 * r;
+    if scratch.row.len() < n * ws {
+        scratch.row.resize(n * ws, 0.0);
+    }
+    let rows = &mut scratch.row[..n * ws];
+    let pairs = &mut scratch.pairs;
+    pairs.clear();
+    for y in y0..y0 + n {
+        pairs.extend((1..=r).map(|t| {
+            let ya = reflect101(y as isize - t as isize, h);
+            let yb = reflect101((y + t) as isize, h);
+            (ya * w, yb * w)
+        }));
+    }
+    if w >= LANES {
+        // Strip by strip (the same blocks as `symmetric_sum`), each strip through every row.
+        let last = w - LANES;
+        let mut x = 0;
+        loop {
+            let x_at = x.min(last);
+            for (j, row) in rows.chunks_exact_mut(ws).enumerate() {
+                let p = &pairs[j * r..(j + 1) * r];
+                fast_block::<LANES>(&mut row[r..r + w], src, (y0 + j) * w, k, p, x_at);
+            }
+            if x_at == last {
+                break;
+            }
+            x += LANES;
+        }
+    } else {
+        for (j, row) in rows.chunks_exact_mut(ws).enumerate() {
+            let p = &pairs[j * r..(j + 1) * r];
+            symmetric_sum(&mut row[r..r + w], src, (y0 + j) * w, k, p);
+        }
+    }
+    pairs.clear();
+    pairs.extend((1..=r).map(|t| (r - t, r + t)));
+    for (row, out) in rows.chunks_exact_mut(ws).zip(out.chunks_exact_mut(w)) {
+        for t in 1..=r {
+            row[r - t] = row[r + reflect101(-(t as isize), w)];
+            row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
+        }
+        symmetric_sum(out, row, r, k, pairs);
+    }
+}
+
+/// Row `y` of `src` blurred, as [`blur_rows`] with one row.
+#[cfg(test)]
 pub(crate) fn blur_row(
     src: &[f32],
     out: &mut [f32],
@@ -231,30 +300,10 @@ pub(crate) fn blur_row(
     kernel: &Kernel,
     scratch: &mut BlurScratch,
 ) {
-    let r = radius(kernel);
-    let k = &kernel.half[..=r];
-    if scratch.row.len() < w + 2 * r {
-        scratch.row.resize(w + 2 * r, 0.0);
-    }
-    let row = &mut scratch.row[..w + 2 * r];
-    let pairs = &mut scratch.pairs;
-    pairs.clear();
-    pairs.extend((1..=r).map(|t| {
-        let ya = reflect101(y as isize - t as isize, h);
-        let yb = reflect101((y + t) as isize, h);
-        (ya * w, yb * w)
-    }));
-    symmetric_sum(&mut row[r..r + w], src, y * w, k, pairs);
-    for t in 1..=r {
-        row[r - t] = row[r + reflect101(-(t as isize), w)];
-        row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
-    }
-    pairs.clear();
-    pairs.extend((1..=r).map(|t| (r - t, r + t)));
-    symmetric_sum(&mut out[..w], row, r, k, pairs);
+    blur_rows(src, &mut out[..w], y, 1, w, h, kernel, scratch);
 }
 
-/// The radius [`blur_row`] uses for `kernel` (at most [`MAX_RADIUS`]).
+/// The radius [`blur_rows`] uses for `kernel` (at most [`MAX_RADIUS`]).
 pub(crate) fn radius(kernel: &Kernel) -> usize {
     kernel.radius().min(MAX_RADIUS)
 }

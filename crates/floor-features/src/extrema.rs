@@ -47,14 +47,16 @@ impl ExtremaParams {
 /// Row buffers of the scan, reused across octaves and frames.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ExtremaScratch {
-    /// Per DoG layer, three rows (ring, row `y` in slot `y % 3`) of the DoG itself and of
-    /// its horizontal 3-max and 3-min.
-    dog: Vec<[Vec<f32>; 3]>,
+    /// Per DoG layer, two rows (row `y` in slot `y % 2`) of the DoG itself.
+    dog: Vec<[Vec<f32>; 2]>,
+    /// Per tested layer `1..=layers` (index `layer - 1`), three rows (ring, row `y` in slot
+    /// `y % 3`) of the horizontal 3-max and 3-min of the pointwise max and min over the
+    /// layer and its two neighbours.
     hmax: Vec<[Vec<f32>; 3]>,
     hmin: Vec<[Vec<f32>; 3]>,
-    /// Per DoG layer, the 3x3 box max and min of the current row.
-    bmax: Vec<Vec<f32>>,
-    bmin: Vec<Vec<f32>>,
+    /// The pointwise max and min over three layers of the current row.
+    lmax: Vec<f32>,
+    lmin: Vec<f32>,
     mask: Vec<u8>,
     /// Pixels that passed the 26-neighbour test, in scan order (row, layer, column); those
     /// from `next` on are not refined yet.
@@ -90,32 +92,37 @@ fn min(a: f32, b: f32) -> f32 {
     if a < b { a } else { b }
 }
 
-/// Maximum and minimum of each horizontal triple of `row` (`out[x]` covers `x-1..=x+1`;
-/// the ends are left alone).
-fn row_max_min(row: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
-    let w = row.len();
-    for (((mx, mn), (&a, &b)), &c) in hmax[1..w - 1]
+/// Maximum of each horizontal triple of `row_max` and minimum of each of `row_min`
+/// (`out[x]` covers `x-1..=x+1`; the ends are left alone).
+fn row_max_min(row_max: &[f32], row_min: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
+    let w = row_max.len();
+    for ((mx, &a), (&b, &c)) in hmax[1..w - 1]
         .iter_mut()
-        .zip(&mut hmin[1..w - 1])
-        .zip(row[..w - 2].iter().zip(&row[1..w - 1]))
-        .zip(&row[2..])
+        .zip(&row_max[..w - 2])
+        .zip(row_max[1..w - 1].iter().zip(&row_max[2..]))
     {
         *mx = max(max(a, b), c);
+    }
+    for ((mn, &a), (&b, &c)) in hmin[1..w - 1]
+        .iter_mut()
+        .zip(&row_min[..w - 2])
+        .zip(row_min[1..w - 1].iter().zip(&row_min[2..]))
+    {
         *mn = min(min(a, b), c);
     }
 }
 
 /// The streaming extremum scan of one octave: fed the octave's rows in order as soon as
-/// every Gaussian layer has them ([`Scan::push_row`]), it keeps three rows of each DoG
-/// (`G[l + 1] - G[l]`, the same subtraction OpenCV stores) and tests the middle one, so
+/// every Gaussian layer has them ([`Scan::push_row`]), it keeps two rows of each DoG
+/// (`G[l + 1] - G[l]`, the same subtraction OpenCV stores) and tests the previous one, so
 /// the DoG images are never stored and the rows are tested while they are in cache.
 /// [`Scan::finish`] then refines the hits against the complete Gaussian layers.
 ///
-/// The 26-neighbour test is branch-free and vectorises: per row and layer, the 3x3 box
-/// maximum and minimum come from horizontal max/min rows (each computed once and shared by
-/// three rows), and a pixel is an extremum when it passes the prefilter and is `>=` the box
-/// maxima of its own and both adjacent layers (or `<=` the minima), as in OpenCV (ties
-/// count as extrema).
+/// The 26-neighbour test is branch-free and vectorises, and separable: per tested layer,
+/// the pointwise max (and min) over it and its two neighbours, then the max of horizontal
+/// triples (each row once, kept in a three-row ring), then of vertical triples. A pixel is an
+/// extremum when it passes the prefilter and is `>=` that 3x3x3 maximum (or `<=` the
+/// minimum), as in OpenCV (ties count as extrema).
 pub(crate) struct Scan<'a> {
     s: &'a mut ExtremaScratch,
     out: &'a mut Vec<Candidate>,
@@ -139,18 +146,15 @@ impl<'a> Scan<'a> {
     ) -> Self {
         let n_dog = params.layers + 2;
         s.dog.resize_with(n_dog, Default::default);
-        s.hmax.resize_with(n_dog, Default::default);
-        s.hmin.resize_with(n_dog, Default::default);
-        s.bmax.resize_with(n_dog, Vec::new);
-        s.bmin.resize_with(n_dog, Vec::new);
+        s.hmax.resize_with(params.layers, Default::default);
+        s.hmin.resize_with(params.layers, Default::default);
         for v in s
             .dog
             .iter_mut()
-            .chain(s.hmax.iter_mut())
-            .chain(s.hmin.iter_mut())
             .flat_map(|ring| ring.iter_mut())
-            .chain(s.bmax.iter_mut())
-            .chain(s.bmin.iter_mut())
+            .chain(s.hmax.iter_mut().flat_map(|ring| ring.iter_mut()))
+            .chain(s.hmin.iter_mut().flat_map(|ring| ring.iter_mut()))
+            .chain([&mut s.lmax, &mut s.lmin])
         {
             v.clear();
             v.resize(w, 0.0);
@@ -184,7 +188,7 @@ impl<'a> Scan<'a> {
         }
         let (w, n) = (self.w, self.w * self.h);
         let s = &mut *self.s;
-        let k = y % 3;
+        let k = y % 2;
         for l in 0..self.params.layers + 2 {
             let lo = &gauss[l * n + y * w..l * n + y * w + w];
             let hi = &gauss[(l + 1) * n + y * w..(l + 1) * n + y * w + w];
@@ -192,7 +196,29 @@ impl<'a> Scan<'a> {
             for ((d, &a), &b) in d.iter_mut().zip(hi).zip(lo) {
                 *d = a - b;
             }
-            row_max_min(d, &mut s.hmax[l][k], &mut s.hmin[l][k]);
+        }
+        // The 3x3x3 max of a pixel is the 3x3 max of the pointwise max over its layer and the
+        // two adjacent ones: the layer max first, then horizontal triples, then (in
+        // `test_row`) vertical triples of those.
+        for layer in 1..=self.params.layers {
+            let (p, c, nx) = (&s.dog[layer - 1][k], &s.dog[layer][k], &s.dog[layer + 1][k]);
+            for (((mx, mn), &a), (&b, &c)) in s
+                .lmax
+                .iter_mut()
+                .zip(s.lmin.iter_mut())
+                .zip(p)
+                .zip(c.iter().zip(nx))
+            {
+                *mx = max(max(a, b), c);
+                *mn = min(min(a, b), c);
+            }
+            let slot = y % 3;
+            row_max_min(
+                &s.lmax,
+                &s.lmin,
+                &mut s.hmax[layer - 1][slot],
+                &mut s.hmin[layer - 1][slot],
+            );
         }
         if y > IMG_BORDER {
             self.test_row(y - 1);
@@ -236,29 +262,17 @@ impl<'a> Scan<'a> {
     fn test_row(&mut self, r: usize) {
         let (w, threshold) = (self.w, self.threshold);
         let s = &mut *self.s;
-        for l in 0..self.params.layers + 2 {
-            let [x0, x1, x2] = &s.hmax[l];
-            for (((b, &a0), &a1), &a2) in s.bmax[l].iter_mut().zip(x0).zip(x1).zip(x2) {
-                *b = max(max(a0, a1), a2);
-            }
-            let [n0, n1, n2] = &s.hmin[l];
-            for (((b, &a0), &a1), &a2) in s.bmin[l].iter_mut().zip(n0).zip(n1).zip(n2) {
-                *b = min(min(a0, a1), a2);
-            }
-        }
         for layer in 1..=self.params.layers {
-            let cur = &s.dog[layer][r % 3];
-            let (p, c, n) = (&s.bmax[layer - 1], &s.bmax[layer], &s.bmax[layer + 1]);
-            let (pl, cl, nl) = (&s.bmin[layer - 1], &s.bmin[layer], &s.bmin[layer + 1]);
-            for (m, (&v, ((&a, &b), (&c, (&d, (&e, &f)))))) in s.mask.iter_mut().zip(
-                cur.iter().zip(
-                    p.iter()
-                        .zip(c)
-                        .zip(n.iter().zip(pl.iter().zip(cl.iter().zip(nl)))),
-                ),
+            let cur = &s.dog[layer][r % 2];
+            let [x0, x1, x2] = &s.hmax[layer - 1];
+            let [n0, n1, n2] = &s.hmin[layer - 1];
+            for (m, ((&v, (&a0, (&a1, &a2))), (&b0, (&b1, &b2)))) in s.mask.iter_mut().zip(
+                cur.iter()
+                    .zip(x0.iter().zip(x1.iter().zip(x2)))
+                    .zip(n0.iter().zip(n1.iter().zip(n2))),
             ) {
-                let is_max = (v > threshold) & (v >= max(max(a, b), c));
-                let is_min = (v < -threshold) & (v <= min(min(d, e), f));
+                let is_max = (v > threshold) & (v >= max(max(a0, a1), a2));
+                let is_min = (v < -threshold) & (v <= min(min(b0, b1), b2));
                 *m = u8::from(is_max | is_min);
             }
             // Eight mask bytes at a time: almost all are zero.
@@ -552,5 +566,61 @@ mod tests {
         );
         assert!((k.x - px).abs() < 1e-3 && (k.y - py).abs() < 1e-3, "{k:?}");
         assert!((f32::from(k.layer) + k.xi - ps).abs() < 1e-3, "{k:?}");
+    }
+
+    /// The separable scan marks exactly the pixels that a direct 26-neighbour comparison
+    /// marks, on coarse values full of ties and plateaus and on fine ones.
+    #[test]
+    fn scan_hits_equal_a_direct_test() {
+        let layers = 3;
+        let params = ExtremaParams {
+            layers,
+            contrast_threshold: 0.04,
+            edge_threshold: 10.0,
+        };
+        let threshold = params.prefilter();
+        for (w, h, levels) in [(23usize, 19usize, 4u64), (40, 31, 1000), (11, 12, 3)] {
+            let n = w * h;
+            let mut state = 0x1234_5678u64 ^ levels;
+            let gauss: Vec<f32> = (0..(layers + 3) * n)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    ((state >> 33) % levels) as f32 * (12.0 / levels as f32) + (state >> 60) as f32
+                })
+                .collect();
+            let mut scratch = ExtremaScratch::default();
+            let mut out = Vec::new();
+            find_extrema(&gauss, w, h, 0, &params, &mut scratch, &mut out);
+            let got: Vec<(u8, u32, u32)> =
+                scratch.hits.iter().map(|h| (h.layer, h.r, h.c)).collect();
+            let d = |l: usize, y: usize, x: usize| {
+                gauss[(l + 1) * n + y * w + x] - gauss[l * n + y * w + x]
+            };
+            let mut want = Vec::new();
+            for r in IMG_BORDER..h.saturating_sub(IMG_BORDER) {
+                for layer in 1..=layers {
+                    for c in IMG_BORDER..w.saturating_sub(IMG_BORDER) {
+                        let v = d(layer, r, c);
+                        let mut ge = true;
+                        let mut le = true;
+                        for l in layer - 1..=layer + 1 {
+                            for y in r - 1..=r + 1 {
+                                for x in c - 1..=c + 1 {
+                                    ge &= v >= d(l, y, x);
+                                    le &= v <= d(l, y, x);
+                                }
+                            }
+                        }
+                        if (v > threshold && ge) || (v < -threshold && le) {
+                            want.push((layer as u8, r as u32, c as u32));
+                        }
+                    }
+                }
+            }
+            assert!(!want.is_empty() || w < 12, "{w}x{h}: no extrema to compare");
+            assert_eq!(got, want, "{w}x{h}");
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The Gaussian scale space: initial image, octaves of blurred images, differences of
 //! Gaussians.
 
-use crate::blur::{BlurScratch, Kernel, blur_row, radius};
+use crate::blur::{BlurScratch, Kernel, ROWS, blur_rows, radius};
 use crate::extrema::Scan;
 use alloc::vec::Vec;
 
@@ -155,29 +155,42 @@ pub(crate) fn build_octave(
         lag[l] = lag[l - 1] + radius(&kernels[l - 1]);
     }
     let last = lag[n_layers - 1];
-    for t in 0..h + last {
+    // Step `t` computes rows `t - lag[l] .. t - lag[l] + ROWS` of layer `l` (clipped to the
+    // image): layer `l - 1` then has every row up to `t - lag[l - 1] + ROWS - 1`, which is
+    // what rows up to `t - lag[l] + ROWS - 1` of layer `l` read.
+    let rows_at = |t: usize, lag: usize| {
+        let y0 = t.saturating_sub(lag).min(h);
+        let y1 = (t + ROWS).saturating_sub(lag).min(h);
+        (y0, y1)
+    };
+    for t in (0..h + last).step_by(ROWS) {
         if let Base::Blur(src, kernel) = base {
-            if t < h {
-                blur_row(src, &mut gauss[t * w..t * w + w], t, w, h, kernel, blur);
+            let (y0, y1) = rows_at(t, 0);
+            if y0 < y1 {
+                let out = &mut gauss[y0 * w..y1 * w];
+                blur_rows(src, out, y0, y1 - y0, w, h, kernel, blur);
             }
         }
         for l in 1..n_layers {
-            let Some(y) = t.checked_sub(lag[l]).filter(|&y| y < h) else {
+            let (y0, y1) = rows_at(t, lag[l]);
+            if y0 >= y1 {
                 continue;
-            };
+            }
             let (below, this) = gauss.split_at_mut(l * n);
             let src = &below[(l - 1) * n..];
-            blur_row(
+            blur_rows(
                 src,
-                &mut this[y * w..y * w + w],
-                y,
+                &mut this[y0 * w..y1 * w],
+                y0,
+                y1 - y0,
                 w,
                 h,
                 &kernels[l - 1],
                 blur,
             );
         }
-        if let Some(y) = t.checked_sub(last) {
+        let (y0, y1) = rows_at(t, last);
+        for y in y0..y1 {
             scan.push_row(gauss, y);
         }
     }
