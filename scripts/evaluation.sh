@@ -5,6 +5,7 @@
 # baseline. Prints markdown to stdout; data goes to OUT (default /tmp/floor-eval).
 #
 #   bash scripts/evaluation.sh [OUT] [AREA_M] [QUERIES]
+#   MODELS="a.fgcn b.fgcn" adds one row per weights file (a map is built with each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/floor-eval}
@@ -32,17 +33,47 @@ for kind in "$SEEN" "$UNSEEN"; do
     echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
     row() { # name, then eval options
         local name=$1; shift
-        "$FLOOR" eval --dataset "$data/query" --quiet "$@" | grep '^| ours\|^| baseline' | sed "s/^| [^|]* |/| $name |/"
+        "$FLOOR" eval --dataset "$data/query" --quiet "$@" | grep '^| ours\|^| baseline\|^| embedding\|^| feature' | sed "s/^| [^|]* |/| $name |/"
     }
+    knn=(--retrieval embedding --rerank 0)
     for n in 16 32 64 128 256 512; do
-        row "N = $n, k = 3" --map "$data/map$n.fmap" --k 3
+        row "N = $n, k = 3, default (voting, top 8 re-ranked)" --map "$data/map$n.fmap" --k 3
+        row "N = $n, k = 3, embedding kNN (paper's retrieval)" --map "$data/map$n.fmap" --k 3 "${knn[@]}"
     done
     for k in 5 7 11 15 19; do
-        row "N = 256, k = $k" --map "$data/map256.fmap" --k "$k"
+        row "N = 256, k = $k, embedding kNN" --map "$data/map256.fmap" --k "$k" "${knn[@]}"
     done
-    row "N = 256, k = 3, paper positions" --map "$data/map256.fmap" --k 3 --position paper
-    row "N = 256, k = 3, homography (paper)" --map "$data/map256.fmap" --k 3 --estimator homography
-    row "N = 256, k = 3, paper positions + homography" --map "$data/map256.fmap" --k 3 --position paper --estimator homography
-    row "N = 256, k = 3, fast SIFT" --map "$data/map256.fmap" --k 3 --fast
+    row "N = 256, k = 3, default, paper positions" --map "$data/map256.fmap" --k 3 --position paper
+    row "N = 256, k = 3, default, homography (paper)" --map "$data/map256.fmap" --k 3 --estimator homography
+    row "N = 256, k = 3, embedding kNN, paper positions + homography (the paper's pipeline)" --map "$data/map256.fmap" --k 3 --position paper --estimator homography "${knn[@]}"
+    row "N = 256, k = 3, default, fast SIFT" --map "$data/map256.fmap" --k 3 --fast
     row "baseline (paper), N = 256, k = 3" --map "$data/map256.fmap" --k 3 --baseline
+    # Models trained with other options (floor-train sweeps): one map each, embedding kNN.
+    for m in ${MODELS:-}; do
+        name=$(basename "$m" .fgcn)
+        [ -f "$data/model-$name.fmap" ] || "$FLOOR" map --dataset "$data/map" --model "$m" --out "$data/model-$name.fmap" --quiet 2>/dev/null
+        row "model $name, k = 3, embedding kNN" --map "$data/model-$name.fmap" --model "$m" --k 3 "${knn[@]}"
+    done
+    echo
+    echo "Quantized map codes against exact f32 search (default model, N = 256, same query embeddings):"
+    echo
+    "$FLOOR" eval --dataset "$data/query" --map "$data/map256.fmap" --quiet --index-recall "${knn[@]}" | sed -n '/^| embedding index/,$p'
 done
+
+# Speed at the paper's camera (808x608 at 0.135 mm/px, fast SIFT) and the baseline ratio on
+# a map at the paper's size (1 m^2 at 2232 images per m^2, half preset). Latencies are wall
+# times on one core: run on an otherwise idle machine.
+echo
+echo "### Speed: image -> pose at 808x608, and the baseline on a 2209-image map"
+echo
+full="$OUT/full-$UNSEEN"
+[ -d "$full/map" ] || "$FLOOR" synth --out "$full" --area 0.15 --texture "$UNSEEN" --queries 40 --seed 102 --quiet
+[ -f "$full/floor.fmap" ] || "$FLOOR" map --dataset "$full/map" --out "$full/floor.fmap" --quiet 2>/dev/null
+"$FLOOR" bench --map "$full/floor.fmap" --dataset "$full/query"
+echo
+big="$OUT/big-$UNSEEN"
+[ -d "$big/map" ] || "$FLOOR" synth --out "$big" --half --area 1.0 --texture "$UNSEEN" --queries "${BIG_QUERIES:-30}" --seed 103 --quiet
+[ -f "$big/floor.fmap" ] || "$FLOOR" map --dataset "$big/map" --out "$big/floor.fmap" --quiet 2>/dev/null
+"$FLOOR" bench --map "$big/floor.fmap" --dataset "$big/query"
+echo
+echo "Load at the end: $(cut -d' ' -f1-3 /proc/loadavg)"
