@@ -12,9 +12,17 @@ pub(crate) struct Kernel {
 impl Kernel {
     /// OpenCV's kernel for a float image: `ksize = round(8 sigma + 1) | 1`, weights
     /// `exp(-x^2 / (2 sigma^2))` normalised to sum 1 (computed in `f64`).
+    #[cfg(test)]
     pub(crate) fn gaussian(sigma: f32) -> Self {
+        Self::gaussian_extent(sigma, 4.0)
+    }
+
+    /// OpenCV's kernel reaching `extent` sigmas on each side: `ksize = round(2 extent sigma
+    /// + 1) | 1` (OpenCV uses `extent` 4 for float images, 3 for 8-bit ones), weights
+    /// `exp(-x^2 / (2 sigma^2))` normalised to sum 1 (computed in `f64`).
+    pub(crate) fn gaussian_extent(sigma: f32, extent: f32) -> Self {
         let sigma = f64::from(sigma);
-        let ksize = (libm::rint(sigma * 8.0 + 1.0) as usize) | 1;
+        let ksize = (libm::rint(sigma * 2.0 * f64::from(extent) + 1.0) as usize) | 1;
         let radius = ksize / 2;
         let scale = -0.5 / (sigma * sigma);
         let mut w: Vec<f64> = (0..=radius)

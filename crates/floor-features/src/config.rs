@@ -21,6 +21,11 @@ pub struct SiftConfig {
     pub sigma: f32,
     /// Upsample the image 2x first (OpenCV's default, `firstOctave = -1`).
     pub upsample: bool,
+    /// How many sigmas the Gaussian kernels reach on each side, finite, `2..=4`: 4 is
+    /// OpenCV's rule for float images (`ksize = round(8 sigma + 1) | 1`, which its SIFT
+    /// uses), 3 its rule for 8-bit images (a fifth fewer taps; the weight left out is below
+    /// 0.3% of the kernel's).
+    pub kernel_extent: f32,
     /// Reproduce OpenCV 4.x instead of correcting it: report upsampled-mode keypoints a
     /// quarter pixel off in x and y as OpenCV does (`x_up / 2` instead of the exact
     /// `x_up / 2 - 0.25`), and centre the descriptor grid on the rounded keypoint position.
@@ -37,18 +42,28 @@ impl Default for SiftConfig {
             edge_threshold: 10.0,
             sigma: 1.6,
             upsample: true,
+            kernel_extent: 4.0,
             opencv_compat: false,
         }
     }
 }
 
 impl SiftConfig {
-    /// OpenCV's defaults without the initial upsampling: the 60 Hz mode.
+    /// OpenCV's defaults without the initial upsampling, and kernels reaching 3 sigmas
+    /// instead of 4 ([`SiftConfig::kernel_extent`]): the 60 Hz mode.
     pub fn fast() -> Self {
         Self {
             upsample: false,
+            kernel_extent: 3.0,
             ..Self::default()
         }
+    }
+
+    /// The same configuration with kernels reaching `extent` sigmas.
+    #[must_use]
+    pub fn with_kernel_extent(mut self, extent: f32) -> Self {
+        self.kernel_extent = extent;
+        self
     }
 
     /// The same configuration keeping at most `n` keypoints (`0` = all).
@@ -118,6 +133,9 @@ impl SiftConfig {
         }
         if !(self.sigma.is_finite() && (0.5..=16.0).contains(&self.sigma)) {
             return bad("sigma");
+        }
+        if !(self.kernel_extent.is_finite() && (2.0..=4.0).contains(&self.kernel_extent)) {
+            return bad("kernel_extent");
         }
         Ok(())
     }

@@ -231,19 +231,28 @@ pub(crate) fn describe(
             *m2 = if inside { mag } else { 0.0 };
         }
         let [ha, hb] = &mut hists;
-        let mut k = k0;
-        while k + 1 < k1 {
+        // Samples `k0, k0 + 2, ...` into `ha`, the others into `hb`; zipped slices, so that
+        // the loop has no bounds checks.
+        let (mag, cell) = (&s.mag[k0..k1], &s.cell[k0..k1]);
+        let (rf, cf, ob) = (&s.rfrac[k0..k1], &s.cfrac[k0..k1], &s.obin[k0..k1]);
+        let pairs = mag
+            .chunks_exact(2)
+            .zip(cell.chunks_exact(2))
+            .zip(rf.chunks_exact(2).zip(cf.chunks_exact(2)))
+            .zip(ob.chunks_exact(2));
+        for (((m, c), (r, f)), o) in pairs {
+            if m[0] > 0.0 {
+                scatter(ha, c[0], m[0], r[0], f[0], o[0]);
+            }
+            if m[1] > 0.0 {
+                scatter(hb, c[1], m[1], r[1], f[1], o[1]);
+            }
+        }
+        if (k1 - k0) % 2 == 1 {
+            let k = k1 - 1;
             if s.mag[k] > 0.0 {
                 scatter(ha, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
             }
-            if s.mag[k + 1] > 0.0 {
-                let k = k + 1;
-                scatter(hb, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
-            }
-            k += 2;
-        }
-        if k < k1 && s.mag[k] > 0.0 {
-            scatter(ha, s.cell[k], s.mag[k], s.rfrac[k], s.cfrac[k], s.obin[k]);
         }
     }
 

@@ -53,8 +53,8 @@ impl Sift {
         config.validate()?;
         Ok(Self {
             config,
-            base_kernel: base_kernel(config.sigma, config.upsample),
-            layer_kernels: layer_kernels(config.sigma, config.octave_layers),
+            base_kernel: base_kernel(config.sigma, config.upsample, config.kernel_extent),
+            layer_kernels: layer_kernels(config.sigma, config.octave_layers, config.kernel_extent),
             input: Vec::new(),
             upsampled: Vec::new(),
             octaves: Vec::new(),

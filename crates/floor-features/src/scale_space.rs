@@ -73,28 +73,30 @@ pub(crate) fn octave_count(base_w: usize, base_h: usize, first_octave: i32) -> u
 }
 
 /// The incremental blur of each layer over the previous one (`sig[0]` is the total blur of
-/// layer 0): `sig[i] = sqrt((k^i s)^2 - (k^(i-1) s)^2)`, `k = 2^(1/layers)`.
-pub(crate) fn layer_kernels(sigma: f32, layers: usize) -> Vec<Kernel> {
+/// layer 0): `sig[i] = sqrt((k^i s)^2 - (k^(i-1) s)^2)`, `k = 2^(1/layers)`; kernels reach
+/// `extent` sigmas.
+pub(crate) fn layer_kernels(sigma: f32, layers: usize, extent: f32) -> Vec<Kernel> {
     let k = libm::pow(2.0, 1.0 / layers as f64);
     let sigma = f64::from(sigma);
     (1..layers + 3)
         .map(|i| {
             let prev = libm::pow(k, (i - 1) as f64) * sigma;
             let total = prev * k;
-            Kernel::gaussian(libm::sqrt(total * total - prev * prev) as f32)
+            Kernel::gaussian_extent(libm::sqrt(total * total - prev * prev) as f32, extent)
         })
         .collect()
 }
 
-/// The blur that brings the initial image from its assumed blur to `sigma`.
-pub(crate) fn base_kernel(sigma: f32, upsampled: bool) -> Kernel {
+/// The blur that brings the initial image from its assumed blur to `sigma`, reaching
+/// `extent` sigmas.
+pub(crate) fn base_kernel(sigma: f32, upsampled: bool, extent: f32) -> Kernel {
     let have = if upsampled {
         2.0 * INIT_SIGMA
     } else {
         INIT_SIGMA
     };
     let diff = libm::sqrtf((sigma * sigma - have * have).max(0.01));
-    Kernel::gaussian(diff)
+    Kernel::gaussian_extent(diff, extent)
 }
 
 /// `v[..n]`, growing `v` if it is shorter (a buffer reused for smaller octaves is not
@@ -244,8 +246,8 @@ mod tests {
         use crate::blur::blur;
         use crate::extrema::{ExtremaParams, ExtremaScratch};
         let layers = 3;
-        let kernels = layer_kernels(1.6, layers);
-        let bk = base_kernel(1.6, false);
+        let kernels = layer_kernels(1.6, layers, 4.0);
+        let bk = base_kernel(1.6, false, 4.0);
         let params = ExtremaParams {
             layers,
             contrast_threshold: 0.04,
