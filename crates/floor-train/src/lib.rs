@@ -13,6 +13,6 @@ mod train;
 
 pub use error::Error;
 pub use train::{
-    ActivationKind, EdgeKind, EpochLog, OutputKind, PoolingKind, SiftMode, Summary, TrainArgs,
-    default_cache_dir, run, validate,
+    ActivationKind, EdgeKind, EpochLog, LossKind, OutputKind, PoolingKind, SiftMode, Summary,
+    TrainArgs, default_cache_dir, run, validate,
 };

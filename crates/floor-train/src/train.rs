@@ -20,7 +20,7 @@ use crate::data::{Anchor, Floor, FrameRef, Level, PairRules, anchors, sample_pai
 use crate::eval::{Embedder, Recall, floor_recall};
 use crate::features::FeatureCache;
 use crate::graph::{Augment, DenseGraph, augment, dense_graph};
-use crate::loss::contrastive;
+use crate::loss::{contrastive, infonce, triplet};
 use crate::model::Model;
 
 /// Edge-weight function (floor-graph's `EdgeWeight`).
@@ -65,6 +65,18 @@ pub enum ActivationKind {
     Relu,
     /// None.
     Identity,
+}
+
+/// Training loss.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LossKind {
+    /// Hadsell, Chopra and LeCun's contrastive loss on pairs (the paper).
+    Contrastive,
+    /// Triplet ranking loss on squared distances, averaged over the negatives.
+    Triplet,
+    /// InfoNCE: softmax over `-d^2 / temperature` of the positive and the negatives.
+    Infonce,
 }
 
 /// SIFT mode of the cached features.
@@ -138,6 +150,25 @@ pub struct TrainArgs {
     /// Contrastive margin (embedding distance beyond which negatives cost nothing).
     #[arg(long, default_value_t = 1.0)]
     pub margin: f32,
+    /// Loss.
+    #[arg(long, value_enum, default_value_t = LossKind::Contrastive)]
+    pub loss: LossKind,
+    /// Triplet margin on squared distances.
+    #[arg(long, default_value_t = 0.1)]
+    pub triplet_margin: f32,
+    /// InfoNCE temperature (on squared distances).
+    #[arg(long, default_value_t = 0.1)]
+    pub temperature: f32,
+    /// Hard-negative mining: at the start of every hard (or, without curriculum, every)
+    /// epoch, embed every map image and anchor with the current model; each anchor then
+    /// trains against the `mine` negatives closest to it in embedding space (0: the
+    /// curriculum's one random negative).
+    #[arg(long, default_value_t = 0)]
+    pub mine: usize,
+    /// With mining: the positive is the one closest to the anchor in embedding space (any
+    /// one relevant image among the k retrieved is enough), not the curriculum's.
+    #[arg(long)]
+    pub best_positive: bool,
     /// Adam step size.
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f32,
@@ -380,11 +411,18 @@ fn frame(floors: &[Floor], r: FrameRef) -> &crate::data::Frame {
     }
 }
 
-/// Loss and gradient of one anchor (a positive and a negative pair).
+/// Loss and gradient of one anchor (a positive and one or more negatives).
 struct Item {
     positive: f32,
     negative: f32,
     grad: Vec<f32>,
+}
+
+/// An anchor's mined pair: the positive (if chosen by embedding) and the hardest negatives.
+#[derive(Clone, Debug, Default)]
+struct Mined {
+    positive: Option<u32>,
+    negatives: Vec<u32>,
 }
 
 fn anchor_step(
@@ -392,11 +430,16 @@ fn anchor_step(
     floors: &[Floor],
     anchor: &Anchor,
     level: Level,
+    mined: Option<&Mined>,
     args: &TrainArgs,
     seed: u64,
 ) -> Result<Item, Error> {
     let mut rng = Pcg64::seed_from_u64(seed);
     let (p, n) = sample_pair(anchor, level, &mut rng);
+    let (p, negs) = match mined {
+        Some(m) if !m.negatives.is_empty() => (m.positive.unwrap_or(p), m.negatives.clone()),
+        _ => (p, vec![n]),
+    };
     let floor = &floors[anchor.frame.floor];
     let size = floor.image_size();
     let aug = args.augment();
@@ -417,39 +460,141 @@ fn anchor_step(
     };
     let ga = build(frame(floors, anchor.frame), &mut rng)?;
     let gp = build(&floor.map[p as usize], &mut rng)?;
-    let gn = build(&floor.map[n as usize], &mut rng)?;
-    let (fa, fp, fn_) = (model.forward(&ga), model.forward(&gp), model.forward(&gn));
+    let gn = negs
+        .iter()
+        .map(|&n| build(&floor.map[n as usize], &mut rng))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (fa, fp) = (model.forward(&ga), model.forward(&gp));
+    let fn_: Vec<_> = gn.iter().map(|g| model.forward(g)).collect();
     let d = fa.embedding.len();
-    let (mut g_a, mut g_p, mut g_n) = (vec![0.0; d], vec![0.0; d], vec![0.0; d]);
-    let positive = contrastive(
-        &fa.embedding,
-        &fp.embedding,
-        true,
-        args.margin,
-        1.0,
-        &mut g_a,
-        &mut g_p,
-    );
-    let negative = contrastive(
-        &fa.embedding,
-        &fn_.embedding,
-        false,
-        args.margin,
-        1.0,
-        &mut g_a,
-        &mut g_n,
-    );
+    let (mut g_a, mut g_p) = (vec![0.0; d], vec![0.0; d]);
+    let mut g_n = vec![vec![0.0; d]; negs.len()];
+    let (positive, negative) = match args.loss {
+        LossKind::Contrastive => {
+            let positive = contrastive(
+                &fa.embedding,
+                &fp.embedding,
+                true,
+                args.margin,
+                1.0,
+                &mut g_a,
+                &mut g_p,
+            );
+            let scale = 1.0 / negs.len() as f32;
+            let mut negative = 0.0;
+            for (f, g) in fn_.iter().zip(g_n.iter_mut()) {
+                negative += scale
+                    * contrastive(
+                        &fa.embedding,
+                        &f.embedding,
+                        false,
+                        args.margin,
+                        scale,
+                        &mut g_a,
+                        g,
+                    );
+            }
+            (positive, negative)
+        }
+        LossKind::Triplet | LossKind::Infonce => {
+            let ns: Vec<&[f32]> = fn_.iter().map(|f| f.embedding.as_slice()).collect();
+            let loss = if args.loss == LossKind::Triplet {
+                triplet(
+                    &fa.embedding,
+                    &fp.embedding,
+                    &ns,
+                    args.triplet_margin,
+                    &mut g_a,
+                    &mut g_p,
+                    &mut g_n,
+                )
+            } else {
+                infonce(
+                    &fa.embedding,
+                    &fp.embedding,
+                    &ns,
+                    args.temperature,
+                    &mut g_a,
+                    &mut g_p,
+                    &mut g_n,
+                )
+            };
+            (0.0, loss)
+        }
+    };
     let mut grad = vec![0.0; model.tensors.len()];
     model.backward(&ga, &fa, &g_a, &mut grad);
-    model.backward(&gp, &fp, &g_p, &mut grad);
-    if g_n.iter().any(|&v| v != 0.0) {
-        model.backward(&gn, &fn_, &g_n, &mut grad);
+    if g_p.iter().any(|&v| v != 0.0) {
+        model.backward(&gp, &fp, &g_p, &mut grad);
+    }
+    for ((g, f), gv) in gn.iter().zip(&fn_).zip(&g_n) {
+        if gv.iter().any(|&v| v != 0.0) {
+            model.backward(g, f, gv, &mut grad);
+        }
     }
     Ok(Item {
         positive,
         negative,
         grad,
     })
+}
+
+/// Embeds every map image and every anchor with `model` and returns each anchor's hardest
+/// negatives (closest in embedding space) and, if `best_positive`, its closest positive.
+fn mine(
+    model: &Model,
+    floors: &[Floor],
+    anchor_list: &[Anchor],
+    args: &TrainArgs,
+) -> Result<Vec<Mined>, Error> {
+    let maps = floors
+        .iter()
+        .map(|f| {
+            let frames: Vec<&crate::data::Frame> = f.map.iter().collect();
+            crate::eval::embed_frames(Embedder::Model(model), f, &frames, args.nodes)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    anchor_list
+        .par_iter()
+        .map(|a| {
+            let floor = &floors[a.frame.floor];
+            let e = if a.frame.query {
+                let f = &floor.queries[a.frame.index];
+                let c = model.config;
+                let g = dense_graph(
+                    &f.features,
+                    floor.image_size(),
+                    args.nodes,
+                    c.edge_weight,
+                    c.input_scale,
+                )?;
+                model.forward(&g).embedding
+            } else {
+                maps[a.frame.floor][a.frame.index].clone()
+            };
+            let map = &maps[a.frame.floor];
+            let d = |j: u32| dist2(&e, &map[j as usize]);
+            let mut negs: Vec<(f32, u32)> =
+                a.candidates.negatives.iter().map(|&j| (d(j), j)).collect();
+            negs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            let positive = args.best_positive.then(|| {
+                a.candidates
+                    .positives
+                    .iter()
+                    .map(|&j| (d(j), j))
+                    .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)))
+                    .map(|x| x.1)
+            });
+            Ok(Mined {
+                positive: positive.flatten(),
+                negatives: negs.iter().take(args.mine).map(|x| x.1).collect(),
+            })
+        })
+        .collect()
+}
+
+fn dist2(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
 /// Validation recall of `embedder` over `floors` (queries `range`), pooled.
@@ -566,11 +711,20 @@ fn run_inner(args: &TrainArgs) -> Result<Summary, Error> {
             order.swap(i, j);
         }
         let (mut sum_p, mut sum_n) = (0.0f64, 0.0f64);
+        let mining = args.mine > 0 && matches!(level, Level::Hard | Level::Mixed);
+        let mined = if mining {
+            Some(mine(&model, &floors, &anchor_list, args)?)
+        } else {
+            None
+        };
         for chunk in order.chunks(args.batch) {
             let seeds: Vec<(usize, u64)> = chunk.iter().map(|&a| (a, rng.next_u64())).collect();
             let items: Vec<Result<Item, Error>> = seeds
                 .par_iter()
-                .map(|&(a, s)| anchor_step(&model, &floors, &anchor_list[a], level, args, s))
+                .map(|&(a, s)| {
+                    let m = mined.as_ref().map(|m| &m[a]);
+                    anchor_step(&model, &floors, &anchor_list[a], level, m, args, s)
+                })
                 .collect();
             let mut grad = vec![0.0f32; model.tensors.len()];
             let inv = 1.0 / chunk.len() as f32;

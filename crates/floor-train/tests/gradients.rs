@@ -5,7 +5,7 @@ mod common;
 use floor_gcn::{Activation, ModelConfig, Output, Pooling};
 use floor_graph::EdgeWeight;
 use floor_train::graph::{DenseGraph, dense_graph};
-use floor_train::loss::contrastive;
+use floor_train::loss::{contrastive, infonce, triplet};
 use floor_train::model::Model;
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
@@ -172,4 +172,68 @@ fn contrastive_loss_gradient() {
     let (mut ga, mut gb) = ([0.0; 3], [0.0; 3]);
     assert_eq!(contrastive(&a, &b, false, 0.1, 1.0, &mut ga, &mut gb), 0.0);
     assert_eq!(ga, [0.0; 3]);
+}
+
+type RankingLoss =
+    fn(&[f32], &[f32], &[&[f32]], f32, &mut [f32], &mut [f32], &mut [Vec<f32>]) -> f32;
+
+/// Central differences of a ranking loss in every coordinate of the anchor, the positive and
+/// each negative.
+fn check_ranking(loss: RankingLoss, param: f32) {
+    let a = vec![0.3f32, -0.2, 0.5];
+    let p = vec![0.1f32, 0.1, 0.2];
+    let negs = [vec![0.25f32, -0.1, 0.45], vec![-0.4f32, 0.3, 0.1]];
+    let eval = |a: &[f32], p: &[f32], n: &[Vec<f32>]| {
+        let ns: Vec<&[f32]> = n.iter().map(Vec::as_slice).collect();
+        let mut gn = vec![vec![0.0; 3]; n.len()];
+        loss(a, p, &ns, param, &mut [0.0; 3], &mut [0.0; 3], &mut gn)
+    };
+    let ns: Vec<&[f32]> = negs.iter().map(Vec::as_slice).collect();
+    let (mut ga, mut gp) = ([0.0f32; 3], [0.0f32; 3]);
+    let mut gn = vec![vec![0.0f32; 3]; 2];
+    let value = loss(&a, &p, &ns, param, &mut ga, &mut gp, &mut gn);
+    assert!(value > 0.0);
+    let eps = 1e-3;
+    let close = |fd: f32, an: f32, what: &str| {
+        assert!((fd - an).abs() < 2e-3, "{what}: {fd} vs {an}");
+    };
+    for i in 0..3 {
+        let (mut up, mut down) = (a.clone(), a.clone());
+        up[i] += eps;
+        down[i] -= eps;
+        close(
+            (eval(&up, &p, &negs) - eval(&down, &p, &negs)) / (2.0 * eps),
+            ga[i],
+            "anchor",
+        );
+        let (mut up, mut down) = (p.clone(), p.clone());
+        up[i] += eps;
+        down[i] -= eps;
+        close(
+            (eval(&a, &up, &negs) - eval(&a, &down, &negs)) / (2.0 * eps),
+            gp[i],
+            "positive",
+        );
+        for j in 0..2 {
+            let (mut up, mut down) = (negs.clone(), negs.clone());
+            up[j][i] += eps;
+            down[j][i] -= eps;
+            close(
+                (eval(&a, &p, &up) - eval(&a, &p, &down)) / (2.0 * eps),
+                gn[j][i],
+                "negative",
+            );
+        }
+    }
+}
+
+#[test]
+fn triplet_loss_gradient() {
+    // Margin 0.3: the first negative violates it, the second does not.
+    check_ranking(triplet, 0.3);
+}
+
+#[test]
+fn infonce_loss_gradient() {
+    check_ranking(infonce, 0.2);
 }
