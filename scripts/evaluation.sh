@@ -33,7 +33,7 @@ for kind in "$SEEN" "$UNSEEN"; do
     echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
     row() { # name, then eval options
         local name=$1; shift
-        "$FLOOR" eval --dataset "$data/query" --quiet "$@" | grep '^| ours\|^| baseline\|^| embedding\|^| feature' | sed "s/^| [^|]* |/| $name |/"
+        "$FLOOR" eval --dataset "$data/query" --quiet "$@" | grep '^| embedding kNN\|^| embedding IVF\|^| feature voting\|^| baseline' | sed "s/^| [^|]* |/| $name |/"
     }
     knn=(--retrieval embedding --rerank 0)
     for n in 16 32 64 128 256 512; do
