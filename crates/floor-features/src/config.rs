@@ -21,10 +21,11 @@ pub struct SiftConfig {
     pub sigma: f32,
     /// Upsample the image 2x first (OpenCV's default, `firstOctave = -1`).
     pub upsample: bool,
-    /// How many sigmas the Gaussian kernels reach on each side, finite, `2..=4`: 4 is
-    /// OpenCV's rule for float images (`ksize = round(8 sigma + 1) | 1`, which its SIFT
-    /// uses), 3 its rule for 8-bit images (a fifth fewer taps; the weight left out is below
-    /// 0.3% of the kernel's).
+    /// How many sigmas the Gaussian kernels reach on each side (`ksize = round(2 extent
+    /// sigma + 1) | 1`), finite, `2..=4`: 4 is OpenCV's rule for float images, which its
+    /// SIFT uses (the default), 3 its rule for 8-bit images (a fifth fewer taps, 0.3% of the
+    /// weight left out), 2.5 the fast mode's (a third fewer, 1.2% left out; the kernels are
+    /// normalised to sum 1 either way).
     pub kernel_extent: f32,
     /// Reproduce OpenCV 4.x instead of correcting it: report upsampled-mode keypoints a
     /// quarter pixel off in x and y as OpenCV does (`x_up / 2` instead of the exact
@@ -49,12 +50,15 @@ impl Default for SiftConfig {
 }
 
 impl SiftConfig {
-    /// OpenCV's defaults without the initial upsampling, and kernels reaching 3 sigmas
-    /// instead of 4 ([`SiftConfig::kernel_extent`]): the 60 Hz mode.
+    /// OpenCV's defaults without the initial upsampling, and Gaussian kernels reaching 2.5
+    /// sigmas instead of 4 ([`SiftConfig::kernel_extent`]; the first octave's six blurs
+    /// have radii summing to 30 instead of 48): the 60 Hz mode. On the evaluation pairs of the
+    /// README it matches as well as with 4 sigmas (and better than OpenCV);
+    /// `SiftConfig::fast().with_kernel_extent(4.0)` is the previous fast mode, bit for bit.
     pub fn fast() -> Self {
         Self {
             upsample: false,
-            kernel_extent: 3.0,
+            kernel_extent: 2.5,
             ..Self::default()
         }
     }

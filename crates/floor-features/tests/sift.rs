@@ -122,6 +122,9 @@ fn bad_configs_are_errors() {
         (d.with_edge_threshold(f32::INFINITY), "edge_threshold"),
         (d.with_sigma(0.1), "sigma"),
         (d.with_sigma(f32::NAN), "sigma"),
+        (d.with_kernel_extent(1.9), "kernel_extent"),
+        (d.with_kernel_extent(4.1), "kernel_extent"),
+        (d.with_kernel_extent(f32::NAN), "kernel_extent"),
     ] {
         assert_eq!(Sift::new(c).err(), Some(SiftError::BadConfig { field }));
     }
@@ -403,9 +406,11 @@ fn blur_noise_and_gain() {
 #[test]
 fn random_small_images_never_panic() {
     let mut rng = common::Rng::new(2026);
+    // The last one has kernels of radius 0 and 1 (sigma 0.5, two sigmas).
     let mut sifts: Vec<Sift> = [
         SiftConfig::default(),
         SiftConfig::fast().with_max_features(7),
+        SiftConfig::fast().with_sigma(0.5).with_kernel_extent(2.0),
     ]
     .into_iter()
     .map(|c| Sift::new(c).unwrap())
@@ -431,7 +436,7 @@ fn random_small_images_never_panic() {
                 _ => (128 + ((i as u64).wrapping_mul(2654435761) >> 60)) as u8,
             })
             .collect();
-        let sift = &mut sifts[case % 2];
+        let sift = &mut sifts[case % 3];
         sift.detect_and_compute(
             ImageView::new(&bytes, w, h, stride).unwrap(),
             &mut k,
