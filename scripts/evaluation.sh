@@ -46,7 +46,9 @@ for kind in "$SEEN" "$UNSEEN"; do
     row "N = 256, k = 3, default, paper positions" --map "$data/map256.fmap" --k 3 --position paper
     row "N = 256, k = 3, default, homography (paper)" --map "$data/map256.fmap" --k 3 --estimator homography
     row "N = 256, k = 3, embedding kNN, paper positions + homography (the paper's pipeline)" --map "$data/map256.fmap" --k 3 --position paper --estimator homography "${knn[@]}"
-    row "N = 256, k = 3, default, fast SIFT" --map "$data/map256.fmap" --k 3 --fast
+    row "N = 256, k = 3, default, fast SIFT queries on the upsampled map" --map "$data/map256.fmap" --k 3 --fast
+    [ -f "$data/map256-fast.fmap" ] || "$FLOOR" map --dataset "$data/map" --fast --out "$data/map256-fast.fmap" --quiet 2>/dev/null
+    row "N = 256, k = 3, default, fast SIFT map and queries" --map "$data/map256-fast.fmap" --k 3 --fast
     row "baseline (paper), N = 256, k = 3" --map "$data/map256.fmap" --k 3 --baseline
     # Models trained with other options (floor-train sweeps): one map each, embedding kNN.
     for m in ${MODELS:-}; do
