@@ -44,6 +44,20 @@ pub struct CompressOptions {
     pub max_keypoints: usize,
 }
 
+impl Default for CompressOptions {
+    /// 3 code bytes, 96 keypoints per image: with a descriptor index of 48 entries per image
+    /// (`VoteOptions { per_image: 48, ..Default::default() }`) 1 780 bytes per image (3.97
+    /// MB/m^2 at the paper's 2232 images/m^2), the most accurate setting under 4 MB/m^2
+    /// measured on rendered SIFT floors (see the crate README): on the pose stage, more
+    /// keypoints with short codes beat fewer with long ones.
+    fn default() -> Self {
+        Self {
+            dims: 3,
+            max_keypoints: 96,
+        }
+    }
+}
+
 /// One mapped image as the builder takes it.
 #[derive(Clone, Copy, Debug)]
 pub struct MapImage<'a> {
