@@ -1,0 +1,212 @@
+//! Compressed keypoint storage against full descriptors on the synthetic keypoint floor:
+//! recall@3, failures, position error and the localizer's thread CPU time per frame, same
+//! queries for every map. Prints markdown.
+//!
+//! ```sh
+//! cargo run --release -p floor-localize --example compressed -- [--queries 200]
+//! ```
+//!
+//! Latency is `Localizer::locate`'s thread CPU time (`CLOCK_THREAD_CPUTIME_ID`), so waiting
+//! for a core on a loaded machine does not count.
+#![allow(missing_docs, dead_code)]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::*;
+use floor_db::{CompressOptions, Map, VoteOptions};
+use floor_gcn::Weights;
+use floor_graph::Graph;
+use floor_localize::{Config, Localizer, Scratch, Status};
+use rand_core::SeedableRng;
+use rand_pcg::Pcg64;
+
+const NODES: usize = 256;
+
+#[repr(C)]
+struct Timespec {
+    sec: i64,
+    nsec: i64,
+}
+
+unsafe extern "C" {
+    fn clock_gettime(clock: i32, out: *mut Timespec) -> i32;
+}
+
+fn thread_cpu_ms() -> f64 {
+    let mut t = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: `t` is a valid, writable timespec; 3 is Linux's CLOCK_THREAD_CPUTIME_ID.
+    let rc = unsafe { clock_gettime(3, &mut t) };
+    assert_eq!(rc, 0);
+    t.sec as f64 * 1e3 + t.nsec as f64 * 1e-6
+}
+
+fn overlap(q: [f64; 3], m: [f64; 3]) -> f64 {
+    let (w, h) = (f64::from(WIDTH) * MPP, f64::from(HEIGHT) * MPP);
+    let (qs, qc) = q[2].sin_cos();
+    let (ms, mc) = m[2].sin_cos();
+    let mut inside = 0;
+    for i in 0..16 {
+        for j in 0..12 {
+            let (a, b) = (
+                ((i as f64 + 0.5) / 16.0 - 0.5) * w,
+                ((j as f64 + 0.5) / 12.0 - 0.5) * h,
+            );
+            let (x, y) = (q[0] + qc * a - qs * b, q[1] + qs * a + qc * b);
+            let (dx, dy) = (x - m[0], y - m[1]);
+            let (u, v) = (mc * dx + ms * dy, -ms * dx + mc * dy);
+            if u.abs() <= w / 2.0 && v.abs() <= h / 2.0 {
+                inside += 1;
+            }
+        }
+    }
+    f64::from(inside) / 192.0
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let queries: usize = args
+        .iter()
+        .position(|a| a == "--queries")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200);
+    let mut rng = Pcg64::seed_from_u64(1);
+    let floor = Floor::random(&mut rng, 1.0, 40_000);
+    let weights = weights_file(2);
+    let w = Weights::parse(&weights).unwrap();
+    let (grid, spacing) = (47, 1.0 / 46.0);
+    let c = |dims, max_keypoints| {
+        Some(CompressOptions {
+            dims,
+            max_keypoints,
+        })
+    };
+    // (name, descriptor index entries per image and their code bytes, compression)
+    let maps: Vec<(&str, usize, usize, Option<CompressOptions>)> = vec![
+        ("full keypoints, 32 index entries", 32, 16, None),
+        ("full keypoints, 48 index entries", 48, 16, None),
+        (
+            "48 x 16-byte codes, 32 entries (previous)",
+            32,
+            16,
+            c(16, 48),
+        ),
+        (
+            "96 x 3-byte codes, 48 entries (CompressOptions::default)",
+            48,
+            16,
+            Some(CompressOptions::default()),
+        ),
+        ("84 x 4-byte codes, 48 entries", 48, 16, c(4, 84)),
+        ("full keypoints, 48 entries of 8 bytes", 48, 8, None),
+        (
+            "150 x 3-byte codes, 48 entries of 8 bytes",
+            48,
+            8,
+            c(3, 150),
+        ),
+        (
+            "256 x 3-byte codes, 48 entries of 8 bytes",
+            48,
+            8,
+            c(3, 256),
+        ),
+    ];
+    let frames: Vec<([f64; 3], Box<Graph<NODES>>)> = (0..queries)
+        .map(|_| {
+            let truth = [
+                0.03 + 0.94 * unit(&mut rng),
+                0.03 + 0.94 * unit(&mut rng),
+                (unit(&mut rng) * 2.0 - 1.0) * std::f64::consts::PI,
+            ];
+            let (kps, descs) = floor.view(truth, 0.05, &mut rng);
+            (
+                truth,
+                Box::new(Graph::<NODES>::from_features(IMAGE, &kps, &descs).unwrap()),
+            )
+        })
+        .collect();
+    println!(
+        "{queries} queries (random pose and yaw, 0.05 px keypoint noise), k = 3, N = {NODES}, 2209 map images, default Config (voting, top 8 re-ranked to 3)"
+    );
+    println!();
+    println!(
+        "| map | bytes / image | MB/m^2 | recall@3 | median error (mm) | p95 (mm) | failed | locate CPU median (ms) | p95 (ms) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let mut scratch = Box::new(Scratch::<NODES>::new());
+    for (name, entries, vote_dims, compress) in maps {
+        let (bytes, poses) = map_file_with::<NODES>(
+            &floor,
+            &weights,
+            grid,
+            spacing,
+            [0.0; 3],
+            &mut Pcg64::seed_from_u64(7),
+            |b| {
+                b.vote_index(VoteOptions {
+                    per_image: entries,
+                    dims: vote_dims,
+                    ..VoteOptions::default()
+                })
+                .unwrap();
+                if let Some(c) = compress {
+                    b.compress_keypoints(c).unwrap();
+                }
+            },
+        );
+        let map = Map::parse(&bytes).unwrap();
+        let localizer = Localizer::new(w, map, Config::default()).unwrap();
+        let mut qrng = Pcg64::seed_from_u64(5);
+        let (mut found, mut failed) = (0usize, 0usize);
+        let (mut errors, mut cpu) = (Vec::new(), Vec::new());
+        for (truth, graph) in &frames {
+            let c0 = thread_cpu_ms();
+            let fix = localizer.locate(graph, &mut scratch, &mut qrng).unwrap();
+            cpu.push(thread_cpu_ms() - c0);
+            if fix
+                .neighbours
+                .iter()
+                .any(|&i| overlap(*truth, poses[i as usize]) >= 0.5)
+            {
+                found += 1;
+            }
+            if fix.status == Status::Ok {
+                let e = (fix.camera_pose.x - truth[0]).hypot(fix.camera_pose.y - truth[1]);
+                errors.push(1000.0 * e);
+            } else {
+                failed += 1;
+            }
+        }
+        let per = bytes.len() as f64 / map.len() as f64;
+        let mut sorted = errors.clone();
+        sorted.sort_by(f64::total_cmp);
+        let p95e = sorted
+            .get(sorted.len() * 95 / 100)
+            .copied()
+            .unwrap_or(f64::NAN);
+        let mut sc = cpu.clone();
+        sc.sort_by(f64::total_cmp);
+        let p95c = sc[(sc.len() * 95 / 100).min(sc.len() - 1)];
+        println!(
+            "| {name} | {per:.0} | {:.2} | {:.3} | {:.4} | {:.4} | {:.1} % | {:.3} | {:.3} |",
+            per * 2232.0 / 1e6,
+            found as f64 / queries as f64,
+            median(&mut errors),
+            p95e,
+            100.0 * failed as f64 / queries as f64,
+            median(&mut cpu),
+            p95c,
+        );
+    }
+}
