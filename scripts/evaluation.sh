@@ -53,8 +53,10 @@ for kind in "$SEEN" "$UNSEEN"; do
     # Models trained with other options (floor-train sweeps): one map each, embedding kNN.
     for m in ${MODELS:-}; do
         name=$(basename "$m" .fgcn)
-        [ -f "$data/model-$name.fmap" ] || "$FLOOR" map --dataset "$data/map" --model "$m" --out "$data/model-$name.fmap" --quiet 2>/dev/null
-        row "model $name, k = 3, embedding kNN" --map "$data/model-$name.fmap" --model "$m" --k 3 "${knn[@]}"
+        # The map is built at the node count the model was trained at.
+        nodes=$("$FLOOR" model show "$m" | sed -n 's/^trained nodes *//p')
+        [ -f "$data/model-$name.fmap" ] || "$FLOOR" map --dataset "$data/map" --model "$m" --nodes "${nodes:-256}" --out "$data/model-$name.fmap" --quiet 2>/dev/null
+        row "model $name (N = ${nodes:-256}), k = 3, embedding kNN" --map "$data/model-$name.fmap" --model "$m" --k 3 "${knn[@]}"
     done
     echo
     echo "Quantized map codes against exact f32 search (default model, N = 256, same query embeddings):"
