@@ -1,6 +1,6 @@
 //! Detects SIFT keypoints in a PNG and prints them as JSON.
 //!
-//! `cargo run --release -p floor-features --example sift -- IMAGE [--n 256] [--fast] [--opencv-compat]`
+//! `cargo run --release -p floor-features --example sift -- IMAGE [--n 256] [--fast] [--opencv-compat] [--kernel-extent S]`
 
 use floor_features::{ImageView, Sift, SiftConfig};
 use std::process::ExitCode;
@@ -10,7 +10,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            eprintln!("usage: sift IMAGE [--n N] [--fast] [--opencv-compat]");
+            eprintln!("usage: sift IMAGE [--n N] [--fast] [--opencv-compat] [--kernel-extent S]");
             ExitCode::FAILURE
         }
     }
@@ -21,12 +21,20 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut n = 256usize;
     let mut fast = false;
     let mut compat = false;
+    let mut extent = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--n" => n = args.next().ok_or("--n needs a value")?.parse()?,
             "--fast" => fast = true,
             "--opencv-compat" => compat = true,
+            "--kernel-extent" => {
+                extent = Some(
+                    args.next()
+                        .ok_or("--kernel-extent needs a value")?
+                        .parse()?,
+                );
+            }
             _ if path.is_none() => path = Some(a),
             _ => return Err(format!("unexpected argument {a}").into()),
         }
@@ -35,13 +43,16 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let img = image::open(&path)?.into_luma8();
     let (w, h) = img.dimensions();
     let view = ImageView::packed(img.as_raw(), w, h)?;
-    let config = if fast {
+    let mut config = if fast {
         SiftConfig::fast()
     } else {
         SiftConfig::default()
     }
     .with_max_features(n)
     .with_opencv_compat(compat);
+    if let Some(extent) = extent {
+        config = config.with_kernel_extent(extent);
+    }
     let mut sift = Sift::new(config)?;
     let (mut kps, mut descs) = (Vec::new(), Vec::new());
     sift.detect_and_compute(view, &mut kps, &mut descs)?;
