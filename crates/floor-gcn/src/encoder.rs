@@ -109,6 +109,28 @@ pub fn embed<const N: usize, const W: usize>(
     graph: &Graph<N>,
     scratch: &mut Scratch<N, W>,
 ) -> Result<Embedding, Error> {
+    scratch.filled = (0, 0);
+    let Scratch {
+        product, features, ..
+    } = scratch;
+    let embedding = embed_rows(weights, graph, product, features)?;
+    scratch.filled = (graph.len(), embedding.len());
+    Ok(embedding)
+}
+
+/// [`embed`] over node-feature buffers the caller lends: `product` and `features` of at least
+/// `N` rows each (what [`Scratch`] holds), so that the memory can serve other stages before
+/// and after. On return `features[..graph.len()]` holds the last layer's node features
+/// (their first `d` columns). Same result as [`embed`], bit for bit.
+///
+/// # Errors
+/// As [`embed`], and [`Error::Graph`] with `BadMatrix` if a buffer has fewer than `N` rows.
+pub fn embed_rows<const N: usize, const W: usize>(
+    weights: &Weights<'_>,
+    graph: &Graph<N>,
+    product: &mut [[f32; W]],
+    features: &mut [[f32; W]],
+) -> Result<Embedding, Error> {
     let config = weights.config();
     for (layer, &width) in config.widths().iter().enumerate().skip(1) {
         if width as usize > W {
@@ -122,10 +144,6 @@ pub fn embed<const N: usize, const W: usize>(
     let adjacency = NormalizedAdjacency::new(graph, config.edge_weight)?;
     let len = graph.len();
     let layers = config.layers();
-    scratch.filled = (0, 0);
-    let Scratch {
-        product, features, ..
-    } = scratch;
     for l in 0..layers {
         let Some(layer) = weights.layer(l) else {
             break;
@@ -159,6 +177,5 @@ pub fn embed<const N: usize, const W: usize>(
     if !out.iter().all(|v| v.is_finite()) {
         return Err(Error::NonFinite);
     }
-    scratch.filled = (len, d);
     Ok(Embedding { values, len: d })
 }

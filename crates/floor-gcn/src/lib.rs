@@ -24,7 +24,7 @@ mod writer;
 pub use config::{
     Activation, EMBEDDING_CAPACITY, MAX_LAYERS, MAX_WIDTH, ModelConfig, Output, Pooling,
 };
-pub use encoder::{Embedding, Scratch, embed};
+pub use encoder::{Embedding, Scratch, embed, embed_rows};
 pub use error::{Error, FormatError, Tag};
 pub use format::{
     Layer, MAGIC, MAX_SECTIONS, Tensor, VERSION_MAJOR, VERSION_MINOR, Weights, identity,

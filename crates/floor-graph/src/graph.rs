@@ -43,6 +43,17 @@ impl<const N: usize> Graph<N> {
         keypoints: &[Keypoint],
         descriptors: &[Descriptor],
     ) -> Result<Self, GraphError> {
+        let mut graph = Self::new();
+        graph.rebuild(image, keypoints, descriptors)?;
+        Ok(graph)
+    }
+
+    /// A graph with no nodes (image size 0 x 0): storage for [`rebuild`](Self::rebuild).
+    ///
+    /// `const` and all zero bytes, so a `static` of it lands in `.bss` and is never built on
+    /// a stack: at `N = 256` a graph is 39 KiB, and returning one by value from
+    /// [`from_features`](Self::from_features) costs a few copies of it on the stack.
+    pub const fn new() -> Self {
         const {
             assert!(
                 N >= MIN_NODES,
@@ -50,6 +61,27 @@ impl<const N: usize> Graph<N> {
             );
             assert!(N <= u32::MAX as usize, "graph capacity too large");
         }
+        Self {
+            keypoints: [Keypoint::at(0.0, 0.0, 0.0); N],
+            descriptors: [Descriptor::ZERO; N],
+            source: [0; N],
+            len: 0,
+            image: ImageSize::new(0, 0),
+        }
+    }
+
+    /// Builds the graph of the `N` strongest keypoints in place, as
+    /// [`from_features`](Self::from_features) does (same checks, same result).
+    ///
+    /// # Errors
+    /// As [`from_features`](Self::from_features); the graph is then left with no nodes.
+    pub fn rebuild(
+        &mut self,
+        image: ImageSize,
+        keypoints: &[Keypoint],
+        descriptors: &[Descriptor],
+    ) -> Result<(), GraphError> {
+        self.len = 0;
         if image.width == 0 || image.height == 0 {
             return Err(GraphError::EmptyImage);
         }
@@ -79,27 +111,24 @@ impl<const N: usize> Graph<N> {
             });
         }
 
-        let mut chosen = [0u32; N];
-        let len = select_strongest(keypoints, &mut chosen);
-        let chosen = chosen.get_mut(..len).unwrap_or_default();
+        // The chosen indices go into `source` first, then are sorted there.
+        let len = select_strongest(keypoints, &mut self.source);
+        let chosen = self.source.get_mut(..len).unwrap_or_default();
         chosen.sort_unstable_by(|&a, &b| stronger(keypoints, a, b));
-
-        let mut graph = Self {
-            keypoints: [Keypoint::default(); N],
-            descriptors: [Descriptor::ZERO; N],
-            source: [u32::MAX; N],
-            len,
-            image,
-        };
-        for (slot, &src) in chosen.iter().enumerate() {
+        self.source[len..].fill(u32::MAX);
+        self.keypoints[len..].fill(Keypoint::default());
+        self.descriptors[len..].fill(Descriptor::ZERO);
+        let slots = self.keypoints.iter_mut().zip(self.descriptors.iter_mut());
+        for ((kp_slot, desc_slot), &src) in slots.zip(&self.source[..len]) {
             let src_index = src as usize;
             if let (Some(kp), Some(desc)) = (keypoints.get(src_index), descriptors.get(src_index)) {
-                graph.keypoints[slot] = *kp;
-                graph.descriptors[slot] = *desc;
-                graph.source[slot] = src;
+                *kp_slot = *kp;
+                *desc_slot = *desc;
             }
         }
-        Ok(graph)
+        self.len = len;
+        self.image = image;
+        Ok(())
     }
 
     /// Number of used slots (nodes).
@@ -107,7 +136,8 @@ impl<const N: usize> Graph<N> {
         self.len
     }
 
-    /// Always `false`: a graph has at least [`MIN_NODES`] nodes.
+    /// `false` for a built graph (at least [`MIN_NODES`] nodes); `true` only for
+    /// [`Graph::new`] and after a failed [`rebuild`](Self::rebuild).
     pub const fn is_empty(&self) -> bool {
         self.len == 0
     }
@@ -135,6 +165,13 @@ impl<const N: usize> Graph<N> {
     /// `true` for the used slots, `false` for padding.
     pub fn mask(&self) -> [bool; N] {
         core::array::from_fn(|i| i < self.len)
+    }
+}
+
+impl<const N: usize> Default for Graph<N> {
+    /// [`Graph::new`].
+    fn default() -> Self {
+        Self::new()
     }
 }
 

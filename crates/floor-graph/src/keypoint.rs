@@ -11,6 +11,7 @@ pub const DESCRIPTOR_LEN: usize = 128;
 /// grows to the right (`+u`) and `y` downwards (`+v`), as in OpenCV.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[repr(C)]
 pub struct Keypoint {
     /// Column of the keypoint centre, pixels.
     pub x: f32,

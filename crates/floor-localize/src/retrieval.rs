@@ -1,7 +1,7 @@
 //! Retrieval strategies: which map images a frame is matched against.
 
 use floor_db::{Map, MapError, tag};
-use floor_gcn::{Weights, embed};
+use floor_gcn::{Weights, embed_rows};
 use floor_graph::container::ContainerError;
 use floor_graph::{Descriptor, Graph};
 use heapless::Vec as HVec;
@@ -69,7 +69,8 @@ impl Retrieval for EmbeddingKnn<'_> {
         k: usize,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
-        let embedding = embed(&self.weights, graph, &mut scratch.gcn)?;
+        let (product, features) = scratch.encoder();
+        let embedding = embed_rows(&self.weights, graph, product, features)?;
         let hits = match (prior, self.probes) {
             (Some(p), _) => map.search_near(embedding.as_slice(), k, [p.x, p.y], p.radius)?,
             (None, Some(probes)) => map.search_ivf(embedding.as_slice(), k, probes)?,
@@ -117,15 +118,16 @@ impl Retrieval for FeatureVoting {
         let (Some(pca), Some(index)) = (map.pca(), map.vote_index()) else {
             return Err(missing(tag::VIDX));
         };
-        scratch.projector.load(pca);
+        let (votes, projector) = scratch.voting();
+        projector.load(pca);
         let m = self.neighbours.clamp(1, MAX_VOTES_PER_NODE);
         let dims = index.dims().min(floor_db::MAX_PCA_DIMS);
         let mut cast = 0usize;
         for (node, d) in graph.descriptors().iter().enumerate() {
             let mut code = [0u8; floor_db::MAX_PCA_DIMS];
-            scratch.projector.project(&d.0, &mut code[..dims]);
+            projector.project(&d.0, &mut code[..dims]);
             let hits = index.nearest(&code[..dims], m, self.leaves.max(1));
-            let Some(slots) = scratch.votes.get_mut(node) else {
+            let Some(slots) = votes.get_mut(node) else {
                 break;
             };
             let mut used = 0;
@@ -142,7 +144,7 @@ impl Retrieval for FeatureVoting {
             slots[used..].fill(u32::MAX);
             cast = node + 1;
         }
-        let votes = scratch.votes[..cast].as_flattened_mut();
+        let votes = votes[..cast].as_flattened_mut();
         votes.sort_unstable();
         Ok(top_by_votes(votes, k))
     }

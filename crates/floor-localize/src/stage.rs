@@ -2,6 +2,7 @@
 //! image, fit a transform robustly, fuse the candidates.
 
 use floor_db::Map;
+use floor_graph::plain::cast_slice_mut;
 use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
     Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator, MatchConfig, Pose2,
@@ -129,29 +130,86 @@ impl Fix {
     }
 }
 
-/// Working memory of a localizer for graphs of `N` nodes: the encoder's scratch, one map
-/// image's keypoints decoded for matching, the decoded PCA basis, the frame's descriptors as
-/// PCA codes and the votes of feature voting. About 230 KiB at `N = 256`; keep it in a
-/// `static` or on the heap rather than on a small stack.
+/// Width of the encoder's node-feature rows: floor-gcn's default scratch width.
+pub(crate) const ENCODER_WIDTH: usize = 64;
+
+/// `f32` words of the arena per graph node: the encoder's two rows.
+const ARENA_WORDS_PER_NODE: usize = 2 * ENCODER_WIDTH;
+
+/// Working memory of a localizer for graphs of `N` nodes.
+///
+/// The stages of [`locate`](crate::Localizer::locate) never hold memory at the same time, so
+/// they share one arena of `512 N` bytes (128 KiB at `N = 256`): first the encoder's two
+/// `N x 64` activation buffers (dead once the embedding exists) or feature voting's votes,
+/// then the pose stage's buffers (the frame's descriptors as PCA codes, one map image's
+/// keypoints and descriptors). Besides it only the decoded PCA basis (16 KiB) is kept.
+///
+/// [`Scratch::new`] is `const` and all zero bytes: a `static` of it lands in `.bss` and is
+/// never built on a stack. Keep it in a `static` or on the heap rather than on a small stack.
 pub struct Scratch<const N: usize> {
-    pub(crate) gcn: floor_gcn::Scratch<N>,
-    keypoints: [Keypoint; N],
-    descriptors: [Descriptor; N],
-    query_codes: [Descriptor; N],
+    arena: [[[f32; ENCODER_WIDTH]; N]; 2],
     pub(crate) projector: floor_db::Projector,
-    pub(crate) votes: [[u32; MAX_VOTES_PER_NODE]; N],
 }
+
+/// The pose stage's view of the arena.
+pub(crate) struct PoseBuffers<'a> {
+    /// The frame's descriptors as PCA codes (maps with compressed keypoints).
+    pub query_codes: &'a mut [Descriptor],
+    /// One map image's descriptors (or codes padded to descriptors).
+    pub descriptors: &'a mut [Descriptor],
+    /// One map image's keypoints.
+    pub keypoints: &'a mut [Keypoint],
+    /// The decoded PCA basis.
+    pub projector: &'a mut floor_db::Projector,
+}
+
+// The pose stage's buffers fit the arena: 2 descriptors and a keypoint per node.
+const _: () = assert!(2 * 128 + 24 <= 4 * ARENA_WORDS_PER_NODE);
+// So do the votes.
+const _: () = assert!(4 * MAX_VOTES_PER_NODE <= 4 * ARENA_WORDS_PER_NODE);
 
 impl<const N: usize> Scratch<N> {
     /// Fresh scratch.
-    pub fn new() -> Self {
+    pub const fn new() -> Self {
         Self {
-            gcn: floor_gcn::Scratch::new(),
-            keypoints: [Keypoint::default(); N],
-            descriptors: [Descriptor::ZERO; N],
-            query_codes: [Descriptor::ZERO; N],
+            arena: [[[0.0; ENCODER_WIDTH]; N]; 2],
             projector: floor_db::Projector::new(),
-            votes: [[u32::MAX; MAX_VOTES_PER_NODE]; N],
+        }
+    }
+
+    /// The encoder's buffers: `product` and `features`, `N` rows each.
+    pub(crate) fn encoder(&mut self) -> (&mut [[f32; ENCODER_WIDTH]], &mut [[f32; ENCODER_WIDTH]]) {
+        let [product, features] = &mut self.arena;
+        (product, features)
+    }
+
+    /// Feature voting's buffers: `MAX_VOTES_PER_NODE` votes for each of `N` nodes, and the
+    /// PCA basis.
+    pub(crate) fn voting(
+        &mut self,
+    ) -> (&mut [[u32; MAX_VOTES_PER_NODE]], &mut floor_db::Projector) {
+        let words = self.arena.as_flattened_mut().as_flattened_mut();
+        let votes: &mut [[u32; MAX_VOTES_PER_NODE]] = cast_slice_mut(words);
+        let n = votes.len().min(N);
+        (&mut votes[..n], &mut self.projector)
+    }
+
+    /// The pose stage's buffers, `N` entries each.
+    pub(crate) fn pose(&mut self) -> PoseBuffers<'_> {
+        let words = self.arena.as_flattened_mut().as_flattened_mut();
+        let (codes, rest) = words.split_at_mut(words.len().min(32 * N));
+        let (descriptors, keypoints) = rest.split_at_mut(rest.len().min(32 * N));
+        let (query_codes, descriptors, keypoints) = (
+            cast_slice_mut::<f32, Descriptor>(codes),
+            cast_slice_mut::<f32, Descriptor>(descriptors),
+            cast_slice_mut::<f32, Keypoint>(keypoints),
+        );
+        let n = keypoints.len().min(N);
+        PoseBuffers {
+            query_codes,
+            descriptors,
+            keypoints: &mut keypoints[..n],
+            projector: &mut self.projector,
         }
     }
 }
@@ -203,13 +261,12 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
     rng: &mut R,
 ) -> Result<HVec<(u32, Candidate), MAX_NEIGHBOURS>, LocalizeError> {
     let (camera, _) = map_camera(map)?;
-    let Scratch {
-        keypoints,
-        descriptors,
+    let PoseBuffers {
         query_codes,
+        descriptors,
+        keypoints,
         projector,
-        ..
-    } = scratch;
+    } = scratch.pose();
     // A map with compressed keypoints is matched in its PCA code space: codes padded with
     // zeros to descriptors, so descriptor distances are code distances.
     let code_dims = map.keypoint_code_dims();
@@ -232,17 +289,24 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let (Some(stored), Some(p)) = (map.keypoints(index), map.pose(index)) else {
             continue;
         };
-        let n = stored.len().min(N);
-        for j in 0..n {
-            if let Some([x, y]) = stored.position(j) {
-                keypoints[j] = Keypoint::at(x, y, 0.0);
-            }
+        let n = stored.len().min(keypoints.len()).min(descriptors.len());
+        for (j, (kp, desc)) in keypoints
+            .iter_mut()
+            .zip(descriptors.iter_mut())
+            .take(n)
+            .enumerate()
+        {
+            // Every slot is written: the arena holds another stage's bytes.
+            let [x, y] = stored.position(j).unwrap_or([0.0; 2]);
+            *kp = Keypoint::at(x, y, 0.0);
             if let Some(d) = stored.descriptor(j) {
-                descriptors[j] = Descriptor(*d);
-            } else if let Some(c) = stored.code(j) {
-                descriptors[j] = Descriptor::ZERO;
-                let len = c.len().min(descriptors[j].0.len());
-                descriptors[j].0[..len].copy_from_slice(&c[..len]);
+                *desc = Descriptor(*d);
+            } else {
+                *desc = Descriptor::ZERO;
+                if let Some(c) = stored.code(j) {
+                    let len = c.len().min(desc.0.len());
+                    desc.0[..len].copy_from_slice(&c[..len]);
+                }
             }
         }
         let neighbour =

@@ -6,7 +6,7 @@ use heapless::Vec;
 use rand_core::RngCore;
 
 use crate::estimator::{Estimator, MIN_SPREAD_PX2};
-use crate::matching::{Match, MatchConfig, match_descriptors};
+use crate::matching::{Match, MatchConfig, match_descriptors_into};
 use crate::pose::{Camera, Pose2, wrap_angle};
 use crate::ransac::{Fit, RansacConfig, ransac};
 use crate::transform::{Correspondence, Transform2};
@@ -92,16 +92,33 @@ pub fn correspondences<const N: usize>(
     neighbour: &[Keypoint],
     matches: &[Match],
 ) -> Result<Vec<Correspondence, N>, PoseError> {
+    let mut out = Vec::new();
+    correspondences_into(query, neighbour, matches, &mut out)?;
+    Ok(out)
+}
+
+/// [`correspondences`] into the caller's `out` (cleared first), without returning `32 N`
+/// bytes by value.
+///
+/// # Errors
+/// As [`correspondences`]; `out` is then empty.
+pub fn correspondences_into<const N: usize>(
+    query: &[Keypoint],
+    neighbour: &[Keypoint],
+    matches: &[Match],
+    out: &mut Vec<Correspondence, N>,
+) -> Result<(), PoseError> {
+    out.clear();
     if matches.len() > N {
         return Err(PoseError::CapacityExceeded {
             found: matches.len(),
             capacity: N,
         });
     }
-    let mut out = Vec::new();
     for (index, m) in matches.iter().enumerate() {
         let (Some(q), Some(t)) = (query.get(m.query as usize), neighbour.get(m.train as usize))
         else {
+            out.clear();
             return Err(PoseError::IndexOutOfRange { index });
         };
         let c = Correspondence::new(
@@ -109,12 +126,13 @@ pub fn correspondences<const N: usize>(
             [f64::from(t.x), f64::from(t.y)],
         );
         if !c.is_finite() {
+            out.clear();
             return Err(PoseError::NonFinite { index });
         }
         // matches.len() <= N was checked.
         let _ = out.push(c);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// One side of a match: an image's keypoints and their descriptors, index for index.
@@ -156,6 +174,10 @@ impl<'a> Features<'a> {
 ///
 /// Everything [`match_descriptors`], [`correspondences`] and [`ransac`] return, plus
 /// [`PoseError::LengthMismatch`] if a [`Features`] was built by hand with unequal slices.
+///
+/// Its matches and correspondences (`44 N` bytes) live in its own frame; out of line, so that
+/// a caller that fits several estimators holds one such frame at a time, not one per estimator.
+#[inline(never)]
 pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
     estimator: &E,
     query: &Features<'_>,
@@ -167,7 +189,14 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
     for f in [query, neighbour] {
         Features::new(f.keypoints, f.descriptors)?;
     }
-    let matches = match_descriptors::<N>(query.descriptors, neighbour.descriptors, matching)?;
-    let pairs = correspondences::<N>(query.keypoints, neighbour.keypoints, &matches)?;
+    let mut matches = Vec::<Match, N>::new();
+    match_descriptors_into(
+        query.descriptors,
+        neighbour.descriptors,
+        matching,
+        &mut matches,
+    )?;
+    let mut pairs = Vec::<Correspondence, N>::new();
+    correspondences_into(query.keypoints, neighbour.keypoints, &matches, &mut pairs)?;
     ransac(estimator, &pairs, config, rng)
 }

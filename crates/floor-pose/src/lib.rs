@@ -31,13 +31,15 @@ pub mod ransac;
 pub mod rotation;
 pub mod transform;
 
-pub use candidate::{Candidate, Features, candidate, correspondences, fit_neighbour};
+pub use candidate::{
+    Candidate, Features, candidate, correspondences, correspondences_into, fit_neighbour,
+};
 pub use dbscan::{Clustering, dbscan};
 pub use error::{ErrorKind, Parameter, PoseError};
 pub use estimator::{Estimator, RigidEstimator, SimilarityEstimator};
 pub use fusion::{Estimate, FusionConfig, PositionMode, fuse};
 pub use homography::HomographyEstimator;
-pub use matching::{Match, MatchConfig, match_descriptors};
+pub use matching::{Match, MatchConfig, match_descriptors, match_descriptors_into};
 pub use pose::{Camera, Pose2, wrap_angle};
 pub use ransac::{Fit, RansacConfig, inlier_mask, ransac};
 pub use rotation::{angle_distance, circular_median};

@@ -442,7 +442,23 @@ pub fn match_descriptors<const N: usize>(
     train: &[Descriptor],
     config: &MatchConfig,
 ) -> Result<Vec<Match, N>, PoseError> {
-    match_with::<N>(query, train, config, scan_for_target::<N>())
+    let mut out = Vec::new();
+    match_with::<N>(query, train, config, scan_for_target::<N>(), &mut out)?;
+    Ok(out)
+}
+
+/// [`match_descriptors`] into the caller's `out` (cleared first): no result of `12 N` bytes
+/// returned by value, which on a small target costs its copies on the stack.
+///
+/// # Errors
+/// As [`match_descriptors`]; `out` is then empty.
+pub fn match_descriptors_into<const N: usize>(
+    query: &[Descriptor],
+    train: &[Descriptor],
+    config: &MatchConfig,
+    out: &mut Vec<Match, N>,
+) -> Result<(), PoseError> {
+    match_with::<N>(query, train, config, scan_for_target::<N>(), out)
 }
 
 /// [`match_descriptors`] with the given kernel.
@@ -452,7 +468,9 @@ fn match_with<const N: usize>(
     train: &[Descriptor],
     config: &MatchConfig,
     scan: Scan<N>,
-) -> Result<Vec<Match, N>, PoseError> {
+    out: &mut Vec<Match, N>,
+) -> Result<(), PoseError> {
+    out.clear();
     let ratio = config.ratio;
     if !(ratio > 0.0 && ratio <= 1.0) {
         return Err(PoseError::BadParameter(crate::Parameter::Ratio));
@@ -465,9 +483,8 @@ fn match_with<const N: usize>(
             });
         }
     }
-    let mut out = Vec::new();
     if query.is_empty() || train.is_empty() {
-        return Ok(out);
+        return Ok(());
     }
     let (n, m) = (query.len(), train.len());
     // |q - t|^2 = |q|^2 + |t|^2 - 2 q.t, exact in integers (and never negative).
@@ -506,7 +523,7 @@ fn match_with<const N: usize>(
             distance_squared: d1,
         });
     }
-    Ok(out)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -514,6 +531,17 @@ mod tests {
     use super::*;
     use rand_core::{RngCore, SeedableRng};
     use rand_pcg::Pcg64;
+
+    /// `match_with` returning its output, as `match_descriptors` does.
+    fn match_owned<const N: usize>(
+        query: &[Descriptor],
+        train: &[Descriptor],
+        config: &MatchConfig,
+        scan: Scan<N>,
+    ) -> Result<Vec<Match, N>, PoseError> {
+        let mut out = Vec::new();
+        match_with::<N>(query, train, config, scan, &mut out).map(|()| out)
+    }
 
     fn random_descriptors(rng: &mut Pcg64, n: usize) -> std::vec::Vec<Descriptor> {
         (0..n)
@@ -687,7 +715,7 @@ mod tests {
                 let q = &query[..len];
                 let want = reference(q, &train, &config);
                 for (name, scan) in kernels::<128>() {
-                    let ours = match_with::<128>(q, &train, &config, scan).unwrap();
+                    let ours = match_owned::<128>(q, &train, &config, scan).unwrap();
                     assert_eq!(ours.as_slice(), want.as_slice(), "{name} {config:?} {len}");
                 }
                 let ours = match_descriptors::<128>(q, &train, &config).unwrap();
@@ -717,10 +745,10 @@ mod tests {
 
     fn edge_cases_with(ds: &[Descriptor], cfg: &MatchConfig, scan: Scan<8>, scan4: Scan<4>) {
         let cfg = *cfg;
-        assert!(match_with::<8>(&[], ds, &cfg, scan).unwrap().is_empty());
-        assert!(match_with::<8>(ds, &[], &cfg, scan).unwrap().is_empty());
+        assert!(match_owned::<8>(&[], ds, &cfg, scan).unwrap().is_empty());
+        assert!(match_owned::<8>(ds, &[], &cfg, scan).unwrap().is_empty());
         // One train descriptor: no second neighbour, the ratio test passes.
-        let one = match_with::<8>(&ds[..1], &ds[..1], &cfg, scan).unwrap();
+        let one = match_owned::<8>(&ds[..1], &ds[..1], &cfg, scan).unwrap();
         assert_eq!(
             one.as_slice(),
             &[Match {
@@ -732,12 +760,12 @@ mod tests {
         // Identical train descriptors: the ratio test rejects the ambiguous match.
         let twins = [ds[0], ds[0]];
         assert!(
-            match_with::<8>(&ds[..1], &twins, &cfg, scan)
+            match_owned::<8>(&ds[..1], &twins, &cfg, scan)
                 .unwrap()
                 .is_empty()
         );
         assert_eq!(
-            match_with::<4>(ds, ds, &cfg, scan4),
+            match_owned::<4>(ds, ds, &cfg, scan4),
             Err(PoseError::CapacityExceeded {
                 found: 5,
                 capacity: 4
@@ -746,7 +774,7 @@ mod tests {
         for ratio in [0.0, -1.0, 1.5, f32::NAN] {
             let bad = MatchConfig { ratio, ..cfg };
             assert_eq!(
-                match_with::<8>(ds, ds, &bad, scan),
+                match_owned::<8>(ds, ds, &bad, scan),
                 Err(PoseError::BadParameter(crate::Parameter::Ratio))
             );
         }
@@ -777,7 +805,7 @@ mod tests {
             let config = MatchConfig { ratio, mutual, max_distance_squared: u32::MAX };
             let want = reference(&query, &train, &config);
             for (name, scan) in kernels::<19>() {
-                let ours = match_with::<19>(&query, &train, &config, scan).unwrap();
+                let ours = match_owned::<19>(&query, &train, &config, scan).unwrap();
                 proptest::prop_assert_eq!(ours.as_slice(), want.as_slice(), "{}", name);
             }
             let ours = match_descriptors::<19>(&query, &train, &config).unwrap();

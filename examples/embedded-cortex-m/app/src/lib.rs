@@ -19,7 +19,7 @@
 //! `total` is `OFFS[frames]`; every other size derives from `frames` and `total`. All numbers
 //! are little-endian.
 #![no_std]
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 #![warn(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 #[cfg(feature = "alloc")]
@@ -219,30 +219,37 @@ impl<'a> Frames<'a> {
         Some([f64_at(t, base)?, f64_at(t, base + 1)?, f64_at(t, base + 2)?])
     }
 
-    /// Decodes frame `i` into the caller's buffers; returns the keypoint count.
-    pub fn decode(
-        &self,
-        i: usize,
-        keypoints: &mut [Keypoint; N],
-        descriptors: &mut [Descriptor; N],
-    ) -> Option<usize> {
+    /// The keypoint range of frame `i` in the file.
+    fn range(&self, i: usize) -> Option<(usize, usize)> {
         let start = u32_at(self.offsets, i)? as usize;
         let end = u32_at(self.offsets, i.checked_add(1)?)? as usize;
-        let count = end.checked_sub(start)?;
-        for j in 0..count.min(N) {
+        let count = end.checked_sub(start)?.min(N);
+        Some((start, count))
+    }
+
+    /// Decodes the keypoints of frame `i` into `keypoints`; returns their count.
+    pub fn decode(&self, i: usize, keypoints: &mut [Keypoint; N]) -> Option<usize> {
+        let (start, count) = self.range(i)?;
+        for (j, slot) in keypoints.iter_mut().enumerate().take(count) {
             let k = start + j;
             let (x, y, r) = (
                 f32_at(self.keypoints, 3 * k)?,
                 f32_at(self.keypoints, 3 * k + 1)?,
                 f32_at(self.keypoints, 3 * k + 2)?,
             );
-            keypoints[j] = Keypoint::at(x, y, r);
-            let d = self
-                .descriptors
-                .get(k * DESCRIPTOR_LEN..(k + 1) * DESCRIPTOR_LEN)?;
-            descriptors[j].0.copy_from_slice(d);
+            *slot = Keypoint::at(x, y, r);
         }
-        Some(count.min(N))
+        Some(count)
+    }
+
+    /// The descriptors of frame `i`, zero-copy: the file's bytes seen as descriptors.
+    pub fn descriptors(&self, i: usize) -> Option<&'a [Descriptor]> {
+        let (start, count) = self.range(i)?;
+        let bytes = self
+            .descriptors
+            .get(start * DESCRIPTOR_LEN..(start + count) * DESCRIPTOR_LEN)?;
+        let descriptors: &[Descriptor] = floor_graph::plain::cast_slice(bytes);
+        (descriptors.len() == count).then_some(descriptors)
     }
 }
 
@@ -394,42 +401,23 @@ pub fn rng(i: usize) -> Pcg32 {
 
 /// Everything the inference path writes while it localizes one frame at capacity `N`.
 pub struct Work {
-    /// The localizer's scratch (encoder activations, one map image's decoded keypoints).
+    /// The localizer's scratch (one arena shared by the encoder, voting and the pose stage,
+    /// and the decoded PCA basis).
     pub scratch: Scratch<N>,
-    /// The frame's keypoints, decoded.
+    /// The frame's graph, built in place.
+    pub graph: Graph<N>,
+    /// The frame's keypoints, decoded (its descriptors are read from the file in place).
     pub keypoints: [Keypoint; N],
-    /// The frame's descriptors, decoded.
-    pub descriptors: [Descriptor; N],
 }
 
 impl Work {
-    /// Fresh work memory.
-    pub fn new() -> Self {
+    /// Fresh work memory: `const` and all zero bytes, so that a `static` of it lands in
+    /// `.bss` and is never built on a stack.
+    pub const fn new() -> Self {
         Self {
             scratch: Scratch::new(),
-            keypoints: [Keypoint::default(); N],
-            descriptors: [Descriptor::ZERO; N],
-        }
-    }
-}
-
-impl Work {
-    /// Initialises `slot` in place and returns it. [`Work::new`] builds the value on the stack
-    /// and copies it (LLVM does not elide the copy of a quarter-megabyte aggregate): twice the
-    /// size in peak stack. Here each part is written straight into `slot`, so a `static` slot
-    /// costs no stack beyond the parts' own constructors. Same result as `Work::new()`.
-    #[allow(unsafe_code)]
-    #[inline(never)]
-    pub fn init(slot: &mut core::mem::MaybeUninit<Self>) -> &mut Self {
-        let p = slot.as_mut_ptr();
-        // SAFETY: `p` points to writable memory for a `Work`; each field is written once
-        // through a raw place (no reference to uninitialised memory is made), and after all
-        // three the value is fully initialised, so `assume_init_mut` is sound.
-        unsafe {
-            core::ptr::addr_of_mut!((*p).scratch).write(Scratch::new());
-            core::ptr::addr_of_mut!((*p).keypoints).write([Keypoint::default(); N]);
-            core::ptr::addr_of_mut!((*p).descriptors).write([Descriptor::ZERO; N]);
-            slot.assume_init_mut()
+            graph: Graph::new(),
+            keypoints: [Keypoint::at(0.0, 0.0, 0.0); N],
         }
     }
 }
@@ -441,13 +429,12 @@ impl Default for Work {
 }
 
 /// Sizes in bytes of the inference path's working memory at capacity `N`, as
-/// `(name, bytes)`: the localizer's scratch (which holds the encoder's), the encoder's scratch
-/// alone, one graph, and [`Work`] (the localizer's scratch and the decoded frame).
-pub fn memory_sizes() -> [(&'static str, usize); 4] {
+/// `(name, bytes)`: the localizer's scratch, one graph, and [`Work`] (both and the decoded
+/// keypoints).
+pub fn memory_sizes() -> [(&'static str, usize); 3] {
     use core::mem::size_of;
     [
         ("localize_scratch", size_of::<Scratch<N>>()),
-        ("gcn_scratch", size_of::<floor_gcn::Scratch<N>>()),
         ("graph", size_of::<Graph<N>>()),
         ("work", size_of::<Work>()),
     ]
@@ -481,38 +468,166 @@ impl<'a> Inputs<'a> {
     /// A frame that does not make a graph, or that the localizer refuses.
     #[inline(never)]
     pub fn locate(&self, i: usize, work: &mut Work) -> Result<Fix, AppError> {
-        let n = self
-            .frames
-            .decode(i, &mut work.keypoints, &mut work.descriptors)
-            .ok_or(AppError::Frames(FramesError::BadOffsets { frame: i }))?;
-        let graph = Graph::<N>::from_features(
-            self.frames.image(),
-            &work.keypoints[..n],
-            &work.descriptors[..n],
-        )
-        .map_err(|e| AppError::Frames(FramesError::Graph(e)))?;
+        let bad = AppError::Frames(FramesError::BadOffsets { frame: i });
+        let n = self.frames.decode(i, &mut work.keypoints).ok_or(bad)?;
+        let descriptors = self.frames.descriptors(i).ok_or(bad)?;
+        work.graph
+            .rebuild(self.frames.image(), &work.keypoints[..n], descriptors)
+            .map_err(|e| AppError::Frames(FramesError::Graph(e)))?;
         self.localizer
-            .locate(&graph, &mut work.scratch, &mut rng(i))
+            .locate(&work.graph, &mut work.scratch, &mut rng(i))
             .map_err(AppError::Localize)
+    }
+}
+
+impl AppError {
+    /// Which input was refused, in one word: what the firmware prints (it links no
+    /// `Display` code, see [`print`]).
+    pub const fn name(&self) -> &'static str {
+        match self {
+            Self::Weights(_) => "weights",
+            Self::Map(_) => "map",
+            Self::Frames(_) => "frames",
+            Self::Localize(_) => "localize",
+        }
+    }
+}
+
+/// Numbers as text without `core::fmt`'s formatting machinery: its float printing alone is
+/// about 10 KiB of flash, more than everything here. Only [`fmt::Write::write_str`] is used.
+pub mod print {
+    use core::fmt::{self, Write};
+
+    /// `v` in decimal.
+    ///
+    /// # Errors
+    /// Only those of `out`.
+    pub fn uint<W: Write>(out: &mut W, mut v: u64) -> fmt::Result {
+        let mut digits = [0u8; 20];
+        let mut at = digits.len();
+        loop {
+            at -= 1;
+            digits[at] = b'0' + (v % 10) as u8;
+            v /= 10;
+            if v == 0 {
+                break;
+            }
+        }
+        out.write_str(core::str::from_utf8(&digits[at..]).unwrap_or("?"))
+    }
+
+    /// `v` as `0x` and eight lower-case hex digits (`{:#010x}`).
+    ///
+    /// # Errors
+    /// Only those of `out`.
+    pub fn hex32<W: Write>(out: &mut W, v: u32) -> fmt::Result {
+        let mut text = *b"0x00000000";
+        for (k, c) in text[2..].iter_mut().enumerate() {
+            let nibble = (v >> (28 - 4 * k)) & 0xf;
+            *c = b"0123456789abcdef"[nibble as usize];
+        }
+        out.write_str(core::str::from_utf8(&text).unwrap_or("?"))
+    }
+
+    /// `x` with nine decimals, exactly as `{:.9}` prints it (the exact binary value rounded
+    /// half to even), for `|x| < 1.8e10`; larger values print as `out-of-range`.
+    ///
+    /// # Errors
+    /// Only those of `out`.
+    pub fn fixed9<W: Write>(out: &mut W, x: f64) -> fmt::Result {
+        if x.is_nan() {
+            return out.write_str("NaN");
+        }
+        let bits = x.to_bits();
+        if x.is_sign_negative() {
+            out.write_str("-")?;
+        }
+        if x.is_infinite() {
+            return out.write_str("inf");
+        }
+        let exp = ((bits >> 52) & 0x7ff) as i32;
+        let frac = bits & ((1u64 << 52) - 1);
+        let (m, e) = if exp == 0 {
+            (frac, -1074)
+        } else {
+            (frac | 1u64 << 52, exp - 1075)
+        };
+        // |x| 10^9 = m 10^9 2^e exactly; m 10^9 < 2^83.
+        let p = u128::from(m) * 1_000_000_000;
+        let scaled = if e >= 0 {
+            if e >= 44 {
+                return out.write_str("out-of-range");
+            }
+            p << e
+        } else {
+            let s = e.unsigned_abs();
+            if s >= 100 {
+                0
+            } else {
+                let q = p >> s;
+                let r = p & ((1u128 << s) - 1);
+                let half = 1u128 << (s - 1);
+                q + u128::from(r > half || (r == half && q & 1 == 1))
+            }
+        };
+        let Ok(scaled) = u64::try_from(scaled) else {
+            return out.write_str("out-of-range");
+        };
+        uint(out, scaled / 1_000_000_000)?;
+        let mut text = *b".000000000";
+        let mut f = scaled % 1_000_000_000;
+        for c in text[1..].iter_mut().rev() {
+            *c = b'0' + (f % 10) as u8;
+            f /= 10;
+        }
+        out.write_str(core::str::from_utf8(&text).unwrap_or("?"))
+    }
+
+    /// `key=` and `x` with nine decimals, after a space.
+    pub(crate) fn field9<W: Write>(out: &mut W, key: &str, x: f64) -> fmt::Result {
+        out.write_str(" ")?;
+        out.write_str(key)?;
+        out.write_str("=")?;
+        fixed9(out, x)
+    }
+
+    /// `key=` and `v`, after a space.
+    ///
+    /// # Errors
+    /// Only those of `out`.
+    pub fn field<W: Write>(out: &mut W, key: &str, v: u64) -> fmt::Result {
+        out.write_str(" ")?;
+        out.write_str(key)?;
+        out.write_str("=")?;
+        uint(out, v)
     }
 }
 
 /// Writes the line that the firmware prints and the host records for frame `i`:
 /// `fix <i> ok x=<m> y=<m> yaw=<rad> inliers=<n> used=<n>`, or `fix <i> failed`, or
-/// `fix <i> error <reason>`. Nine decimals: a nanometre, a nanoradian.
+/// `fix <i> error <input>` ([`AppError::name`]). Nine decimals: a nanometre, a nanoradian.
 ///
 /// # Errors
 /// Only those of `out`.
 pub fn write_fix<W: fmt::Write>(out: &mut W, i: usize, fix: &Result<Fix, AppError>) -> fmt::Result {
+    out.write_str("fix ")?;
+    print::uint(out, i as u64)?;
     match fix {
-        Ok(f) if f.status == Status::Ok => writeln!(
-            out,
-            "fix {i} ok x={:.9} y={:.9} yaw={:.9} inliers={} used={}",
-            f.pose.x, f.pose.y, f.pose.yaw, f.inliers, f.used
-        ),
-        Ok(_) => writeln!(out, "fix {i} failed"),
-        Err(e) => writeln!(out, "fix {i} error {e}"),
+        Ok(f) if f.status == Status::Ok => {
+            out.write_str(" ok")?;
+            print::field9(out, "x", f.pose.x)?;
+            print::field9(out, "y", f.pose.y)?;
+            print::field9(out, "yaw", f.pose.yaw)?;
+            print::field(out, "inliers", f.inliers as u64)?;
+            print::field(out, "used", f.used as u64)?;
+        }
+        Ok(_) => out.write_str(" failed")?,
+        Err(e) => {
+            out.write_str(" error ")?;
+            out.write_str(e.name())?;
+        }
     }
+    out.write_str("\n")
 }
 
 /// Writes `truth <i> x=<m> y=<m> yaw=<rad>` if frame `i` has a true pose.
@@ -520,8 +635,83 @@ pub fn write_fix<W: fmt::Write>(out: &mut W, i: usize, fix: &Result<Fix, AppErro
 /// # Errors
 /// Only those of `out`.
 pub fn write_truth<W: fmt::Write>(out: &mut W, frames: &Frames<'_>, i: usize) -> fmt::Result {
-    match frames.truth(i) {
-        Some([x, y, yaw]) => writeln!(out, "truth {i} x={x:.9} y={y:.9} yaw={yaw:.9}"),
-        None => Ok(()),
+    let Some([x, y, yaw]) = frames.truth(i) else {
+        return Ok(());
+    };
+    out.write_str("truth ")?;
+    print::uint(out, i as u64)?;
+    print::field9(out, "x", x)?;
+    print::field9(out, "y", y)?;
+    print::field9(out, "yaw", yaw)?;
+    out.write_str("\n")
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    extern crate std;
+    use std::format;
+    use std::string::String;
+
+    use super::print;
+
+    fn fixed9(x: f64) -> String {
+        let mut s = String::new();
+        print::fixed9(&mut s, x).unwrap();
+        s
+    }
+
+    #[test]
+    fn fixed9_prints_as_core_fmt() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut values = std::vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            0.0009765625,
+            0.0029296875,
+            1e-10,
+            5e-10,
+            4.9999999e-10,
+            1e-300,
+            5e-324,
+            123_456.000_000_000_5,
+            1.7e10,
+            -0.034424247,
+            1.133786591,
+        ];
+        for _ in 0..200_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = f64::from_bits(state);
+            if v.is_finite() && v.abs() < 1.7e10 {
+                values.push(v);
+            }
+            // Values in the fixes' range, and dyadic ones whose tenth decimal is a tie.
+            values.push((state % 2_000_000_000) as f64 * 1e-9 - 1.0);
+            values.push((state % (1 << 20)) as f64 / 1024.0 - 512.0);
+        }
+        for v in values {
+            assert_eq!(fixed9(v), format!("{v:.9}"), "{v:e}");
+        }
+        assert_eq!(fixed9(f64::NAN), "NaN");
+        assert_eq!(fixed9(f64::NEG_INFINITY), "-inf");
+        assert_eq!(fixed9(2e10), "out-of-range");
+    }
+
+    #[test]
+    fn integers_and_hex() {
+        for v in [0u64, 7, 10, 99, 12345, u64::MAX] {
+            let mut s = String::new();
+            print::uint(&mut s, v).unwrap();
+            assert_eq!(s, format!("{v}"));
+        }
+        let mut s = String::new();
+        print::hex32(&mut s, 0xdead_beef).unwrap();
+        print::hex32(&mut s, 0x1f).unwrap();
+        assert_eq!(s, "0xdeadbeef0x0000001f");
     }
 }

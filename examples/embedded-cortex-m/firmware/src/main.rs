@@ -9,7 +9,6 @@
 #![no_main]
 
 use core::fmt::Write;
-use core::mem::MaybeUninit;
 use core::panic::PanicInfo;
 use core::ptr::addr_of_mut;
 use core::sync::atomic::{AtomicU32, Ordering};
@@ -19,15 +18,17 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{ExceptionFrame, entry, exception};
 use cortex_m_semihosting::{debug, hio};
 use floor_embedded_app::Status;
+use floor_embedded_app::print::{field, hex32, uint};
 use floor_embedded_app::{Inputs, Work, memory_sizes, write_fix, write_truth};
 
 static WEIGHTS: &[u8] = include_bytes!("../../data/weights.fgcn");
 static MAP: &[u8] = include_bytes!("../../data/map.fmap");
 static FRAMES: &[u8] = include_bytes!("../../data/frames.fqry");
 
-/// The inference path's working memory, in `.bss`: the linker refuses a layout it does not
-/// fit, where a stack overflow would go unnoticed (the M7 has no stack limit register).
-static mut WORK: MaybeUninit<Work> = MaybeUninit::uninit();
+/// The inference path's working memory, in `.bss` (`Work::new` is `const` and all zero
+/// bytes): the linker refuses a layout it does not fit, where a stack overflow would go
+/// unnoticed (the M7 has no stack limit register).
+static mut WORK: Work = Work::new();
 
 const RELOAD: u32 = 0x00ff_ffff;
 static WRAPS: AtomicU32 = AtomicU32::new(0);
@@ -124,27 +125,28 @@ fn main() -> ! {
 
     // SAFETY: `main` runs once and is the only code that names `WORK`; no interrupt touches
     // it, so this is the one and only reference.
-    let work: &mut Work = Work::init(unsafe { &mut *addr_of_mut!(WORK) });
+    let work: &mut Work = unsafe { &mut *addr_of_mut!(WORK) };
 
-    // Everything before the frames (the reset handler, `Work::init`) is one peak; the frames
-    // are measured apart from it.
+    // Everything before the frames (the reset handler) is one peak; the frames are measured
+    // apart from it.
     let init_peak = peak_stack();
     repaint();
 
     let inputs = match Inputs::new(WEIGHTS, MAP, FRAMES) {
         Ok(inputs) => inputs,
         Err(e) => {
-            let _ = writeln!(out, "refused: {e}");
+            let _ = out.write_str("refused: ");
+            let _ = out.write_str(e.name());
+            let _ = out.write_str("\n");
             exit(false)
         }
     };
     const CALIBRATION: u32 = 1_000_000;
-    let _ = writeln!(
-        out,
-        "calibration insns={} ticks={}",
-        2 * CALIBRATION,
-        calibrate(CALIBRATION)
-    );
+    let calibration = calibrate(CALIBRATION);
+    let _ = out.write_str("calibration");
+    let _ = field(&mut out, "insns", 2 * u64::from(CALIBRATION));
+    let _ = field(&mut out, "ticks", calibration);
+    let _ = out.write_str("\n");
     let mut all_ok = true;
     for i in 0..inputs.frames.len() {
         let _ = write_truth(&mut out, &inputs.frames, i);
@@ -153,14 +155,19 @@ fn main() -> ! {
         let spent = ticks() - start;
         all_ok &= matches!(&fix, Ok(f) if f.status == Status::Ok);
         let _ = write_fix(&mut out, i, &fix);
-        let _ = writeln!(out, "cost {i} ticks={spent}");
+        let _ = out.write_str("cost ");
+        let _ = uint(&mut out, i as u64);
+        let _ = field(&mut out, "ticks", spent);
+        let _ = out.write_str("\n");
     }
-    let _ = writeln!(out, "stack localize_peak={}", peak_stack());
-    let _ = write!(out, "memory");
+    let _ = out.write_str("stack");
+    let _ = field(&mut out, "localize_peak", peak_stack() as u64);
+    let _ = out.write_str("\nmemory");
     for (name, bytes) in memory_sizes() {
-        let _ = write!(out, " {name}={bytes}");
+        let _ = field(&mut out, name, bytes as u64);
     }
-    let _ = writeln!(out, " init_peak_stack={init_peak}");
+    let _ = field(&mut out, "init_peak_stack", init_peak as u64);
+    let _ = out.write_str("\n");
     exit(all_ok)
 }
 
@@ -184,15 +191,25 @@ fn halt() -> ! {
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
     if let Ok(mut out) = hio::hstderr() {
-        let _ = writeln!(out, "hard fault at pc={:#010x}", frame.pc());
+        let _ = out.write_str("hard fault at pc=");
+        let _ = hex32(&mut out, frame.pc());
+        let _ = out.write_str("\n");
     }
     exit(false)
 }
 
+/// A panic prints where it happened, not its message: formatting the message would link
+/// `core::fmt`'s machinery, the largest part of the firmware's code besides the path itself.
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     if let Ok(mut out) = hio::hstderr() {
-        let _ = writeln!(out, "panic: {info}");
+        let _ = out.write_str("panic at ");
+        if let Some(at) = info.location() {
+            let _ = out.write_str(at.file());
+            let _ = out.write_str(":");
+            let _ = uint(&mut out, u64::from(at.line()));
+        }
+        let _ = out.write_str("\n");
     }
     exit(false)
 }

@@ -7,7 +7,6 @@
 
 use core::fmt::{self, Write};
 use core::hint::black_box;
-use core::mem::MaybeUninit;
 use core::panic::PanicInfo;
 use core::ptr::addr_of_mut;
 
@@ -17,7 +16,7 @@ static WEIGHTS: &[u8] = include_bytes!("../../data/weights.fgcn");
 static MAP: &[u8] = include_bytes!("../../data/map.fmap");
 static FRAMES: &[u8] = include_bytes!("../../data/frames.fqry");
 
-static mut WORK: MaybeUninit<Work> = MaybeUninit::uninit();
+static mut WORK: Work = Work::new();
 static mut SINK: u8 = 0;
 
 /// Every byte written goes to one volatile location: a console stand-in the optimiser must
@@ -37,7 +36,7 @@ impl Write for Sink {
 #[unsafe(no_mangle)]
 pub extern "C" fn _start() -> ! {
     // SAFETY: `_start` runs once and is the only code that names `WORK`.
-    let work: &mut Work = Work::init(unsafe { &mut *addr_of_mut!(WORK) });
+    let work: &mut Work = unsafe { &mut *addr_of_mut!(WORK) };
     let inputs = Inputs::new(black_box(WEIGHTS), black_box(MAP), black_box(FRAMES));
     if let Ok(inputs) = inputs {
         for i in 0..inputs.frames.len() {
