@@ -47,14 +47,16 @@ impl ExtremaParams {
 /// Row buffers of the scan, reused across octaves and frames.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ExtremaScratch {
-    /// Per DoG layer, two rows (row `y` in slot `y % 2`) of the DoG itself.
+    /// Per DoG layer, two rows (row `y` in slot `y % 2`) of the DoG itself (only the tested
+    /// layers `1..=layers` are written).
     dog: Vec<[Vec<f32>; 2]>,
     /// Per tested layer `1..=layers` (index `layer - 1`), three rows (ring, row `y` in slot
     /// `y % 3`) of the horizontal 3-max and 3-min of the pointwise max and min over the
     /// layer and its two neighbours.
     hmax: Vec<[Vec<f32>; 3]>,
     hmin: Vec<[Vec<f32>; 3]>,
-    /// The pointwise max and min over three layers of the current row.
+    /// Per tested layer (`layers` rows of `w`), the pointwise max and min over it and its two
+    /// neighbours of the current row.
     lmax: Vec<f32>,
     lmin: Vec<f32>,
     mask: Vec<u8>,
@@ -154,10 +156,13 @@ impl<'a> Scan<'a> {
             .flat_map(|ring| ring.iter_mut())
             .chain(s.hmax.iter_mut().flat_map(|ring| ring.iter_mut()))
             .chain(s.hmin.iter_mut().flat_map(|ring| ring.iter_mut()))
-            .chain([&mut s.lmax, &mut s.lmin])
         {
             v.clear();
             v.resize(w, 0.0);
+        }
+        for v in [&mut s.lmax, &mut s.lmin] {
+            v.clear();
+            v.resize(params.layers * w, 0.0);
         }
         s.mask.clear();
         s.mask.resize(w, 0);
@@ -189,33 +194,63 @@ impl<'a> Scan<'a> {
         let (w, n) = (self.w, self.w * self.h);
         let s = &mut *self.s;
         let k = y % 2;
-        for l in 0..self.params.layers + 2 {
-            let lo = &gauss[l * n + y * w..l * n + y * w + w];
-            let hi = &gauss[(l + 1) * n + y * w..(l + 1) * n + y * w + w];
-            let d = &mut s.dog[l][k];
-            for ((d, &a), &b) in d.iter_mut().zip(hi).zip(lo) {
-                *d = a - b;
+        let g = |l: usize| &gauss[l * n + y * w..l * n + y * w + w];
+        // The 3x3x3 max of a pixel is the 3x3 max of the pointwise max over its layer and the
+        // two adjacent ones: the layer max first (straight from the Gaussian rows, keeping
+        // only the tested layers' DoG rows), then horizontal triples, then (in `test_row`)
+        // vertical triples of those.
+        let layers = self.params.layers;
+        let (lmax, lmin) = (&mut s.lmax[..layers * w], &mut s.lmin[..layers * w]);
+        if let (3, [d1, d2, d3]) = (layers, &mut s.dog[1..=layers]) {
+            let (x1, x23) = lmax.split_at_mut(w);
+            let (x2, x3) = x23.split_at_mut(w);
+            let (n1, n23) = lmin.split_at_mut(w);
+            let (n2, n3) = n23.split_at_mut(w);
+            let (d1, d2, d3) = (&mut d1[k][..w], &mut d2[k][..w], &mut d3[k][..w]);
+            let (g0, g1, g2, g3, g4, g5) = (g(0), g(1), g(2), g(3), g(4), g(5));
+            let (x1, x2, x3) = (&mut x1[..w], &mut x2[..w], &mut x3[..w]);
+            let (n1, n2, n3) = (&mut n1[..w], &mut n2[..w], &mut n3[..w]);
+            for i in 0..w {
+                // The five DoG rows, each pair max and min shared by two layers.
+                let e = [
+                    g1[i] - g0[i],
+                    g2[i] - g1[i],
+                    g3[i] - g2[i],
+                    g4[i] - g3[i],
+                    g5[i] - g4[i],
+                ];
+                (d1[i], d2[i], d3[i]) = (e[1], e[2], e[3]);
+                let (a12, a23) = (max(e[1], e[2]), max(e[2], e[3]));
+                let (b12, b23) = (min(e[1], e[2]), min(e[2], e[3]));
+                (x1[i], x2[i], x3[i]) = (max(e[0], a12), max(a12, e[3]), max(a23, e[4]));
+                (n1[i], n2[i], n3[i]) = (min(e[0], b12), min(b12, e[3]), min(b23, e[4]));
+            }
+        } else {
+            for layer in 1..=layers {
+                let (g0, g1, g2, g3) = (g(layer - 1), g(layer), g(layer + 1), g(layer + 2));
+                let (mx, mn) = (
+                    &mut lmax[(layer - 1) * w..layer * w],
+                    &mut lmin[(layer - 1) * w..layer * w],
+                );
+                for ((((mx, mn), d), (&a0, &a1)), (&a2, &a3)) in mx
+                    .iter_mut()
+                    .zip(mn.iter_mut())
+                    .zip(s.dog[layer][k].iter_mut())
+                    .zip(g0.iter().zip(g1))
+                    .zip(g2.iter().zip(g3))
+                {
+                    let (p, c, nx) = (a1 - a0, a2 - a1, a3 - a2);
+                    *d = c;
+                    *mx = max(max(p, c), nx);
+                    *mn = min(min(p, c), nx);
+                }
             }
         }
-        // The 3x3x3 max of a pixel is the 3x3 max of the pointwise max over its layer and the
-        // two adjacent ones: the layer max first, then horizontal triples, then (in
-        // `test_row`) vertical triples of those.
-        for layer in 1..=self.params.layers {
-            let (p, c, nx) = (&s.dog[layer - 1][k], &s.dog[layer][k], &s.dog[layer + 1][k]);
-            for (((mx, mn), &a), (&b, &c)) in s
-                .lmax
-                .iter_mut()
-                .zip(s.lmin.iter_mut())
-                .zip(p)
-                .zip(c.iter().zip(nx))
-            {
-                *mx = max(max(a, b), c);
-                *mn = min(min(a, b), c);
-            }
-            let slot = y % 3;
+        let slot = y % 3;
+        for layer in 1..=layers {
             row_max_min(
-                &s.lmax,
-                &s.lmin,
+                &s.lmax[(layer - 1) * w..layer * w],
+                &s.lmin[(layer - 1) * w..layer * w],
                 &mut s.hmax[layer - 1][slot],
                 &mut s.hmin[layer - 1][slot],
             );
@@ -572,7 +607,13 @@ mod tests {
     /// marks, on coarse values full of ties and plateaus and on fine ones.
     #[test]
     fn scan_hits_equal_a_direct_test() {
-        let layers = 3;
+        // Three layers take the fused path, the others the general one.
+        for layers in [3, 1, 2, 4] {
+            scan_hits_equal_a_direct_test_with(layers);
+        }
+    }
+
+    fn scan_hits_equal_a_direct_test_with(layers: usize) {
         let params = ExtremaParams {
             layers,
             contrast_threshold: 0.04,
@@ -620,7 +661,7 @@ mod tests {
                 }
             }
             assert!(!want.is_empty() || w < 12, "{w}x{h}: no extrema to compare");
-            assert_eq!(got, want, "{w}x{h}");
+            assert_eq!(got, want, "{w}x{h}, {layers} layers");
         }
     }
 }
