@@ -1,6 +1,6 @@
 //! The encoder: GCN layers, pooling and output, over caller-provided scratch.
 
-use floor_graph::{Graph, MIN_NODES, NormalizedAdjacency};
+use floor_graph::{Graph, GraphError, MIN_NODES, NormalizedAdjacency};
 
 use crate::layer::{bias_activation, descriptor_product, feature_product};
 use crate::pool::{normalise, pool};
@@ -131,6 +131,24 @@ pub fn embed_rows<const N: usize, const W: usize>(
     product: &mut [[f32; W]],
     features: &mut [[f32; W]],
 ) -> Result<Embedding, Error> {
+    // As arrays of exactly `N` rows: the loops below then have constant trip counts and
+    // lengths, as with `Scratch`'s own arrays (with slices of unknown length the bounds checks
+    // stay in the propagation's inner loops: measured 30 % slower on x86-64).
+    let rows = |given: usize| {
+        Error::Graph(GraphError::BadMatrix {
+            needed: N.saturating_mul(W),
+            given: given.saturating_mul(W),
+        })
+    };
+    let (product_rows, features_rows) = (product.len(), features.len());
+    let product: &mut [[f32; W]; N] = product
+        .get_mut(..N)
+        .and_then(|p| p.try_into().ok())
+        .ok_or(rows(product_rows))?;
+    let features: &mut [[f32; W]; N] = features
+        .get_mut(..N)
+        .and_then(|f| f.try_into().ok())
+        .ok_or(rows(features_rows))?;
     let config = weights.config();
     for (layer, &width) in config.widths().iter().enumerate().skip(1) {
         if width as usize > W {
