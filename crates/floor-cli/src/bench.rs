@@ -52,6 +52,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             retrieval: None,
             probes: None,
             rerank: None,
+            voters: None,
             baseline,
             seed: 1,
             features: FeatureArgs { fast },

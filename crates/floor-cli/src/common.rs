@@ -345,6 +345,10 @@ pub struct LocateArgs {
     /// Inverted-file lists probed by the embedding search (maps built with `--ivf`).
     #[arg(long)]
     pub probes: Option<usize>,
+    /// Feature voting: only the frame's this many strongest nodes vote (0: all; default: the
+    /// Localizer's default).
+    #[arg(long)]
+    pub voters: Option<usize>,
     /// Re-rank this many retrieved candidates by RANSAC inliers down to k (0: no
     /// re-ranking; default: the Localizer's default).
     #[arg(long)]
@@ -374,6 +378,11 @@ impl LocateArgs {
                 probes: self.probes,
             },
             (None, other) => other,
+        };
+        let strategy = match (strategy, self.voters) {
+            (Strategy::Voting(v), Some(voters)) => Strategy::Voting(FeatureVoting { voters, ..v }),
+            (Strategy::Auto(v), Some(voters)) => Strategy::Auto(FeatureVoting { voters, ..v }),
+            (s, _) => s,
         };
         let mut config = Config {
             k: self.k,

@@ -119,6 +119,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         retrieval: None,
         probes: None,
         rerank: None,
+        voters: None,
         baseline: false,
         seed: 1,
         features: args.features,

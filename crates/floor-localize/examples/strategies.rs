@@ -203,7 +203,13 @@ fn main() {
             )
         })
         .collect();
-    let voting = |neighbours, leaves| Strategy::Voting(FeatureVoting { neighbours, leaves });
+    let voting = |neighbours, leaves| {
+        Strategy::Voting(FeatureVoting {
+            neighbours,
+            leaves,
+            ..FeatureVoting::default()
+        })
+    };
     let embedding = Strategy::Embedding { probes: None };
     let cases: Vec<Case> = vec![
         (

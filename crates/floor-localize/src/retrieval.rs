@@ -89,14 +89,19 @@ pub struct FeatureVoting {
     pub neighbours: usize,
     /// kd-tree leaves visited per lookup (best bin first); more is slower and nearer exact.
     pub leaves: usize,
+    /// Only the frame's `voters` strongest nodes vote (0: every node). The map's index holds
+    /// each image's strongest descriptors, so a frame's weak nodes rarely have their match
+    /// in it and mostly add votes for wrong images.
+    pub voters: usize,
 }
 
 impl Default for FeatureVoting {
-    /// 4 neighbours, 4 leaves.
+    /// 4 neighbours, 4 leaves, the 64 strongest nodes vote.
     fn default() -> Self {
         Self {
             neighbours: 4,
             leaves: 4,
+            voters: 64,
         }
     }
 }
@@ -123,7 +128,12 @@ impl Retrieval for FeatureVoting {
         let m = self.neighbours.clamp(1, MAX_VOTES_PER_NODE);
         let dims = index.dims().min(floor_db::MAX_PCA_DIMS);
         let mut cast = 0usize;
-        for (node, d) in graph.descriptors().iter().enumerate() {
+        let voters = match self.voters {
+            0 => graph.len(),
+            v => v.min(graph.len()),
+        };
+        // Graph nodes are strongest first.
+        for (node, d) in graph.descriptors().iter().take(voters).enumerate() {
             let mut code = [0u8; floor_db::MAX_PCA_DIMS];
             projector.project(&d.0, &mut code[..dims]);
             let hits = index.nearest(&code[..dims], m, self.leaves.max(1));

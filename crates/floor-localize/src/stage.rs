@@ -71,13 +71,14 @@ pub struct Config {
 
 impl Default for Config {
     /// `k = 3` (the paper's best), [`Strategy::Auto`] with the default [`FeatureVoting`],
-    /// re-ranking of 8 candidates (the fastest configuration without failures on rendered
-    /// SIFT floors, see the README), rigid fits and the defaults of floor-pose.
+    /// re-ranking of 4 candidates (with the 64 strongest nodes voting, the fastest
+    /// configuration without failures on rendered SIFT floors, see the README), rigid fits
+    /// and the defaults of floor-pose.
     fn default() -> Self {
         Self {
             k: 3,
             strategy: Strategy::Auto(FeatureVoting::default()),
-            rerank: Some(8),
+            rerank: Some(4),
             estimator: EstimatorKind::Rigid,
             matching: MatchConfig::default(),
             ransac: RansacConfig::default(),
