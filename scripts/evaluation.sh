@@ -37,7 +37,7 @@ for kind in "$SEEN" "$UNSEEN"; do
     }
     knn=(--retrieval embedding --rerank 0)
     for n in 16 32 64 128 256 512; do
-        row "N = $n, k = 3, default (voting, top 8 re-ranked)" --map "$data/map$n.fmap" --k 3
+        row "N = $n, k = 3, default (voting by the 64 strongest nodes, top 4 re-ranked)" --map "$data/map$n.fmap" --k 3
         row "N = $n, k = 3, embedding kNN (paper's retrieval)" --map "$data/map$n.fmap" --k 3 "${knn[@]}"
     done
     for k in 5 7 11 15 19; do
