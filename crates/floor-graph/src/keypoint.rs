@@ -9,7 +9,7 @@ pub const DESCRIPTOR_LEN: usize = 128;
 ///
 /// Pixel centres sit at integer coordinates: `(0, 0)` is the centre of the top-left pixel, `x`
 /// grows to the right (`+u`) and `y` downwards (`+v`), as in OpenCV.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 pub struct Keypoint {
@@ -52,7 +52,7 @@ impl Keypoint {
 }
 
 /// A 128-byte SIFT descriptor, quantised to `u8` as OpenCV quantises it.
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, PartialEq, Eq, Hash, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(transparent)]
 pub struct Descriptor(pub [u8; DESCRIPTOR_LEN]);
 

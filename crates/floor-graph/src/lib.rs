@@ -1,7 +1,6 @@
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![doc = include_str!("../README.md")]
-// The one exception is `plain`: two audited slice casts (see its SAFETY comments and tests).
-#![deny(unsafe_code)]
+#![forbid(unsafe_code)]
 #![warn(
     clippy::std_instead_of_core,
     clippy::alloc_instead_of_core,
@@ -18,8 +17,6 @@ mod error;
 mod graph;
 mod keypoint;
 pub mod math;
-#[allow(unsafe_code)]
-pub mod plain;
 mod pose;
 
 pub use adjacency::NormalizedAdjacency;

@@ -2,7 +2,6 @@
 //! image, fit a transform robustly, fuse the candidates.
 
 use floor_db::Map;
-use floor_graph::plain::cast_slice_mut;
 use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
     Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator, MatchConfig, Pose2,
@@ -190,26 +189,26 @@ impl<const N: usize> Scratch<N> {
         &mut self,
     ) -> (&mut [[u32; MAX_VOTES_PER_NODE]], &mut floor_db::Projector) {
         let words = self.arena.as_flattened_mut().as_flattened_mut();
-        let votes: &mut [[u32; MAX_VOTES_PER_NODE]] = cast_slice_mut(words);
-        let n = votes.len().min(N);
-        (&mut votes[..n], &mut self.projector)
+        let used = words.len().min(MAX_VOTES_PER_NODE * N);
+        // Exact length and 4-byte alignment: the cast cannot fail; if it did, no votes.
+        let votes: &mut [[u32; MAX_VOTES_PER_NODE]] =
+            bytemuck::try_cast_slice_mut(&mut words[..used]).unwrap_or_default();
+        (votes, &mut self.projector)
     }
 
     /// The pose stage's buffers, `N` entries each.
     pub(crate) fn pose(&mut self) -> PoseBuffers<'_> {
+        // In `f32` words: N descriptors of 32 words, N more, N keypoints of 6 words.
         let words = self.arena.as_flattened_mut().as_flattened_mut();
         let (codes, rest) = words.split_at_mut(words.len().min(32 * N));
-        let (descriptors, keypoints) = rest.split_at_mut(rest.len().min(32 * N));
-        let (query_codes, descriptors, keypoints) = (
-            cast_slice_mut::<f32, Descriptor>(codes),
-            cast_slice_mut::<f32, Descriptor>(descriptors),
-            cast_slice_mut::<f32, Keypoint>(keypoints),
-        );
-        let n = keypoints.len().min(N);
+        let (descriptors, rest) = rest.split_at_mut(rest.len().min(32 * N));
+        let keypoints = rest.get_mut(..6 * N).unwrap_or_default();
+        // Exact lengths, and `f32` alignment covers both types: the casts cannot fail; if
+        // one did, the stage would see no room and place nothing.
         PoseBuffers {
-            query_codes,
-            descriptors,
-            keypoints: &mut keypoints[..n],
+            query_codes: bytemuck::try_cast_slice_mut(codes).unwrap_or_default(),
+            descriptors: bytemuck::try_cast_slice_mut(descriptors).unwrap_or_default(),
+            keypoints: bytemuck::try_cast_slice_mut(keypoints).unwrap_or_default(),
             projector: &mut self.projector,
         }
     }

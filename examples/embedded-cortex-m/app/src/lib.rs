@@ -248,7 +248,8 @@ impl<'a> Frames<'a> {
         let bytes = self
             .descriptors
             .get(start * DESCRIPTOR_LEN..(start + count) * DESCRIPTOR_LEN)?;
-        let descriptors: &[Descriptor] = floor_graph::plain::cast_slice(bytes);
+        // `Descriptor` is `Pod` with alignment 1: any whole number of 128-byte rows casts.
+        let descriptors: &[Descriptor] = bytemuck::try_cast_slice(bytes).ok()?;
         (descriptors.len() == count).then_some(descriptors)
     }
 }
