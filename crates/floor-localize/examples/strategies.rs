@@ -31,39 +31,6 @@ const NODES: usize = 256;
 /// Row name, compressed map, strategy, re-ranking, prior radius.
 type Case = (String, bool, Strategy, Option<usize>, Option<f64>);
 
-/// Fraction of the query footprint (camera pose `q`) inside the footprint of pose `m`, from
-/// a 16 x 12 grid of sample points.
-fn overlap(q: [f64; 3], m: [f64; 3]) -> f64 {
-    let (w, h) = (f64::from(WIDTH) * MPP, f64::from(HEIGHT) * MPP);
-    let (qs, qc) = q[2].sin_cos();
-    let (ms, mc) = m[2].sin_cos();
-    let mut inside = 0;
-    for i in 0..16 {
-        for j in 0..12 {
-            let (a, b) = (
-                ((i as f64 + 0.5) / 16.0 - 0.5) * w,
-                ((j as f64 + 0.5) / 12.0 - 0.5) * h,
-            );
-            let (x, y) = (q[0] + qc * a - qs * b, q[1] + qs * a + qc * b);
-            let (dx, dy) = (x - m[0], y - m[1]);
-            let (u, v) = (mc * dx + ms * dy, -ms * dx + mc * dy);
-            if u.abs() <= w / 2.0 && v.abs() <= h / 2.0 {
-                inside += 1;
-            }
-        }
-    }
-    f64::from(inside) / 192.0
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
 struct Row {
     name: String,
     found: usize,
