@@ -16,7 +16,6 @@ mod common;
 use common::*;
 use floor_db::{CompressOptions, Map, VoteOptions};
 use floor_gcn::Weights;
-use floor_graph::Graph;
 use floor_localize::{Config, Localizer, Scratch, Status};
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
@@ -91,20 +90,7 @@ fn main() {
             c(3, 256),
         ),
     ];
-    let frames: Vec<([f64; 3], Box<Graph<NODES>>)> = (0..queries)
-        .map(|_| {
-            let truth = [
-                0.03 + 0.94 * unit(&mut rng),
-                0.03 + 0.94 * unit(&mut rng),
-                (unit(&mut rng) * 2.0 - 1.0) * std::f64::consts::PI,
-            ];
-            let (kps, descs) = floor.view(truth, 0.05, &mut rng);
-            (
-                truth,
-                Box::new(Graph::<NODES>::from_features(IMAGE, &kps, &descs).unwrap()),
-            )
-        })
-        .collect();
+    let frames = random_frames::<NODES>(&floor, queries, &mut rng);
     println!(
         "{queries} queries (random pose and yaw, 0.05 px keypoint noise), k = 3, N = {NODES}, 2209 map images, default Config (voting, top 8 re-ranked to 3)"
     );

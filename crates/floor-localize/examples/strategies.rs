@@ -19,7 +19,6 @@ use std::time::Instant;
 use common::*;
 use floor_db::{CompressOptions, Map, VoteOptions};
 use floor_gcn::Weights;
-use floor_graph::Graph;
 use floor_localize::{
     BaselineLocalizer, Config, FeatureVoting, Fix, Localizer, Prior, Scratch, Status, Strategy,
 };
@@ -156,20 +155,7 @@ fn main() {
             );
         }
     }
-    let frames: Vec<([f64; 3], Box<Graph<NODES>>)> = (0..queries)
-        .map(|_| {
-            let truth = [
-                0.03 + 0.94 * unit(&mut rng),
-                0.03 + 0.94 * unit(&mut rng),
-                (unit(&mut rng) * 2.0 - 1.0) * std::f64::consts::PI,
-            ];
-            let (kps, descs) = floor.view(truth, 0.05, &mut rng);
-            (
-                truth,
-                Box::new(Graph::<NODES>::from_features(IMAGE, &kps, &descs).unwrap()),
-            )
-        })
-        .collect();
+    let frames = random_frames::<NODES>(&floor, queries, &mut rng);
     let voting = |neighbours, leaves| {
         Strategy::Voting(FeatureVoting {
             neighbours,

@@ -189,3 +189,26 @@ pub fn median(v: &mut [f64]) -> f64 {
         v[v.len() / 2]
     }
 }
+
+/// `count` query frames at random poses over the floor's inner 0.94 m square, any yaw,
+/// keypoints offset by up to 0.05 px: each frame's true camera pose and its graph.
+pub fn random_frames<const M: usize>(
+    floor: &Floor,
+    count: usize,
+    rng: &mut Pcg64,
+) -> Vec<([f64; 3], Box<Graph<M>>)> {
+    (0..count)
+        .map(|_| {
+            let truth = [
+                0.03 + 0.94 * unit(rng),
+                0.03 + 0.94 * unit(rng),
+                (unit(rng) * 2.0 - 1.0) * std::f64::consts::PI,
+            ];
+            let (kps, descs) = floor.view(truth, 0.05, rng);
+            (
+                truth,
+                Box::new(Graph::<M>::from_features(IMAGE, &kps, &descs).unwrap()),
+            )
+        })
+        .collect()
+}
