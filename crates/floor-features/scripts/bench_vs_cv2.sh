@@ -7,7 +7,7 @@
 set -euo pipefail
 DIR=${1:-target/floor-features-pairs}
 uptime
-cargo run -q --release -p floor-features --example eval -- gen "$DIR"
+cargo run -q --release -p floor-features --example sift_quality -- gen "$DIR"
 cargo bench -q -p floor-features --bench sift 2>&1 | grep -E 'time:|^sift/'
 for args in "fast 256 60 808 608" "up 256 30 808 608" "fast 256 100 404 304" "up 256 60 404 304"; do
     # shellcheck disable=SC2086

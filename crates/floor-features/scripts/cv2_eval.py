@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""OpenCV's SIFT on the PNGs that `cargo run --example eval -- gen DIR` wrote.
+"""OpenCV's SIFT on the PNGs that `cargo run -p floor-features --example sift_quality -- gen DIR` wrote.
 
 Writes DIR/cv2/NAME.json in the format of our `sift` example (x, y, size, angle in radians,
 response, descriptor) and prints single-thread timings of cv2.SIFT_create(nfeatures) at

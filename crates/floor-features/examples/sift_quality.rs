@@ -3,9 +3,9 @@
 //! OpenCV's.
 //!
 //! ```text
-//! cargo run --release -p floor-features --example eval -- gen DIR     # writes DIR/*.png
+//! cargo run --release -p floor-features --example sift_quality -- gen DIR     # writes DIR/*.png
 //! python3 crates/floor-features/scripts/cv2_eval.py DIR              # optional: DIR/cv2/*.json
-//! cargo run --release -p floor-features --example eval -- score DIR  # prints the table
+//! cargo run --release -p floor-features --example sift_quality -- score DIR  # prints the table
 //! ```
 
 #[path = "../tests/common/mod.rs"]
