@@ -4,9 +4,17 @@
 //! inlier count. Frames are either arbitrary keypoints, or a map image's keypoints moved by an
 //! arbitrary rigid motion plus per-keypoint noise, so the fuzzer also reaches the fits and
 //! the fusion that only matching frames get to.
+//!
+//! Work that is the same for every input is done once: the weights and the map are parsed
+//! once (both are constant, so parsing them again checked nothing new and cost about 6% of a
+//! perf profile in tensor checks), and each localizer is built once per distinct
+//! `(k, estimator, iterations, baseline)` and kept (`Localizer::new` on the constant fixture
+//! always succeeds and hashed the whole weights file every time, about 2.5%). Every input
+//! still reaches the same `locate` calls with the same configurations.
 #![no_main]
 
 use std::cell::RefCell;
+use std::collections::HashMap;
 use std::sync::OnceLock;
 
 use arbitrary::Arbitrary;
@@ -26,15 +34,16 @@ const GRID: usize = 2;
 const SPACING: f64 = 0.02;
 
 struct Fixture {
-    weights: Vec<u8>,
-    map: Vec<u8>,
+    weights: Weights<'static>,
+    map: Map<'static>,
 }
 
 fn unit(rng: &mut Pcg64) -> f64 {
     (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Seeded random weights and a 2 x 2 map of a random keypoint floor.
+/// Seeded random weights and a 2 x 2 map of a random keypoint floor, parsed (the bytes live
+/// for the whole process).
 fn fixture() -> &'static Fixture {
     static FIXTURE: OnceLock<Fixture> = OnceLock::new();
     FIXTURE.get_or_init(|| {
@@ -92,7 +101,9 @@ fn fixture() -> &'static Fixture {
                 })
                 .unwrap();
         }
-        Fixture { weights, map: builder.build().unwrap() }
+        let weights: &'static [u8] = weights.leak();
+        let map: &'static [u8] = builder.build().unwrap().leak();
+        Fixture { weights: Weights::parse(weights).unwrap(), map: Map::parse(map).unwrap() }
     })
 }
 
@@ -113,14 +124,22 @@ struct Input {
     points: Vec<(f32, f32, f32, u8, u8)>,
 }
 
+/// A localizer or the baseline over the fixture.
+#[derive(Clone, Copy)]
+enum Any {
+    Embedding(Localizer<'static>),
+    Baseline(BaselineLocalizer<'static>),
+}
+
 thread_local! {
     static SCRATCH: RefCell<Box<Scratch<N>>> = RefCell::new(Box::new(Scratch::new()));
+    /// Localizers by `(k, estimator, iterations, baseline)`: at most 4 * 3 * 256 * 2.
+    static LOCALIZERS: RefCell<HashMap<(usize, u8, u32, bool), Any>> = RefCell::new(HashMap::new());
 }
 
 fuzz_target!(|input: Input| {
     let fixture = fixture();
-    let weights = Weights::parse(&fixture.weights).unwrap();
-    let map = Map::parse(&fixture.map).unwrap();
+    let (weights, map) = (fixture.weights, fixture.map);
     let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
     let mut image = ImageSize::new(WIDTH, HEIGHT);
     if input.mode % 2 == 0 {
@@ -152,23 +171,32 @@ fuzz_target!(|input: Input| {
     }
     let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else { return };
     let k = 1 + usize::from(input.k) % map.len();
-    let mut config = Config {
-        k,
-        estimator: match input.estimator % 3 {
-            0 => EstimatorKind::Rigid,
-            1 => EstimatorKind::Similarity,
-            _ => EstimatorKind::Homography,
-        },
-        ..Config::default()
-    };
-    config.ransac.max_iterations = 1 + u32::from(input.iterations);
+    let (estimator, iterations) = (input.estimator % 3, 1 + u32::from(input.iterations));
+    let localizer = LOCALIZERS.with(|cache| {
+        *cache.borrow_mut().entry((k, estimator, iterations, input.baseline)).or_insert_with(|| {
+            let mut config = Config {
+                k,
+                estimator: match estimator {
+                    0 => EstimatorKind::Rigid,
+                    1 => EstimatorKind::Similarity,
+                    _ => EstimatorKind::Homography,
+                },
+                ..Config::default()
+            };
+            config.ransac.max_iterations = iterations;
+            if input.baseline {
+                Any::Baseline(BaselineLocalizer::new(map, config).unwrap())
+            } else {
+                Any::Embedding(Localizer::new(weights, map, config).unwrap())
+            }
+        })
+    });
     let mut rng = Pcg64::seed_from_u64(input.seed);
     let fix = SCRATCH.with(|scratch| {
         let scratch = &mut **scratch.borrow_mut();
-        if input.baseline {
-            BaselineLocalizer::new(map, config).unwrap().locate(&graph, scratch, &mut rng)
-        } else {
-            Localizer::new(weights, map, config).unwrap().locate(&graph, scratch, &mut rng)
+        match localizer {
+            Any::Baseline(b) => b.locate(&graph, scratch, &mut rng),
+            Any::Embedding(l) => l.locate(&graph, scratch, &mut rng),
         }
     });
     let Ok(fix) = fix else { return };
