@@ -192,6 +192,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         b.compress_keypoints(CompressOptions {
             dims,
             max_keypoints,
+            ..CompressOptions::default()
         })?;
         compressed.push(b);
     }

@@ -163,6 +163,15 @@ pub fn camera_info(dataset: &Dataset) -> CameraInfo {
     }
 }
 
+/// Keypoint selection of compressed maps on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SelectionArg {
+    /// The keypoints that the most overlapping map images detect again (ties by response).
+    Repeatable,
+    /// The strongest by detector response.
+    Strongest,
+}
+
 /// Optional map sections.
 #[derive(Clone, Copy, Debug, Args)]
 pub struct MapOptions {
@@ -170,6 +179,9 @@ pub struct MapOptions {
     /// strongest descriptors per image, PCA-reduced to 16 bytes.
     #[arg(long, default_value_t = 32)]
     pub vote_per_image: usize,
+    /// PCA components (bytes) per descriptor index entry.
+    #[arg(long, default_value_t = 16)]
+    pub vote_dims: usize,
     /// Leave the descriptor index out.
     #[arg(long)]
     pub no_vote_index: bool,
@@ -180,6 +192,13 @@ pub struct MapOptions {
     /// Keypoints kept per image with `--compress`.
     #[arg(long, default_value_t = 256)]
     pub keep_keypoints: usize,
+    /// Which keypoints `--compress` keeps.
+    #[arg(long, value_enum, default_value_t = SelectionArg::Repeatable)]
+    pub selection: SelectionArg,
+    /// With `--selection repeatable`: pixels between a keypoint's predicted position in an
+    /// overlapping map image and the keypoint detected there.
+    #[arg(long, default_value_t = 1.5)]
+    pub repeat_radius: f32,
     /// Spatial cells of this side, metres, for the pose prior (tracking mode).
     #[arg(long)]
     pub cells: Option<f64>,
@@ -192,9 +211,12 @@ impl Default for MapOptions {
     fn default() -> Self {
         Self {
             vote_per_image: 32,
+            vote_dims: 16,
             no_vote_index: false,
             compress: None,
             keep_keypoints: 256,
+            selection: SelectionArg::Repeatable,
+            repeat_radius: 1.5,
             cells: None,
             ivf: None,
         }
@@ -206,6 +228,7 @@ impl MapOptions {
         if !self.no_vote_index {
             builder.vote_index(floor_db::VoteOptions {
                 per_image: self.vote_per_image,
+                dims: self.vote_dims,
                 ..floor_db::VoteOptions::default()
             })?;
         }
@@ -213,6 +236,12 @@ impl MapOptions {
             builder.compress_keypoints(floor_db::CompressOptions {
                 dims,
                 max_keypoints: self.keep_keypoints,
+                selection: match self.selection {
+                    SelectionArg::Repeatable => floor_db::Selection::Repeatable {
+                        radius: self.repeat_radius,
+                    },
+                    SelectionArg::Strongest => floor_db::Selection::Strongest,
+                },
             })?;
         }
         if let Some(side) = self.cells {

@@ -56,6 +56,7 @@ fn main() {
     b.compress_keypoints(CompressOptions {
         dims: 4,
         max_keypoints: 2,
+        ..CompressOptions::default()
     })
     .unwrap();
     let bytes = b.build().unwrap();

@@ -35,25 +35,66 @@ impl Default for VoteOptions {
     }
 }
 
+/// Which keypoints of a map image compressed storage keeps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Selection {
+    /// The strongest by detector response.
+    Strongest,
+    /// The most repeatable: a keypoint scores one for every other map image whose footprint
+    /// contains its position (the poses are known) and that has a keypoint within `radius`
+    /// pixels of the predicted position with a descriptor closer than [`REPEAT_DISTANCE`];
+    /// the highest scores are kept, ties by response. Keypoints that overlapping images
+    /// detect again are the ones a query detects again.
+    Repeatable {
+        /// Pixels between the predicted and the detected position, `> 0`.
+        radius: f32,
+    },
+}
+
+/// The Euclidean distance between two SIFT descriptors (128 bytes, norm about 512) under
+/// which [`Selection::Repeatable`] counts a keypoint near the predicted position as the same
+/// floor feature.
+pub const REPEAT_DISTANCE: u32 = 256;
+
+impl VoteOptions {
+    /// The descriptor index of compressed maps: 8 components, 48 entries per image, leaves
+    /// of 8 (48 x 12 bytes per image; with fewer than 48 entries recall drops on rendered
+    /// floors, and 8-byte codes leave room for more stored keypoints than 16-byte ones at
+    /// the same recall).
+    pub fn compact() -> Self {
+        Self {
+            dims: 8,
+            per_image: 48,
+            leaf: 8,
+        }
+    }
+}
+
 /// Compressed keypoint storage (section `KCOD` instead of `DESC`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CompressOptions {
     /// PCA code bytes per keypoint descriptor, `1..=MAX_PCA_DIMS`.
     pub dims: usize,
-    /// Keypoints kept per image: its strongest (by response), strongest first.
+    /// Keypoints kept per image.
     pub max_keypoints: usize,
+    /// Which ones.
+    pub selection: Selection,
 }
 
 impl Default for CompressOptions {
-    /// 3 code bytes, 96 keypoints per image: with a descriptor index of 48 entries per image
-    /// (`VoteOptions { per_image: 48, ..Default::default() }`) 1 780 bytes per image (3.97
-    /// MB/m^2 at the paper's 2232 images/m^2), the most accurate setting under 4 MB/m^2
-    /// measured on rendered SIFT floors (see the crate README): on the pose stage, more
-    /// keypoints with short codes beat fewer with long ones.
+    /// 3 code bytes, the 155 most repeatable keypoints per image (radius 1.5 px): with the
+    /// compact descriptor index ([`VoteOptions::compact`], 48 entries of 8 bytes) 1 788
+    /// bytes per image on a 196-image map (3.99 MB/m^2 at the paper's 2232 images/m^2), the
+    /// same median position error, failures and recall@3 as the uncompressed map on two
+    /// rendered SIFT floors (see the crate README). On the pose stage, more keypoints with
+    /// short codes beat fewer with long ones, and keypoints that overlapping images detect
+    /// again beat the strongest.
     fn default() -> Self {
         Self {
             dims: 3,
-            max_keypoints: 96,
+            max_keypoints: 155,
+            selection: Selection::Repeatable { radius: 1.5 },
         }
     }
 }
@@ -168,6 +209,16 @@ impl MapBuilder {
         if options.dims == 0 || options.dims > MAX_PCA_DIMS || options.max_keypoints == 0 {
             return Err(MapError::BadInput {
                 what: "compressed keypoints need 1..=32 code bytes and at least one keypoint",
+                image: 0,
+            });
+        }
+        let radius = match options.selection {
+            Selection::Repeatable { radius } => radius,
+            Selection::Strongest => 1.0,
+        };
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(MapError::BadInput {
+                what: "repeatable keypoint selection needs a finite positive radius",
                 image: 0,
             });
         }
@@ -320,6 +371,93 @@ impl MapBuilder {
         order
     }
 
+    /// Image `i`'s `count` most repeatable keypoints (scores `repeats`), ties by response,
+    /// then to the earlier keypoint.
+    fn most_repeatable(&self, i: usize, count: usize, repeats: &[u32]) -> Vec<usize> {
+        let (lo, hi) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+        let mut order: Vec<usize> = (lo..hi).collect();
+        order.sort_by(|&a, &b| {
+            repeats[b]
+                .cmp(&repeats[a])
+                .then(self.responses[b].total_cmp(&self.responses[a]))
+                .then(a.cmp(&b))
+        });
+        order.truncate(count);
+        order
+    }
+
+    /// Per added keypoint, the number of other images that detect it again (see
+    /// [`Selection::Repeatable`]).
+    fn repeatability(&self, radius: f32) -> Vec<u32> {
+        let images = self.poses.len();
+        let mut repeats = vec![0u32; self.positions.len()];
+        let s = self.camera.metres_per_pixel;
+        let (w, h) = (
+            f64::from(self.camera.width - 1),
+            f64::from(self.camera.height - 1),
+        );
+        let (cu, cv) = (w / 2.0, h / 2.0);
+        // Images whose centres are farther apart than the footprint's diagonal do not overlap.
+        let reach = s * libm::sqrt(w * w + h * h);
+        let mut by_x: Vec<usize> = (0..images).collect();
+        by_x.sort_by(|&a, &b| self.poses[a][0].total_cmp(&self.poses[b][0]));
+        let r2 = f64::from(radius) * f64::from(radius);
+        let limit = REPEAT_DISTANCE * REPEAT_DISTANCE;
+        let trig: Vec<(f64, f64)> = self
+            .poses
+            .iter()
+            .map(|p| (libm::sin(p[2]), libm::cos(p[2])))
+            .collect();
+        for (at, &i) in by_x.iter().enumerate() {
+            let pi = self.poses[i];
+            let (si, ci) = trig[i];
+            let (lo, hi) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+            // World positions of image i's keypoints.
+            let world: Vec<[f64; 2]> = (lo..hi)
+                .map(|k| {
+                    let [u, v] = self.positions[k];
+                    let (a, b) = (s * (f64::from(u) - cu), -s * (f64::from(v) - cv));
+                    [pi[0] + ci * a - si * b, pi[1] + si * a + ci * b]
+                })
+                .collect();
+            let neighbours = by_x[at + 1..]
+                .iter()
+                .take_while(|&&j| self.poses[j][0] - pi[0] <= reach)
+                .chain(
+                    by_x[..at]
+                        .iter()
+                        .rev()
+                        .take_while(|&&j| pi[0] - self.poses[j][0] <= reach),
+                );
+            for &j in neighbours {
+                let pj = self.poses[j];
+                if (pj[1] - pi[1]).abs() > reach {
+                    continue;
+                }
+                let (sj, cj) = trig[j];
+                let (jlo, jhi) = (self.offsets[j] as usize, self.offsets[j + 1] as usize);
+                for (k, p) in (lo..hi).zip(&world) {
+                    let (dx, dy) = (p[0] - pj[0], p[1] - pj[1]);
+                    let (a, b) = ((cj * dx + sj * dy) / s, (-sj * dx + cj * dy) / s);
+                    let (u, v) = (a + cu, cv - b);
+                    if !(0.0..=w).contains(&u) || !(0.0..=h).contains(&v) {
+                        continue;
+                    }
+                    let found = (jlo..jhi).any(|m| {
+                        let [x, y] = self.positions[m];
+                        let (eu, ev) = (f64::from(x) - u, f64::from(y) - v);
+                        eu * eu + ev * ev <= r2
+                            && distance2(&self.descriptors[k].0, &self.descriptors[m].0) < limit
+                    });
+                    if found {
+                        repeats[k] += 1;
+                    }
+                }
+            }
+        }
+        repeats
+    }
+
     /// Writes the map file.
     ///
     /// # Errors
@@ -331,10 +469,15 @@ impl MapBuilder {
         let mut kept: Vec<usize> = Vec::with_capacity(self.positions.len());
         let mut offsets: Vec<u32> = Vec::with_capacity(images + 1);
         offsets.push(0);
+        let repeats = match self.compress.map(|c| c.selection) {
+            Some(Selection::Repeatable { radius }) => Some(self.repeatability(radius)),
+            _ => None,
+        };
         for i in 0..images {
-            match self.compress {
-                Some(c) => kept.extend(self.strongest(i, c.max_keypoints)),
-                None => kept.extend(self.offsets[i] as usize..self.offsets[i + 1] as usize),
+            match (self.compress, &repeats) {
+                (Some(c), Some(r)) => kept.extend(self.most_repeatable(i, c.max_keypoints, r)),
+                (Some(c), None) => kept.extend(self.strongest(i, c.max_keypoints)),
+                (None, _) => kept.extend(self.offsets[i] as usize..self.offsets[i + 1] as usize),
             }
             offsets.push(u32::try_from(kept.len()).map_err(|_| too_large)?);
         }
@@ -647,6 +790,17 @@ fn global_ivf(
 
 /// Lloyd iterations of the coarse quantizer.
 const KMEANS_ITERATIONS: usize = 10;
+
+/// Squared Euclidean distance between two descriptors.
+fn distance2(a: &[u8; DESC_LEN], b: &[u8; DESC_LEN]) -> u32 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| {
+            let d = u32::from(x.abs_diff(y));
+            d * d
+        })
+        .sum()
+}
 
 fn round(v: f32) -> f32 {
     // Round half away from zero without libm: exact for |v| < 2^23.

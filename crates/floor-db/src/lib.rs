@@ -26,7 +26,7 @@ mod train;
 mod vote;
 
 #[cfg(feature = "alloc")]
-pub use builder::{CompressOptions, MapBuilder, MapImage, VoteOptions};
+pub use builder::{CompressOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
 pub use cells::Cells;
 pub use error::MapError;
 pub use format::{CameraInfo, FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};

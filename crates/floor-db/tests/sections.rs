@@ -5,7 +5,7 @@
 
 use floor_db::{
     CameraInfo, CompressOptions, FORMAT, Map, MapBuilder, MapError, MapImage, Quantization,
-    VERSION_MINOR, VoteOptions, tag,
+    Selection, VERSION_MINOR, VoteOptions, tag,
 };
 use floor_graph::container::{Container, ContainerError, Tag, Writer, encoded_len};
 use floor_graph::{Descriptor, Keypoint};
@@ -116,6 +116,7 @@ fn optional_sections_round_trip() {
                     b.compress_keypoints(CompressOptions {
                         dims: code_dims,
                         max_keypoints: 3,
+                        selection: Selection::Strongest,
                     })
                     .unwrap();
                 }
@@ -252,6 +253,7 @@ fn full_map_with(minor1: bool) -> Vec<u8> {
     b.compress_keypoints(CompressOptions {
         dims: 4,
         max_keypoints: 3,
+        ..CompressOptions::default()
     })
     .unwrap();
     b.build().unwrap()

@@ -14,7 +14,7 @@
 mod common;
 
 use common::*;
-use floor_db::{CompressOptions, Map, VoteOptions};
+use floor_db::{CompressOptions, Map, Selection, VoteOptions};
 use floor_gcn::Weights;
 use floor_localize::{Config, Localizer, Scratch, Status};
 use rand_core::SeedableRng;
@@ -53,46 +53,47 @@ fn main() {
     let weights = weights_file(2);
     let w = Weights::parse(&weights).unwrap();
     let (grid, spacing) = (47, 1.0 / 46.0);
-    let c = |dims, max_keypoints| {
+    let c = |dims, max_keypoints, selection| {
         Some(CompressOptions {
             dims,
             max_keypoints,
+            selection,
         })
     };
+    let strongest = Selection::Strongest;
+    let repeatable = Selection::Repeatable { radius: 1.5 };
     // (name, descriptor index entries per image and their code bytes, compression)
     let maps: Vec<(&str, usize, usize, Option<CompressOptions>)> = vec![
-        ("full keypoints, 32 index entries", 32, 16, None),
         ("full keypoints, 48 index entries", 48, 16, None),
-        (
-            "48 x 16-byte codes, 32 entries (previous)",
-            32,
-            16,
-            c(16, 48),
-        ),
-        (
-            "96 x 3-byte codes, 48 entries (CompressOptions::default)",
-            48,
-            16,
-            Some(CompressOptions::default()),
-        ),
-        ("84 x 4-byte codes, 48 entries", 48, 16, c(4, 84)),
         ("full keypoints, 48 entries of 8 bytes", 48, 8, None),
         (
-            "150 x 3-byte codes, 48 entries of 8 bytes",
+            "96 x 3-byte codes, strongest, 48 entries (previous default)",
             48,
-            8,
-            c(3, 150),
+            16,
+            c(3, 96, strongest),
         ),
         (
-            "256 x 3-byte codes, 48 entries of 8 bytes",
+            "96 x 3-byte codes, repeatable, 48 entries",
+            48,
+            16,
+            c(3, 96, repeatable),
+        ),
+        (
+            "155 x 3-byte codes, strongest, 48 entries of 8 bytes",
             48,
             8,
-            c(3, 256),
+            c(3, 155, strongest),
+        ),
+        (
+            "155 x 3-byte codes, repeatable, 48 entries of 8 bytes (CompressOptions::default, VoteOptions::compact)",
+            48,
+            8,
+            Some(CompressOptions::default()),
         ),
     ];
     let frames = random_frames::<NODES>(&floor, queries, &mut rng);
     println!(
-        "{queries} queries (random pose and yaw, 0.05 px keypoint noise), k = 3, N = {NODES}, 2209 map images, default Config (voting, top 8 re-ranked to 3)"
+        "{queries} queries (random pose and yaw, 0.05 px keypoint noise), k = 3, N = {NODES}, 2209 map images, default Config"
     );
     println!();
     println!(

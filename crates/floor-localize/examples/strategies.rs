@@ -120,6 +120,7 @@ fn main() {
     let compress = CompressOptions {
         dims: 16,
         max_keypoints: 64,
+        ..CompressOptions::default()
     };
     let (small, _) = map_file_with::<NODES>(
         &floor,

@@ -49,6 +49,7 @@ fn setup() -> Setup {
         b.compress_keypoints(CompressOptions {
             dims: 24,
             max_keypoints: 64,
+            ..CompressOptions::default()
         })
         .unwrap();
     });
