@@ -16,7 +16,9 @@
 use std::error::Error;
 use std::time::Instant;
 
-use floor_db::{CameraInfo, CompressOptions, Map, MapBuilder, MapImage, Quantization, VoteOptions};
+use floor_db::{
+    CameraInfo, CompressOptions, Map, MapBuilder, MapImage, Quantization, Selection, VoteOptions,
+};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
 use floor_graph::{EdgeWeight, Graph, ImageSize};
@@ -192,7 +194,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         b.compress_keypoints(CompressOptions {
             dims,
             max_keypoints,
-            ..CompressOptions::default()
+            selection: Selection::Strongest,
         })?;
         compressed.push(b);
     }

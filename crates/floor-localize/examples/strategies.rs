@@ -17,7 +17,7 @@ mod common;
 use std::time::Instant;
 
 use common::*;
-use floor_db::{CompressOptions, Map, VoteOptions};
+use floor_db::{CompressOptions, Map, Selection, VoteOptions};
 use floor_gcn::Weights;
 use floor_localize::{
     BaselineLocalizer, Config, FeatureVoting, Fix, Localizer, Prior, Scratch, Status, Strategy,
@@ -120,7 +120,7 @@ fn main() {
     let compress = CompressOptions {
         dims: 16,
         max_keypoints: 64,
-        ..CompressOptions::default()
+        selection: Selection::Strongest,
     };
     let (small, _) = map_file_with::<NODES>(
         &floor,
