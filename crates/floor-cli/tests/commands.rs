@@ -182,9 +182,28 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
         "24",
         "--keep-keypoints",
         "128",
+        "--vote-dims",
+        "8",
+        "--repeat-radius",
+        "2",
         "--cells",
         "0.02",
     ]);
+    // A repeatability radius must be positive.
+    let err = fails(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--out",
+        &dir.join("bad.fmap"),
+        "--fast",
+        "--quiet",
+        "--compress",
+        "3",
+        "--repeat-radius",
+        "0",
+    ]);
+    assert!(err.contains("radius"), "{err}");
     assert!(
         Path::new(&small).metadata().unwrap().len() < Path::new(&map).metadata().unwrap().len()
     );
