@@ -73,11 +73,13 @@ echo
 full="$OUT/full-$UNSEEN"
 [ -d "$full/map" ] || "$FLOOR" synth --out "$full" --area 0.15 --texture "$UNSEEN" --queries 40 --seed 102 --quiet
 [ -f "$full/floor.fmap" ] || "$FLOOR" map --dataset "$full/map" --out "$full/floor.fmap" --quiet 2>/dev/null
-"$FLOOR" bench --map "$full/floor.fmap" --dataset "$full/query"
+[ -f "$full/floor-fast.fmap" ] || "$FLOOR" map --dataset "$full/map" --fast --out "$full/floor-fast.fmap" --quiet 2>/dev/null
+"$FLOOR" bench --map "$full/floor.fmap" --fast-map "$full/floor-fast.fmap" --dataset "$full/query"
 echo
 big="$OUT/big-$UNSEEN"
 [ -d "$big/map" ] || "$FLOOR" synth --out "$big" --half --area 1.0 --texture "$UNSEEN" --queries "${BIG_QUERIES:-30}" --seed 103 --quiet
 [ -f "$big/floor.fmap" ] || "$FLOOR" map --dataset "$big/map" --out "$big/floor.fmap" --quiet 2>/dev/null
-"$FLOOR" bench --map "$big/floor.fmap" --dataset "$big/query"
+[ -f "$big/floor-fast.fmap" ] || "$FLOOR" map --dataset "$big/map" --fast --out "$big/floor-fast.fmap" --quiet 2>/dev/null
+"$FLOOR" bench --map "$big/floor.fmap" --fast-map "$big/floor-fast.fmap" --dataset "$big/query"
 echo
 echo "Load at the end: $(cut -d' ' -f1-3 /proc/loadavg)"

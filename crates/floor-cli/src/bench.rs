@@ -18,6 +18,11 @@ pub struct BenchArgs {
     /// leaves behind).
     #[arg(long)]
     pub map: PathBuf,
+    /// Map for the fast-SIFT rows, built with `floor map --fast` (default: `--map`). Maps
+    /// are matched by frames described in the same SIFT mode: fast queries against a map of
+    /// upsampled features find few common keypoints and fail often.
+    #[arg(long)]
+    pub fast_map: Option<PathBuf>,
     /// Query dataset folder.
     #[arg(long)]
     pub dataset: PathBuf,
@@ -57,16 +62,20 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             seed: 1,
             features: FeatureArgs { fast },
         };
-        let (map, results) = localize(&args.map, &dataset, &locate, true)?;
+        let map_path = match (&args.fast_map, fast) {
+            (Some(m), true) => m,
+            _ => &args.map,
+        };
+        let (map, results) = localize(map_path, &dataset, &locate, true)?;
         let rep = report(&map, &dataset, args.k, &results)?;
         let name = match (fast, baseline) {
             (_, true) => "baseline (paper), SIFT fast",
             (true, _) => "ours, SIFT fast",
             (false, _) => "ours, SIFT upsampled",
         };
-        rows.push((name, rep));
+        rows.push((name, map_path.display().to_string(), rep));
     }
-    let first = rows.first().map(|r| &r.1).ok_or("nothing measured")?;
+    let first = rows.first().map(|r| &r.2).ok_or("nothing measured")?;
     println!(
         "{} frames ({}x{} px), {} map images, k = {}, one core\n",
         first.frames,
@@ -75,12 +84,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         first.map_images,
         args.k
     );
-    println!("| run | features | graph | embedding | graph -> pose | image -> pose |");
-    println!("| --- | ---: | ---: | ---: | ---: | ---: |");
-    for (name, r) in &rows {
+    println!(
+        "| run | map | failed | median position (mm) | features | graph | embedding | graph -> pose | image -> pose |"
+    );
+    println!("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
+    for (name, map, r) in &rows {
         let cell = |l: crate::eval::Latency| format!("{:.3} / {:.3}", l.median_ms, l.p95_ms);
         println!(
-            "| {name} | {} | {} | {} | {} | {} |",
+            "| {name} | {map} | {:.1} % | {:.4} | {} | {} | {} | {} | {} |",
+            100.0 * r.failure_rate,
+            r.median_position_mm,
             cell(r.features),
             cell(r.graph),
             cell(r.embedding),
@@ -88,8 +101,15 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             cell(r.total)
         );
     }
-    println!("\nmedian / p95, ms");
-    if let (Some((_, ours)), Some((_, base))) = (
+    println!("\nlatencies: median / p95, ms");
+    if let Some((name, _, r)) = rows.iter().find(|r| r.2.failure_rate > 0.05) {
+        eprintln!(
+            "warning: {name} failed {:.1} % of the frames: its latencies are not those of \
+             working fixes (a map built in another SIFT mode? see --fast-map)",
+            100.0 * r.failure_rate
+        );
+    }
+    if let (Some((_, _, ours)), Some((_, _, base))) = (
         rows.first(),
         rows.iter().find(|r| r.0.starts_with("baseline")),
     ) {

@@ -1,6 +1,6 @@
 //! Repeated detection for profilers and loaded machines: wall and on-CPU time per frame.
 //!
-//! `cargo run --release -p floor-features --example profile_stages -- [fast|up] [N] [REPS] [W H]`
+//! `cargo run --release -p floor-features --example profile_stages -- [fast|fast-dense|up] [N] [REPS] [W H]`
 #[path = "../tests/common/mod.rs"]
 mod common;
 use floor_features::{ImageView, Sift, SiftConfig};
@@ -22,10 +22,11 @@ fn main() {
         &Default::default(),
     );
     let view = ImageView::packed(&img, w as u32, h as u32).unwrap();
-    let cfg = if mode == "fast" {
-        SiftConfig::fast()
-    } else {
-        SiftConfig::default()
+    let cfg = match mode {
+        "fast" => SiftConfig::fast(),
+        // The fast mode with OpenCV's every-pixel descriptor window.
+        "fast-dense" => SiftConfig::fast().with_descriptor_stride(1),
+        _ => SiftConfig::default(),
     };
     let mut s = Sift::new(cfg.with_max_features(n)).unwrap();
     let (mut k, mut d) = (Vec::new(), Vec::new());

@@ -1,6 +1,6 @@
 //! Detects SIFT keypoints in a PNG and prints them as JSON.
 //!
-//! `cargo run --release -p floor-features --example sift -- IMAGE [--n 256] [--fast] [--opencv-compat] [--kernel-extent S]`
+//! `cargo run --release -p floor-features --example sift -- IMAGE [--n 256] [--fast] [--opencv-compat] [--kernel-extent S] [--descriptor-stride 1|2]`
 
 use floor_features::{ImageView, Sift, SiftConfig};
 use std::process::ExitCode;
@@ -10,7 +10,10 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            eprintln!("usage: sift IMAGE [--n N] [--fast] [--opencv-compat] [--kernel-extent S]");
+            eprintln!(
+                "usage: sift IMAGE [--n N] [--fast] [--opencv-compat] [--kernel-extent S] \
+                 [--descriptor-stride 1|2]"
+            );
             ExitCode::FAILURE
         }
     }
@@ -22,6 +25,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut fast = false;
     let mut compat = false;
     let mut extent = None;
+    let mut stride = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -32,6 +36,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
                 extent = Some(
                     args.next()
                         .ok_or("--kernel-extent needs a value")?
+                        .parse()?,
+                );
+            }
+            "--descriptor-stride" => {
+                stride = Some(
+                    args.next()
+                        .ok_or("--descriptor-stride needs a value")?
                         .parse()?,
                 );
             }
@@ -52,6 +63,9 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     .with_opencv_compat(compat);
     if let Some(extent) = extent {
         config = config.with_kernel_extent(extent);
+    }
+    if let Some(stride) = stride {
+        config = config.with_descriptor_stride(stride);
     }
     let mut sift = Sift::new(config)?;
     let (mut kps, mut descs) = (Vec::new(), Vec::new());

@@ -32,6 +32,11 @@ pub struct SiftConfig {
     /// `x_up / 2 - 0.25`), and centre the descriptor grid on the rounded keypoint position.
     /// For parity tests; off by default.
     pub opencv_compat: bool,
+    /// Sample the descriptor window at every `descriptor_stride`-th pixel in each direction,
+    /// `1..=2`: 1 is OpenCV's every pixel, 2 a quarter of the samples. The window's layer
+    /// image is blurred by at least 2 octave pixels, which leaves 0.7% of the amplitude at a
+    /// stride of 2's Nyquist frequency: the samples left out are nearly redundant.
+    pub descriptor_stride: usize,
 }
 
 impl Default for SiftConfig {
@@ -45,6 +50,7 @@ impl Default for SiftConfig {
             upsample: true,
             kernel_extent: 4.0,
             opencv_compat: false,
+            descriptor_stride: 1,
         }
     }
 }
@@ -59,6 +65,7 @@ impl SiftConfig {
         Self {
             upsample: false,
             kernel_extent: 2.5,
+            descriptor_stride: 2,
             ..Self::default()
         }
     }
@@ -95,6 +102,14 @@ impl SiftConfig {
     #[must_use]
     pub fn with_contrast_threshold(mut self, t: f32) -> Self {
         self.contrast_threshold = t;
+        self
+    }
+
+    /// The same configuration sampling the descriptor window at every `stride`-th pixel
+    /// ([`SiftConfig::descriptor_stride`]).
+    #[must_use]
+    pub fn with_descriptor_stride(mut self, stride: usize) -> Self {
+        self.descriptor_stride = stride;
         self
     }
 
@@ -137,6 +152,9 @@ impl SiftConfig {
         }
         if !(self.sigma.is_finite() && (0.5..=16.0).contains(&self.sigma)) {
             return bad("sigma");
+        }
+        if !(1..=2).contains(&self.descriptor_stride) {
+            return bad("descriptor_stride");
         }
         if !(self.kernel_extent.is_finite() && (2.0..=4.0).contains(&self.kernel_extent)) {
             return bad("kernel_extent");

@@ -109,6 +109,7 @@ impl Sift {
                     angle_deg: d.angle_deg,
                     scale: d.scale,
                     rounded_centre: self.config.opencv_compat,
+                    stride: self.config.descriptor_stride,
                 },
                 &mut self.describe,
             );
