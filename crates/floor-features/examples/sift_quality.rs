@@ -199,27 +199,19 @@ fn score(dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
         "ours-fast",
         Box::new(move |n| ours(&mut fast, &d2.join(format!("{n}.png")))),
     ));
-    // The fast mode with OpenCV's every-pixel descriptor window, for comparison.
-    let mut fast_dense = Sift::new(
-        SiftConfig::fast()
-            .with_descriptor_stride(1)
-            .with_max_features(N),
-    )?;
-    let d4 = dir.to_path_buf();
-    methods.push((
-        "ours-fast, stride 1",
-        Box::new(move |n| ours(&mut fast_dense, &d4.join(format!("{n}.png")))),
-    ));
-    let mut fast_sparse = Sift::new(
-        SiftConfig::fast()
-            .with_descriptor_stride(2)
-            .with_max_features(N),
-    )?;
-    let d5 = dir.to_path_buf();
-    methods.push((
-        "ours-fast, stride 2",
-        Box::new(move |n| ours(&mut fast_sparse, &d5.join(format!("{n}.png")))),
-    ));
+    // The fast mode at each descriptor stride (1 is OpenCV's every-pixel window).
+    for (name, stride) in [("ours-fast, stride 1", 1), ("ours-fast, stride 2", 2)] {
+        let mut sift = Sift::new(
+            SiftConfig::fast()
+                .with_descriptor_stride(stride)
+                .with_max_features(N),
+        )?;
+        let d = dir.to_path_buf();
+        methods.push((
+            name,
+            Box::new(move |n| ours(&mut sift, &d.join(format!("{n}.png")))),
+        ));
+    }
     if dir.join("cv2/base.json").exists() {
         let d3 = dir.join("cv2");
         methods.push((
