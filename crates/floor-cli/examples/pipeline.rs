@@ -22,7 +22,7 @@ use floor_db::{
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
 use floor_graph::{EdgeWeight, Graph, ImageSize};
-use floor_io::{Dataset, GrayImage};
+use floor_io::{CameraModel, Dataset, GrayImage, Pose2};
 use floor_localize::{
     BaselineLocalizer, Config, FeatureVoting, Fix, Localizer, Scratch, Status, Strategy,
 };
@@ -52,26 +52,6 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Fraction of the footprint of camera pose `q` inside that of `m` (16 x 12 sample points).
-fn overlap(q: [f64; 3], m: [f64; 3], w: f64, h: f64) -> f64 {
-    let (qs, qc) = q[2].sin_cos();
-    let (ms, mc) = m[2].sin_cos();
-    let mut inside = 0;
-    for i in 0..16 {
-        for j in 0..12 {
-            let a = ((i as f64 + 0.5) / 16.0 - 0.5) * w;
-            let b = ((j as f64 + 0.5) / 12.0 - 0.5) * h;
-            let (x, y) = (q[0] + qc * a - qs * b, q[1] + qs * a + qc * b);
-            let (dx, dy) = (x - m[0], y - m[1]);
-            let (u, v) = (mc * dx + ms * dy, -ms * dx + mc * dy);
-            if u.abs() <= w / 2.0 && v.abs() <= h / 2.0 {
-                inside += 1;
-            }
-        }
-    }
-    f64::from(inside) / 192.0
-}
-
 #[derive(Default)]
 struct Tally {
     position_mm: Vec<f64>,
@@ -82,18 +62,18 @@ struct Tally {
 }
 
 impl Tally {
-    fn recall(&mut self, fix: &Fix, truth: &floor_io::Pose2, poses: &[[f64; 3]], wh: [f64; 2]) {
-        let q = [truth.x, truth.y, truth.yaw];
+    /// Counts the frame if a neighbour sees at least half of the query footprint.
+    fn recall(&mut self, fix: &Fix, truth: &Pose2, poses: &[Pose2], camera: &CameraModel) {
         if fix
             .neighbours
             .iter()
-            .any(|&i| overlap(q, poses[i as usize], wh[0], wh[1]) >= 0.5)
+            .any(|&i| camera.overlap(truth, &poses[i as usize]) >= 0.5)
         {
             self.found += 1;
         }
     }
 
-    fn add(&mut self, fix: &Fix, truth: &floor_io::Pose2, seconds: f64) {
+    fn add(&mut self, fix: &Fix, truth: &Pose2, seconds: f64) {
         self.seconds.push(seconds);
         if fix.status != Status::Ok {
             self.failed += 1;
@@ -212,7 +192,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             descriptors: g.descriptors(),
         };
         builder.add(&image)?;
-        map_poses.push([p.x, p.y, p.yaw]);
+        map_poses.push(p);
         if strategies {
             indexed.add(&image)?;
             for b in &mut compressed {
@@ -245,10 +225,6 @@ fn main() -> Result<(), Box<dyn Error>> {
         },
     )?;
     let baseline = BaselineLocalizer::new(map, Config::default())?;
-    let wh = [
-        f64::from(info.width) * info.metres_per_pixel,
-        f64::from(info.height) * info.metres_per_pixel,
-    ];
     // The extra maps and their localizers (only with --strategies).
     let mut extra_files: Vec<(String, Vec<u8>)> = Vec::new();
     if strategies {
@@ -310,16 +286,16 @@ fn main() -> Result<(), Box<dyn Error>> {
         let t = Instant::now();
         let fix = localizer.locate(&g, &mut scratch, &mut rng)?;
         ours.add(&fix, &truth, t.elapsed().as_secs_f64());
-        ours.recall(&fix, &truth, &map_poses, wh);
+        ours.recall(&fix, &truth, &map_poses, &camera);
         let t = Instant::now();
         let fix = baseline.locate(&g, &mut scratch, &mut rng)?;
         paper.add(&fix, &truth, t.elapsed().as_secs_f64());
-        paper.recall(&fix, &truth, &map_poses, wh);
+        paper.recall(&fix, &truth, &map_poses, &camera);
         for (_, l, tally) in &mut extra {
             let t = Instant::now();
             let fix = l.locate(&g, &mut scratch, &mut rng)?;
             tally.add(&fix, &truth, t.elapsed().as_secs_f64());
-            tally.recall(&fix, &truth, &map_poses, wh);
+            tally.recall(&fix, &truth, &map_poses, &camera);
         }
     }
     let frames = query_set.len();

@@ -6,6 +6,7 @@ use floor_gcn::{
     ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr, embed, init_glorot,
 };
 use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
+use floor_io::{CameraModel, Pose2};
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -156,28 +157,17 @@ pub fn map_file_with<const M: usize>(
     (builder.build().unwrap(), poses)
 }
 
-/// Fraction of the query footprint (camera pose `q`) inside the footprint of pose `m`, from
-/// a 16 x 12 grid of sample points.
+/// The camera of [`IMAGE`] at [`MPP`], as floor-io models it.
+pub const CAMERA_MODEL: CameraModel = CameraModel {
+    width: WIDTH,
+    height: HEIGHT,
+    meters_per_pixel: MPP,
+};
+
+/// Fraction of the query footprint (camera pose `q`) that a camera at pose `m` also sees:
+/// floor-io's exact [`CameraModel::overlap`], DESIGN.md's retrieval relevance.
 pub fn overlap(q: [f64; 3], m: [f64; 3]) -> f64 {
-    let (w, h) = (f64::from(WIDTH) * MPP, f64::from(HEIGHT) * MPP);
-    let (qs, qc) = q[2].sin_cos();
-    let (ms, mc) = m[2].sin_cos();
-    let mut inside = 0;
-    for i in 0..16 {
-        for j in 0..12 {
-            let (a, b) = (
-                ((i as f64 + 0.5) / 16.0 - 0.5) * w,
-                ((j as f64 + 0.5) / 12.0 - 0.5) * h,
-            );
-            let (x, y) = (q[0] + qc * a - qs * b, q[1] + qs * a + qc * b);
-            let (dx, dy) = (x - m[0], y - m[1]);
-            let (u, v) = (mc * dx + ms * dy, -ms * dx + mc * dy);
-            if u.abs() <= w / 2.0 && v.abs() <= h / 2.0 {
-                inside += 1;
-            }
-        }
-    }
-    f64::from(inside) / 192.0
+    CAMERA_MODEL.overlap(&Pose2::new(q[0], q[1], q[2]), &Pose2::new(m[0], m[1], m[2]))
 }
 
 /// Median (upper middle) of `v`, sorted in place; NaN when empty.
