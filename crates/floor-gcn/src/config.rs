@@ -4,7 +4,9 @@ use core::ops::Range;
 
 use floor_graph::{DESCRIPTOR_LEN, EdgeWeight, MIN_NODES};
 
-use crate::{FormatError, Tag};
+use floor_graph::container::ContainerError;
+
+use crate::{FormatError, tag};
 
 /// Most GCN layers a model may have.
 pub const MAX_LAYERS: usize = 8;
@@ -107,7 +109,7 @@ impl ModelConfig {
     /// [`MAX_WIDTH`], or a last width above [`EMBEDDING_CAPACITY`].
     pub fn with_widths(widths: &[usize]) -> Result<Self, FormatError> {
         let bad = FormatError::BadField {
-            section: Tag::CONF,
+            section: tag::CONF,
             field: "widths",
         };
         if widths.len() < 2 || widths.len() > MAX_LAYERS + 1 {
@@ -137,7 +139,7 @@ impl ModelConfig {
 
     fn check_widths(&self) -> Result<(), FormatError> {
         let bad = FormatError::BadField {
-            section: Tag::CONF,
+            section: tag::CONF,
             field: "widths",
         };
         let widths = self.widths();
@@ -173,7 +175,7 @@ impl ModelConfig {
     pub fn validate(&self) -> Result<(), FormatError> {
         self.check_widths()?;
         let bad = |field| FormatError::BadField {
-            section: Tag::CONF,
+            section: tag::CONF,
             field,
         };
         if self.edge_weight.validate().is_err() {
@@ -191,7 +193,7 @@ impl ModelConfig {
     /// Number of `f32` tensor values the model has.
     ///
     /// # Errors
-    /// [`FormatError::TooLarge`] if the count overflows `usize`.
+    /// [`ContainerError::TooLarge`] if the count overflows `usize`.
     pub fn tensor_len(&self) -> Result<usize, FormatError> {
         let mut total = 0usize;
         for pair in self.widths().windows(2) {
@@ -201,7 +203,7 @@ impl ModelConfig {
                     .and_then(|w| w.checked_add(o as usize));
                 total = layer
                     .and_then(|l| total.checked_add(l))
-                    .ok_or(FormatError::TooLarge)?;
+                    .ok_or(ContainerError::TooLarge)?;
             }
         }
         if self.pooling == Pooling::Attention {
@@ -209,7 +211,7 @@ impl ModelConfig {
             total = d
                 .checked_mul(d)
                 .and_then(|a| total.checked_add(a))
-                .ok_or(FormatError::TooLarge)?;
+                .ok_or(ContainerError::TooLarge)?;
         }
         Ok(total)
     }

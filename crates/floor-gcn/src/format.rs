@@ -2,9 +2,9 @@
 
 use crc::{CRC_64_XZ, Crc};
 use floor_graph::EdgeWeight;
-use floor_graph::container::{Container, Format, Tag as ContainerTag};
+use floor_graph::container::{Container, ContainerError, Format};
 
-use crate::{Activation, FormatError, MAX_LAYERS, ModelConfig, Output, Pooling, Tag};
+use crate::{Activation, FormatError, MAX_LAYERS, ModelConfig, Output, Pooling, Tag, tag};
 
 /// The first four bytes of every weights file.
 pub const MAGIC: [u8; 4] = *b"FGCN";
@@ -235,36 +235,37 @@ impl<'a> Weights<'a> {
     /// CRCs are not checked when built with `cfg(fuzzing)`; everything else is.
     ///
     /// # Errors
-    /// A [`FormatError`] naming the first problem found: header (`Truncated`, `BadMagic`,
-    /// `UnsupportedVersion`, `SectionCount`, `HeaderCrc`), table (`SectionBounds`,
-    /// `TrailingBytes`, `SectionCrc`, `DuplicateSection`, `UnknownRequiredSection`,
-    /// `MissingSection`), or contents (`SectionLength`, `BadField`, `NonFiniteTensor`).
+    /// A [`FormatError`] naming the first problem found: header or table
+    /// ([`FormatError::Container`]: `Truncated`, `BadMagic`, `UnsupportedVersion`,
+    /// `SectionCount`, `HeaderCrc`, `SectionBounds`, `TrailingBytes`, `SectionCrc`,
+    /// `DuplicateSection`, `UnknownRequiredSection`, `MissingSection`), or contents
+    /// (`SectionLength`, `BadField`, `NonFiniteTensor`).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, FormatError> {
         let container = Container::parse(bytes, &CONTAINER)?;
         let minor = container.minor();
         let mut conf: Option<&[u8]> = None;
         let mut tens: Option<&[u8]> = None;
         for (tag, body) in container.sections() {
-            match Tag(tag.0) {
-                Tag::CONF => conf = Some(body),
-                Tag::TENS => tens = Some(body),
+            match tag {
+                tag::CONF => conf = Some(body),
+                tag::TENS => tens = Some(body),
                 tag if tag.is_required() => {
-                    return Err(FormatError::UnknownRequiredSection { tag });
+                    return Err(ContainerError::UnknownRequiredSection { tag }.into());
                 }
                 _ => {}
             }
         }
-        let conf = conf.ok_or(FormatError::MissingSection { tag: Tag::CONF })?;
-        let tens = tens.ok_or(FormatError::MissingSection { tag: Tag::TENS })?;
+        let conf = conf.ok_or(ContainerError::MissingSection { tag: tag::CONF })?;
+        let tens = tens.ok_or(ContainerError::MissingSection { tag: tag::TENS })?;
         let config = parse_conf(conf)?;
 
         let expected = config
             .tensor_len()?
             .checked_mul(4)
-            .ok_or(FormatError::TooLarge)?;
+            .ok_or(ContainerError::TooLarge)?;
         if tens.len() != expected {
             return Err(FormatError::SectionLength {
-                tag: Tag::TENS,
+                tag: tag::TENS,
                 expected,
                 found: tens.len(),
             });
@@ -337,7 +338,7 @@ impl<'a> Weights<'a> {
     pub fn section(&self, tag: Tag) -> Option<&'a [u8]> {
         // The bytes were checked by `parse`, so this cannot fail.
         let container = Container::parse(self.bytes, &CONTAINER).ok()?;
-        container.section(ContainerTag(tag.0))
+        container.section(tag)
     }
 }
 
@@ -354,21 +355,21 @@ impl core::fmt::Debug for Weights<'_> {
 fn parse_conf(conf: &[u8]) -> Result<ModelConfig, FormatError> {
     use field::conf as f;
     let bad = |field| FormatError::BadField {
-        section: Tag::CONF,
+        section: tag::CONF,
         field,
     };
     let layers = read_u16(conf, f::LAYERS.start).ok_or(FormatError::SectionLength {
-        tag: Tag::CONF,
+        tag: tag::CONF,
         expected: f::WIDTHS,
         found: conf.len(),
     })? as usize;
     if !(1..=MAX_LAYERS).contains(&layers) {
         return Err(bad("layers"));
     }
-    let expected = conf_len(layers).ok_or(FormatError::TooLarge)?;
+    let expected = conf_len(layers).ok_or(ContainerError::TooLarge)?;
     if conf.len() != expected {
         return Err(FormatError::SectionLength {
-            tag: Tag::CONF,
+            tag: tag::CONF,
             expected,
             found: conf.len(),
         });

@@ -2,10 +2,10 @@
 
 use rand_core::RngCore;
 
-use floor_graph::container::{Tag as ContainerTag, Writer, encoded_len};
+use floor_graph::container::{ContainerError, Writer, encoded_len};
 
 use crate::format::{CONTAINER, MAX_SECTIONS, VERSION_MINOR, code, conf_len, field};
-use crate::{FormatError, ModelConfig, Tag};
+use crate::{FormatError, ModelConfig, Tag, tag};
 
 /// A model to be written as a `.fgcn` file: its configuration, its tensor values in the
 /// layout of [`ModelConfig`], and optional extra sections.
@@ -38,11 +38,12 @@ impl<'a> WeightsRepr<'a> {
             .extra
             .len()
             .checked_add(2)
-            .ok_or(FormatError::TooLarge)?;
+            .ok_or(ContainerError::TooLarge)?;
         if count > MAX_SECTIONS {
-            return Err(FormatError::SectionCount {
+            return Err(ContainerError::SectionCount {
                 count: u32::try_from(count).unwrap_or(u32::MAX),
-            });
+            }
+            .into());
         }
         Ok(count)
     }
@@ -50,26 +51,25 @@ impl<'a> WeightsRepr<'a> {
     /// Bytes [`emit`](Self::emit) writes.
     ///
     /// # Errors
-    /// [`FormatError::TooLarge`] if the file would not fit its 32-bit offsets,
-    /// [`FormatError::SectionCount`] for too many extra sections.
+    /// [`FormatError::Container`]: [`ContainerError::TooLarge`] if the file would not fit its
+    /// 32-bit offsets, [`ContainerError::SectionCount`] for too many extra sections.
     pub fn buffer_len(&self) -> Result<usize, FormatError> {
         self.sections()?;
         Ok(encoded_len(self.layout()?.map(|(_, len)| len))?)
     }
 
     /// Tags and body lengths of the sections, in file order: `CONF`, `TENS`, the extras.
-    fn layout(&self) -> Result<impl Iterator<Item = (ContainerTag, usize)> + '_, FormatError> {
+    fn layout(&self) -> Result<impl Iterator<Item = (Tag, usize)> + '_, FormatError> {
         let tens = self
             .config
             .tensor_len()?
             .checked_mul(4)
-            .ok_or(FormatError::TooLarge)?;
-        let conf = conf_len(self.config.layers()).ok_or(FormatError::TooLarge)?;
-        let fixed = [(Tag::CONF, conf), (Tag::TENS, tens)];
+            .ok_or(ContainerError::TooLarge)?;
+        let conf = conf_len(self.config.layers()).ok_or(ContainerError::TooLarge)?;
+        let fixed = [(tag::CONF, conf), (tag::TENS, tens)];
         Ok(fixed
             .into_iter()
-            .chain(self.extra.iter().map(|(t, b)| (*t, b.len())))
-            .map(|(t, len)| (ContainerTag(t.0), len)))
+            .chain(self.extra.iter().map(|(t, b)| (*t, b.len()))))
     }
 
     /// Checks the model and writes the file into the start of `buf`; returns its length.
@@ -77,9 +77,9 @@ impl<'a> WeightsRepr<'a> {
     /// # Errors
     /// - [`FormatError::BadField`] from [`ModelConfig::validate`];
     /// - [`FormatError::TensorLength`] / [`FormatError::NonFiniteTensor`] for bad tensors;
-    /// - [`FormatError::UnknownRequiredSection`] / [`FormatError::DuplicateSection`] for an
-    ///   extra section with a required or repeated tag;
-    /// - [`FormatError::BufferTooSmall`], [`FormatError::TooLarge`].
+    /// - [`FormatError::Container`]: [`ContainerError::UnknownRequiredSection`] /
+    ///   [`ContainerError::DuplicateSection`] for an extra section with a required or repeated
+    ///   tag, [`ContainerError::BufferLength`] for a short buffer, [`ContainerError::TooLarge`].
     pub fn emit(&self, buf: &mut [u8]) -> Result<usize, FormatError> {
         self.config.validate()?;
         let expected = self.config.tensor_len()?;
@@ -94,24 +94,24 @@ impl<'a> WeightsRepr<'a> {
         }
         for (i, (tag, _)) in self.extra.iter().enumerate() {
             if tag.is_required() {
-                return Err(FormatError::UnknownRequiredSection { tag: *tag });
+                return Err(ContainerError::UnknownRequiredSection { tag: *tag }.into());
             }
             let repeated = self.extra.get(..i).unwrap_or_default().iter();
             if repeated.map(|(t, _)| t).any(|t| t == tag) {
-                return Err(FormatError::DuplicateSection { tag: *tag });
+                return Err(ContainerError::DuplicateSection { tag: *tag }.into());
             }
         }
         let (edge_kind, knn_k, sigma) =
             code::edge(self.config.edge_weight).ok_or(FormatError::BadField {
-                section: Tag::CONF,
+                section: tag::CONF,
                 field: "edge_kind",
             })?;
         let len = self.buffer_len()?;
         let given = buf.len();
         let out = buf
             .get_mut(..len)
-            .ok_or(FormatError::BufferTooSmall { needed: len, given })?;
-        let mut layout = [(ContainerTag(*b"    "), 0usize); MAX_SECTIONS];
+            .ok_or(ContainerError::BufferLength { needed: len, given })?;
+        let mut layout = [(Tag(*b"    "), 0usize); MAX_SECTIONS];
         let mut count = 0;
         for (slot, entry) in layout.iter_mut().zip(self.layout()?) {
             *slot = entry;
@@ -122,10 +122,10 @@ impl<'a> WeightsRepr<'a> {
 
         // CONF body.
         let c = &self.config;
-        let conf = writer.body_mut(0).ok_or(FormatError::TooLarge)?;
+        let conf = writer.body_mut(0).ok_or(ContainerError::TooLarge)?;
         {
             use field::conf as f;
-            let layers = u16::try_from(c.layers()).map_err(|_| FormatError::TooLarge)?;
+            let layers = u16::try_from(c.layers()).map_err(|_| ContainerError::TooLarge)?;
             put(conf, f::LAYERS.start, &layers.to_le_bytes())?;
             put(conf, f::ACTIVATION, &[code::activation(c.activation)])?;
             put(conf, f::POOLING, &[code::pooling(c.pooling)])?;
@@ -139,12 +139,12 @@ impl<'a> WeightsRepr<'a> {
                 put(conf, f::WIDTHS + 4 * i, &w.to_le_bytes())?;
             }
         }
-        let tens = writer.body_mut(1).ok_or(FormatError::TooLarge)?;
+        let tens = writer.body_mut(1).ok_or(ContainerError::TooLarge)?;
         for (chunk, v) in tens.chunks_exact_mut(4).zip(self.tensors) {
             chunk.copy_from_slice(&v.to_le_bytes());
         }
         for (i, (_, body)) in self.extra.iter().enumerate() {
-            let slot = writer.body_mut(2 + i).ok_or(FormatError::TooLarge)?;
+            let slot = writer.body_mut(2 + i).ok_or(ContainerError::TooLarge)?;
             put(slot, 0, body)?;
         }
         writer.finish();
@@ -165,11 +165,11 @@ impl<'a> WeightsRepr<'a> {
 }
 
 /// Copies `src` to `out[at..]`; the lengths were computed by `buffer_len`, so a miss is an
-/// internal inconsistency reported as `TooLarge` rather than a panic.
+/// internal inconsistency reported as [`ContainerError::TooLarge`] rather than a panic.
 fn put(out: &mut [u8], at: usize, src: &[u8]) -> Result<(), FormatError> {
     at.checked_add(src.len())
         .and_then(|end| out.get_mut(at..end))
-        .ok_or(FormatError::TooLarge)?
+        .ok_or(ContainerError::TooLarge)?
         .copy_from_slice(src);
     Ok(())
 }

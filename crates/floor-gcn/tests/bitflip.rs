@@ -3,7 +3,8 @@
 //! for a flip in the header or section table, and the section cut short for a truncation.
 
 use floor_gcn::{
-    FormatError, MAGIC, MAX_SECTIONS, ModelConfig, Tag, VERSION_MAJOR, Weights, WeightsRepr,
+    ContainerError, FormatError, MAGIC, MAX_SECTIONS, ModelConfig, Tag, VERSION_MAJOR, Weights,
+    WeightsRepr,
 };
 use floor_graph::container::{Container, Format};
 
@@ -33,7 +34,7 @@ fn layout(bytes: &[u8]) -> (Vec<(Tag, usize, usize)>, usize) {
         .sections()
         .map(|(tag, body)| {
             let start = body.as_ptr() as usize - base;
-            (Tag(tag.0), start, start + body.len())
+            (tag, start, start + body.len())
         })
         .collect();
     let table_end = 16 + 16 * sections.len();
@@ -61,20 +62,25 @@ fn every_bit_flip_is_refused_naming_where() {
                 assert!(
                     matches!(
                         err,
-                        FormatError::BadMagic
-                            | FormatError::UnsupportedVersion { .. }
-                            | FormatError::SectionCount { .. }
-                            | FormatError::Truncated { .. }
-                            | FormatError::HeaderCrc
+                        FormatError::Container(ContainerError::BadMagic { .. })
+                            | FormatError::Container(ContainerError::UnsupportedVersion { .. })
+                            | FormatError::Container(ContainerError::SectionCount { .. })
+                            | FormatError::Container(ContainerError::Truncated { .. })
+                            | FormatError::Container(ContainerError::HeaderCrc)
                     ),
                     "byte {i} bit {bit} (header): {err:?}"
                 );
+                assert!(err.to_string().starts_with("weights file: "), "{err}");
             } else {
                 let &(tag, ..) = sections
                     .iter()
                     .find(|&&(_, start, end)| (start..end).contains(&i))
                     .expect("sections cover the file after the table");
-                assert_eq!(err, FormatError::SectionCrc { tag }, "byte {i} bit {bit}");
+                assert_eq!(
+                    err,
+                    FormatError::Container(ContainerError::SectionCrc { tag }),
+                    "byte {i} bit {bit}"
+                );
                 assert!(err.to_string().contains(&tag.to_string()), "{err}");
             }
         }
@@ -89,15 +95,23 @@ fn every_truncation_is_refused_naming_the_cut_section() {
         let err = Weights::parse(&bytes[..len]).expect_err("a truncated file must be refused");
         if len < table_end {
             assert!(
-                matches!(err, FormatError::Truncated { .. }),
+                matches!(
+                    err,
+                    FormatError::Container(ContainerError::Truncated { .. })
+                ),
                 "length {len}: {err:?}"
             );
+            assert!(err.to_string().contains("truncated"), "{err}");
         } else {
             let &(tag, ..) = sections
                 .iter()
                 .find(|&&(_, _, end)| end > len)
                 .expect("some section runs past the cut");
-            assert_eq!(err, FormatError::SectionBounds { tag }, "length {len}");
+            assert_eq!(
+                err,
+                FormatError::Container(ContainerError::SectionBounds { tag }),
+                "length {len}"
+            );
             assert!(err.to_string().contains(&tag.to_string()), "{err}");
         }
     }

@@ -6,7 +6,8 @@ mod common;
 use common::*;
 use crc::{CRC_32_ISCSI, Crc};
 use floor_gcn::{
-    Activation, FormatError, ModelConfig, Output, Pooling, Tag, Weights, WeightsRepr, identity,
+    Activation, ContainerError, FormatError, ModelConfig, Output, Pooling, Tag, Weights,
+    WeightsRepr, identity, tag,
 };
 use floor_graph::EdgeWeight;
 use proptest::prelude::*;
@@ -147,21 +148,23 @@ fn every_truncation_is_refused() {
     }
     assert_eq!(
         parse(&bytes[..10]),
-        Err(FormatError::Truncated {
+        Err(FormatError::Container(ContainerError::Truncated {
             needed: 16,
             len: 10
-        })
+        }))
     );
     assert_eq!(
         parse(&bytes[..40]),
-        Err(FormatError::Truncated {
+        Err(FormatError::Container(ContainerError::Truncated {
             needed: 48,
             len: 40
-        })
+        }))
     );
     assert_eq!(
         parse(&bytes[..bytes.len() - 1]),
-        Err(FormatError::SectionBounds { tag: Tag::TENS })
+        Err(FormatError::Container(ContainerError::SectionBounds {
+            tag: tag::TENS
+        }))
     );
 }
 
@@ -183,11 +186,16 @@ fn every_single_bit_flip_is_refused() {
     bytes[100] ^= 4;
     assert_eq!(
         parse(&bytes),
-        Err(FormatError::SectionCrc { tag: Tag::TENS })
+        Err(FormatError::Container(ContainerError::SectionCrc {
+            tag: tag::TENS
+        }))
     );
     bytes[100] ^= 4;
     bytes[20] ^= 4;
-    assert_eq!(parse(&bytes), Err(FormatError::HeaderCrc));
+    assert_eq!(
+        parse(&bytes),
+        Err(FormatError::Container(ContainerError::HeaderCrc))
+    );
 }
 
 #[test]
@@ -196,28 +204,46 @@ fn header_problems_are_named() {
     let good = || vec![(*b"CONF", small_conf()), (*b"TENS", tens(&t))];
     let mut bad_magic = build((1, 0), &good());
     bad_magic[0] = b'X';
-    assert_eq!(parse(&bad_magic), Err(FormatError::BadMagic));
+    assert_eq!(
+        parse(&bad_magic),
+        Err(FormatError::Container(ContainerError::BadMagic {
+            expected: *b"FGCN"
+        }))
+    );
     assert_eq!(
         parse(&build((2, 0), &good())),
-        Err(FormatError::UnsupportedVersion { major: 2, minor: 0 })
+        Err(FormatError::Container(ContainerError::UnsupportedVersion {
+            major: 2,
+            minor: 0
+        }))
     );
     // A later minor version of major 1 is read.
     assert!(parse(&build((1, 7), &good())).is_ok());
     let mut zero = build((1, 0), &good());
     zero[8..12].copy_from_slice(&0u32.to_le_bytes());
-    assert_eq!(parse(&zero), Err(FormatError::SectionCount { count: 0 }));
+    assert_eq!(
+        parse(&zero),
+        Err(FormatError::Container(ContainerError::SectionCount {
+            count: 0
+        }))
+    );
     let mut many = build((1, 0), &good());
     many[8..12].copy_from_slice(&33u32.to_le_bytes());
-    assert_eq!(parse(&many), Err(FormatError::SectionCount { count: 33 }));
+    assert_eq!(
+        parse(&many),
+        Err(FormatError::Container(ContainerError::SectionCount {
+            count: 33
+        }))
+    );
     let mut trailing = build((1, 0), &good());
     let len = trailing.len();
     trailing.push(0);
     assert_eq!(
         parse(&trailing),
-        Err(FormatError::TrailingBytes {
+        Err(FormatError::Container(ContainerError::TrailingBytes {
             end: len,
             len: len + 1
-        })
+        }))
     );
 }
 
@@ -227,11 +253,15 @@ fn table_problems_are_named() {
     let (conf, tens) = (small_conf(), tens(&t));
     assert_eq!(
         parse(&build((1, 0), &[(*b"CONF", conf.clone())])),
-        Err(FormatError::MissingSection { tag: Tag::TENS })
+        Err(FormatError::Container(ContainerError::MissingSection {
+            tag: tag::TENS
+        }))
     );
     assert_eq!(
         parse(&build((1, 0), &[(*b"TENS", tens.clone())])),
-        Err(FormatError::MissingSection { tag: Tag::CONF })
+        Err(FormatError::Container(ContainerError::MissingSection {
+            tag: tag::CONF
+        }))
     );
     assert_eq!(
         parse(&build(
@@ -242,7 +272,9 @@ fn table_problems_are_named() {
                 (*b"TENS", tens.clone())
             ]
         )),
-        Err(FormatError::DuplicateSection { tag: Tag::CONF })
+        Err(FormatError::Container(ContainerError::DuplicateSection {
+            tag: tag::CONF
+        }))
     );
     assert_eq!(
         parse(&build(
@@ -253,7 +285,9 @@ fn table_problems_are_named() {
                 (*b"TENS", tens.clone())
             ]
         )),
-        Err(FormatError::UnknownRequiredSection { tag: Tag(*b"QUAN") })
+        Err(FormatError::Container(
+            ContainerError::UnknownRequiredSection { tag: Tag(*b"QUAN") }
+        ))
     );
     // Unknown optional sections are skipped, anywhere, and readable by tag.
     let with_optional = build(
@@ -281,7 +315,9 @@ fn table_problems_are_named() {
     reseal_header(&mut gap);
     assert_eq!(
         parse(&gap),
-        Err(FormatError::SectionBounds { tag: Tag::TENS })
+        Err(FormatError::Container(ContainerError::SectionBounds {
+            tag: tag::TENS
+        }))
     );
     // A length past the end.
     let mut long = build((1, 0), &[(*b"CONF", conf), (*b"TENS", tens)]);
@@ -289,7 +325,9 @@ fn table_problems_are_named() {
     reseal_header(&mut long);
     assert_eq!(
         parse(&long),
-        Err(FormatError::SectionBounds { tag: Tag::TENS })
+        Err(FormatError::Container(ContainerError::SectionBounds {
+            tag: tag::TENS
+        }))
     );
 }
 
@@ -303,7 +341,7 @@ fn field_problems_are_named() {
         assert_eq!(
             parse(&f),
             Err(FormatError::BadField {
-                section: Tag::CONF,
+                section: tag::CONF,
                 field
             }),
             "{field}"
@@ -368,7 +406,7 @@ fn field_problems_are_named() {
     assert_eq!(
         parse(&f),
         Err(FormatError::SectionLength {
-            tag: Tag::CONF,
+            tag: tag::CONF,
             expected: 32,
             found: 31
         })
@@ -380,7 +418,7 @@ fn field_problems_are_named() {
     assert_eq!(
         parse(&f),
         Err(FormatError::SectionLength {
-            tag: Tag::TENS,
+            tag: tag::TENS,
             expected: 4 * t.len(),
             found: 4 * t.len() - 4
         })
@@ -390,7 +428,7 @@ fn field_problems_are_named() {
     let f = build((1, 0), &[(*b"CONF", mean), (*b"TENS", tens(&t))]);
     assert!(matches!(
         parse(&f),
-        Err(FormatError::SectionLength { tag: Tag::TENS, .. })
+        Err(FormatError::SectionLength { tag: tag::TENS, .. })
     ));
     let mut nan = t.clone();
     nan[7] = f32::NAN;
@@ -407,10 +445,10 @@ fn writer_refuses_bad_models() {
     assert_eq!(repr.emit(&mut buf), Ok(len));
     assert_eq!(
         repr.emit(&mut buf[..len - 1]),
-        Err(FormatError::BufferTooSmall {
+        Err(FormatError::Container(ContainerError::BufferLength {
             needed: len,
             given: len - 1
-        })
+        }))
     );
     assert_eq!(
         WeightsRepr::new(c, &t[1..]).emit(&mut buf),
@@ -430,7 +468,7 @@ fn writer_refuses_bad_models() {
     assert_eq!(
         WeightsRepr::new(bad, &t).emit(&mut buf),
         Err(FormatError::BadField {
-            section: Tag::CONF,
+            section: tag::CONF,
             field: "input_scale"
         })
     );
@@ -441,7 +479,9 @@ fn writer_refuses_bad_models() {
     };
     assert_eq!(
         repr.emit(&mut buf),
-        Err(FormatError::UnknownRequiredSection { tag: Tag(*b"XTRA") })
+        Err(FormatError::Container(
+            ContainerError::UnknownRequiredSection { tag: Tag(*b"XTRA") }
+        ))
     );
     let twice: &[(Tag, &[u8])] = &[(Tag(*b"note"), b"a"), (Tag(*b"note"), b"b")];
     let repr = WeightsRepr {
@@ -450,7 +490,9 @@ fn writer_refuses_bad_models() {
     };
     assert_eq!(
         repr.emit(&mut buf),
-        Err(FormatError::DuplicateSection { tag: Tag(*b"note") })
+        Err(FormatError::Container(ContainerError::DuplicateSection {
+            tag: Tag(*b"note")
+        }))
     );
     assert!(ModelConfig::with_widths(&[128]).is_err());
     assert!(ModelConfig::with_widths(&[64, 8]).is_err());
@@ -460,20 +502,29 @@ fn writer_refuses_bad_models() {
 #[test]
 fn errors_say_what_and_where() {
     let e = FormatError::BadField {
-        section: Tag::CONF,
+        section: tag::CONF,
         field: "pooling",
     };
     assert_eq!(
         e.to_string(),
-        "section CONF: field `pooling` out of range or inconsistent"
+        "weights file: section CONF: field `pooling` out of range or inconsistent"
     );
     assert_eq!(
-        FormatError::SectionCrc {
+        FormatError::Container(ContainerError::SectionCrc {
             tag: Tag(*b"q8\0\x01")
-        }
+        })
         .to_string(),
-        "section q8\\x00\\x01: CRC mismatch"
+        "weights file: section q8\\x00\\x01 damaged (CRC mismatch)"
     );
+    let e = FormatError::from(ContainerError::Truncated {
+        needed: 48,
+        len: 40,
+    });
+    assert_eq!(
+        e.to_string(),
+        "weights file: file truncated: 40 bytes, the header and section table need 48"
+    );
+    assert!(core::error::Error::source(&e).is_some());
 }
 
 #[test]
