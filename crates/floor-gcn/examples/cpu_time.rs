@@ -1,63 +1,30 @@
-//! Process CPU time per `embed` call (user + system, from /proc/self/stat), which unlike
-//! criterion's wall-clock figures does not grow when other processes share the cores.
+//! This thread's CPU time per `embed` call (floor-bench-support's scheduler statistics),
+//! which unlike criterion's wall-clock figures does not grow when other processes share the
+//! cores; the graph and weights are the benches' workloads.
 //! `cargo run --release -p floor-gcn --example cpu_time`
 #![allow(missing_docs, clippy::unwrap_used)]
 
-use floor_gcn::{ModelConfig, Scratch, Weights, WeightsRepr, embed, init_glorot};
-use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint, NormalizedAdjacency};
-use rand_core::{RngCore, SeedableRng};
+use floor_bench_support::thread_cpu_ns;
+use floor_gcn::{Scratch, Weights, embed};
+use floor_graph::{EdgeWeight, NormalizedAdjacency};
+use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 use std::hint::black_box;
 
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
-    let after = &stat[stat.rfind(')').unwrap() + 2..];
-    let f: Vec<&str> = after.split_whitespace().collect();
-    // Fields 14 and 15 (utime, stime) are 12 and 13 after the command name; clock ticks.
-    let ticks: f64 = f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap();
-    ticks / 100.0
-}
+#[path = "../benches/support/data.rs"]
+mod data;
 
-fn unit(rng: &mut Pcg64) -> f32 {
-    (rng.next_u32() >> 8) as f32 / 16_777_216.0
+fn cpu_seconds() -> f64 {
+    thread_cpu_ns().expect("/proc/thread-self/schedstat") as f64 * 1e-9
 }
 
 fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
     let mut rng = Pcg64::seed_from_u64(N as u64);
-    let kps: Vec<Keypoint> = (0..N)
-        .map(|_| {
-            Keypoint::at(
-                unit(&mut rng) * 807.0,
-                unit(&mut rng) * 607.0,
-                unit(&mut rng),
-            )
-        })
-        .collect();
-    let descs: Vec<Descriptor> = (0..N)
-        .map(|_| {
-            let mut d = [0u8; 128];
-            for b in &mut d {
-                if unit(&mut rng) > 0.4 {
-                    *b = (rng.next_u32() % 161) as u8;
-                }
-            }
-            Descriptor(d)
-        })
-        .collect();
-    let g = Box::new(Graph::<N>::from_features(ImageSize::new(808, 608), &kps, &descs).unwrap());
-    let mut config = ModelConfig::paper();
-    config.edge_weight = edge;
-    let mut t = vec![0.0; config.tensor_len().unwrap()];
-    init_glorot(&config, &mut rng, &mut t).unwrap();
-    let repr = WeightsRepr::new(config, &t);
-    let mut bytes = vec![0u8; repr.buffer_len().unwrap()];
-    repr.emit(&mut bytes).unwrap();
+    let g = data::graph::<N>(&mut rng);
+    let bytes = data::weights_file(edge, &mut rng);
     let w = Weights::parse(&bytes).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
-    let mut input = vec![0.0f32; N * 64];
-    for v in &mut input {
-        *v = unit(&mut rng);
-    }
+    let input: Vec<f32> = (0..N * 64).map(|_| data::unit(&mut rng)).collect();
     let mut output = vec![0.0f32; N * 64];
 
     let t0 = cpu_seconds();

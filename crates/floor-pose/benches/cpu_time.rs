@@ -1,11 +1,12 @@
 //! CPU time per call of the benchmarked workloads, from this thread's scheduler statistics
-//! (`/proc/thread-self/schedstat`, Linux). On a shared, loaded machine criterion's wall-clock
+//! (`/proc/thread-self/schedstat`, Linux; floor-bench-support's harness). On a shared, loaded machine criterion's wall-clock
 //! figures include the time spent waiting for a core; these do not. Each figure is the median
 //! over 9 rounds of at least 0.5 s CPU each (the counter's granularity is one scheduler tick,
 //! so a round's error is below 1 %). `cargo bench -p floor-pose --bench cpu_time`
 
 use std::hint::black_box;
 
+use floor_bench_support::{benching, median_cpu_ns};
 use floor_pose::{
     Correspondence, Estimator, Features, FusionConfig, HomographyEstimator, MatchConfig,
     RansacConfig, RigidEstimator, SimilarityEstimator, correspondences, fit_neighbour, fuse,
@@ -16,38 +17,6 @@ use rand_pcg::Pcg64;
 
 #[path = "support/data.rs"]
 mod data;
-
-fn cpu_ns() -> u64 {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
-    s.split_whitespace().next().unwrap().parse().unwrap()
-}
-
-fn median_cpu_ns(name: &str, mut f: impl FnMut()) {
-    // Calibrate: calls per round for about 0.5 s of CPU.
-    let start = cpu_ns();
-    let mut calls = 0u64;
-    while cpu_ns() - start < 50_000_000 {
-        f();
-        calls += 1;
-    }
-    let per_round = (calls * 10).max(1);
-    let mut rounds: Vec<f64> = (0..9)
-        .map(|_| {
-            let t = cpu_ns();
-            for _ in 0..per_round {
-                f();
-            }
-            (cpu_ns() - t) as f64 / per_round as f64
-        })
-        .collect();
-    rounds.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    println!(
-        "{name:32} median {:>10.2} us  (min {:.2}, max {:.2}; {per_round} calls/round)",
-        rounds[4] / 1e3,
-        rounds[0] / 1e3,
-        rounds[8] / 1e3
-    );
-}
 
 fn neighbour<E: Estimator>(name: &str, estimator: &E) {
     let ((qk, qd), (nk, nd)) = data::views();
@@ -76,9 +45,8 @@ fn neighbour<E: Estimator>(name: &str, estimator: &E) {
 }
 
 fn main() {
-    // `cargo bench` passes --bench; `cargo test --benches` does not: then only check it runs.
-    let benching = std::env::args().any(|a| a == "--bench");
-    if !benching || std::fs::metadata("/proc/thread-self/schedstat").is_err() {
+    // `cargo test --benches` only checks that it runs.
+    if !benching() {
         return;
     }
     let (query, train) = data::descriptors();
