@@ -18,13 +18,20 @@ use std::collections::HashMap;
 use std::sync::OnceLock;
 
 use arbitrary::Arbitrary;
-use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
-use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
-use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
+use floor_db::{CameraInfo, Map};
+use floor_gcn::Weights;
+use floor_graph::{Descriptor, Graph, ImageSize, Keypoint};
 use floor_localize::{BaselineLocalizer, Config, EstimatorKind, Localizer, Scratch, Status};
 use libfuzzer_sys::fuzz_target;
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
+
+// The synthetic floor, weights and map builder of the embedded example's host generator (a
+// separate workspace, so included by path).
+#[path = "../../examples/embedded-cortex-m/host/src/floor.rs"]
+#[allow(dead_code)]
+mod floor;
+use floor::Floor;
 
 const N: usize = 32;
 const WIDTH: u32 = 160;
@@ -38,71 +45,18 @@ struct Fixture {
     map: Map<'static>,
 }
 
-fn unit(rng: &mut Pcg64) -> f64 {
-    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// Seeded random weights and a 2 x 2 map of a random keypoint floor, parsed (the bytes live
-/// for the whole process).
+/// Seeded random weights and a 2 x 2 map of a random keypoint floor (the embedded example's
+/// fixture code, with this target's sizes), parsed (the bytes live for the whole process).
 fn fixture() -> &'static Fixture {
     static FIXTURE: OnceLock<Fixture> = OnceLock::new();
     FIXTURE.get_or_init(|| {
         let mut rng = Pcg64::seed_from_u64(9);
-        let floor: Vec<([f64; 2], Descriptor, f32)> = (0..800)
-            .map(|_| {
-                let p = [unit(&mut rng) * 0.14 - 0.05, unit(&mut rng) * 0.14 - 0.05];
-                let mut d = [0u8; 128];
-                for b in &mut d {
-                    *b = (rng.next_u32() % 120) as u8;
-                }
-                (p, Descriptor(d), unit(&mut rng) as f32 + 0.01)
-            })
-            .collect();
-        let mut config = ModelConfig::paper();
-        config.edge_weight = EdgeWeight::Gaussian { sigma: 0.1 };
-        config.pooling = Pooling::Mean;
-        config.output = Output::L2;
-        let mut tensors = vec![0.0f32; config.tensor_len().unwrap()];
-        floor_gcn::init_glorot(&config, &mut rng, &mut tensors).unwrap();
-        let weights = WeightsRepr::new(config, &tensors).to_vec().unwrap();
-        let w = Weights::parse(&weights).unwrap();
+        let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
+        let weights = floor::weights_file(&mut rng).unwrap();
         let camera = CameraInfo { width: WIDTH, height: HEIGHT, metres_per_pixel: MPP, mount: [0.0; 3] };
-        let mut builder = MapBuilder::new(
-            camera,
-            w.identity(),
-            N as u16,
-            w.config().embedding_len(),
-            Quantization::SymmetricI8,
-        )
-        .unwrap();
-        let mut scratch = Box::new(GcnScratch::<N>::new());
-        let (cu, cv) = ((f64::from(WIDTH) - 1.0) / 2.0, (f64::from(HEIGHT) - 1.0) / 2.0);
-        for i in 0..GRID * GRID {
-            let pose = [(i / GRID) as f64 * SPACING, (i % GRID) as f64 * SPACING, unit(&mut rng) * 6.0 - 3.0];
-            let (s, c) = pose[2].sin_cos();
-            let (mut kps, mut descs) = (Vec::new(), Vec::new());
-            for (p, d, r) in &floor {
-                let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
-                let u = cu + (c * dx + s * dy) / MPP;
-                let v = cv - (-s * dx + c * dy) / MPP;
-                if u >= 2.0 && v >= 2.0 && u <= f64::from(WIDTH) - 3.0 && v <= f64::from(HEIGHT) - 3.0 {
-                    kps.push(Keypoint::at(u as f32, v as f32, *r));
-                    descs.push(*d);
-                }
-            }
-            let graph = Graph::<N>::from_features(ImageSize::new(WIDTH, HEIGHT), &kps, &descs).unwrap();
-            let e = floor_gcn::embed(&w, &graph, &mut scratch).unwrap();
-            builder
-                .add(&MapImage {
-                    pose,
-                    embedding: e.as_slice(),
-                    keypoints: graph.keypoints(),
-                    descriptors: graph.descriptors(),
-                })
-                .unwrap();
-        }
+        let map = floor::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng).unwrap();
         let weights: &'static [u8] = weights.leak();
-        let map: &'static [u8] = builder.build().unwrap().leak();
+        let map: &'static [u8] = map.leak();
         Fixture { weights: Weights::parse(weights).unwrap(), map: Map::parse(map).unwrap() }
     })
 }
