@@ -23,6 +23,14 @@ pub enum Texture {
     Concrete,
     /// Asphalt-like.
     Asphalt,
+    /// Terrazzo.
+    Terrazzo,
+    /// Granite tile.
+    Granite,
+    /// Speckled rubber.
+    Rubber,
+    /// Marbled sheet vinyl.
+    Vinyl,
 }
 
 impl From<Texture> for TextureKind {
@@ -31,6 +39,10 @@ impl From<Texture> for TextureKind {
             Texture::Epoxy => Self::Epoxy,
             Texture::Concrete => Self::Concrete,
             Texture::Asphalt => Self::Asphalt,
+            Texture::Terrazzo => Self::Terrazzo,
+            Texture::Granite => Self::Granite,
+            Texture::Rubber => Self::Rubber,
+            Texture::Vinyl => Self::Vinyl,
         }
     }
 }

@@ -12,8 +12,8 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use floor_gcn::Weights;
-use floor_train::data::Floor;
-use floor_train::eval::{Embedder, floor_recall};
+use floor_train::data::{Floor, Frame, overlap};
+use floor_train::eval::{Embedder, embed_frames, floor_recall};
 use floor_train::features::FeatureCache;
 use floor_train::model::Model;
 use rand_core::SeedableRng;
@@ -44,6 +44,11 @@ struct Cli {
     /// Upsampled SIFT instead of the fast mode.
     #[arg(long)]
     upsampled: bool,
+    /// Also list, per model and floor, the queries not found at k = 3: their yaw, how many
+    /// map images are relevant, the rank of the first one, and the footprint overlap of the
+    /// three retrieved images.
+    #[arg(long)]
+    failures: bool,
 }
 
 fn parse_range(s: &str) -> Result<Range<usize>, String> {
@@ -84,6 +89,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let r = floor_recall(Embedder::Weights(&weights), floor, &cli.queries, nodes)?;
             row(name, floor, &r);
         }
+        if cli.failures {
+            for floor in &floors {
+                failures(Embedder::Weights(&weights), floor, &cli.queries, nodes)?;
+            }
+        }
         if cli.untrained {
             let model = Model::init(*weights.config(), &mut rand_pcg::Pcg64::seed_from_u64(1))?;
             for floor in &floors {
@@ -98,6 +108,64 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let r = floor_recall(Embedder::MeanSift, floor, &cli.queries, nodes)?;
             row(&format!("mean SIFT descriptor, N = {nodes}"), floor, &r);
         }
+        if cli.failures {
+            for floor in &floors {
+                failures(Embedder::MeanSift, floor, &cli.queries, nodes)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Prints the queries of `floor` whose three nearest map embeddings hold no relevant image.
+fn failures(
+    embedder: Embedder<'_>,
+    floor: &Floor,
+    queries: &Range<usize>,
+    nodes: usize,
+) -> Result<(), floor_train::Error> {
+    let map: Vec<&Frame> = floor.map.iter().collect();
+    let range = queries.start.min(floor.queries.len())..queries.end.min(floor.queries.len());
+    let qs: Vec<&Frame> = floor.queries[range.clone()].iter().collect();
+    let map_e = embed_frames(embedder, floor, &map, nodes)?;
+    let q_e = embed_frames(embedder, floor, &qs, nodes)?;
+    let dist2 =
+        |a: &[f32], b: &[f32]| -> f32 { a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum() };
+    println!("\n{}: queries not found at k = 3", floor.name);
+    println!(
+        "| query | yaw (deg) | relevant | first relevant rank | overlap of the 3 retrieved | best overlap |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (i, (q, e)) in qs.iter().zip(&q_e).enumerate() {
+        let overlaps: Vec<f32> = map
+            .iter()
+            .map(|m| overlap(&floor.camera, &q.pose, &m.pose))
+            .collect();
+        let relevant = overlaps.iter().filter(|&&o| o >= 0.5).count();
+        let mut order: Vec<(f32, usize)> = map_e
+            .iter()
+            .enumerate()
+            .map(|(j, me)| (dist2(e, me), j))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let Some(rank) = order.iter().position(|&(_, j)| overlaps[j] >= 0.5) else {
+            continue;
+        };
+        if rank < 3 {
+            continue;
+        }
+        let top: Vec<String> = order[..3]
+            .iter()
+            .map(|&(_, j)| format!("{:.2}", overlaps[j]))
+            .collect();
+        let best = overlaps.iter().copied().fold(0.0f32, f32::max);
+        println!(
+            "| {} | {:.0} | {relevant} | {} | {} | {best:.2} |",
+            range.start + i,
+            q.pose.yaw.to_degrees(),
+            rank + 1,
+            top.join(", ")
+        );
     }
     Ok(())
 }

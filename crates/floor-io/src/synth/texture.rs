@@ -1,5 +1,5 @@
-//! Procedural industrial floors (speckled epoxy, concrete, asphalt-like), made lazily tile by
-//! tile and cached, so a square metre at camera resolution never has to sit in memory whole.
+//! Procedural floors (speckled epoxy, concrete, asphalt-like, terrazzo, granite, rubber,
+//! marbled vinyl), made lazily tile by tile and cached, so a square metre at camera resolution never has to sit in memory whole.
 //!
 //! The floor is a raster of texels (`texel` metres each). Every texel is a pure function of
 //! its world position, the kind and the seed: tiles can be made in any order, on any thread,
@@ -31,11 +31,27 @@ pub enum TextureKind {
     Concrete,
     /// Asphalt-like: dense dark stones in a darker binder with a few bright specks.
     Asphalt,
+    /// Terrazzo: large and small marble chips of many tones set in a light, smooth matrix.
+    Terrazzo,
+    /// Granite tile: interlocking light feldspar, grey quartz and black mica crystals.
+    Granite,
+    /// Speckled rubber: elongated shreds of dark and bright granules in a mid-grey sheet.
+    Rubber,
+    /// Marbled sheet vinyl: multi-scale mottled veining with fine flecks and sparse chips.
+    Vinyl,
 }
 
 impl TextureKind {
     /// Every kind, in a fixed order.
-    pub const ALL: [Self; 3] = [Self::Epoxy, Self::Concrete, Self::Asphalt];
+    pub const ALL: [Self; 7] = [
+        Self::Epoxy,
+        Self::Concrete,
+        Self::Asphalt,
+        Self::Terrazzo,
+        Self::Granite,
+        Self::Rubber,
+        Self::Vinyl,
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -43,6 +59,10 @@ impl TextureKind {
             Self::Epoxy => "epoxy",
             Self::Concrete => "concrete",
             Self::Asphalt => "asphalt",
+            Self::Terrazzo => "terrazzo",
+            Self::Granite => "granite",
+            Self::Rubber => "rubber",
+            Self::Vinyl => "vinyl",
         }
     }
 }
@@ -61,8 +81,10 @@ impl FromStr for TextureKind {
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
                 Error::invalid(format!(
-                    "texture kind {s:?}: expected epoxy, concrete or asphalt"
+                    "texture kind {s:?}: expected one of {}",
+                    names.join(", ")
                 ))
             })
     }
@@ -238,10 +260,142 @@ fn layers(kind: TextureKind) -> &'static [GrainLayer] {
             shade: 0.0,
         },
     ];
+    const TERRAZZO: [GrainLayer; 3] = [
+        // Large chips.
+        GrainLayer {
+            cell: 6.0 * MM,
+            mean: 1.2,
+            r_min: 1.0 * MM,
+            r_max: 3.5 * MM,
+            aspect_max: 1.8,
+            lobes: 0.3,
+            tone: Tone::Bimodal((0.1, 0.35), (0.55, 0.95), 0.4),
+            opacity: (0.9, 1.0),
+            shade: 0.05,
+        },
+        // Medium chips.
+        GrainLayer {
+            cell: 2.5 * MM,
+            mean: 1.0,
+            r_min: 0.3 * MM,
+            r_max: 1.0 * MM,
+            aspect_max: 1.6,
+            lobes: 0.25,
+            tone: Tone::Range(0.05, 0.95),
+            opacity: (0.85, 1.0),
+            shade: 0.03,
+        },
+        // Fine chips.
+        GrainLayer {
+            cell: 1.0 * MM,
+            mean: 0.4,
+            r_min: 0.1 * MM,
+            r_max: 0.3 * MM,
+            aspect_max: 1.4,
+            lobes: 0.1,
+            tone: Tone::Range(0.2, 0.6),
+            opacity: (0.6, 1.0),
+            shade: 0.0,
+        },
+    ];
+    const GRANITE: [GrainLayer; 3] = [
+        // Feldspar.
+        GrainLayer {
+            cell: 2.0 * MM,
+            mean: 1.8,
+            r_min: 0.4 * MM,
+            r_max: 1.6 * MM,
+            aspect_max: 2.2,
+            lobes: 0.15,
+            tone: Tone::Range(0.55, 0.85),
+            opacity: (0.9, 1.0),
+            shade: 0.04,
+        },
+        // Quartz.
+        GrainLayer {
+            cell: 1.5 * MM,
+            mean: 1.0,
+            r_min: 0.3 * MM,
+            r_max: 1.0 * MM,
+            aspect_max: 1.6,
+            lobes: 0.1,
+            tone: Tone::Range(0.35, 0.55),
+            opacity: (0.7, 0.95),
+            shade: 0.0,
+        },
+        // Mica.
+        GrainLayer {
+            cell: 1.8 * MM,
+            mean: 0.9,
+            r_min: 0.2 * MM,
+            r_max: 0.8 * MM,
+            aspect_max: 2.5,
+            lobes: 0.2,
+            tone: Tone::Range(0.02, 0.15),
+            opacity: (0.9, 1.0),
+            shade: 0.0,
+        },
+    ];
+    const RUBBER: [GrainLayer; 2] = [
+        // Shreds.
+        GrainLayer {
+            cell: 1.5 * MM,
+            mean: 0.6,
+            r_min: 0.3 * MM,
+            r_max: 1.0 * MM,
+            aspect_max: 3.0,
+            lobes: 0.3,
+            tone: Tone::Bimodal((0.05, 0.2), (0.8, 1.0), 0.3),
+            opacity: (0.9, 1.0),
+            shade: 0.0,
+        },
+        // Fine granules.
+        GrainLayer {
+            cell: 0.8 * MM,
+            mean: 0.3,
+            r_min: 0.1 * MM,
+            r_max: 0.25 * MM,
+            aspect_max: 1.5,
+            lobes: 0.1,
+            tone: Tone::Range(0.6, 0.9),
+            opacity: (0.7, 1.0),
+            shade: 0.0,
+        },
+    ];
+    const VINYL: [GrainLayer; 2] = [
+        // Fine flecks.
+        GrainLayer {
+            cell: 1.0 * MM,
+            mean: 0.5,
+            r_min: 0.08 * MM,
+            r_max: 0.2 * MM,
+            aspect_max: 1.5,
+            lobes: 0.1,
+            tone: Tone::Bimodal((0.05, 0.25), (0.85, 1.0), 0.5),
+            opacity: (0.6, 1.0),
+            shade: 0.0,
+        },
+        // Sparse chips.
+        GrainLayer {
+            cell: 3.0 * MM,
+            mean: 0.6,
+            r_min: 0.2 * MM,
+            r_max: 0.6 * MM,
+            aspect_max: 1.8,
+            lobes: 0.2,
+            tone: Tone::Range(0.1, 0.9),
+            opacity: (0.8, 1.0),
+            shade: 0.0,
+        },
+    ];
     match kind {
         TextureKind::Epoxy => &EPOXY,
         TextureKind::Concrete => &CONCRETE,
         TextureKind::Asphalt => &ASPHALT,
+        TextureKind::Terrazzo => &TERRAZZO,
+        TextureKind::Granite => &GRANITE,
+        TextureKind::Rubber => &RUBBER,
+        TextureKind::Vinyl => &VINYL,
     }
 }
 
@@ -261,6 +415,13 @@ fn base(kind: TextureKind, seed: u64, x: f64, y: f64, texel: f64) -> f64 {
                     + 0.06 * fbm(seed, 201, x, y, 90.0 * MM, 3, 0.5)
             }
             TextureKind::Asphalt => 0.12 + 0.04 * fbm(seed, 300, x, y, 4.0 * MM, 3, 0.5),
+            TextureKind::Terrazzo => 0.72 + 0.04 * fbm(seed, 400, x, y, 20.0 * MM, 3, 0.5),
+            TextureKind::Granite => 0.5 + 0.05 * fbm(seed, 500, x, y, 5.0 * MM, 3, 0.5),
+            TextureKind::Rubber => 0.45 + 0.03 * fbm(seed, 600, x, y, 10.0 * MM, 3, 0.5),
+            TextureKind::Vinyl => {
+                0.55 + 0.4 * fbm(seed, 700, x, y, 6.0 * MM, 4, 0.6)
+                    + 0.15 * fbm(seed, 701, x, y, (1.5 * MM).max(4.0 * texel), 3, 0.6)
+            }
         }
 }
 
