@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use clap::Parser;
 use floor_gcn::Weights;
 use floor_train::data::{Floor, Frame, overlap};
-use floor_train::eval::{Embedder, embed_frames, floor_recall};
+use floor_train::eval::{Embedder, embed_frames, floor_recall, ranking};
 use floor_train::features::FeatureCache;
 use floor_train::model::Model;
 use rand_core::SeedableRng;
@@ -129,8 +129,6 @@ fn failures(
     let qs: Vec<&Frame> = floor.queries[range.clone()].iter().collect();
     let map_e = embed_frames(embedder, floor, &map, nodes)?;
     let q_e = embed_frames(embedder, floor, &qs, nodes)?;
-    let dist2 =
-        |a: &[f32], b: &[f32]| -> f32 { a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum() };
     println!("\n{}: queries not found at k = 3", floor.name);
     println!(
         "| query | yaw (deg) | relevant | first relevant rank | overlap of the 3 retrieved | best overlap |"
@@ -142,13 +140,8 @@ fn failures(
             .map(|m| overlap(&floor.camera, &q.pose, &m.pose))
             .collect();
         let relevant = overlaps.iter().filter(|&&o| o >= 0.5).count();
-        let mut order: Vec<(f32, usize)> = map_e
-            .iter()
-            .enumerate()
-            .map(|(j, me)| (dist2(e, me), j))
-            .collect();
-        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let Some(rank) = order.iter().position(|&(_, j)| overlaps[j] >= 0.5) else {
+        let order = ranking(e, &map_e);
+        let Some(rank) = order.iter().position(|&j| overlaps[j] >= 0.5) else {
             continue;
         };
         if rank < 3 {
@@ -156,7 +149,7 @@ fn failures(
         }
         let top: Vec<String> = order[..3]
             .iter()
-            .map(|&(_, j)| format!("{:.2}", overlaps[j]))
+            .map(|&j| format!("{:.2}", overlaps[j]))
             .collect();
         let best = overlaps.iter().copied().fold(0.0f32, f32::max);
         println!(

@@ -158,6 +158,18 @@ fn dist2(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
+/// Indices of `map` by squared Euclidean distance to `query`, nearest first (ties to the
+/// lower index): the retrieval order recall is measured on.
+pub fn ranking(query: &[f32], map: &[Vec<f32>]) -> Vec<usize> {
+    let mut order: Vec<(f32, usize)> = map
+        .iter()
+        .enumerate()
+        .map(|(j, m)| (dist2(query, m), j))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    order.into_iter().map(|(_, j)| j).collect()
+}
+
 /// Recall of the queries `queries` of `floor` against its whole map.
 ///
 /// # Errors
@@ -188,13 +200,7 @@ pub fn floor_recall(
             if !relevant.iter().any(|&r| r) {
                 return None;
             }
-            let mut order: Vec<(f32, usize)> = map_e
-                .iter()
-                .enumerate()
-                .map(|(j, me)| (dist2(e, me), j))
-                .collect();
-            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            order.iter().position(|&(_, j)| relevant[j])
+            ranking(e, &map_e).iter().position(|&j| relevant[j])
         })
         .collect();
     let mut r = Recall::default();
