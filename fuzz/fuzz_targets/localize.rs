@@ -26,12 +26,8 @@ use libfuzzer_sys::fuzz_target;
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
-// The synthetic floor, weights and map builder of the embedded example's host generator (a
-// separate workspace, so included by path).
-#[path = "../../examples/embedded-cortex-m/host/src/floor.rs"]
-#[allow(dead_code)]
-mod floor;
-use floor::Floor;
+// The synthetic keypoint floor, weights and map builder of the embedded example's host.
+use floor_fixture::Floor;
 
 const N: usize = 32;
 const WIDTH: u32 = 160;
@@ -46,15 +42,15 @@ struct Fixture {
 }
 
 /// Seeded random weights and a 2 x 2 map of a random keypoint floor (the embedded example's
-/// fixture code, with this target's sizes), parsed (the bytes live for the whole process).
+/// fixture, with this target's sizes), parsed (the bytes live for the whole process).
 fn fixture() -> &'static Fixture {
     static FIXTURE: OnceLock<Fixture> = OnceLock::new();
     FIXTURE.get_or_init(|| {
         let mut rng = Pcg64::seed_from_u64(9);
         let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
-        let weights = floor::weights_file(&mut rng).unwrap();
+        let weights = floor_fixture::weights_file(&mut rng).unwrap();
         let camera = CameraInfo { width: WIDTH, height: HEIGHT, metres_per_pixel: MPP, mount: [0.0; 3] };
-        let map = floor::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng).unwrap();
+        let map = floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng).unwrap();
         let weights: &'static [u8] = weights.leak();
         let map: &'static [u8] = map.leak();
         Fixture { weights: Weights::parse(weights).unwrap(), map: Map::parse(map).unwrap() }

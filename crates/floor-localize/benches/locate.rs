@@ -21,7 +21,7 @@ const NODES: usize = 256;
 fn bench(c: &mut Criterion) {
     let mut rng = Pcg64::seed_from_u64(1);
     // 1 m^2 of floor at ~34 000 features per m^2, mapped every 2.1 cm.
-    let floor = Floor::random(&mut rng, 1.0, 40_000);
+    let floor = square_floor(&mut rng, 1.0, 40_000);
     let weights = weights_file(2);
     let (map, _) = map_file::<NODES>(&floor, &weights, 47, 1.0 / 46.0, [0.0; 3], &mut rng);
     let w = Weights::parse(&weights).unwrap();
@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
     let queries: Vec<Box<Graph<NODES>>> = (0..16)
         .map(|_| {
             let pose = [unit(&mut rng), unit(&mut rng), unit(&mut rng) * 6.0 - 3.0];
-            let (kps, descs) = floor.view(pose, 0.05, &mut rng);
+            let (kps, descs) = floor.view(&CAMERA, pose, 0.05, NODES, &mut rng);
             Box::new(Graph::<NODES>::from_features(IMAGE, &kps, &descs).unwrap())
         })
         .collect();

@@ -49,7 +49,7 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(200);
     let mut rng = Pcg64::seed_from_u64(1);
-    let floor = Floor::random(&mut rng, 1.0, 40_000);
+    let floor = square_floor(&mut rng, 1.0, 40_000);
     let weights = weights_file(2);
     let w = Weights::parse(&weights).unwrap();
     let (grid, spacing) = (47, 1.0 / 46.0);

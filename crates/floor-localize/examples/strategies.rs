@@ -104,7 +104,7 @@ fn main() {
     let queries = arg(&args, "--queries", 200);
     let baseline_queries = arg(&args, "--baseline", 20);
     let mut rng = Pcg64::seed_from_u64(1);
-    let floor = Floor::random(&mut rng, 1.0, 40_000);
+    let floor = square_floor(&mut rng, 1.0, 40_000);
     let weights = weights_file(2);
     let grid = 47;
     let spacing = 1.0 / 46.0;

@@ -26,7 +26,7 @@ struct Setup {
 
 fn setup(mount: [f64; 3]) -> Setup {
     let mut rng = Pcg64::seed_from_u64(11);
-    let floor = Floor::random(&mut rng, 0.1, 6000);
+    let floor = square_floor(&mut rng, 0.1, 6000);
     let weights = weights_file(5);
     let (map, _) = map_file::<N>(&floor, &weights, 5, 0.025, mount, &mut rng);
     Setup {
@@ -42,7 +42,7 @@ fn query(setup: &Setup, rng: &mut Pcg64) -> ([f64; 3], Box<Graph<N>>) {
         unit(rng) * 0.1,
         (unit(rng) * 2.0 - 1.0) * std::f64::consts::PI,
     ];
-    let (kps, descs) = setup.floor.view(truth, 0.05, rng);
+    let (kps, descs) = setup.floor.view(&CAMERA, truth, 0.05, N, rng);
     (
         truth,
         Box::new(Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap()),
@@ -190,7 +190,9 @@ fn bad_frames_and_maps_are_refused_or_failed() {
     );
 
     // A frame from another camera size.
-    let (kps, descs) = setup.floor.view([0.05, 0.05, 0.0], 0.0, &mut rng);
+    let (kps, descs) = setup
+        .floor
+        .view(&CAMERA, [0.05, 0.05, 0.0], 0.0, N, &mut rng);
     let wrong =
         Graph::<N>::from_features(floor_graph::ImageSize::new(808, 608), &kps, &descs).unwrap();
     let localizer = Localizer::new(weights, map, Config::default()).unwrap();
@@ -204,8 +206,8 @@ fn bad_frames_and_maps_are_refused_or_failed() {
 
     // A frame of somewhere else entirely: unrelated features give no consensus -> failed.
     let mut elsewhere_rng = Pcg64::seed_from_u64(99);
-    let elsewhere = Floor::random(&mut elsewhere_rng, 0.1, 6000);
-    let (kps, descs) = elsewhere.view([0.05, 0.05, 0.0], 0.0, &mut rng);
+    let elsewhere = square_floor(&mut elsewhere_rng, 0.1, 6000);
+    let (kps, descs) = elsewhere.view(&CAMERA, [0.05, 0.05, 0.0], 0.0, N, &mut rng);
     let graph = Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap();
     let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
     assert_eq!(fix.status, Status::Failed);

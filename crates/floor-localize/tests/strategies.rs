@@ -24,7 +24,7 @@ struct Setup {
 }
 
 fn setup() -> Setup {
-    let floor = Floor::random(&mut Pcg64::seed_from_u64(11), 0.1, 6000);
+    let floor = square_floor(&mut Pcg64::seed_from_u64(11), 0.1, 6000);
     let weights = weights_file(5);
     let build = |configure: &dyn Fn(&mut floor_db::MapBuilder)| {
         map_file_with::<N>(
@@ -68,7 +68,7 @@ fn query(floor: &Floor, rng: &mut Pcg64) -> ([f64; 3], Box<Graph<N>>) {
         0.01 + unit(rng) * 0.08,
         (unit(rng) * 2.0 - 1.0) * std::f64::consts::PI,
     ];
-    let (kps, descs) = floor.view(truth, 0.05, rng);
+    let (kps, descs) = floor.view(&CAMERA, truth, 0.05, N, rng);
     (
         truth,
         Box::new(Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap()),

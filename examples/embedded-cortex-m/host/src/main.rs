@@ -17,9 +17,8 @@ use floor_graph::ImageSize;
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
-// Shared with the `localize` fuzz target, which includes it by path.
-mod floor;
-use floor::{Floor, map_file, unit, weights_file};
+// The synthetic keypoint floor, shared with floor-localize's tests and the fuzz target.
+use floor_fixture::{Floor, map_file, unit, weights_file};
 
 /// Half the paper's camera (808 x 608 px) at twice its pixel size: the same footprint.
 const WIDTH: u32 = 404;

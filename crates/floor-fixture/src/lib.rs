@@ -1,9 +1,26 @@
-//! A synthetic floor of keypoint features, seeded random weights and a map of the floor: the
-//! fixture of the embedded example's host generator (this crate, which writes `data/`) and of
-//! the `localize` fuzz target (`fuzz/fuzz_targets/localize.rs`). The two are separate
-//! workspaces, so the fuzz target includes this file with `#[path]`; it uses only floor-db,
-//! floor-gcn, floor-graph, rand_core and rand_pcg. Changing what it draws from the RNG changes
-//! the committed `data/` (regenerate it and say so).
+//! A synthetic floor of keypoint features with exact ground truth, seeded random weights and
+//! maps of the floor: the fixture that floor-localize's tests and examples, the embedded
+//! example's host generator (which writes the firmware's `data/`) and the `localize` fuzz
+//! target build on. A dev-only crate (`publish = false`).
+//!
+//! Everything is drawn from a caller's [`Pcg64`], in a fixed order: the same seed gives the
+//! same floor, weights and map bytes. Changing what a function draws changes the embedded
+//! example's committed `data/` (regenerate it and say so) and the fuzz target's fixture.
+//!
+//! ```
+//! use floor_db::CameraInfo;
+//! use floor_fixture::{Floor, map_file, weights_file};
+//! use rand_core::SeedableRng;
+//! use rand_pcg::Pcg64;
+//!
+//! let mut rng = Pcg64::seed_from_u64(1);
+//! let camera = CameraInfo { width: 160, height: 120, metres_per_pixel: 0.0005, mount: [0.0; 3] };
+//! let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
+//! let weights = weights_file(&mut rng)?;
+//! let map = map_file::<32>(&floor, &weights, camera, 2, 0.02, &mut rng)?;
+//! assert_eq!(floor_db::Map::parse(&map)?.len(), 4);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use std::error::Error;
 
@@ -99,11 +116,11 @@ pub fn weights_file(rng: &mut Pcg64) -> Result<Vec<u8>, Box<dyn Error>> {
 }
 
 /// A map of a `grid x grid` lattice of images `spacing` metres apart, from (0, 0) along +y
-/// first, each with a random yaw in `[-pi, pi)` and the `N` strongest features it sees
-/// (no noise), int8 embeddings.
+/// first, each with a random yaw in `[-pi, pi)` and the graph of the `N` strongest features
+/// it sees (no noise), int8 embeddings; [`map_file_with`] without optional sections.
 ///
 /// # Errors
-/// The first error of parsing `weights`, building a graph, embedding it or building the map.
+/// As [`map_file_with`].
 pub fn map_file<const N: usize>(
     floor: &Floor,
     weights: &[u8],
@@ -112,6 +129,31 @@ pub fn map_file<const N: usize>(
     spacing: f64,
     rng: &mut Pcg64,
 ) -> Result<Vec<u8>, Box<dyn Error>> {
+    map_file_with::<N>(floor, weights, camera, grid, spacing, rng, |_| {}).map(|m| m.bytes)
+}
+
+/// A map file and where its images were taken.
+pub struct MapFile {
+    /// The `.fmap` bytes.
+    pub bytes: Vec<u8>,
+    /// Camera pose `[x, y, yaw]` of each image, in map order.
+    pub poses: Vec<[f64; 3]>,
+}
+
+/// As [`map_file`], with the builder's optional sections (vote index, compression) chosen
+/// by `configure` once every image is added; also returns the images' poses.
+///
+/// # Errors
+/// The first error of parsing `weights`, building a graph, embedding it or building the map.
+pub fn map_file_with<const N: usize>(
+    floor: &Floor,
+    weights: &[u8],
+    camera: CameraInfo,
+    grid: usize,
+    spacing: f64,
+    rng: &mut Pcg64,
+    configure: impl FnOnce(&mut MapBuilder),
+) -> Result<MapFile, Box<dyn Error>> {
     let w = Weights::parse(weights)?;
     let mut builder = MapBuilder::new(
         camera,
@@ -121,6 +163,7 @@ pub fn map_file<const N: usize>(
         Quantization::SymmetricI8,
     )?;
     let mut scratch = Box::new(GcnScratch::<N>::new());
+    let mut poses = Vec::with_capacity(grid * grid);
     for i in 0..grid {
         for j in 0..grid {
             let yaw = (unit(rng) * 2.0 - 1.0) * std::f64::consts::PI;
@@ -138,7 +181,12 @@ pub fn map_file<const N: usize>(
                 keypoints: graph.keypoints(),
                 descriptors: graph.descriptors(),
             })?;
+            poses.push(pose);
         }
     }
-    Ok(builder.build()?)
+    configure(&mut builder);
+    Ok(MapFile {
+        bytes: builder.build()?,
+        poses,
+    })
 }
