@@ -284,8 +284,8 @@ impl MapBuilder {
     /// # Errors
     /// [`MapError::BadInput`] naming the image for a non-finite pose or embedding, an
     /// embedding of the wrong dimension (or negative values under [`Quantization::SqrtU8`]),
-    /// keypoint and descriptor counts that differ, a keypoint off the image, or more than
-    /// `u32::MAX` keypoints in all.
+    /// keypoint and descriptor counts that differ, more keypoints than the builder's graph
+    /// `nodes`, a keypoint off the image, or more than `u32::MAX` keypoints in all.
     pub fn add(&mut self, image: &MapImage<'_>) -> Result<(), MapError> {
         let index = self.poses.len();
         let bad = |what| Err(MapError::BadInput { what, image: index });
@@ -300,6 +300,9 @@ impl MapBuilder {
         }
         if image.keypoints.len() != image.descriptors.len() {
             return bad("keypoint and descriptor counts differ");
+        }
+        if image.keypoints.len() > usize::from(self.nodes) {
+            return bad("more keypoints than the map's graph nodes");
         }
         let (xmax, ymax) = (
             (self.camera.width - 1) as f32,

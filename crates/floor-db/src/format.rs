@@ -223,8 +223,8 @@ impl<'a> Map<'a> {
     /// # Errors
     /// The first problem found: the container ([`MapError::Container`]), a section length
     /// ([`MapError::SectionLength`]), a field ([`MapError::BadField`]) or an entry
-    /// ([`MapError::BadEntry`]: a non-finite pose, decreasing keypoint offsets, a keypoint
-    /// outside the image).
+    /// ([`MapError::BadEntry`]: a non-finite pose, decreasing keypoint offsets, an image
+    /// with more keypoints than the map's graph nodes, a keypoint outside the image).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, MapError> {
         let container = Container::parse(bytes, &FORMAT)?;
         container.refuse_unknown_required(&tag::KNOWN)?;
@@ -389,7 +389,9 @@ impl<'a> Map<'a> {
         let mut previous = 0u32;
         for (index, o) in offsets.chunks_exact(4).enumerate() {
             let o = u32_at(o, 0);
-            if (index == 0 && o != 0) || o < previous || o as usize > keypoints {
+            // An image holds at most the `nodes` keypoints of its graph.
+            let too_many = index > 0 && o.checked_sub(previous).is_some_and(|n| n > nodes.into());
+            if (index == 0 && o != 0) || o < previous || too_many || o as usize > keypoints {
                 return Err(MapError::BadEntry {
                     tag: tag::KOFF,
                     index,

@@ -209,6 +209,66 @@ fn builder_refuses_bad_images() {
     assert!(MapBuilder::new(CAMERA, 1, 256, 0, Quantization::SqrtU8).is_err());
 }
 
+#[test]
+fn images_hold_at_most_the_graph_nodes() {
+    let kps = [1.0f32, 2.0, 3.0].map(|x| Keypoint::at(x, 4.0, 1.0));
+    let descs = [Descriptor::ZERO; 3];
+    let image = MapImage {
+        pose: [0.0; 3],
+        embedding: &[0.1, 0.2],
+        keypoints: &kps,
+        descriptors: &descs,
+    };
+    // The builder refuses an image with more keypoints than its graphs have nodes.
+    let mut b = MapBuilder::new(CAMERA, 1, 2, 2, Quantization::SymmetricI8).unwrap();
+    assert_eq!(
+        b.add(&image),
+        Err(MapError::BadInput {
+            what: "more keypoints than the map's graph nodes",
+            image: 0
+        })
+    );
+    // A file that says 2 nodes but holds 3 keypoints in an image (CRCs made to match) is
+    // refused by the parser, naming the image's keypoint offset.
+    let mut b = MapBuilder::new(CAMERA, 1, 3, 2, Quantization::SymmetricI8).unwrap();
+    b.add(&image).unwrap();
+    let mut bytes = b.build().unwrap();
+    assert!(Map::parse(&bytes).is_ok());
+    set_nodes(&mut bytes, 2);
+    assert_eq!(
+        Map::parse(&bytes).unwrap_err(),
+        MapError::BadEntry {
+            tag: floor_db::tag::KOFF,
+            index: 1
+        }
+    );
+    set_nodes(&mut bytes, 3);
+    assert!(Map::parse(&bytes).is_ok());
+}
+
+/// Rewrites the INFO section's graph-node count and reseals the section's and the header's
+/// CRC-32C, as a writer with that count would have.
+fn set_nodes(bytes: &mut [u8], nodes: u16) {
+    use floor_graph::container::crc32c;
+    let u32_at = |b: &[u8], at: usize| u32::from_le_bytes(b[at..at + 4].try_into().unwrap());
+    let sections = u32_at(bytes, 8) as usize;
+    let table_end = 16 + 16 * sections;
+    let entry = (0..sections)
+        .map(|i| 16 + 16 * i)
+        .find(|&e| &bytes[e..e + 4] == b"INFO")
+        .unwrap();
+    let (offset, len) = (
+        u32_at(bytes, entry + 4) as usize,
+        u32_at(bytes, entry + 8) as usize,
+    );
+    bytes[offset + 14..offset + 16].copy_from_slice(&nodes.to_le_bytes());
+    let crc = crc32c(&bytes[offset..offset + len]);
+    bytes[entry + 12..entry + 16].copy_from_slice(&crc.to_le_bytes());
+    let header: Vec<u8> = [&bytes[..12], &bytes[16..table_end]].concat();
+    let crc = crc32c(&header);
+    bytes[12..16].copy_from_slice(&crc.to_le_bytes());
+}
+
 /// Brute force in f64 over the decoded embeddings, with the same tie rule.
 fn brute_force(map: &Map<'_>, query: &[f32], k: usize) -> Vec<u32> {
     let mut decoded = vec![0.0; map.dim()];
