@@ -50,7 +50,9 @@ fn fixture() -> &'static Fixture {
         let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
         let weights = floor_fixture::weights_file(&mut rng).unwrap();
         let camera = CameraInfo { width: WIDTH, height: HEIGHT, metres_per_pixel: MPP, mount: [0.0; 3] };
-        let map = floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng).unwrap();
+        let map = floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng, |_| {})
+            .unwrap()
+            .bytes;
         let weights: &'static [u8] = weights.leak();
         let map: &'static [u8] = map.leak();
         Fixture { weights: Weights::parse(weights).unwrap(), map: Map::parse(map).unwrap() }

@@ -17,8 +17,9 @@
 //! let camera = CameraInfo { width: 160, height: 120, metres_per_pixel: 0.0005, mount: [0.0; 3] };
 //! let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
 //! let weights = weights_file(&mut rng)?;
-//! let map = map_file::<32>(&floor, &weights, camera, 2, 0.02, &mut rng)?;
-//! assert_eq!(floor_db::Map::parse(&map)?.len(), 4);
+//! let map = map_file::<32>(&floor, &weights, camera, 2, 0.02, &mut rng, |_| {})?;
+//! assert_eq!(floor_db::Map::parse(&map.bytes)?.len(), 4);
+//! assert_eq!(map.poses[1][..2], [0.0, 0.02]);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -115,23 +116,6 @@ pub fn weights_file(rng: &mut Pcg64) -> Result<Vec<u8>, Box<dyn Error>> {
     Ok(file)
 }
 
-/// A map of a `grid x grid` lattice of images `spacing` metres apart, from (0, 0) along +y
-/// first, each with a random yaw in `[-pi, pi)` and the graph of the `N` strongest features
-/// it sees (no noise), int8 embeddings; [`map_file_with`] without optional sections.
-///
-/// # Errors
-/// As [`map_file_with`].
-pub fn map_file<const N: usize>(
-    floor: &Floor,
-    weights: &[u8],
-    camera: CameraInfo,
-    grid: usize,
-    spacing: f64,
-    rng: &mut Pcg64,
-) -> Result<Vec<u8>, Box<dyn Error>> {
-    map_file_with::<N>(floor, weights, camera, grid, spacing, rng, |_| {}).map(|m| m.bytes)
-}
-
 /// A map file and where its images were taken.
 pub struct MapFile {
     /// The `.fmap` bytes.
@@ -140,12 +124,14 @@ pub struct MapFile {
     pub poses: Vec<[f64; 3]>,
 }
 
-/// As [`map_file`], with the builder's optional sections (vote index, compression) chosen
-/// by `configure` once every image is added; also returns the images' poses.
+/// A map of a `grid x grid` lattice of images `spacing` metres apart, from (0, 0) along +y
+/// first, each with a random yaw in `[-pi, pi)` and the graph of the `N` strongest features
+/// it sees (no noise), int8 embeddings; `configure` chooses the builder's optional sections
+/// (vote index, compression) once every image is added (`|_| {}` for none).
 ///
 /// # Errors
 /// The first error of parsing `weights`, building a graph, embedding it or building the map.
-pub fn map_file_with<const N: usize>(
+pub fn map_file<const N: usize>(
     floor: &Floor,
     weights: &[u8],
     camera: CameraInfo,

@@ -23,7 +23,7 @@ fn bench(c: &mut Criterion) {
     // 1 m^2 of floor at ~34 000 features per m^2, mapped every 2.1 cm.
     let floor = square_floor(&mut rng, 1.0, 40_000);
     let weights = weights_file(2);
-    let (map, _) = map_file::<NODES>(&floor, &weights, 47, 1.0 / 46.0, [0.0; 3], &mut rng);
+    let (map, _) = map_file::<NODES>(&floor, &weights, 47, 1.0 / 46.0, [0.0; 3], &mut rng, |_| {});
     let w = Weights::parse(&weights).unwrap();
     let m = Map::parse(&map).unwrap();
     eprintln!("map: {} images, {} bytes", m.len(), map.len());

@@ -102,7 +102,7 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut scratch = Box::new(Scratch::<NODES>::new());
     for (name, entries, vote_dims, compress) in maps {
-        let (bytes, poses) = map_file_with::<NODES>(
+        let (bytes, poses) = map_file::<NODES>(
             &floor,
             &weights,
             grid,

@@ -110,7 +110,7 @@ fn main() {
     let spacing = 1.0 / 46.0;
     let t = Instant::now();
     let full = |rng: &mut Pcg64| {
-        map_file_with::<NODES>(&floor, &weights, grid, spacing, [0.0; 3], rng, |b| {
+        map_file::<NODES>(&floor, &weights, grid, spacing, [0.0; 3], rng, |b| {
             b.vote_index(VoteOptions::default()).unwrap();
             b.spatial_cells(0.02).unwrap();
             b.inverted_file(64, 3).unwrap();
@@ -122,7 +122,7 @@ fn main() {
         max_keypoints: 64,
         selection: Selection::Strongest,
     };
-    let (small, _) = map_file_with::<NODES>(
+    let (small, _) = map_file::<NODES>(
         &floor,
         &weights,
         grid,

@@ -28,7 +28,7 @@ fn setup(mount: [f64; 3]) -> Setup {
     let mut rng = Pcg64::seed_from_u64(11);
     let floor = square_floor(&mut rng, 0.1, 6000);
     let weights = weights_file(5);
-    let (map, _) = map_file::<N>(&floor, &weights, 5, 0.025, mount, &mut rng);
+    let (map, _) = map_file::<N>(&floor, &weights, 5, 0.025, mount, &mut rng, |_| {});
     Setup {
         floor,
         weights,

@@ -27,7 +27,7 @@ fn setup() -> Setup {
     let floor = square_floor(&mut Pcg64::seed_from_u64(11), 0.1, 6000);
     let weights = weights_file(5);
     let build = |configure: &dyn Fn(&mut floor_db::MapBuilder)| {
-        map_file_with::<N>(
+        map_file::<N>(
             &floor,
             &weights,
             5,

@@ -37,20 +37,9 @@ pub fn weights_file(seed: u64) -> Vec<u8> {
 }
 
 /// A map of a `grid x grid` lattice of images `spacing` metres apart (random yaws) seen by
-/// [`CAMERA`] with `mount`, and the images' poses.
+/// [`CAMERA`] with `mount`, with the builder's optional sections chosen by `configure`, and
+/// the images' poses.
 pub fn map_file<const M: usize>(
-    floor: &Floor,
-    weights: &[u8],
-    grid: usize,
-    spacing: f64,
-    mount: [f64; 3],
-    rng: &mut Pcg64,
-) -> (Vec<u8>, Vec<[f64; 3]>) {
-    map_file_with::<M>(floor, weights, grid, spacing, mount, rng, |_| {})
-}
-
-/// As [`map_file`], with the builder's optional sections chosen by `configure`.
-pub fn map_file_with<const M: usize>(
     floor: &Floor,
     weights: &[u8],
     grid: usize,
@@ -60,9 +49,8 @@ pub fn map_file_with<const M: usize>(
     configure: impl FnOnce(&mut MapBuilder),
 ) -> (Vec<u8>, Vec<[f64; 3]>) {
     let camera = CameraInfo { mount, ..CAMERA };
-    let map =
-        floor_fixture::map_file_with::<M>(floor, weights, camera, grid, spacing, rng, configure)
-            .unwrap();
+    let map = floor_fixture::map_file::<M>(floor, weights, camera, grid, spacing, rng, configure)
+        .unwrap();
     (map.bytes, map.poses)
 }
 

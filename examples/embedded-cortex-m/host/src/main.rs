@@ -97,7 +97,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let side = SPACING * (GRID - 1) as f64 + 2.0 * MARGIN;
         let floor = Floor::random(&mut rng, FEATURES, side, MARGIN);
         let weights = weights_file(&mut Pcg64::seed_from_u64(5))?;
-        let map = map_file::<N>(&floor, &weights, CAMERA, GRID, SPACING, &mut rng)?;
+        let map = map_file::<N>(&floor, &weights, CAMERA, GRID, SPACING, &mut rng, |_| {})?.bytes;
         let frames = frames_file(&floor, &mut rng)?;
         std::fs::create_dir_all(dir)?;
         std::fs::write(dir.join("weights.fgcn"), &weights)?;
