@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use floor_gcn::Weights;
-use floor_train::data::{Floor, Frame, overlap};
+use floor_train::data::{Floor, Frame};
 use floor_train::eval::{Embedder, embed_frames, floor_recall, ranking};
 use floor_train::features::FeatureCache;
 use floor_train::model::Model;
@@ -135,9 +135,9 @@ fn failures(
     );
     println!("|---|---|---|---|---|---|");
     for (i, (q, e)) in qs.iter().zip(&q_e).enumerate() {
-        let overlaps: Vec<f32> = map
+        let overlaps: Vec<f64> = map
             .iter()
-            .map(|m| overlap(&floor.camera, &q.pose, &m.pose))
+            .map(|m| floor.camera.overlap(&q.pose, &m.pose))
             .collect();
         let relevant = overlaps.iter().filter(|&&o| o >= 0.5).count();
         let order = ranking(e, &map_e);
@@ -151,7 +151,7 @@ fn failures(
             .iter()
             .map(|&j| format!("{:.2}", overlaps[j]))
             .collect();
-        let best = overlaps.iter().copied().fold(0.0f32, f32::max);
+        let best = overlaps.iter().copied().fold(0.0f64, f64::max);
         println!(
             "| {} | {:.0} | {relevant} | {} | {} | {best:.2} |",
             range.start + i,

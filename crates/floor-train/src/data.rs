@@ -1,5 +1,8 @@
-//! Training floors: frames with poses and features, footprint overlaps, and the pairs of the
-//! curriculum.
+//! Training floors: frames with poses and features, and the pairs of the curriculum.
+//!
+//! Footprint overlap is floor-io's exact one, [`CameraModel::overlap`] (the two footprint
+//! rectangles clipped against each other): the fraction of an anchor's footprint a map image
+//! covers. DESIGN.md's retrieval relevance is `camera.overlap(query, map image) >= 0.5`.
 
 use std::ops::Range;
 use std::path::Path;
@@ -85,42 +88,6 @@ impl Floor {
     }
 }
 
-/// Fraction of the footprint of a camera at `a` that the footprint of a camera at `b` covers
-/// (both with `camera`), estimated on a 16 x 12 grid of points over `a`'s image: DESIGN.md's
-/// relevance is `overlap(query, map) >= 0.5`.
-pub fn overlap(camera: &CameraModel, a: &Pose2, b: &Pose2) -> f32 {
-    let (w, h) = (f64::from(camera.width), f64::from(camera.height));
-    let s = camera.meters_per_pixel;
-    let (dx, dy) = (a.x - b.x, a.y - b.y);
-    let diag = s * (w * w + h * h).sqrt();
-    if dx * dx + dy * dy > diag * diag {
-        return 0.0;
-    }
-    let (cu, cv) = ((w - 1.0) * 0.5, (h - 1.0) * 0.5);
-    let (sa, ca) = a.yaw.sin_cos();
-    let (sb, cb) = b.yaw.sin_cos();
-    const GX: usize = 16;
-    const GY: usize = 12;
-    let mut inside = 0usize;
-    for gy in 0..GY {
-        for gx in 0..GX {
-            let u = (gx as f64 + 0.5) / GX as f64 * w - 0.5;
-            let v = (gy as f64 + 0.5) / GY as f64 * h - 0.5;
-            let (lx, ly) = (s * (u - cu), -s * (v - cv));
-            let px = a.x + ca * lx - sa * ly;
-            let py = a.y + sa * lx + ca * ly;
-            let (qx, qy) = (px - b.x, py - b.y);
-            let bx = (cb * qx + sb * qy) / s;
-            let by = (-sb * qx + cb * qy) / s;
-            let (ub, vb) = (bx + cu, cv - by);
-            if (-0.5..=w - 0.5).contains(&ub) && (-0.5..=h - 0.5).contains(&vb) {
-                inside += 1;
-            }
-        }
-    }
-    inside as f32 / (GX * GY) as f32
-}
-
 /// Curriculum levels (paper, section 5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -136,13 +103,13 @@ pub enum Level {
     Mixed,
 }
 
-/// Pair-selection thresholds.
+/// Pair-selection thresholds on the exact footprint overlap ([`CameraModel::overlap`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairRules {
     /// A positive must cover at least this fraction of the anchor's footprint.
-    pub positive_overlap: f32,
+    pub positive_overlap: f64,
     /// A negative must cover at most this fraction.
-    pub negative_overlap: f32,
+    pub negative_overlap: f64,
 }
 
 /// An anchor's candidates on its floor: map images by distance, with their overlaps.
@@ -195,14 +162,14 @@ pub fn anchors(floors: &[Floor], queries: &Range<usize>, rules: &PairRules) -> V
                 continue;
             }
             let pose = frame.pose;
-            let mut ranked: Vec<(f64, u32, f32)> = floor
+            let mut ranked: Vec<(f64, u32, f64)> = floor
                 .map
                 .iter()
                 .enumerate()
                 .filter(|&(j, m)| (query || j != index) && usable(m))
                 .map(|(j, m)| {
                     let d = (m.pose.x - pose.x).hypot(m.pose.y - pose.y);
-                    (d, j as u32, overlap(&floor.camera, &pose, &m.pose))
+                    (d, j as u32, floor.camera.overlap(&pose, &m.pose))
                 })
                 .collect();
             ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -263,4 +230,59 @@ pub fn sample_pair(anchor: &Anchor, level: Level, rng: &mut dyn RngCore) -> (u32
     let p = c.positives[pick(pos, c.positives.len(), rng)];
     let n = c.negatives[pick(neg, c.negatives.len(), rng)];
     (p, n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use floor_graph::{Descriptor, Keypoint};
+
+    fn frame(pose: Pose2) -> Frame {
+        Frame {
+            pose,
+            features: crate::features::ImageFeatures {
+                keypoints: vec![Keypoint::default(); floor_graph::MIN_NODES],
+                descriptors: vec![Descriptor::ZERO; floor_graph::MIN_NODES],
+            },
+        }
+    }
+
+    /// Map images shifted along the anchor's `+u` axis by 0.51 and 0.74 of the footprint
+    /// width cover exactly 0.49 and 0.26 of it. A 16 x 12 point grid over the anchor counts
+    /// 8 and 4 of its 16 columns, 0.50 and 0.25, and would call the first a positive and the
+    /// second a negative; the exact overlap calls them neither.
+    #[test]
+    fn pair_rules_use_the_exact_overlap() {
+        let camera = CameraModel::HALF;
+        let [fw, _] = camera.footprint();
+        let anchor = Pose2::new(0.1, 0.1, 0.3);
+        let (s, c) = anchor.yaw.sin_cos();
+        let shifted = |f: f64| Pose2::new(anchor.x + c * f * fw, anchor.y + s * f * fw, anchor.yaw);
+        let shifts = [0.0, 0.49, 0.51, 0.74, 0.76, 3.0];
+        let exact: Vec<f64> = shifts
+            .iter()
+            .map(|&f| camera.overlap(&anchor, &shifted(f)))
+            .collect();
+        for (o, want) in exact.iter().zip([1.0, 0.51, 0.49, 0.26, 0.24, 0.0]) {
+            assert!((o - want).abs() < 1e-9, "{exact:?}");
+        }
+        let floor = Floor {
+            name: "test".to_owned(),
+            camera,
+            map: shifts.iter().map(|&f| frame(shifted(f))).collect(),
+            queries: vec![frame(anchor)],
+        };
+        let rules = PairRules {
+            positive_overlap: 0.5,
+            negative_overlap: 0.25,
+        };
+        let all = anchors(std::slice::from_ref(&floor), &(0..1), &rules);
+        let query = all
+            .iter()
+            .find(|a| a.frame.query)
+            .expect("the query is an anchor");
+        // Positives nearest first, negatives furthest first.
+        assert_eq!(query.candidates.positives, [0, 1]);
+        assert_eq!(query.candidates.negatives, [5, 4]);
+    }
 }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::Error;
-use crate::data::{Floor, Frame, overlap};
+use crate::data::{Floor, Frame};
 use crate::graph::{dense_graph, mean_descriptor};
 use crate::model::Model;
 
@@ -195,7 +195,7 @@ pub fn floor_recall(
         .map(|(q, e)| {
             let relevant: Vec<bool> = map
                 .iter()
-                .map(|m| overlap(&floor.camera, &q.pose, &m.pose) >= 0.5)
+                .map(|m| floor.camera.overlap(&q.pose, &m.pose) >= 0.5)
                 .collect();
             if !relevant.iter().any(|&r| r) {
                 return None;

@@ -665,8 +665,8 @@ fn run_inner(args: &TrainArgs) -> Result<Summary, Error> {
         v
     };
     let rules = PairRules {
-        positive_overlap: args.positive_overlap,
-        negative_overlap: args.negative_overlap,
+        positive_overlap: f64::from(args.positive_overlap),
+        negative_overlap: f64::from(args.negative_overlap),
     };
     let mut anchor_list = anchors(&floors, &args.train_queries, &rules);
     if args.no_map_anchors {

@@ -1,4 +1,4 @@
-//! Feature cache, overlaps and a whole (tiny) training run, twice for reproducibility.
+//! Feature cache, the footprint overlap and a whole (tiny) training run, twice for reproducibility.
 
 mod common;
 
@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use clap::Parser;
 use floor_features::SiftConfig;
 use floor_io::{CameraModel, Dataset, Pose2};
-use floor_train::data::overlap;
 use floor_train::features::FeatureCache;
 
 fn scratch_dir(name: &str) -> PathBuf {
@@ -17,6 +16,9 @@ fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The footprint overlap training and evaluation use is floor-io's exact one: at these poses
+/// it gives the areas themselves (the sampled 16 x 12 estimate this test used to check was
+/// only within 0.05 of them).
 #[test]
 fn footprint_overlap() {
     let camera = CameraModel {
@@ -25,18 +27,18 @@ fn footprint_overlap() {
         meters_per_pixel: 0.00027,
     };
     let p = Pose2::new(0.1, 0.1, 0.3);
-    assert_eq!(overlap(&camera, &p, &p), 1.0);
-    assert_eq!(overlap(&camera, &p, &Pose2::new(0.5, 0.1, 0.3)), 0.0);
+    assert!((camera.overlap(&p, &p) - 1.0).abs() < 1e-12);
+    assert_eq!(camera.overlap(&p, &Pose2::new(0.5, 0.1, 0.3)), 0.0);
     // Same centre, a quarter turn: the 304 x 304 square in common, 304 / 404 of the image.
     let q = Pose2::new(0.1, 0.1, 0.3 + core::f64::consts::FRAC_PI_2);
-    let o = overlap(&camera, &p, &q);
-    assert!((o - 304.0 / 404.0).abs() < 0.05, "{o}");
+    let o = camera.overlap(&p, &q);
+    assert!((o - 304.0 / 404.0).abs() < 1e-9, "{o}");
     // Half a width to the side along +u: half the image.
     let (s, c) = 0.3f64.sin_cos();
     let shift = 0.5 * 404.0 * 0.00027;
     let r = Pose2::new(0.1 + c * shift, 0.1 + s * shift, 0.3);
-    let o = overlap(&camera, &p, &r);
-    assert!((o - 0.5).abs() < 0.05, "{o}");
+    let o = camera.overlap(&p, &r);
+    assert!((o - 0.5).abs() < 1e-9, "{o}");
 }
 
 #[derive(Parser)]
