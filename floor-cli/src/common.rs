@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use crate::CliError;
 
 /// The default model, `models/default.fgcn`, built into the binary.
-pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../../models/default.fgcn");
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.fgcn");
 
 /// Node counts the commands are compiled for (`Graph<N>` is sized at compile time).
 pub const NODE_COUNTS: [usize; 6] = [16, 32, 64, 128, 256, 512];

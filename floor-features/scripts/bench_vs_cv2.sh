@@ -3,7 +3,7 @@
 # the criterion bench (wall time), profile_stages (wall and on-CPU time, which leaves out the
 # waiting of a loaded machine) and cv2 on the same images. Run from the workspace root.
 #   pip install opencv-python-headless numpy
-#   bash crates/floor-features/scripts/bench_vs_cv2.sh [DIR]
+#   bash floor-features/scripts/bench_vs_cv2.sh [DIR]
 set -euo pipefail
 DIR=${1:-target/floor-features-pairs}
 uptime
@@ -13,5 +13,5 @@ for args in "fast 256 60 808 608" "up 256 30 808 608" "fast 256 100 404 304" "up
     # shellcheck disable=SC2086
     cargo run -q --release -p floor-features --example profile_stages -- $args
 done
-python3 crates/floor-features/scripts/cv2_eval.py "$DIR" --reps 60
+python3 floor-features/scripts/cv2_eval.py "$DIR" --reps 60
 uptime

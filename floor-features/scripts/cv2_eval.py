@@ -6,7 +6,7 @@ response, descriptor) and prints single-thread timings of cv2.SIFT_create(nfeatu
 808x608 and 404x304 (DIR/base.png, DIR/base404.png: the bench's images), wall and on-CPU.
 
     pip install opencv-python-headless numpy
-    python3 crates/floor-features/scripts/cv2_eval.py DIR [--n 256] [--reps 30]
+    python3 floor-features/scripts/cv2_eval.py DIR [--n 256] [--reps 30]
 """
 import argparse
 import json

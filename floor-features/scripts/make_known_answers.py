@@ -5,7 +5,7 @@ tests/data/texture128.png (made by `cargo run --example gen_texture -- tests/dat
 One line per keypoint: x y size angle_deg response octave descriptor_hex (128 bytes).
 
     pip install opencv-python-headless numpy
-    python3 crates/floor-features/scripts/make_known_answers.py
+    python3 floor-features/scripts/make_known_answers.py
 """
 import os
 

@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p floor-features --example sift_quality -- gen DIR     # writes DIR/*.png
-//! python3 crates/floor-features/scripts/cv2_eval.py DIR              # optional: DIR/cv2/*.json
+//! python3 floor-features/scripts/cv2_eval.py DIR              # optional: DIR/cv2/*.json
 //! cargo run --release -p floor-features --example sift_quality -- score DIR  # prints the table
 //! ```
 
