@@ -254,14 +254,16 @@ impl MapOptions {
     }
 }
 
-/// Builds a map file from a mapping dataset: features, graphs and embeddings on every core,
-/// then the images in dataset order.
+/// Builds a map file from the given frames of a mapping dataset (`(frame index, camera pose)`,
+/// from the ground truth or a survey): features, graphs and embeddings on every core, then
+/// the images in the order given.
 ///
 /// # Errors
 /// An image cannot be read or has too few keypoints, or the map builder refuses an entry;
 /// the message names the image.
 pub fn build_map<const N: usize>(
     dataset: &Dataset,
+    frames: &[(usize, Pose2)],
     model: &Model,
     feature_args: &FeatureArgs,
     options: &MapOptions,
@@ -279,16 +281,16 @@ pub fn build_map<const N: usize>(
     )?;
     options.apply(&mut builder)?;
     let bar = if show_progress {
-        progress(dataset.len(), "map")
+        progress(frames.len(), "map")
     } else {
         ProgressBar::hidden()
     };
     type Entry<const N: usize> = (Box<Graph<N>>, Vec<f32>, Pose2);
-    let entries: Vec<Result<Entry<N>, CliError>> = (0..dataset.len())
-        .into_par_iter()
+    let entries: Vec<Result<Entry<N>, CliError>> = frames
+        .par_iter()
         .map_init(
             || (feature_args.sift(N), Box::new(GcnScratch::<N>::new())),
-            |(sift, scratch), i| {
+            |(sift, scratch), &(i, pose)| {
                 let name = &dataset.frames()[i].image;
                 let sift = sift.as_mut().map_err(|e| e.to_string())?;
                 let image = dataset.load_image(i)?;
@@ -297,16 +299,13 @@ pub fn build_map<const N: usize>(
                     graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
                 let e = floor_gcn::embed(&weights, &g, scratch)
                     .map_err(|e| format!("{name}: embedding: {e}"))?;
-                let pose = dataset
-                    .camera_pose(i)
-                    .ok_or_else(|| format!("{name}: a map image needs a pose"))?;
                 bar.inc(1);
                 Ok((g, e.as_slice().to_vec(), pose))
             },
         )
         .collect();
     bar.finish_and_clear();
-    for (i, entry) in entries.into_iter().enumerate() {
+    for (&(i, _), entry) in frames.iter().zip(entries) {
         let (g, embedding, pose) = entry?;
         builder
             .add(&MapImage {
@@ -318,6 +317,20 @@ pub fn build_map<const N: usize>(
             .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
     }
     Ok(builder.build()?)
+}
+
+/// Every frame of a map set with its ground-truth camera pose.
+///
+/// # Errors
+/// A frame has no pose.
+pub fn ground_truth_frames(dataset: &Dataset) -> Result<Vec<(usize, Pose2)>, CliError> {
+    (0..dataset.len())
+        .map(|i| {
+            dataset.camera_pose(i).map(|p| (i, p)).ok_or_else(|| {
+                format!("{}: a map image needs a pose", dataset.frames()[i].image).into()
+            })
+        })
+        .collect()
 }
 
 /// Position modes on the command line.

@@ -96,8 +96,10 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         model.name
     );
     let t = Instant::now();
+    let frames = crate::common::ground_truth_frames(&map_set)?;
     let map = build_map::<256>(
         &map_set,
+        &frames,
         &model,
         &args.features,
         &MapOptions::default(),

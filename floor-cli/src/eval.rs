@@ -40,9 +40,53 @@ pub struct EvalArgs {
     /// embeddings rebuilt from the map's keypoints): recall@1/3/5/15 of both.
     #[arg(long)]
     pub index_recall: bool,
+    /// The map's own poses (TUM, as `floor map --poses-out` writes them): with
+    /// `--align-truth`, the map frame is rigidly aligned to the truth's before scoring (a map
+    /// built from a survey has its own frame).
+    #[arg(long, requires = "align_truth")]
+    pub align_poses: Option<PathBuf>,
+    /// The truth of the map's poses (TUM, in the query set's frame), e.g. `survey-truth.tum`.
+    #[arg(long, requires = "align_poses")]
+    pub align_truth: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The rigid motion from a map's frame to its truth's, from the poses of both joined on
+/// timestamps, and the map poses' errors after it.
+///
+/// # Errors
+/// A file cannot be read, or fewer than two poses are shared.
+pub fn map_alignment(
+    poses: &Path,
+    truth: &Path,
+) -> Result<(Pose2, floor_survey::align::PoseErrors), CliError> {
+    let estimate = floor_survey::read_poses(poses)?;
+    let mut truth_poses = floor_survey::read_poses(truth)?;
+    truth_poses.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pairs: Vec<(Pose2, Pose2)> = estimate
+        .iter()
+        .filter_map(|&(t, e)| {
+            let k = truth_poses.partition_point(|p| p.0 < t - 1e-6);
+            truth_poses
+                .get(k)
+                .filter(|p| (p.0 - t).abs() <= 1e-6)
+                .map(|p| (e, p.1))
+        })
+        .collect();
+    let alignment = floor_survey::align::rigid_alignment(&pairs).ok_or_else(|| {
+        format!(
+            "{} and {} share {} timestamps; an alignment needs at least 2 distinct poses",
+            poses.display(),
+            truth.display(),
+            pairs.len()
+        )
+    })?;
+    Ok((
+        alignment,
+        floor_survey::align::pose_errors(&pairs, &alignment),
+    ))
 }
 
 /// Median and 95th percentile, milliseconds.
@@ -139,12 +183,15 @@ pub fn report(
     let failed = results.iter().filter(|r| !r.ok()).count();
     let mut hits = vec![0usize; k];
     for (i, r) in results.iter().enumerate() {
-        let truth = dataset.camera_pose(i).ok_or_else(|| {
-            format!(
-                "{}: frame {i} has no ground truth",
-                dataset.root().display()
-            )
-        })?;
+        let truth = r
+            .truth
+            .map(|t| dataset.meta().camera_pose(&t))
+            .ok_or_else(|| {
+                format!(
+                    "{}: frame {i} has no ground truth",
+                    dataset.root().display()
+                )
+            })?;
         let Some(fix) = &r.fix else { continue };
         if let Some(first) = fix
             .neighbours
@@ -319,7 +366,28 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     if !dataset.has_groundtruth() {
         return Err(format!("{}: eval needs groundtruth.tum", args.dataset.display()).into());
     }
-    let (map, results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
+    let alignment = match (&args.align_poses, &args.align_truth) {
+        (Some(poses), Some(truth)) => {
+            let (t, errors) = map_alignment(poses, truth)?;
+            eprintln!(
+                "map frame aligned to the truth over {} map poses: RMS {:.4} mm, max {:.4} mm, median rotation {:.4} deg",
+                errors.count,
+                errors.rms_m * 1e3,
+                errors.max_m * 1e3,
+                errors.median_yaw_rad.to_degrees()
+            );
+            Some(t)
+        }
+        _ => None,
+    };
+    let (map, mut results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
+    if let Some(t) = alignment {
+        // The truth brought into the map frame: the errors are those after the alignment.
+        let back = t.inverse();
+        for r in &mut results {
+            r.truth = r.truth.map(|p| back.compose(&p));
+        }
+    }
     let k = args.locate.k;
     let rep = report(&map, &dataset, k, &results)?;
     if let Some(dir) = &args.run {

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+pub mod align;
 pub mod bench;
 pub mod common;
 pub mod demo;
@@ -55,6 +56,8 @@ pub enum Command {
     Model(model::ModelArgs),
     /// Per-stage speed, ours and the baseline, on a map and a query set.
     Bench(bench::BenchArgs),
+    /// Estimated poses against their truth after one rigid alignment (judging a survey).
+    Align(align::AlignArgs),
 }
 
 /// Runs a parsed command line.
@@ -74,6 +77,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Embed(args) => embed::run(&args),
         Command::Model(args) => model::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Align(args) => align::run(&args),
     }
 }
 

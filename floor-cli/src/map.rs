@@ -1,18 +1,22 @@
 //! `floor map`: features, graphs and embeddings of a mapping dataset, written as a map file.
+//! A dataset without a pose for every frame (a survey drive) is posed first by floor-survey.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use floor_io::Dataset;
+use floor_io::{Dataset, Pose2};
+use floor_survey::{Survey, SurveyConfig};
 
 use crate::CliError;
-use crate::common::{FeatureArgs, MapOptions, Model, build_map, with_nodes};
+use crate::common::{FeatureArgs, MapOptions, Model, build_map, progress, with_nodes};
 
 /// Arguments of `floor map`.
 #[derive(Debug, Args)]
 pub struct MapArgs {
-    /// Mapping dataset folder (every image needs a ground-truth pose).
+    /// Mapping dataset folder. With a `groundtruth.tum` pose for every image those poses are
+    /// used; otherwise (a survey drive) the poses are estimated from the images, with the
+    /// frames that have a pose as anchors and an `odometry.tum` as priors.
     #[arg(long)]
     pub dataset: PathBuf,
     /// Weights file (default: the built-in `models/default.fgcn`).
@@ -24,6 +28,9 @@ pub struct MapArgs {
     /// The map file to write.
     #[arg(long)]
     pub out: PathBuf,
+    /// Survey options.
+    #[command(flatten)]
+    pub survey: SurveyArgs,
     /// Feature options.
     #[command(flatten)]
     pub features: FeatureArgs,
@@ -35,18 +42,141 @@ pub struct MapArgs {
     pub quiet: bool,
 }
 
+/// Options of the survey (mapping without ground truth).
+#[derive(Clone, Debug, Args)]
+pub struct SurveyArgs {
+    /// Write the map images' camera poses here (TUM, `base_link` in the map frame).
+    #[arg(long)]
+    pub poses_out: Option<PathBuf>,
+    /// Write the survey's report here as JSON (it is always printed to stderr).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Estimate the poses from the images even when the ground truth has every frame (the
+    /// ground truth then only anchors the map frame).
+    #[arg(long)]
+    pub survey: bool,
+    /// Keypoints per frame for the survey's registration (at most 1024).
+    #[arg(long, default_value_t = 1000)]
+    pub survey_keypoints: usize,
+    /// Each survey frame is registered with this many following frames.
+    #[arg(long, default_value_t = 3)]
+    pub ahead: usize,
+}
+
+impl SurveyArgs {
+    /// The survey configuration the arguments describe.
+    pub fn config(&self) -> SurveyConfig {
+        SurveyConfig {
+            max_keypoints: self.survey_keypoints,
+            ahead: self.ahead,
+            ..SurveyConfig::default()
+        }
+    }
+
+    /// Checks that the output files can be written, before any work.
+    ///
+    /// # Errors
+    /// An output's folder does not exist.
+    pub fn check_outputs(&self) -> Result<(), CliError> {
+        for path in [&self.poses_out, &self.report].into_iter().flatten() {
+            check_parent(path)?;
+        }
+        Ok(())
+    }
+}
+
+/// Refuses an output path whose folder does not exist.
+///
+/// # Errors
+/// The folder is missing.
+pub fn check_parent(path: &Path) -> Result<(), CliError> {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(dir) = parent {
+        if !dir.is_dir() {
+            return Err(format!(
+                "{}: folder {} does not exist",
+                path.display(),
+                dir.display()
+            )
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// The frames of a map, `(frame index, camera pose)`, and the survey that posed them.
+#[derive(Debug)]
+pub struct MapFrames {
+    /// The frames.
+    pub frames: Vec<(usize, Pose2)>,
+    /// The survey, when the poses were estimated.
+    pub survey: Option<Survey>,
+}
+
+/// The frames a map is built from, `(frame index, camera pose)`: the ground truth when every
+/// frame has one (and `args.survey` is off), otherwise the survey's estimates (its report on
+/// stderr and, as asked, its JSON report and poses written).
+///
+/// # Errors
+/// The survey fails, or an output cannot be written.
+pub fn map_frames(
+    dataset: &Dataset,
+    args: &SurveyArgs,
+    show_progress: bool,
+) -> Result<MapFrames, CliError> {
+    let frames: Vec<(usize, Pose2)>;
+    let survey = if args.survey || floor_survey::is_survey(dataset) {
+        let bar = if show_progress {
+            progress(dataset.len(), "survey")
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        let survey = floor_survey::survey_dataset(dataset, &args.config(), &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        eprintln!("{}", survey.report);
+        frames = survey
+            .poses
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.map(|p| (i, p)))
+            .collect();
+        if let Some(path) = &args.report {
+            let json = serde_json::to_vec_pretty(&survey.report)?;
+            floor_io::write_bytes_atomic(path, &json)?;
+        }
+        Some(survey)
+    } else {
+        frames = crate::common::ground_truth_frames(dataset)?;
+        None
+    };
+    if let Some(path) = &args.poses_out {
+        let meta = dataset.meta();
+        let poses: Vec<(f64, Pose2)> = frames
+            .iter()
+            .map(|&(i, p)| (dataset.frames()[i].timestamp, meta.base_pose(&p)))
+            .collect();
+        floor_io::tum::write_tum(path, &poses)?;
+    }
+    Ok(MapFrames { frames, survey })
+}
+
 /// Runs `floor map`.
 ///
 /// # Errors
-/// The dataset or model cannot be read, an image has too few keypoints, writing fails.
+/// The dataset or model cannot be read, the survey fails, an image has too few keypoints,
+/// writing fails.
 pub fn run(args: &MapArgs) -> Result<(), CliError> {
-    let dataset = Dataset::open_map(&args.dataset)?;
+    check_parent(&args.out)?;
+    args.survey.check_outputs()?;
+    let dataset = Dataset::open(&args.dataset)?;
     let model = Model::load(args.model.as_deref())?;
     let t = Instant::now();
+    let MapFrames { frames, .. } = map_frames(&dataset, &args.survey, !args.quiet)?;
     let bytes = with_nodes!(
         args.nodes,
         build_map(
             &dataset,
+            &frames,
             &model,
             &args.features,
             &args.sections,
@@ -57,9 +187,9 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     eprintln!(
         "{}: {} images, {} bytes ({} per image), {:.1} s, model {}",
         args.out.display(),
-        dataset.len(),
+        frames.len(),
         bytes.len(),
-        bytes.len() / dataset.len().max(1),
+        bytes.len() / frames.len().max(1),
         t.elapsed().as_secs_f64(),
         model.name
     );

@@ -132,10 +132,26 @@ pub struct SynthArgs {
     /// queries stand still). 0 = none.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f64,
+    /// Render a survey drive instead of the map set: a lawn-mower drive over the area, written
+    /// to `survey/` without `groundtruth.tum`, its truth kept beside it in `survey-truth.tum`.
+    #[arg(long)]
+    pub survey: bool,
+    /// Survey lane spacing, metres.
+    #[arg(long, default_value_t = 0.05)]
+    pub lane: f64,
+    /// Survey distance between frames, metres.
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
+    /// Survey yaw wobble about the lane direction, degrees.
+    #[arg(long, default_value_t = 1.5)]
+    pub wobble_deg: f64,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
+
+/// The survey's truth file, beside the survey folder (never inside it).
+pub const SURVEY_TRUTH: &str = "survey-truth.tum";
 
 fn parse_area(s: &str) -> Result<(f64, f64), String> {
     let parse = |v: &str| {
@@ -231,7 +247,75 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         }
         None => return Err("--density must be positive".into()),
     };
-    let map_poses = path::zigzag(&area, spacing)?;
+    if args.survey {
+        render_survey(args, &sim, floor.as_ref(), &area)?;
+    } else {
+        render_map(args, &sim, floor.as_ref(), &area, spacing)?;
+    }
+    if args.queries > 0 {
+        render_queries(args, &sim, floor.as_ref(), &area)?;
+    }
+    Ok(())
+}
+
+fn render_survey(
+    args: &SynthArgs,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    area: &Area,
+) -> Result<(), CliError> {
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        return Err("--speed must be a positive number of m/s".into());
+    }
+    let drive = floor_io::synth::SurveyDrive {
+        lane: args.lane,
+        step: args.step,
+        wobble: args.wobble_deg.to_radians(),
+        ..floor_io::synth::SurveyDrive::default()
+    };
+    let frames: Vec<(f64, Pose2)> = path::survey(area, &drive)?
+        .into_iter()
+        .map(|(travelled, p)| (travelled / args.speed, p))
+        .collect();
+    let dir = args.out.join("survey");
+    let t0 = Instant::now();
+    let bar = progress(args.quiet, frames.len(), "survey");
+    let moving = with_motion(&frames, args.exposure);
+    floor_io::synth::render_survey(
+        &dir,
+        sim,
+        floor,
+        &moving,
+        Pose2::IDENTITY,
+        args.seed,
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    let truth = args.out.join(SURVEY_TRUTH);
+    floor_io::tum::write_tum(&truth, &frames)?;
+    println!(
+        "survey: {} frames (lanes {:.1} mm apart, a frame every {:.1} mm, {:.2} m/s) in {:.1} s, {:.1} MiB -> {} (truth in {})",
+        frames.len(),
+        args.lane * 1e3,
+        args.step * 1e3,
+        args.speed,
+        t0.elapsed().as_secs_f64(),
+        crate::disk_usage(&dir)? as f64 / (1 << 20) as f64,
+        dir.display(),
+        truth.display()
+    );
+    Ok(())
+}
+
+fn render_map(
+    args: &SynthArgs,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    area: &Area,
+    spacing: f64,
+) -> Result<(), CliError> {
+    let camera = sim.camera;
+    let map_poses = path::zigzag(area, spacing)?;
     let map_frames: Vec<(f64, Pose2)> = map_poses
         .iter()
         .enumerate()
@@ -249,8 +333,8 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     let moving = with_motion(&map_frames, args.exposure);
     floor_io::synth::render_dataset_moving(
         &map_dir,
-        &sim,
-        floor.as_ref(),
+        sim,
+        floor,
         &moving,
         Pose2::IDENTITY,
         args.seed,
@@ -271,10 +355,19 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         map_dir.display()
     );
 
-    if args.queries > 0 {
+    Ok(())
+}
+
+fn render_queries(
+    args: &SynthArgs,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    area: &Area,
+) -> Result<(), CliError> {
+    {
         let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x5851_f42d_4c95_7f2d);
         let query_frames: Vec<(f64, Pose2)> = match args.query_path {
-            QueryPath::Random => path::random_poses(&area, args.queries, &mut rng)?
+            QueryPath::Random => path::random_poses(area, args.queries, &mut rng)?
                 .into_iter()
                 .enumerate()
                 .map(|(i, p)| (i as f64 / args.rate, p))
@@ -282,7 +375,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
             QueryPath::Trajectory => {
                 let duration = (args.queries - 1) as f64 / args.rate;
                 let mut t = path::smooth_trajectory(
-                    &area,
+                    area,
                     duration.max(1e-9),
                     args.rate,
                     args.speed,
@@ -304,8 +397,8 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         let moving = with_motion(&query_frames, exposure);
         floor_io::synth::render_dataset_moving(
             &query_dir,
-            &sim,
-            floor.as_ref(),
+            sim,
+            floor,
             &moving,
             Pose2::IDENTITY,
             query_seed,

@@ -298,3 +298,96 @@ fn model_show_lists_options_and_tensors() {
     let err = fails(&["model", "show", &bad]);
     assert!(err.contains("bad.fgcn"), "{err}");
 }
+
+/// What a user has: a survey drive without truth. `floor map` poses it itself; the truth
+/// beside the folder is used only to score the map and the queries after one alignment.
+#[test]
+fn survey_map_locate_without_ground_truth() {
+    let dir = TempDir::new("survey");
+    let root = dir.join("floor");
+    ok(&[
+        "synth",
+        "--out",
+        &root,
+        "--half",
+        "--area",
+        "0.1x0.05",
+        "--survey",
+        "--queries",
+        "12",
+        "--read-noise",
+        "0.004",
+        "--defocus-px",
+        "0.3",
+        "--exposure",
+        "0.0005",
+        "--speed",
+        "0.3",
+        "--quiet",
+    ]);
+    let survey = format!("{root}/survey");
+    assert!(!Path::new(&survey).join("groundtruth.tum").exists());
+    let (map, poses, report) = (
+        dir.join("map.fmap"),
+        dir.join("poses.tum"),
+        dir.join("report.json"),
+    );
+    let out = floor(&[
+        "map",
+        "--dataset",
+        &survey,
+        "--out",
+        &map,
+        "--poses-out",
+        &poses,
+        "--report",
+        &report,
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("frames posed, 0 dropped"), "{stderr}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert!(json["loop_closures"].as_u64().unwrap() > 0, "{json}");
+    assert!(json["residual_rms_px"].as_f64().unwrap() < 0.3, "{json}");
+    // The map's own poses against the truth kept aside.
+    let truth = format!("{root}/survey-truth.tum");
+    let aligned = ok(&["align", "--estimate", &poses, "--truth", &truth, "--json"]);
+    let aligned: serde_json::Value = serde_json::from_str(&aligned).unwrap();
+    assert!(aligned["rms_m"].as_f64().unwrap() < 0.01e-3, "{aligned}");
+    // Random-pose queries against the self-built map, scored after the same alignment.
+    let eval = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &format!("{root}/query"),
+        "--align-poses",
+        &poses,
+        "--align-truth",
+        &truth,
+        "--json",
+        "--quiet",
+    ]);
+    let eval: serde_json::Value = serde_json::from_str(&eval).unwrap();
+    assert_eq!(eval["failure_rate"].as_f64(), Some(0.0), "{eval}");
+    assert!(
+        eval["median_position_mm"].as_f64().unwrap() < 0.02,
+        "{eval}"
+    );
+    // A bad output folder is refused before any work.
+    let err = fails(&[
+        "map",
+        "--dataset",
+        &survey,
+        "--out",
+        &map,
+        "--poses-out",
+        &dir.join("missing/p.tum"),
+    ]);
+    assert!(err.contains("does not exist"), "{err}");
+}

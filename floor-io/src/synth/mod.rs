@@ -4,7 +4,8 @@
 //! - [`PhotoFloor`]: the user's own photo or mosaic as a floor.
 //! - [`CameraSim`]: renders a frame for any pose with area sampling and optional effects.
 //! - [`path`]: zig-zag mapping runs, random query poses, smooth trajectories.
-//! - [`render_dataset`]: renders many frames on all cores into a dataset folder.
+//! - [`render_dataset`]: renders many frames on all cores into a dataset folder;
+//!   [`render_survey`] the same without the ground truth, as a survey drive gives it.
 
 mod camera;
 mod noise;
@@ -18,7 +19,7 @@ use rand_core::SeedableRng;
 use rayon::prelude::*;
 
 pub use camera::{CameraSim, Effects, Motion};
-pub use path::{Area, PAPER_DENSITY};
+pub use path::{Area, PAPER_DENSITY, SurveyDrive};
 pub use photo::PhotoFloor;
 pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
 
@@ -94,6 +95,37 @@ pub fn render_dataset_moving(
     seed: u64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Dataset, Error> {
+    render_frames(dir, sim, floor, frames, mount, seed, progress, true)
+}
+
+/// As [`render_dataset_moving`], but the dataset gets no `groundtruth.tum`: what a survey drive
+/// gives a user. The caller keeps the truth (the frames' poses) elsewhere, for checking only.
+///
+/// # Errors
+/// As [`render_dataset`].
+pub fn render_survey(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2, Option<Motion>)],
+    mount: Pose2,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Dataset, Error> {
+    render_frames(dir, sim, floor, frames, mount, seed, progress, false)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_frames(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2, Option<Motion>)],
+    mount: Pose2,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+    with_truth: bool,
+) -> Result<Dataset, Error> {
     let meta = DatasetMeta {
         camera: sim.camera,
         mount,
@@ -114,7 +146,7 @@ pub fn render_dataset_moving(
             Ok::<(), Error>(())
         })?;
     for ((t, pose, _), name) in frames.iter().zip(&names) {
-        writer.push(*t, name, Some(meta.base_pose(pose)))?;
+        writer.push(*t, name, with_truth.then(|| meta.base_pose(pose)))?;
     }
     writer.finish()
 }

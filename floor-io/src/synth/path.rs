@@ -186,3 +186,120 @@ pub fn smooth_trajectory(
     }
     Ok(out)
 }
+
+/// How a survey drive moves: lane spacing, frame spacing, and the slow wobble of a real drive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurveyDrive {
+    /// Distance between neighbouring lanes, metres.
+    pub lane: f64,
+    /// Distance driven between frames, metres (on the lanes and in the turns).
+    pub step: f64,
+    /// Amplitude of the yaw wobble about the lane direction, radians.
+    pub wobble: f64,
+    /// Amplitude of the sideways wander about the lane's line, metres.
+    pub wander: f64,
+    /// Distance driven over one wobble period, metres.
+    pub wobble_period: f64,
+}
+
+impl Default for SurveyDrive {
+    /// Lanes 5 cm apart, a frame every centimetre, 1.5 degrees of yaw wobble and 1 mm of
+    /// sideways wander over a 0.2 m period.
+    fn default() -> Self {
+        Self {
+            lane: 0.05,
+            step: 0.01,
+            wobble: 1.5f64.to_radians(),
+            wander: 1e-3,
+            wobble_period: 0.2,
+        }
+    }
+}
+
+/// A lawn-mower survey drive over `area`: lanes along x, `drive.lane` apart from `y0` up to at
+/// most `y1`, driven alternately towards +x and -x and joined by half-circle turns (radius
+/// half the lane spacing, outside the area in x), a frame every `drive.step` metres of travel.
+/// On the lanes the yaw follows the lane with a slow sinusoidal wobble and the path wanders
+/// sideways a little; in the turns the yaw is the direction of travel. Returns each frame's
+/// camera pose with the distance driven to it.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a bad area or drive, or more than 10^8 frames.
+pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Error> {
+    area.validate()?;
+    let positive = [drive.lane, drive.step, drive.wobble_period]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0);
+    let non_negative = [drive.wobble, drive.wander]
+        .iter()
+        .all(|v| v.is_finite() && *v >= 0.0);
+    if !(positive && non_negative) {
+        return Err(Error::invalid(
+            "survey lane, step and wobble period must be finite and > 0, wobble and wander >= 0",
+        ));
+    }
+    let [w, h] = area.size();
+    let lanes = (h / drive.lane).floor() as usize + 1;
+    let per_lane = (w / drive.step).floor() as usize + 1;
+    let r = 0.5 * drive.lane;
+    let per_turn = ((PI * r / drive.step).round() as usize).max(1);
+    if lanes.saturating_mul(per_lane + per_turn) > 100_000_000 {
+        return Err(Error::invalid("more than 10^8 survey frames"));
+    }
+    let phase = |s: f64| (2.0 * PI * s / drive.wobble_period).sin();
+    let mut out = Vec::with_capacity(lanes * (per_lane + per_turn));
+    let mut travelled = 0.0;
+    for lane in 0..lanes {
+        let y = area.y0 + lane as f64 * drive.lane;
+        let forward = lane % 2 == 0;
+        for k in 0..per_lane {
+            if k > 0 {
+                travelled += drive.step;
+            }
+            let along = k as f64 * drive.step;
+            let x = if forward {
+                area.x0 + along
+            } else {
+                area.x0 + (per_lane - 1) as f64 * drive.step - along
+            };
+            let heading = if forward { 0.0 } else { PI };
+            let p = Pose2::new(
+                x,
+                y + drive.wander * phase(travelled + 0.37 * drive.wobble_period),
+                wrap_angle(heading + drive.wobble * phase(travelled)),
+            );
+            out.push((travelled, p));
+        }
+        if lane + 1 == lanes {
+            break;
+        }
+        // The half-circle turn to the next lane, between the lanes' end frames.
+        let end_x = if forward {
+            area.x0 + (per_lane - 1) as f64 * drive.step
+        } else {
+            area.x0
+        };
+        let centre = [end_x, y + r];
+        let arc = PI * r / (per_turn + 1) as f64;
+        for k in 1..=per_turn {
+            let swept = PI * k as f64 / (per_turn + 1) as f64;
+            // Forward lanes turn left (counter-clockwise), backward lanes turn right.
+            let (phi, heading) = if forward {
+                (-PI / 2.0 + swept, swept)
+            } else {
+                (-PI / 2.0 - swept, PI - swept)
+            };
+            travelled += arc;
+            out.push((
+                travelled,
+                Pose2::new(
+                    centre[0] + r * phi.cos(),
+                    centre[1] + r * phi.sin(),
+                    wrap_angle(heading),
+                ),
+            ));
+        }
+        travelled += arc;
+    }
+    Ok(out)
+}

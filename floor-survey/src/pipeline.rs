@@ -1,0 +1,581 @@
+//! The survey pipeline: sequential registration, the largest connected part, a first
+//! adjustment, loop closures from the footprints it predicts, the joint adjustment, and the
+//! rejection of outlier pairs.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use floor_graph::{Pose2, wrap_angle};
+use floor_io::CameraModel;
+use rayon::prelude::*;
+
+use crate::SurveyError;
+use crate::adjust::{AdjustConfig, Anchor, Problem, RelativePrior, adjust, link_rms_px};
+use crate::align::{median, rigid_alignment};
+use crate::features::{FrameFeatures, MAX_KEYPOINTS};
+use crate::register::{Link, LinkKind, RegisterConfig, Rejection, register};
+use crate::report::{DropReason, DroppedFrame, PairResidual, RejectedPair, SurveyReport};
+
+/// Settings of a survey.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurveyConfig {
+    /// Keypoints per frame (at most [`MAX_KEYPOINTS`]).
+    pub max_keypoints: usize,
+    /// Each frame is registered with this many following frames.
+    pub ahead: usize,
+    /// Loop-closure candidates: pairs whose predicted footprints overlap by at least this
+    /// fraction.
+    pub loop_min_overlap: f64,
+    /// At most this many loop-closure candidates per frame (the largest overlaps).
+    pub loop_max_per_frame: usize,
+    /// A verified loop closure is refused when it puts the pair this many pixels away from
+    /// where the sequential solution has it.
+    pub loop_tolerance_px: f64,
+    /// ... or this many radians.
+    pub loop_tolerance_rad: f64,
+    /// Pair registration.
+    pub register: RegisterConfig,
+    /// The adjustment.
+    pub adjust: AdjustConfig,
+    /// A pair whose RMS residual after the adjustment exceeds both this (pixels) and
+    /// `outlier_factor` times the median pair's is refused, and the adjustment rerun.
+    pub outlier_px: f64,
+    /// See `outlier_px`.
+    pub outlier_factor: f64,
+    /// Anchor position standard deviation, metres.
+    pub anchor_sigma_m: f64,
+    /// Anchor yaw standard deviation, radians.
+    pub anchor_sigma_rad: f64,
+    /// Odometry: position standard deviation per step, metres.
+    pub odometry_sigma_m: f64,
+    /// Odometry: yaw standard deviation per step, radians.
+    pub odometry_sigma_rad: f64,
+    /// Seed of the RANSAC samplers.
+    pub seed: u64,
+}
+
+impl Default for SurveyConfig {
+    fn default() -> Self {
+        Self {
+            max_keypoints: 1000,
+            ahead: 3,
+            loop_min_overlap: 0.2,
+            loop_max_per_frame: 10,
+            loop_tolerance_px: 60.0,
+            loop_tolerance_rad: 0.05,
+            register: RegisterConfig::default(),
+            adjust: AdjustConfig::default(),
+            outlier_px: 0.75,
+            outlier_factor: 4.0,
+            anchor_sigma_m: 0.1e-3,
+            anchor_sigma_rad: 1e-3,
+            odometry_sigma_m: 2e-3,
+            odometry_sigma_rad: 0.02,
+            seed: 0x5eed_f100,
+        }
+    }
+}
+
+impl SurveyConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`SurveyError::BadConfig`] naming the first field out of range.
+    pub fn validate(&self) -> Result<(), SurveyError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if self.max_keypoints < 3 || self.max_keypoints > MAX_KEYPOINTS {
+            return Err(SurveyError::BadConfig("max_keypoints must be in 3..=1024"));
+        }
+        if self.ahead == 0 {
+            return Err(SurveyError::BadConfig("ahead must be at least 1"));
+        }
+        if !(self.loop_min_overlap > 0.0 && self.loop_min_overlap <= 1.0) {
+            return Err(SurveyError::BadConfig("loop_min_overlap must be in (0, 1]"));
+        }
+        let all = [
+            self.loop_tolerance_px,
+            self.loop_tolerance_rad,
+            self.register.threshold_px,
+            self.adjust.huber_px,
+            self.outlier_px,
+            self.outlier_factor,
+            self.anchor_sigma_m,
+            self.anchor_sigma_rad,
+            self.odometry_sigma_m,
+            self.odometry_sigma_rad,
+        ];
+        if !all.into_iter().all(positive) {
+            return Err(SurveyError::BadConfig(
+                "tolerances, thresholds and standard deviations must be finite and > 0",
+            ));
+        }
+        if !(self.register.ratio > 0.0 && self.register.ratio <= 1.0) {
+            return Err(SurveyError::BadConfig("ratio must be in (0, 1]"));
+        }
+        Ok(())
+    }
+}
+
+/// What a survey knows besides its images.
+#[derive(Clone, Debug, Default)]
+pub struct Priors {
+    /// Frames with known camera poses (surveyed points, a previous map), by frame index.
+    pub anchors: Vec<(usize, Pose2)>,
+    /// Wheel odometry: each frame's odometry camera pose, where there is one; consecutive
+    /// frames that both have one get a relative-pose prior.
+    pub odometry: Vec<Option<Pose2>>,
+}
+
+/// A solved survey.
+#[derive(Clone, Debug)]
+pub struct Survey {
+    /// Each frame's camera pose in the map frame, `None` for a dropped frame.
+    pub poses: Vec<Option<Pose2>>,
+    /// The verified pairs of the final adjustment.
+    pub links: Vec<Link>,
+    /// The account.
+    pub report: SurveyReport,
+}
+
+struct UnionFind(Vec<usize>);
+
+impl UnionFind {
+    fn find(&mut self, mut i: usize) -> usize {
+        while self.0[i] != i {
+            self.0[i] = self.0[self.0[i]];
+            i = self.0[i];
+        }
+        i
+    }
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb)] = ra.min(rb);
+        }
+    }
+}
+
+fn pair_seed(seed: u64, a: usize, b: usize) -> u64 {
+    let mut z = seed ^ ((a as u64) << 32 | b as u64);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Solves a survey from its frames' features (`Err` for a frame whose image could not be
+/// read or described, with the reason).
+///
+/// # Errors
+/// [`SurveyError::BadConfig`], [`SurveyError::TooFewFrames`], [`SurveyError::NothingRegistered`],
+/// or a solver failure.
+pub fn solve(
+    camera: &CameraModel,
+    features: &[Result<FrameFeatures, String>],
+    priors: &Priors,
+    config: &SurveyConfig,
+) -> Result<Survey, SurveyError> {
+    config.validate()?;
+    let t_start = Instant::now();
+    let n = features.len();
+    if n < 2 {
+        return Err(SurveyError::TooFewFrames { found: n });
+    }
+    let scale = camera.meters_per_pixel;
+    let mut report = SurveyReport {
+        frames: n,
+        meters_per_pixel: scale,
+        ..SurveyReport::default()
+    };
+    let mut dropped: Vec<Option<DropReason>> = features
+        .iter()
+        .map(|f| match f {
+            Err(e) => Some(DropReason::Unreadable(e.clone())),
+            Ok(f) if f.len() < config.register.min_inliers => {
+                Some(DropReason::TooFewKeypoints(f.len()))
+            }
+            Ok(_) => None,
+        })
+        .collect();
+    let usable = |i: usize, dropped: &[Option<DropReason>]| dropped[i].is_none();
+    let feats = |i: usize| features[i].as_ref().ok();
+
+    // 1. Each frame with the next few.
+    let t = Instant::now();
+    let candidates: Vec<(usize, usize)> = (0..n)
+        .flat_map(|i| (i + 1..=(i + config.ahead).min(n - 1)).map(move |j| (i, j)))
+        .filter(|&(i, j)| usable(i, &dropped) && usable(j, &dropped))
+        .collect();
+    report.sequential_candidates = candidates.len();
+    let tried = register_all(&candidates, LinkKind::Sequential, &feats, scale, config);
+    let mut links: Vec<Link> = Vec::new();
+    for r in tried {
+        match r {
+            Ok(l) => links.push(l),
+            Err(_) => report.unregistered_pairs += 1,
+        }
+    }
+    report.seconds.sequential = t.elapsed().as_secs_f64();
+    if links.is_empty() {
+        return Err(SurveyError::NothingRegistered { frames: n });
+    }
+
+    // 2. Odometry priors between consecutive frames.
+    let odometry: Vec<RelativePrior> = (0..n.saturating_sub(1))
+        .filter_map(|i| {
+            let a = priors.odometry.get(i).copied().flatten()?;
+            let b = priors.odometry.get(i + 1).copied().flatten()?;
+            (usable(i, &dropped) && usable(i + 1, &dropped)).then(|| RelativePrior {
+                from: i,
+                to: i + 1,
+                relative: a.inverse().compose(&b),
+                sigma_xy: config.odometry_sigma_m,
+                sigma_yaw: config.odometry_sigma_rad,
+            })
+        })
+        .collect();
+
+    // 3. The connected parts; keep the largest (the largest with an anchor, if any has one).
+    let mut uf = UnionFind((0..n).collect());
+    for l in &links {
+        uf.union(l.from, l.to);
+    }
+    for o in &odometry {
+        uf.union(o.from, o.to);
+    }
+    let anchors_in = |root: usize, uf: &mut UnionFind| {
+        priors
+            .anchors
+            .iter()
+            .filter(|(f, _)| *f < n && usable(*f, &dropped) && uf.find(*f) == root)
+            .count()
+    };
+    let mut sizes = vec![0usize; n];
+    for i in (0..n).filter(|&i| usable(i, &dropped)) {
+        let r = uf.find(i);
+        sizes[r] += 1;
+    }
+    report.components = sizes.iter().filter(|&&s| s > 0).count();
+    let mut best: Option<(bool, usize, usize)> = None;
+    for r in (0..n).filter(|&r| sizes[r] > 0) {
+        let key = (anchors_in(r, &mut uf) > 0, sizes[r], r);
+        if best.is_none_or(|b| (key.0, key.1) > (b.0, b.1)) {
+            best = Some(key);
+        }
+    }
+    let root = best.map_or(0, |b| b.2);
+    let mut active = vec![false; n];
+    for i in 0..n {
+        if usable(i, &dropped) && uf.find(i) == root {
+            active[i] = true;
+        } else if dropped[i].is_none() {
+            dropped[i] = Some(DropReason::NotConnected);
+        }
+    }
+    let anchors: Vec<Anchor> = priors
+        .anchors
+        .iter()
+        .filter(|(f, p)| *f < n && active[*f] && p.is_finite())
+        .map(|&(frame, pose)| Anchor {
+            frame,
+            pose,
+            sigma_xy: config.anchor_sigma_m,
+            sigma_yaw: config.anchor_sigma_rad,
+        })
+        .collect();
+    links.retain(|l| active[l.from] && active[l.to]);
+
+    // 4. Initial poses along a spanning tree from the first frame (or the first anchor).
+    let start = anchors.first().map_or(root, |a| a.frame);
+    let mut poses = spanning_tree(n, start, anchors.first().map(|a| a.pose), &links, &odometry);
+    if anchors.len() >= 2 {
+        let pairs: Vec<(Pose2, Pose2)> = anchors
+            .iter()
+            .filter_map(|a| poses[a.frame].map(|p| (p, a.pose)))
+            .collect();
+        if let Some(t) = rigid_alignment(&pairs) {
+            for p in poses.iter_mut().flatten() {
+                *p = t.compose(p);
+            }
+        }
+    }
+    let mut flat: Vec<Pose2> = poses.iter().map(|p| p.unwrap_or_default()).collect();
+    let fixed = anchors.is_empty().then_some(start);
+
+    // 5. A first adjustment on the sequential pairs.
+    let t = Instant::now();
+    let use_all = vec![true; links.len()];
+    adjust(
+        &mut flat,
+        &Problem {
+            scale,
+            links: &links,
+            use_link: &use_all,
+            active: &active,
+            fixed,
+            anchors: &anchors,
+            odometry: &odometry,
+        },
+        &config.adjust,
+    )?;
+    let mut adjust_secs = t.elapsed().as_secs_f64();
+
+    // 6. Loop closures where the footprints overlap.
+    let t = Instant::now();
+    let linked: std::collections::HashSet<(usize, usize)> = candidates.iter().copied().collect();
+    let loops = loop_candidates(camera, &flat, &active, &linked, config);
+    report.loop_candidates = loops.len();
+    for r in register_all(&loops, LinkKind::LoopClosure, &feats, scale, config)
+        .into_iter()
+        .zip(&loops)
+    {
+        match r {
+            (Ok(l), _) => {
+                let predicted = flat[l.to].inverse().compose(&flat[l.from]);
+                let dx = (l.relative.x - predicted.x).hypot(l.relative.y - predicted.y) / scale;
+                let dyaw = wrap_angle(l.relative.yaw - predicted.yaw).abs();
+                if dx > config.loop_tolerance_px || dyaw > config.loop_tolerance_rad {
+                    report.rejected_pairs.push(RejectedPair {
+                        from: l.from,
+                        to: l.to,
+                        kind: l.kind,
+                        reason: Rejection::Inconsistent,
+                    });
+                } else {
+                    links.push(l);
+                }
+            }
+            (Err(_), _) => report.unregistered_pairs += 1,
+        }
+    }
+    report.seconds.loop_closure = t.elapsed().as_secs_f64();
+
+    // 7. The joint adjustment, refusing outlier pairs until none is left.
+    let t = Instant::now();
+    let mut use_link = vec![true; links.len()];
+    let mut stats;
+    loop {
+        stats = adjust(
+            &mut flat,
+            &Problem {
+                scale,
+                links: &links,
+                use_link: &use_link,
+                active: &active,
+                fixed,
+                anchors: &anchors,
+                odometry: &odometry,
+            },
+            &config.adjust,
+        )?;
+        let rms: Vec<f64> = links.iter().map(|l| link_rms_px(l, &flat, scale)).collect();
+        let mut used: Vec<f64> = rms
+            .iter()
+            .zip(&use_link)
+            .filter(|(_, u)| **u)
+            .map(|(r, _)| *r)
+            .collect();
+        let limit = config
+            .outlier_px
+            .max(config.outlier_factor * median(&mut used));
+        let mut refused = false;
+        for (k, l) in links.iter().enumerate() {
+            if use_link[k] && rms[k] > limit && !bridges(k, &links, &use_link, &odometry, n) {
+                use_link[k] = false;
+                refused = true;
+                report.rejected_pairs.push(RejectedPair {
+                    from: l.from,
+                    to: l.to,
+                    kind: l.kind,
+                    reason: Rejection::Outlier,
+                });
+            }
+        }
+        if !refused {
+            break;
+        }
+    }
+    adjust_secs += t.elapsed().as_secs_f64();
+    report.seconds.adjustment = adjust_secs;
+
+    // 8. The account.
+    let mut kept = Vec::with_capacity(links.len());
+    let (mut sum2, mut count) = (0.0, 0usize);
+    for (l, u) in links.into_iter().zip(&use_link) {
+        if *u {
+            let r = link_rms_px(&l, &flat, scale);
+            sum2 += r * r * l.points.len() as f64;
+            count += l.points.len();
+            report.worst_pairs.push(PairResidual {
+                from: l.from,
+                to: l.to,
+                kind: l.kind,
+                inliers: l.points.len(),
+                rms_px: r,
+            });
+            match l.kind {
+                LinkKind::Sequential => report.sequential_pairs += 1,
+                LinkKind::LoopClosure => report.loop_closures += 1,
+            }
+            kept.push(l);
+        }
+    }
+    report
+        .worst_pairs
+        .sort_by(|a, b| b.rms_px.total_cmp(&a.rms_px));
+    report.worst_pairs.truncate(10);
+    report.correspondences = count;
+    report.residual_rms_px = (sum2 / count.max(1) as f64).sqrt();
+    report.residual_rms_mm = report.residual_rms_px * scale * 1e3;
+    report.adjustment_iterations = stats.iterations;
+    report.anchors = anchors.len();
+    report.odometry_priors = odometry
+        .iter()
+        .filter(|o| active[o.from] && active[o.to])
+        .count();
+    report.dropped = dropped
+        .iter()
+        .enumerate()
+        .filter_map(|(frame, d)| d.clone().map(|reason| DroppedFrame { frame, reason }))
+        .collect();
+    let poses: Vec<Option<Pose2>> = (0..n).map(|i| active[i].then_some(flat[i])).collect();
+    report.posed = poses.iter().filter(|p| p.is_some()).count();
+    report.seconds.total = t_start.elapsed().as_secs_f64();
+    Ok(Survey {
+        poses,
+        links: kept,
+        report,
+    })
+}
+
+fn register_all<'a>(
+    pairs: &[(usize, usize)],
+    kind: LinkKind,
+    feats: &(dyn Fn(usize) -> Option<&'a FrameFeatures> + Sync),
+    scale: f64,
+    config: &SurveyConfig,
+) -> Vec<Result<Link, Rejection>> {
+    pairs
+        .par_iter()
+        .map(|&(i, j)| {
+            let (Some(a), Some(b)) = (feats(i), feats(j)) else {
+                return Err(Rejection::TooFewMatches);
+            };
+            register(
+                (i, a),
+                (j, b),
+                kind,
+                scale,
+                &config.register,
+                pair_seed(config.seed, i, j),
+            )
+        })
+        .collect()
+}
+
+/// Poses along a breadth-first spanning tree of the links and odometry priors from `start`.
+fn spanning_tree(
+    n: usize,
+    start: usize,
+    start_pose: Option<Pose2>,
+    links: &[Link],
+    odometry: &[RelativePrior],
+) -> Vec<Option<Pose2>> {
+    // Edges as (other frame, pose of the other frame in this frame).
+    let mut adj: Vec<Vec<(usize, Pose2)>> = vec![Vec::new(); n];
+    for l in links {
+        // relative = T_to^-1 T_from.
+        adj[l.to].push((l.from, l.relative));
+        adj[l.from].push((l.to, l.relative.inverse()));
+    }
+    for o in odometry {
+        // relative = T_from^-1 T_to.
+        adj[o.from].push((o.to, o.relative));
+        adj[o.to].push((o.from, o.relative.inverse()));
+    }
+    let mut poses = vec![None; n];
+    poses[start] = Some(start_pose.unwrap_or(Pose2::IDENTITY));
+    let mut queue = VecDeque::from([start]);
+    while let Some(f) = queue.pop_front() {
+        let Some(pf) = poses[f] else { continue };
+        for &(g, rel) in &adj[f] {
+            if poses[g].is_none() {
+                poses[g] = Some(pf.compose(&rel));
+                queue.push_back(g);
+            }
+        }
+    }
+    poses
+}
+
+/// Pairs not yet tried whose predicted footprints overlap enough, the largest overlaps first,
+/// at most `loop_max_per_frame` per frame.
+fn loop_candidates(
+    camera: &CameraModel,
+    poses: &[Pose2],
+    active: &[bool],
+    tried: &std::collections::HashSet<(usize, usize)>,
+    config: &SurveyConfig,
+) -> Vec<(usize, usize)> {
+    let [fw, fh] = camera.footprint();
+    let reach = fw.hypot(fh);
+    // A grid of cells one footprint diagonal wide: neighbours are in the 3 x 3 cells around.
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> =
+        std::collections::HashMap::new();
+    let cell = |p: &Pose2| ((p.x / reach).floor() as i64, (p.y / reach).floor() as i64);
+    for (i, p) in poses.iter().enumerate().filter(|(i, _)| active[*i]) {
+        grid.entry(cell(p)).or_default().push(i);
+    }
+    let per_frame: Vec<Vec<(f64, usize, usize)>> = (0..poses.len())
+        .into_par_iter()
+        .map(|i| {
+            if !active[i] {
+                return Vec::new();
+            }
+            let (cx, cy) = cell(&poses[i]);
+            let mut found = Vec::new();
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for &j in grid.get(&(cx + dx, cy + dy)).into_iter().flatten() {
+                        if j <= i || tried.contains(&(i, j)) {
+                            continue;
+                        }
+                        let o = camera.overlap(&poses[i], &poses[j]);
+                        if o >= config.loop_min_overlap {
+                            found.push((o, i, j));
+                        }
+                    }
+                }
+            }
+            found.sort_by(|a, b| b.0.total_cmp(&a.0));
+            found.truncate(config.loop_max_per_frame);
+            found
+        })
+        .collect();
+    let mut out: Vec<(usize, usize)> = per_frame
+        .into_iter()
+        .flatten()
+        .map(|(_, i, j)| (i, j))
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+/// Whether refusing link `k` would cut the pair's frames apart (then it stays).
+fn bridges(
+    k: usize,
+    links: &[Link],
+    use_link: &[bool],
+    odometry: &[RelativePrior],
+    n: usize,
+) -> bool {
+    let mut uf = UnionFind((0..n).collect());
+    for (m, l) in links.iter().enumerate() {
+        if m != k && use_link[m] {
+            uf.union(l.from, l.to);
+        }
+    }
+    for o in odometry {
+        uf.union(o.from, o.to);
+    }
+    uf.find(links[k].from) != uf.find(links[k].to)
+}
