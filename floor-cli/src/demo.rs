@@ -1,6 +1,8 @@
-//! `floor demo`: the whole job on a fresh machine. Synthesises a small floor (map and query
-//! sets), builds the map with the default model, localizes every query frame with ours and
-//! with the paper's baseline, and prints the accuracy and speed table.
+//! `floor demo`: the whole job on a fresh machine, as a user does it. Renders a survey drive
+//! over a small synthetic floor (its truth kept aside) and a query set, maps the survey
+//! without the truth, localizes every query frame with ours and with the paper's baseline,
+//! and prints the accuracy and speed table, scored against the truth after one rigid
+//! alignment of the map frame. `--ground-truth-map` adds the map built from exact poses.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -9,10 +11,11 @@ use clap::{Args, Parser};
 use floor_io::Dataset;
 
 use crate::common::{
-    EstimatorArg, FeatureArgs, LocateArgs, MapOptions, Model, PositionArg, RetrievalArg, build_map,
-    localize_dataset,
+    EstimatorArg, FeatureArgs, FrameResult, LocateArgs, MapOptions, Model, PositionArg,
+    RetrievalArg, build_map, ground_truth_frames, localize_dataset,
 };
-use crate::eval::{Report, report};
+use crate::eval::{Report, align_results, map_alignment, report};
+use crate::map::{MapFrames, SurveyArgs, map_frames};
 use crate::synth::Texture;
 use crate::{Cli, CliError, Command};
 
@@ -40,23 +43,25 @@ pub struct DemoArgs {
     /// Seed of the floor and the query poses.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Also render a zig-zag map set with exact poses, map it from its ground truth, and add
+    /// its rows (the survey map stays the default).
+    #[arg(long)]
+    pub ground_truth_map: bool,
     /// Feature options.
     #[command(flatten)]
     pub features: FeatureArgs,
 }
 
-/// Runs `floor demo`.
-///
-/// # Errors
-/// Synthesis, mapping or localization fails (the message says which file).
-pub fn run(args: &DemoArgs) -> Result<(), CliError> {
-    let started = Instant::now();
-    let root = match &args.out {
-        Some(p) => p.clone(),
-        None => std::env::temp_dir().join(format!("floor-demo-{}", std::process::id())),
-    };
+/// Renders the demo's floor into `root`: the survey (or, with `map_set`, the zig-zag map set
+/// with exact poses) and, when `queries > 0`, the query set.
+fn synthesise(
+    args: &DemoArgs,
+    root: &std::path::Path,
+    survey: bool,
+    queries: usize,
+) -> Result<(), CliError> {
     let area = args.area.to_string();
-    let queries = args.queries.to_string();
+    let queries = queries.to_string();
     let seed = args.seed.to_string();
     let texture = format!("{:?}", args.texture).to_lowercase();
     let mut argv = vec![
@@ -72,46 +77,42 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         &seed,
         "--texture",
         &texture,
+        "--quiet",
     ];
+    if survey {
+        // A drive at 0.3 m/s with a 0.5 ms exposure (motion blur), sensor noise and a
+        // slightly soft focus: what a robot's survey looks like.
+        argv.extend([
+            "--survey",
+            "--speed",
+            "0.3",
+            "--exposure",
+            "0.0005",
+            "--read-noise",
+            "0.004",
+            "--defocus-px",
+            "0.3",
+        ]);
+    }
     if !args.full {
         argv.push("--half");
     }
     let Command::Synth(synth) = Cli::try_parse_from(&argv)?.command else {
         return Err("internal: synth arguments".into());
     };
-    eprintln!(
-        "1/3 synthesising a {texture} floor of {} m x {} m in {}",
-        args.area,
-        args.area,
-        root.display()
-    );
-    crate::synth::run(&synth)?;
-    let map_set = Dataset::open_map(root.join("map"))?;
-    let query_set = Dataset::open(root.join("query"))?;
-    let model = Model::load(None)?;
+    crate::synth::run(&synth)
+}
 
-    eprintln!(
-        "2/3 building the map of {} images with {}",
-        map_set.len(),
-        model.name
-    );
-    let t = Instant::now();
-    let frames = crate::common::ground_truth_frames(&map_set)?;
-    let map = build_map::<256>(
-        &map_set,
-        &frames,
-        &model,
-        &args.features,
-        &MapOptions::default(),
-        true,
-    )?;
-    let map_s = t.elapsed().as_secs_f64();
-    floor_io::write_bytes_atomic(&root.join("floor.fmap"), &map)?;
-
-    eprintln!(
-        "3/3 localizing {} query frames: ours, the learned embedding alone, the paper's baseline",
-        query_set.len()
-    );
+/// The three localizers of the table against one map: ours, the learned model alone, the
+/// paper's baseline; with `alignment`, the truth is brought into the map's frame first.
+fn three_rows(
+    map: &[u8],
+    model: &Model,
+    query_set: &Dataset,
+    args: &DemoArgs,
+    alignment: Option<floor_io::Pose2>,
+    run_dir: Option<&std::path::Path>,
+) -> Result<[(String, Report); 3], CliError> {
     let mut locate = LocateArgs {
         model: None,
         nodes: Some(256),
@@ -126,24 +127,133 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         seed: 1,
         features: args.features,
     };
-    let ours = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
+    let score = |mut results: Vec<FrameResult>| -> Result<(Vec<FrameResult>, Report), CliError> {
+        if let Some(t) = alignment {
+            align_results(&mut results, &t);
+        }
+        let r = report(map, query_set, args.k, &results)?;
+        Ok((results, r))
+    };
+    let (ours, r_ours) = score(localize_dataset::<256>(
+        map, model, query_set, &locate, true,
+    )?)?;
     let name_ours = format!("ours ({})", locate.describe());
-    let r_ours = report(&map, &query_set, args.k, &ours)?;
-    crate::locate::write_run(&root.join("run"), &ours)?;
+    if let Some(dir) = run_dir {
+        crate::locate::write_run(dir, &ours)?;
+    }
     locate.retrieval = Some(RetrievalArg::Embedding);
     locate.rerank = Some(0);
-    let knn = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
+    let (_, r_knn) = score(localize_dataset::<256>(
+        map, model, query_set, &locate, true,
+    )?)?;
     let name_knn = format!("ours ({}, learned model alone)", locate.describe());
-    let r_knn = report(&map, &query_set, args.k, &knn)?;
     locate.baseline = true;
-    let base = localize_dataset::<256>(&map, &model, &query_set, &locate, true)?;
-    let r_base = report(&map, &query_set, args.k, &base)?;
+    let (_, r_base) = score(localize_dataset::<256>(
+        map, model, query_set, &locate, true,
+    )?)?;
+    Ok([
+        (name_ours, r_ours),
+        (name_knn, r_knn),
+        ("baseline (paper)".to_owned(), r_base),
+    ])
+}
+
+/// Runs `floor demo`.
+///
+/// # Errors
+/// Synthesis, mapping or localization fails (the message says which file).
+pub fn run(args: &DemoArgs) -> Result<(), CliError> {
+    let started = Instant::now();
+    let root = match &args.out {
+        Some(p) => p.clone(),
+        None => std::env::temp_dir().join(format!("floor-demo-{}", std::process::id())),
+    };
+    let texture = format!("{:?}", args.texture).to_lowercase();
+    eprintln!(
+        "1/4 rendering a survey drive and {} query frames over a {texture} floor of {} m x {} m in {}",
+        args.queries,
+        args.area,
+        args.area,
+        root.display()
+    );
+    synthesise(args, &root, true, args.queries)?;
+    if args.ground_truth_map {
+        synthesise(args, &root, false, 0)?;
+    }
+    let survey_set = Dataset::open(root.join("survey"))?;
+    let query_set = Dataset::open(root.join("query"))?;
+    let model = Model::load(None)?;
+
+    eprintln!(
+        "2/4 mapping the survey's {} frames without their truth (poses from the images)",
+        survey_set.len()
+    );
+    let t = Instant::now();
+    let poses = root.join("survey-poses.tum");
+    let survey_args = SurveyArgs {
+        poses_out: Some(poses.clone()),
+        report: Some(root.join("survey-report.json")),
+        survey: false,
+        survey_keypoints: 1000,
+        ahead: 3,
+    };
+    let MapFrames { frames, .. } = map_frames(&survey_set, &survey_args, true)?;
+    let map = build_map::<256>(
+        &survey_set,
+        &frames,
+        &model,
+        &args.features,
+        &MapOptions::default(),
+        true,
+    )?;
+    let map_s = t.elapsed().as_secs_f64();
+    floor_io::write_bytes_atomic(&root.join("floor.fmap"), &map)?;
+
+    eprintln!("3/4 scoring the map against the survey's truth, kept aside until now");
+    let truth = root.join(crate::synth::SURVEY_TRUTH);
+    let (alignment, map_errors) = map_alignment(&poses, &truth)?;
+
+    eprintln!(
+        "4/4 localizing {} query frames: ours, the learned embedding alone, the paper's baseline",
+        query_set.len()
+    );
+    let rows = three_rows(
+        &map,
+        &model,
+        &query_set,
+        args,
+        Some(alignment),
+        Some(&root.join("run")),
+    )?;
+    let gt_rows = if args.ground_truth_map {
+        let map_set = Dataset::open_map(root.join("map"))?;
+        eprintln!(
+            "   and against a map of {} images with exact poses",
+            map_set.len()
+        );
+        let gt_map = build_map::<256>(
+            &map_set,
+            &ground_truth_frames(&map_set)?,
+            &model,
+            &args.features,
+            &MapOptions::default(),
+            true,
+        )?;
+        floor_io::write_bytes_atomic(&root.join("floor-groundtruth.fmap"), &gt_map)?;
+        Some((
+            map_set.len(),
+            three_rows(&gt_map, &model, &query_set, args, None, None)?,
+        ))
+    } else {
+        None
+    };
 
     let cam = query_set.meta().camera;
     println!(
-        "\nfloor demo: {} floor, {} map images ({} bytes, built in {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, SIFT {}, k = {}\n",
+        "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} images posed, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, SIFT {}, k = {}\n",
         texture,
-        map_set.len(),
+        survey_set.len(),
+        frames.len(),
         map.len(),
         query_set.len(),
         cam.width,
@@ -156,23 +266,39 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         },
         args.k
     );
+    println!(
+        "survey map against its truth after one rigid alignment: position RMS {:.4} mm, max {:.4} mm, rotation median {:.4} deg\n",
+        map_errors.rms_m * 1e3,
+        map_errors.max_m * 1e3,
+        map_errors.median_yaw_rad.to_degrees()
+    );
     println!("{}", Report::header());
-    println!("{}", r_ours.row(&name_ours));
-    println!("{}", r_knn.row(&name_knn));
-    println!("{}", r_base.row("baseline (paper)"));
+    for (name, r) in &rows {
+        println!("{}", r.row(name));
+    }
+    if let Some((images, gt)) = &gt_rows {
+        for (name, r) in gt {
+            println!(
+                "{}",
+                r.row(&format!("{name}, ground-truth map of {images} images"))
+            );
+        }
+    }
+    let (ours, base) = (&rows[0].1, &rows[2].1);
     println!(
         "\ngraph -> pose: ours {:.3} ms, baseline {:.3} ms median: {:.0}x faster on this {}-image map\n",
-        r_ours.graph_to_pose.median_ms,
-        r_base.graph_to_pose.median_ms,
-        r_base.graph_to_pose.median_ms / r_ours.graph_to_pose.median_ms,
-        map_set.len()
+        ours.graph_to_pose.median_ms,
+        base.graph_to_pose.median_ms,
+        base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms,
+        frames.len()
     );
-    println!("{}", r_ours.stages());
+    println!("{}", ours.stages());
     println!(
-        "estimate.tum and frames.csv in {}; check with: evo_ape tum {} {}",
+        "the map frame is the survey's first frame; estimate.tum and frames.csv in {} are in it, \
+         the survey's poses in {} and its report in {}",
         root.join("run").display(),
-        root.join("query/groundtruth.tum").display(),
-        root.join("run/estimate.tum").display()
+        poses.display(),
+        root.join("survey-report.json").display()
     );
     eprintln!("done in {:.1} s", started.elapsed().as_secs_f64());
     Ok(())

@@ -89,6 +89,15 @@ pub fn map_alignment(
     ))
 }
 
+/// Brings each result's truth into the map frame, given the motion from the map frame to the
+/// truth's: the errors scored afterwards are those after the alignment.
+pub fn align_results(results: &mut [FrameResult], map_to_truth: &Pose2) {
+    let back = map_to_truth.inverse();
+    for r in results {
+        r.truth = r.truth.map(|p| back.compose(&p));
+    }
+}
+
 /// Median and 95th percentile, milliseconds.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Latency {
@@ -382,11 +391,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     };
     let (map, mut results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
     if let Some(t) = alignment {
-        // The truth brought into the map frame: the errors are those after the alignment.
-        let back = t.inverse();
-        for r in &mut results {
-            r.truth = r.truth.map(|p| back.compose(&p));
-        }
+        align_results(&mut results, &t);
     }
     let k = args.locate.k;
     let rep = report(&map, &dataset, k, &results)?;
