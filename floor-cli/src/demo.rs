@@ -193,6 +193,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     let survey_args = SurveyArgs {
         poses_out: Some(poses.clone()),
         report: Some(root.join("survey-report.json")),
+        mosaic: Some(root.join("survey-mosaic.png")),
         survey: false,
         survey_keypoints: 1000,
         ahead: 3,
@@ -295,10 +296,11 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     println!("{}", ours.stages());
     println!(
         "the map frame is the survey's first frame; estimate.tum and frames.csv in {} are in it, \
-         the survey's poses in {} and its report in {}",
+         the survey's poses in {}, its report in {} and its picture in {}",
         root.join("run").display(),
         poses.display(),
-        root.join("survey-report.json").display()
+        root.join("survey-report.json").display(),
+        root.join("survey-mosaic.png").display()
     );
     eprintln!("done in {:.1} s", started.elapsed().as_secs_f64());
     Ok(())

@@ -51,6 +51,10 @@ pub struct SurveyArgs {
     /// Write the survey's report here as JSON (it is always printed to stderr).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Render the surveyed floor stitched from the estimated poses (downsampled), with the
+    /// survey path (red), the loop closures (blue), the worst pairs (orange) and a scale bar.
+    #[arg(long)]
+    pub mosaic: Option<PathBuf>,
     /// Estimate the poses from the images even when the ground truth has every frame (the
     /// ground truth then only anchors the map frame).
     #[arg(long)]
@@ -78,7 +82,10 @@ impl SurveyArgs {
     /// # Errors
     /// An output's folder does not exist.
     pub fn check_outputs(&self) -> Result<(), CliError> {
-        for path in [&self.poses_out, &self.report].into_iter().flatten() {
+        for path in [&self.poses_out, &self.report, &self.mosaic]
+            .into_iter()
+            .flatten()
+        {
             check_parent(path)?;
         }
         Ok(())
@@ -143,6 +150,22 @@ pub fn map_frames(
         if let Some(path) = &args.report {
             let json = serde_json::to_vec_pretty(&survey.report)?;
             floor_io::write_bytes_atomic(path, &json)?;
+        }
+        if let Some(path) = &args.mosaic {
+            let (image, info) = floor_survey::mosaic::mosaic(
+                dataset,
+                &survey,
+                &floor_survey::mosaic::MosaicOptions::default(),
+            )?;
+            floor_io::image::save_rgb_png(path, &image)?;
+            eprintln!(
+                "{}: {} x {} px at {:.2} mm per pixel, scale bar {} mm",
+                path.display(),
+                info.size.0,
+                info.size.1,
+                info.metres_per_pixel * 1e3,
+                info.scale_bar_m * 1e3
+            );
         }
         Some(survey)
     } else {

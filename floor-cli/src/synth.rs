@@ -145,9 +145,35 @@ pub struct SynthArgs {
     /// Survey yaw wobble about the lane direction, degrees.
     #[arg(long, default_value_t = 1.5)]
     pub wobble_deg: f64,
+    /// Also write the survey's wheel odometry (`survey/odometry.tum`): the true steps with 1 %
+    /// distance, 0.1 mm sideways and 0.1 degree yaw noise per step, chained.
+    #[arg(long)]
+    pub odometry: bool,
+    /// A featureless strip across the floor, `X:WIDTH` metres (every texel with `x` in
+    /// `[X, X + WIDTH)` a uniform grey), as tape or a drain cover would be.
+    #[arg(long, value_parser = parse_strip)]
+    pub strip: Option<(f64, f64)>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+fn parse_strip(s: &str) -> Result<(f64, f64), String> {
+    let (x, w) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s:?}: expected X:WIDTH in metres"))?;
+    let x: f64 = x
+        .trim()
+        .parse()
+        .map_err(|_| format!("{x:?} is not a number of metres"))?;
+    let w: f64 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("{w:?} is not a number of metres"))?;
+    if !(x.is_finite() && w.is_finite() && w > 0.0) {
+        return Err(format!("{s:?}: X must be finite and WIDTH positive"));
+    }
+    Ok((x, w))
 }
 
 /// The survey's truth file, beside the survey folder (never inside it).
@@ -226,6 +252,18 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
             Box::new(ProceduralFloor::new(args.texture.into(), args.seed, texel)?)
         }
     };
+    let floor: Box<dyn Floor> = match args.strip {
+        Some((x0, width)) => Box::new(floor_io::synth::FeaturelessStrip {
+            floor,
+            x0,
+            x1: x0 + width,
+            value: 0.5,
+        }),
+        None => floor,
+    };
+    if args.odometry && !args.survey {
+        return Err("--odometry needs --survey".into());
+    }
     let mut sim = CameraSim::new(camera);
     sim.effects.defocus_sigma_px = args.defocus_px;
     sim.effects.read_noise = args.read_noise;
@@ -293,6 +331,15 @@ fn render_survey(
     bar.finish_and_clear();
     let truth = args.out.join(SURVEY_TRUTH);
     floor_io::tum::write_tum(&truth, &frames)?;
+    if args.odometry {
+        let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x0d0_4e7e_12ab);
+        let odometry = path::wheel_odometry(
+            &frames,
+            &floor_io::synth::OdometryNoise::default(),
+            &mut rng,
+        );
+        floor_io::tum::write_tum(&dir.join(floor_survey::ODOMETRY_FILE), &odometry)?;
+    }
     println!(
         "survey: {} frames (lanes {:.1} mm apart, a frame every {:.1} mm, {:.2} m/s) in {:.1} s, {:.1} MiB -> {} (truth in {})",
         frames.len(),

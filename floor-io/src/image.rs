@@ -99,3 +99,24 @@ pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), Error> {
     let bytes = encode_png(path, img)?;
     crate::atomic::write_bytes_atomic(path, &bytes)
 }
+
+/// Writes an 8-bit RGB PNG atomically (pictures for people: mosaics, plots).
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Image`] naming the file.
+pub fn save_rgb_png(path: &Path, img: &image::RgbImage) -> Result<(), Error> {
+    let mut bytes = Vec::new();
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    enc.write_image(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|e| image_error(path, e))?;
+    crate::atomic::write_bytes_atomic(path, &bytes)
+}

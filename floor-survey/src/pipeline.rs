@@ -69,8 +69,8 @@ impl Default for SurveyConfig {
             outlier_factor: 4.0,
             anchor_sigma_m: 0.1e-3,
             anchor_sigma_rad: 1e-3,
-            odometry_sigma_m: 2e-3,
-            odometry_sigma_rad: 0.02,
+            odometry_sigma_m: 0.5e-3,
+            odometry_sigma_rad: 5e-3,
             seed: 0x5eed_f100,
         }
     }
@@ -219,18 +219,24 @@ pub fn solve(
         return Err(SurveyError::NothingRegistered { frames: n });
     }
 
-    // 2. Odometry priors between consecutive frames.
-    let odometry: Vec<RelativePrior> = (0..n.saturating_sub(1))
-        .filter_map(|i| {
-            let a = priors.odometry.get(i).copied().flatten()?;
-            let b = priors.odometry.get(i + 1).copied().flatten()?;
-            (usable(i, &dropped) && usable(i + 1, &dropped)).then(|| RelativePrior {
+    // 2. Odometry priors between consecutive usable frames (across dropped ones: a featureless
+    // stretch is exactly where odometry must carry the survey), wider for longer stretches.
+    let with_odometry: Vec<(usize, Pose2)> = (0..n)
+        .filter(|&i| usable(i, &dropped))
+        .filter_map(|i| priors.odometry.get(i).copied().flatten().map(|p| (i, p)))
+        .collect();
+    let odometry: Vec<RelativePrior> = with_odometry
+        .windows(2)
+        .map(|w| {
+            let ((i, a), (j, b)) = (w[0], w[1]);
+            let steps = ((j - i) as f64).sqrt();
+            RelativePrior {
                 from: i,
-                to: i + 1,
+                to: j,
                 relative: a.inverse().compose(&b),
-                sigma_xy: config.odometry_sigma_m,
-                sigma_yaw: config.odometry_sigma_rad,
-            })
+                sigma_xy: config.odometry_sigma_m * steps,
+                sigma_yaw: config.odometry_sigma_rad * steps,
+            }
         })
         .collect();
 

@@ -19,7 +19,7 @@ use rand_core::SeedableRng;
 use rayon::prelude::*;
 
 pub use camera::{CameraSim, Effects, Motion};
-pub use path::{Area, PAPER_DENSITY, SurveyDrive};
+pub use path::{Area, OdometryNoise, PAPER_DENSITY, SurveyDrive};
 pub use photo::PhotoFloor;
 pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
 
@@ -51,6 +51,72 @@ pub trait Floor: Send + Sync {
         h: usize,
         out: &mut [f32],
     ) -> Result<(), Error>;
+}
+
+/// A floor with a featureless strip across it (tape, a drain cover): every texel whose centre
+/// has `x` in `[x0, x1)` reads `value`.
+#[derive(Clone, Copy, Debug)]
+pub struct FeaturelessStrip<F> {
+    /// The floor underneath.
+    pub floor: F,
+    /// Lower edge of the strip, metres.
+    pub x0: f64,
+    /// Upper edge of the strip, metres.
+    pub x1: f64,
+    /// Brightness of the strip, `[0, 1]`.
+    pub value: f32,
+}
+
+impl<F: Floor> Floor for FeaturelessStrip<F> {
+    fn texel_size(&self) -> f64 {
+        self.floor.texel_size()
+    }
+
+    fn bounds(&self) -> Option<[f64; 4]> {
+        self.floor.bounds()
+    }
+
+    fn read_texels(
+        &self,
+        ix0: i64,
+        iy0: i64,
+        w: usize,
+        h: usize,
+        out: &mut [f32],
+    ) -> Result<(), Error> {
+        self.floor.read_texels(ix0, iy0, w, h, out)?;
+        let t = self.texel_size();
+        for row in out.chunks_mut(w.max(1)).take(h) {
+            for (c, v) in row.iter_mut().enumerate() {
+                let x = (ix0 as f64 + c as f64 + 0.5) * t;
+                if x >= self.x0 && x < self.x1 {
+                    *v = self.value;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl<F: Floor + ?Sized> Floor for Box<F> {
+    fn texel_size(&self) -> f64 {
+        (**self).texel_size()
+    }
+
+    fn bounds(&self) -> Option<[f64; 4]> {
+        (**self).bounds()
+    }
+
+    fn read_texels(
+        &self,
+        ix0: i64,
+        iy0: i64,
+        w: usize,
+        h: usize,
+        out: &mut [f32],
+    ) -> Result<(), Error> {
+        (**self).read_texels(ix0, iy0, w, h, out)
+    }
 }
 
 /// The seed of frame `index`'s noise generator, from the run's seed.

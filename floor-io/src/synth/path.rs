@@ -242,7 +242,9 @@ pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Err
     let lanes = (h / drive.lane).floor() as usize + 1;
     let per_lane = (w / drive.step).floor() as usize + 1;
     let r = 0.5 * drive.lane;
-    let per_turn = ((PI * r / drive.step).round() as usize).max(1);
+    // A turn of `intervals` steps of about `step` each, so `intervals - 1` frames inside it.
+    let intervals = ((PI * r / drive.step).round() as usize).max(1);
+    let per_turn = intervals - 1;
     if lanes.saturating_mul(per_lane + per_turn) > 100_000_000 {
         return Err(Error::invalid("more than 10^8 survey frames"));
     }
@@ -280,9 +282,9 @@ pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Err
             area.x0
         };
         let centre = [end_x, y + r];
-        let arc = PI * r / (per_turn + 1) as f64;
+        let arc = PI * r / intervals as f64;
         for k in 1..=per_turn {
-            let swept = PI * k as f64 / (per_turn + 1) as f64;
+            let swept = PI * k as f64 / intervals as f64;
             // Forward lanes turn left (counter-clockwise), backward lanes turn right.
             let (phi, heading) = if forward {
                 (-PI / 2.0 + swept, swept)
@@ -302,4 +304,55 @@ pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Err
         travelled += arc;
     }
     Ok(out)
+}
+
+/// Noise of simulated wheel odometry, per frame-to-frame step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdometryNoise {
+    /// Relative error of the distance driven (wheel radius, slip), standard deviation.
+    pub scale: f64,
+    /// Sideways error, metres per step, standard deviation.
+    pub lateral: f64,
+    /// Yaw error, radians per step, standard deviation.
+    pub yaw: f64,
+}
+
+impl Default for OdometryNoise {
+    /// 1 % of the distance, 0.1 mm sideways and 0.1 degrees of yaw per step.
+    fn default() -> Self {
+        Self {
+            scale: 0.01,
+            lateral: 1e-4,
+            yaw: 0.1f64.to_radians(),
+        }
+    }
+}
+
+fn gaussian(rng: &mut dyn RngCore) -> f64 {
+    (-2.0 * (unit(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit(rng)).cos()
+}
+
+/// Wheel odometry along `frames`: each step's true relative motion with seeded noise, chained
+/// from the identity (the `odom` frame starts at the first frame), so the error grows along
+/// the drive as a real robot's does.
+pub fn wheel_odometry(
+    frames: &[(f64, Pose2)],
+    noise: &OdometryNoise,
+    rng: &mut dyn RngCore,
+) -> Vec<(f64, Pose2)> {
+    let mut out = Vec::with_capacity(frames.len());
+    let mut odom = Pose2::IDENTITY;
+    for (k, &(t, p)) in frames.iter().enumerate() {
+        if k > 0 {
+            let rel = frames[k - 1].1.inverse().compose(&p);
+            let noisy = Pose2::new(
+                rel.x * (1.0 + noise.scale * gaussian(rng)),
+                rel.y + noise.lateral * gaussian(rng),
+                rel.yaw + noise.yaw * gaussian(rng),
+            );
+            odom = odom.compose(&noisy);
+        }
+        out.push((t, odom));
+    }
+    out
 }
