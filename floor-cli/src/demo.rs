@@ -194,6 +194,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         poses_out: Some(poses.clone()),
         report: Some(root.join("survey-report.json")),
         mosaic: Some(root.join("survey-mosaic.png")),
+        keyframe_overlap: None,
         survey: false,
         survey_keypoints: 1000,
         ahead: 3,

@@ -42,10 +42,15 @@ pub struct MapArgs {
     pub quiet: bool,
 }
 
+/// A survey's default keyframe rule: a new map image when the overlap with the last one drops
+/// below this (measured: the same query accuracy and success as every frame on the 0.3 m
+/// survey of EVALUATION.md, with a fifth of the images).
+pub const DEFAULT_KEYFRAME_OVERLAP: f64 = 0.6;
+
 /// Options of the survey (mapping without ground truth).
 #[derive(Clone, Debug, Args)]
 pub struct SurveyArgs {
-    /// Write the map images' camera poses here (TUM, `base_link` in the map frame).
+    /// Write every posed frame's pose here (TUM, `base_link` in the map frame).
     #[arg(long)]
     pub poses_out: Option<PathBuf>,
     /// Write the survey's report here as JSON (it is always printed to stderr).
@@ -55,6 +60,11 @@ pub struct SurveyArgs {
     /// survey path (red), the loop closures (blue), the worst pairs (orange) and a scale bar.
     #[arg(long)]
     pub mosaic: Option<PathBuf>,
+    /// Keyframes: keep a new map image when its footprint overlaps the last kept one by less
+    /// than this fraction (a survey at camera rate holds far more frames than a map needs).
+    /// Default: 0.6 for a survey; every frame of a ground-truth map set. 1 keeps every frame.
+    #[arg(long)]
+    pub keyframe_overlap: Option<f64>,
     /// Estimate the poses from the images even when the ground truth has every frame (the
     /// ground truth then only anchors the map frame).
     #[arg(long)]
@@ -132,6 +142,12 @@ pub fn map_frames(
     show_progress: bool,
 ) -> Result<MapFrames, CliError> {
     let frames: Vec<(usize, Pose2)>;
+    if args
+        .keyframe_overlap
+        .is_some_and(|o| !(o > 0.0 && o <= 1.0))
+    {
+        return Err("--keyframe-overlap must be in (0, 1]".into());
+    }
     let survey = if args.survey || floor_survey::is_survey(dataset) {
         let bar = if show_progress {
             progress(dataset.len(), "survey")
@@ -179,6 +195,23 @@ pub fn map_frames(
             .map(|&(i, p)| (dataset.frames()[i].timestamp, meta.base_pose(&p)))
             .collect();
         floor_io::tum::write_tum(path, &poses)?;
+    }
+    let mut frames = frames;
+    let keyframe_overlap = args
+        .keyframe_overlap
+        .or(survey.is_some().then_some(DEFAULT_KEYFRAME_OVERLAP));
+    if let Some(max_overlap) = keyframe_overlap.filter(|&o| o < 1.0) {
+        let camera = dataset.meta().camera;
+        let before = frames.len();
+        let kept = floor_survey::keyframes::keyframes(&camera, &frames, max_overlap);
+        frames = kept.into_iter().map(|k| frames[k]).collect();
+        let poses: Vec<Pose2> = frames.iter().map(|f| f.1).collect();
+        let area = floor_survey::keyframes::covered_area(&camera, &poses, 1e-3);
+        eprintln!(
+            "keyframes: {} of {before} frames (overlap below {max_overlap}), {:.0} images per m^2 over {area:.4} m^2 covered",
+            frames.len(),
+            frames.len() as f64 / area
+        );
     }
     Ok(MapFrames { frames, survey })
 }

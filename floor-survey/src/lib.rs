@@ -6,6 +6,7 @@ pub mod adjust;
 pub mod align;
 mod error;
 pub mod features;
+pub mod keyframes;
 pub mod mosaic;
 mod pipeline;
 pub mod register;
