@@ -58,10 +58,10 @@ D=$OUT/s03
 echo
 echo "### 0.3 m x 0.3 m epoxy survey, half preset, capture effects, 200 random-pose queries"
 header
-survey_row "every frame a map image" "$D" "$D/survey"
+survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
 survey_row "keyframes, overlap below 0.8" "$D" "$D/survey" --keyframe-overlap 0.8
-survey_row "keyframes, overlap below 0.6" "$D" "$D/survey" --keyframe-overlap 0.6
-survey_row "keyframes 0.6, compressed keypoints (16-byte codes)" "$D" "$D/survey" --keyframe-overlap 0.6 --compress 16 --vote-dims 8
+survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
+survey_row "default keyframes, compressed keypoints (16-byte codes)" "$D" "$D/survey" --compress 16 --vote-dims 8
 
 # A featureless strip across the lanes, with and without wheel odometry.
 for w in 0.03 0.12; do
@@ -83,6 +83,6 @@ if [ "${LARGE:-0}" = 1 ]; then
     echo
     echo "### 1 m x 1 m epoxy survey, half preset, capture effects, 200 random-pose queries"
     header
-    survey_row "every frame a map image" "$D" "$D/survey"
-    survey_row "keyframes, overlap below 0.6" "$D" "$D/survey" --keyframe-overlap 0.6
+    survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
+    survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
 fi

@@ -11,6 +11,7 @@ pub mod mosaic;
 mod pipeline;
 pub mod register;
 mod report;
+pub mod retrieve;
 
 use std::path::Path;
 use std::time::Instant;

@@ -150,13 +150,14 @@ pub fn mosaic(
     });
     let centre = |p: &Pose2| to_px([p.x, p.y]);
     for link in &survey.links {
-        if link.kind == LinkKind::LoopClosure {
+        if link.kind != LinkKind::Sequential {
             if let (Some(a), Some(b)) = (survey.poses[link.from], survey.poses[link.to]) {
                 line_alpha(&mut out, centre(&a), centre(&b), 0, LOOP, 0.15);
             }
         }
     }
-    for pair in posed.windows(2) {
+    // The drive, where it was not interrupted by dropped frames.
+    for pair in posed.windows(2).filter(|p| p[1].0 - p[0].0 <= 3) {
         line(&mut out, centre(&pair[0].1), centre(&pair[1].1), 1, PATH);
     }
     for worst in survey.report.worst_pairs.iter().take(5) {

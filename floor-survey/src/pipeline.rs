@@ -15,6 +15,7 @@ use crate::align::{median, rigid_alignment};
 use crate::features::{FrameFeatures, MAX_KEYPOINTS};
 use crate::register::{Link, LinkKind, RegisterConfig, Rejection, register};
 use crate::report::{DropReason, DroppedFrame, PairResidual, RejectedPair, SurveyReport};
+use crate::retrieve::{RetrievalConfig, candidates as appearance_candidates};
 
 /// Settings of a survey.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,6 +51,11 @@ pub struct SurveyConfig {
     pub odometry_sigma_m: f64,
     /// Odometry: yaw standard deviation per step, radians.
     pub odometry_sigma_rad: f64,
+    /// Loop closures by appearance between parts that nothing else ties together.
+    pub retrieval: RetrievalConfig,
+    /// Two parts are joined only when at least this many verified appearance closures tie them
+    /// (a single one could be a wrong match that nothing can contradict).
+    pub retrieval_min_links: usize,
     /// Seed of the RANSAC samplers.
     pub seed: u64,
 }
@@ -71,6 +77,8 @@ impl Default for SurveyConfig {
             anchor_sigma_rad: 1e-3,
             odometry_sigma_m: 0.5e-3,
             odometry_sigma_rad: 5e-3,
+            retrieval: RetrievalConfig::default(),
+            retrieval_min_links: 2,
             seed: 0x5eed_f100,
         }
     }
@@ -240,14 +248,54 @@ pub fn solve(
         })
         .collect();
 
-    // 3. The connected parts; keep the largest (the largest with an anchor, if any has one).
-    let mut uf = UnionFind((0..n).collect());
-    for l in &links {
-        uf.union(l.from, l.to);
+    // 3. The connected parts. Parts that nothing ties together search each other by
+    // appearance; two parts are joined by enough verified closures. Then the largest part is
+    // kept (the largest with an anchor, if any has one).
+    let t = Instant::now();
+    let mut uf = parts(n, &links, &odometry);
+    let part: Vec<Option<usize>> = (0..n)
+        .map(|i| usable(i, &dropped).then(|| uf.find(i)))
+        .collect();
+    let distinct: std::collections::HashSet<usize> = part.iter().flatten().copied().collect();
+    let mut retrieval_pairs = Vec::new();
+    if distinct.len() > 1 {
+        let usable_features: Vec<Option<&FrameFeatures>> = (0..n)
+            .map(|i| feats(i).filter(|_| usable(i, &dropped)))
+            .collect();
+        retrieval_pairs = appearance_candidates(&usable_features, &part, &config.retrieval);
+        report.retrieval_candidates = retrieval_pairs.len();
+        let strict = SurveyConfig {
+            register: RegisterConfig {
+                min_inliers: 2 * config.register.min_inliers,
+                ..config.register
+            },
+            ..*config
+        };
+        let found: Vec<Link> = register_all(
+            &retrieval_pairs,
+            LinkKind::Retrieval,
+            &feats,
+            scale,
+            &strict,
+        )
+        .into_iter()
+        .filter_map(Result::ok)
+        .collect();
+        let mut ties: std::collections::HashMap<(usize, usize), usize> = Default::default();
+        for l in &found {
+            let (a, b) = (part[l.from].unwrap_or(l.from), part[l.to].unwrap_or(l.to));
+            *ties.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+        for l in found {
+            let (a, b) = (part[l.from].unwrap_or(l.from), part[l.to].unwrap_or(l.to));
+            if ties[&(a.min(b), a.max(b))] >= config.retrieval_min_links {
+                report.retrieval_closures += 1;
+                links.push(l);
+            }
+        }
+        uf = parts(n, &links, &odometry);
     }
-    for o in &odometry {
-        uf.union(o.from, o.to);
-    }
+    report.seconds.loop_closure += t.elapsed().as_secs_f64();
     let anchors_in = |root: usize, uf: &mut UnionFind| {
         priors
             .anchors
@@ -327,7 +375,8 @@ pub fn solve(
 
     // 6. Loop closures where the footprints overlap.
     let t = Instant::now();
-    let linked: std::collections::HashSet<(usize, usize)> = candidates.iter().copied().collect();
+    let linked: std::collections::HashSet<(usize, usize)> =
+        candidates.iter().chain(&retrieval_pairs).copied().collect();
     let loops = loop_candidates(camera, &flat, &active, &linked, config);
     report.loop_candidates = loops.len();
     for r in register_all(&loops, LinkKind::LoopClosure, &feats, scale, config)
@@ -353,7 +402,7 @@ pub fn solve(
             (Err(_), _) => report.unregistered_pairs += 1,
         }
     }
-    report.seconds.loop_closure = t.elapsed().as_secs_f64();
+    report.seconds.loop_closure += t.elapsed().as_secs_f64();
 
     // 7. The joint adjustment, refusing outlier pairs until none is left.
     let t = Instant::now();
@@ -420,7 +469,7 @@ pub fn solve(
             });
             match l.kind {
                 LinkKind::Sequential => report.sequential_pairs += 1,
-                LinkKind::LoopClosure => report.loop_closures += 1,
+                LinkKind::LoopClosure | LinkKind::Retrieval => report.loop_closures += 1,
             }
             kept.push(l);
         }
@@ -451,6 +500,18 @@ pub fn solve(
         links: kept,
         report,
     })
+}
+
+/// The parts that links and odometry priors tie together.
+fn parts(n: usize, links: &[Link], odometry: &[RelativePrior]) -> UnionFind {
+    let mut uf = UnionFind((0..n).collect());
+    for l in links {
+        uf.union(l.from, l.to);
+    }
+    for o in odometry {
+        uf.union(o.from, o.to);
+    }
+    uf
 }
 
 fn register_all<'a>(

@@ -18,6 +18,8 @@ pub enum LinkKind {
     Sequential,
     /// Far apart in the sequence, but the footprints overlap (a neighbouring lane, a revisit).
     LoopClosure,
+    /// Between parts that nothing else tied together, found by appearance (feature voting).
+    Retrieval,
 }
 
 /// A verified pair: the relative pose and the inlier correspondences it rests on.

@@ -89,6 +89,10 @@ pub struct SurveyReport {
     pub loop_closures: usize,
     /// Loop-closure candidates tried.
     pub loop_candidates: usize,
+    /// Appearance candidates between otherwise unconnected parts tried.
+    pub retrieval_candidates: usize,
+    /// Verified appearance closures that joined parts (counted in `loop_closures` too).
+    pub retrieval_closures: usize,
     /// Sequential pairs tried.
     pub sequential_candidates: usize,
     /// Odometry priors used.
@@ -128,11 +132,13 @@ impl fmt::Display for SurveyReport {
         )?;
         writeln!(
             f,
-            "  pairs: {} sequential of {} tried, {} loop closures of {} candidates, {} did not register, {} refused",
+            "  pairs: {} sequential of {} tried, {} loop closures of {} candidates ({} by appearance of {} between parts), {} did not register, {} refused",
             self.sequential_pairs,
             self.sequential_candidates,
             self.loop_closures,
-            self.loop_candidates,
+            self.loop_candidates + self.retrieval_candidates,
+            self.retrieval_closures,
+            self.retrieval_candidates,
             self.unregistered_pairs,
             self.rejected_pairs.len()
         )?;

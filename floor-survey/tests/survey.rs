@@ -174,3 +174,31 @@ fn bad_configurations_are_refused() {
         .unwrap_err();
     assert!(err.to_string().contains("at least 2 frames"), "{err}");
 }
+
+#[test]
+fn lanes_cut_apart_are_joined_by_appearance() {
+    let dir = TempDir::new("joined");
+    let (dataset, truth) = render(&dir.0, 4);
+    let camera = dataset.meta().camera;
+    let mut features = floor_survey::dataset_features(&dataset, 1000, &|| {}).expect("features");
+    // The turn between the lanes is lost (say, the camera saw a drain cover): nothing in the
+    // sequence ties the two lanes any more, only what they both see.
+    let lane = 11;
+    for f in &mut features[lane..lane + 7] {
+        *f = Err("blank".to_owned());
+    }
+    let survey = floor_survey::solve(
+        &camera,
+        &features,
+        &floor_survey::Priors::default(),
+        &SurveyConfig::default(),
+    )
+    .expect("survey");
+    let r = &survey.report;
+    assert_eq!(r.components, 1, "{r}");
+    assert!(r.retrieval_closures >= 2, "{r}");
+    assert_eq!(r.posed, truth.len() - 7, "{r}");
+    let pairs = pairs(&survey.poses, &truth);
+    let e = pose_errors(&pairs, &rigid_alignment(&pairs).expect("alignment"));
+    assert!(e.rms_m < 0.01e-3, "RMS {} mm", e.rms_m * 1e3);
+}
