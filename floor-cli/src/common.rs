@@ -269,6 +269,33 @@ pub fn build_map<const N: usize>(
     options: &MapOptions,
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
+    build_map_onto::<N>(
+        None,
+        dataset,
+        frames,
+        model,
+        feature_args,
+        options,
+        show_progress,
+    )
+}
+
+/// [`build_map`] onto an existing map: its images first (graphs rebuilt from the keypoints
+/// and full descriptors it stores, embeddings recomputed with the same model, poses kept),
+/// then the new frames.
+///
+/// # Errors
+/// As [`build_map`]; the old map keeps no full descriptors (`--compress`), has another node
+/// count, or was built with another model.
+pub fn build_map_onto<const N: usize>(
+    old: Option<&Map<'_>>,
+    dataset: &Dataset,
+    frames: &[(usize, Pose2)],
+    model: &Model,
+    feature_args: &FeatureArgs,
+    options: &MapOptions,
+    show_progress: bool,
+) -> Result<Vec<u8>, CliError> {
     let weights = model.weights()?;
     let dim = weights.config().embedding_len();
     let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
@@ -305,6 +332,35 @@ pub fn build_map<const N: usize>(
         )
         .collect();
     bar.finish_and_clear();
+    if let Some(old) = old {
+        if usize::from(old.nodes()) != N {
+            return Err(format!(
+                "the map to extend has {} nodes per image, this build {N}",
+                old.nodes()
+            )
+            .into());
+        }
+        if old.model_identity() != weights.identity() {
+            return Err("the map to extend was built with another model".into());
+        }
+        let mut scratch = Box::new(GcnScratch::<N>::new());
+        for i in 0..old.len() {
+            let g = stored_graph::<N>(old, i)?;
+            let e = floor_gcn::embed(&weights, &g, &mut scratch)
+                .map_err(|e| format!("map image {i}: embedding: {e}"))?;
+            let pose = old
+                .pose(i)
+                .ok_or_else(|| format!("map image {i}: no pose"))?;
+            builder
+                .add(&MapImage {
+                    pose,
+                    embedding: e.as_slice(),
+                    keypoints: g.keypoints(),
+                    descriptors: g.descriptors(),
+                })
+                .map_err(|e| format!("map image {i}: {e}"))?;
+        }
+    }
     for (&(i, _), entry) in frames.iter().zip(entries) {
         let (g, embedding, pose) = entry?;
         builder
@@ -317,6 +373,41 @@ pub fn build_map<const N: usize>(
             .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
     }
     Ok(builder.build()?)
+}
+
+/// The graph of map image `i` of `map` rebuilt from the map's stored keypoints (strongest first, as
+/// the builder wrote them) and full descriptors.
+pub fn stored_graph<const N: usize>(map: &Map<'_>, i: usize) -> Result<Graph<N>, CliError> {
+    let kps = map
+        .keypoints(i)
+        .ok_or_else(|| format!("map image {i}: no keypoints"))?;
+    let n = kps.len();
+    let mut keypoints = Vec::with_capacity(n);
+    let mut descriptors = Vec::with_capacity(n);
+    for j in 0..n {
+        let (Some([x, y]), Some(d)) = (kps.position(j), kps.descriptor(j)) else {
+            return Err(format!(
+                "map image {i}: keypoint {j} has no full descriptor (rebuilding a map image's \
+                 graph needs a map built without --compress)"
+            )
+            .into());
+        };
+        keypoints.push(Keypoint {
+            x,
+            y,
+            size: 1.0,
+            angle: 0.0,
+            // Stored strongest first: keep that order when the graph picks its N nodes.
+            response: (n - j) as f32,
+            octave: 0,
+        });
+        descriptors.push(Descriptor(*d));
+    }
+    let c = map.camera();
+    Ok(
+        Graph::from_features(ImageSize::new(c.width, c.height), &keypoints, &descriptors)
+            .map_err(|e| format!("map image {i}: {e}"))?,
+    )
 }
 
 /// Every frame of a map set with its ground-truth camera pose.
@@ -408,6 +499,24 @@ pub struct LocateArgs {
 }
 
 impl LocateArgs {
+    /// The defaults of `floor locate`, with these features.
+    pub fn defaults(features: FeatureArgs) -> Self {
+        Self {
+            model: None,
+            nodes: None,
+            k: 3,
+            position: PositionArg::Projected,
+            estimator: EstimatorArg::Rigid,
+            retrieval: None,
+            probes: None,
+            rerank: None,
+            voters: None,
+            baseline: false,
+            seed: 1,
+            features,
+        }
+    }
+
     /// The Localizer configuration these options select.
     pub fn config(&self) -> Config {
         let defaults = Config::default();

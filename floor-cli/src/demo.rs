@@ -11,8 +11,8 @@ use clap::{Args, Parser};
 use floor_io::Dataset;
 
 use crate::common::{
-    EstimatorArg, FeatureArgs, FrameResult, LocateArgs, MapOptions, Model, PositionArg,
-    RetrievalArg, build_map, ground_truth_frames, localize_dataset,
+    FeatureArgs, FrameResult, LocateArgs, MapOptions, Model, RetrievalArg, build_map,
+    ground_truth_frames, localize_dataset,
 };
 use crate::eval::{Report, align_results, map_alignment, report};
 use crate::map::{MapFrames, SurveyArgs, map_frames};
@@ -114,18 +114,9 @@ fn three_rows(
     run_dir: Option<&std::path::Path>,
 ) -> Result<[(String, Report); 3], CliError> {
     let mut locate = LocateArgs {
-        model: None,
         nodes: Some(256),
         k: args.k,
-        position: PositionArg::Projected,
-        estimator: EstimatorArg::Rigid,
-        retrieval: None,
-        probes: None,
-        rerank: None,
-        voters: None,
-        baseline: false,
-        seed: 1,
-        features: args.features,
+        ..LocateArgs::defaults(args.features)
     };
     let score = |mut results: Vec<FrameResult>| -> Result<(Vec<FrameResult>, Report), CliError> {
         if let Some(t) = alignment {

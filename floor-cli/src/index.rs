@@ -8,12 +8,11 @@
 //! the query's footprint), so the two rows are directly comparable with its table.
 
 use floor_db::Map;
-use floor_graph::{Descriptor, Graph, ImageSize, Keypoint};
 use floor_io::{Dataset, Pose2};
 use rayon::prelude::*;
 
 use crate::CliError;
-use crate::common::{LocateArgs, Model, features, graph, progress};
+use crate::common::{LocateArgs, Model, features, graph, progress, stored_graph};
 use crate::eval::relevant;
 
 /// Ranks compared (recall@1, @3, @5, @15).
@@ -37,41 +36,6 @@ struct Ranked {
     quantized: Vec<usize>,
     exact: Vec<usize>,
     truth: Pose2,
-}
-
-/// The graph of map image `i` rebuilt from the map's stored keypoints (strongest first, as
-/// the builder wrote them) and full descriptors.
-fn stored_graph<const N: usize>(map: &Map<'_>, i: usize) -> Result<Graph<N>, CliError> {
-    let kps = map
-        .keypoints(i)
-        .ok_or_else(|| format!("map image {i}: no keypoints"))?;
-    let n = kps.len();
-    let mut keypoints = Vec::with_capacity(n);
-    let mut descriptors = Vec::with_capacity(n);
-    for j in 0..n {
-        let (Some([x, y]), Some(d)) = (kps.position(j), kps.descriptor(j)) else {
-            return Err(format!(
-                "map image {i}: keypoint {j} has no full descriptor (--index-recall needs a \
-                 map built without --compress)"
-            )
-            .into());
-        };
-        keypoints.push(Keypoint {
-            x,
-            y,
-            size: 1.0,
-            angle: 0.0,
-            // Stored strongest first: keep that order when the graph picks its N nodes.
-            response: (n - j) as f32,
-            octave: 0,
-        });
-        descriptors.push(Descriptor(*d));
-    }
-    let c = map.camera();
-    Ok(
-        Graph::from_features(ImageSize::new(c.width, c.height), &keypoints, &descriptors)
-            .map_err(|e| format!("map image {i}: {e}"))?,
-    )
 }
 
 /// The `k` nearest rows of `table` to `q` by squared distance, nearest first (ties to the

@@ -9,7 +9,10 @@ use floor_io::{Dataset, Pose2};
 use floor_survey::{Survey, SurveyConfig};
 
 use crate::CliError;
-use crate::common::{FeatureArgs, MapOptions, Model, build_map, progress, with_nodes};
+use crate::common::{
+    FeatureArgs, LocateArgs, MapOptions, Model, build_map_onto, localize_dataset, progress,
+    with_nodes,
+};
 
 /// Arguments of `floor map`.
 #[derive(Debug, Args)]
@@ -28,6 +31,12 @@ pub struct MapArgs {
     /// The map file to write.
     #[arg(long)]
     pub out: PathBuf,
+    /// Extend this map: the dataset's frames are localized in it, surveyed with those fixes
+    /// as anchors (so the map frame and the old poses stay as they are), and written
+    /// together with the old map's images as one map. The old map must have been built with
+    /// the same model and node count, without `--compress`.
+    #[arg(long)]
+    pub extend: Option<PathBuf>,
     /// Survey options.
     #[command(flatten)]
     pub survey: SurveyArgs,
@@ -141,6 +150,20 @@ pub fn map_frames(
     args: &SurveyArgs,
     show_progress: bool,
 ) -> Result<MapFrames, CliError> {
+    map_frames_anchored(dataset, args, None, show_progress)
+}
+
+/// [`map_frames`] with anchors from elsewhere (frames localized in a map being extended)
+/// added to the dataset's own; any anchor makes it a survey.
+///
+/// # Errors
+/// As [`map_frames`].
+pub fn map_frames_anchored(
+    dataset: &Dataset,
+    args: &SurveyArgs,
+    anchors: Option<Vec<(usize, Pose2)>>,
+    show_progress: bool,
+) -> Result<MapFrames, CliError> {
     let frames: Vec<(usize, Pose2)>;
     if args
         .keyframe_overlap
@@ -148,13 +171,16 @@ pub fn map_frames(
     {
         return Err("--keyframe-overlap must be in (0, 1]".into());
     }
-    let survey = if args.survey || floor_survey::is_survey(dataset) {
+    let survey = if args.survey || anchors.is_some() || floor_survey::is_survey(dataset) {
         let bar = if show_progress {
             progress(dataset.len(), "survey")
         } else {
             indicatif::ProgressBar::hidden()
         };
-        let survey = floor_survey::survey_dataset(dataset, &args.config(), &|| bar.inc(1))?;
+        let mut priors = floor_survey::dataset_priors(dataset)?;
+        priors.anchors.extend(anchors.into_iter().flatten());
+        let survey =
+            floor_survey::survey_dataset_with(dataset, priors, &args.config(), &|| bar.inc(1))?;
         bar.finish_and_clear();
         eprintln!("{}", survey.report);
         frames = survey
@@ -216,6 +242,48 @@ pub fn map_frames(
     Ok(MapFrames { frames, survey })
 }
 
+/// The frames of `dataset` that localize in the map being extended, with their camera poses
+/// in its frame: the anchors of the new survey.
+///
+/// # Errors
+/// Localization cannot run (a refused map, an unreadable image).
+fn localized_anchors(
+    bytes: &[u8],
+    map: &floor_db::Map<'_>,
+    dataset: &Dataset,
+    model: &Model,
+    args: &MapArgs,
+) -> Result<Vec<(usize, Pose2)>, CliError> {
+    let nodes = usize::from(map.nodes());
+    let locate = LocateArgs {
+        nodes: Some(nodes),
+        ..LocateArgs::defaults(args.features)
+    };
+    let results = with_nodes!(
+        nodes,
+        localize_dataset(bytes, model, dataset, &locate, !args.quiet)
+    )?;
+    let anchors: Vec<(usize, Pose2)> = results
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.ok())
+        .filter_map(|(i, r)| r.fix.as_ref().map(|f| (i, f.camera_pose)))
+        .collect();
+    eprintln!(
+        "extend: {} of {} frames localized in the map of {} images; they anchor the new survey",
+        anchors.len(),
+        dataset.len(),
+        map.len()
+    );
+    if anchors.is_empty() {
+        return Err(
+            "--extend: no frame of the new survey localizes in the old map; do they overlap?"
+                .into(),
+        );
+    }
+    Ok(anchors)
+}
+
 /// Runs `floor map`.
 ///
 /// # Errors
@@ -227,10 +295,30 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     let dataset = Dataset::open(&args.dataset)?;
     let model = Model::load(args.model.as_deref())?;
     let t = Instant::now();
-    let MapFrames { frames, .. } = map_frames(&dataset, &args.survey, !args.quiet)?;
+    let old_bytes = match &args.extend {
+        Some(path) => Some(crate::common::read_map(path)?),
+        None => None,
+    };
+    let old = match &old_bytes {
+        Some(bytes) => {
+            let weights = model.weights()?;
+            let map = floor_db::Map::parse_for_model(bytes, weights.identity())
+                .map_err(|e| format!("--extend: {e} (was it built with {}?)", model.name))?;
+            crate::common::check_camera(&map, dataset.meta().camera)?;
+            Some(map)
+        }
+        None => None,
+    };
+    let anchors = match (&old_bytes, &old) {
+        (Some(bytes), Some(map)) => Some(localized_anchors(bytes, map, &dataset, &model, args)?),
+        _ => None,
+    };
+    let MapFrames { frames, .. } =
+        map_frames_anchored(&dataset, &args.survey, anchors, !args.quiet)?;
     let bytes = with_nodes!(
         args.nodes,
-        build_map(
+        build_map_onto(
+            old.as_ref(),
             &dataset,
             &frames,
             &model,
@@ -240,12 +328,13 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
         )
     )?;
     floor_io::write_bytes_atomic(&args.out, &bytes)?;
+    let images = frames.len() + old.map_or(0, |m| m.len());
     eprintln!(
         "{}: {} images, {} bytes ({} per image), {:.1} s, model {}",
         args.out.display(),
-        frames.len(),
+        images,
         bytes.len(),
-        bytes.len() / frames.len().max(1),
+        bytes.len() / images.max(1),
         t.elapsed().as_secs_f64(),
         model.name
     );

@@ -379,6 +379,60 @@ fn survey_map_locate_without_ground_truth() {
         eval["median_position_mm"].as_f64().unwrap() < 0.02,
         "{eval}"
     );
+    // Extending: the survey split in two overlapping halves, the second mapped onto the first.
+    let csv = std::fs::read_to_string(format!("{survey}/images.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    let n = lines.len() - 1;
+    let (a, b) = (dir.join("half-a"), dir.join("half-b"));
+    for (half, range) in [(&a, 1..=2 * n / 3), (&b, n / 3..=n)] {
+        std::fs::create_dir_all(half).unwrap();
+        std::fs::copy(
+            format!("{survey}/dataset.toml"),
+            format!("{half}/dataset.toml"),
+        )
+        .unwrap();
+        let mut rows = vec![lines[0]];
+        rows.extend(range.map(|i| lines[i]));
+        std::fs::write(format!("{half}/images.csv"), rows.join("\n") + "\n").unwrap();
+        std::os::unix::fs::symlink(format!("{survey}/images"), format!("{half}/images")).unwrap();
+    }
+    let (map_a, map_ab) = (dir.join("a.fmap"), dir.join("ab.fmap"));
+    let (poses_a, poses_b) = (dir.join("a.tum"), dir.join("b.tum"));
+    ok(&[
+        "map",
+        "--dataset",
+        &a,
+        "--out",
+        &map_a,
+        "--poses-out",
+        &poses_a,
+        "--quiet",
+    ]);
+    let out = floor(&[
+        "map",
+        "--dataset",
+        &b,
+        "--extend",
+        &map_a,
+        "--out",
+        &map_ab,
+        "--poses-out",
+        &poses_b,
+        "--quiet",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stderr.contains("frames localized in the map"),
+        "{stderr}"
+    );
+    // Both halves' poses in one frame: one alignment fits them all.
+    let both = dir.join("ab.tum");
+    let text =
+        std::fs::read_to_string(&poses_a).unwrap() + &std::fs::read_to_string(&poses_b).unwrap();
+    std::fs::write(&both, text).unwrap();
+    let aligned = ok(&["align", "--estimate", &both, "--truth", &truth, "--json"]);
+    let aligned: serde_json::Value = serde_json::from_str(&aligned).unwrap();
+    assert!(aligned["max_m"].as_f64().unwrap() < 0.02e-3, "{aligned}");
     // A bad output folder is refused before any work.
     let err = fails(&[
         "map",

@@ -102,11 +102,25 @@ pub fn survey_dataset(
     config: &SurveyConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Survey, SurveyError> {
+    let priors = dataset_priors(dataset)?;
+    survey_dataset_with(dataset, priors, config, progress)
+}
+
+/// [`survey_dataset`] with the caller's priors instead of the dataset's own (for example the
+/// frames of a new survey localized in an existing map, as anchors).
+///
+/// # Errors
+/// As [`dataset_features`] and [`solve`].
+pub fn survey_dataset_with(
+    dataset: &Dataset,
+    priors: Priors,
+    config: &SurveyConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Survey, SurveyError> {
     config.validate()?;
     let t = Instant::now();
     let features = dataset_features(dataset, config.max_keypoints, progress)?;
     let feature_secs = t.elapsed().as_secs_f64();
-    let priors = dataset_priors(dataset)?;
     let mut survey = solve(&dataset.meta().camera, &features, &priors, config)?;
     survey.report.seconds.features = feature_secs;
     survey.report.seconds.total += feature_secs;
