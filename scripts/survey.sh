@@ -23,7 +23,7 @@ echo "Commit $(git rev-parse --short HEAD); command: bash scripts/survey.sh $OUT
 survey_row() {
     local name=$1 data=$2 survey=$3; shift 3
     local tag
-    tag=$(echo "$name" | tr -c 'a-zA-Z0-9' '_')
+    tag=$(basename "$data")_$(echo "$name" | tr -c 'a-zA-Z0-9' '_')
     local t0 t1
     t0=$(date +%s.%N)
     /usr/bin/time -f "%M" -o "$OUT/$tag.rss" "$FLOOR" map --dataset "$survey" --out "$OUT/$tag.fmap" \

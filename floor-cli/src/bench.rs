@@ -7,7 +7,7 @@ use clap::Args;
 use floor_io::Dataset;
 
 use crate::CliError;
-use crate::common::{EstimatorArg, FeatureArgs, LocateArgs, PositionArg};
+use crate::common::{FeatureArgs, LocateArgs};
 use crate::eval::report;
 use crate::locate::localize;
 
@@ -50,17 +50,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         }
         let locate = LocateArgs {
             model: args.model.clone(),
-            nodes: None,
             k: args.k,
-            position: PositionArg::Projected,
-            estimator: EstimatorArg::Rigid,
-            retrieval: None,
-            probes: None,
-            rerank: None,
-            voters: None,
             baseline,
-            seed: 1,
-            features: FeatureArgs { fast },
+            ..LocateArgs::defaults(FeatureArgs { fast })
         };
         let map_path = match (&args.fast_map, fast) {
             (Some(m), true) => m,

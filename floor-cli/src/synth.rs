@@ -316,19 +316,14 @@ fn render_survey(
         .map(|(travelled, p)| (travelled / args.speed, p))
         .collect();
     let dir = args.out.join("survey");
-    let t0 = Instant::now();
-    let bar = progress(args.quiet, frames.len(), "survey");
-    let moving = with_motion(&frames, args.exposure);
-    floor_io::synth::render_survey(
+    let secs = render_set(
+        args,
+        (sim, floor),
         &dir,
-        sim,
-        floor,
-        &moving,
-        Pose2::IDENTITY,
-        args.seed,
-        &|| bar.inc(1),
+        &frames,
+        (args.exposure, args.seed),
+        false,
     )?;
-    bar.finish_and_clear();
     let truth = args.out.join(SURVEY_TRUTH);
     floor_io::tum::write_tum(&truth, &frames)?;
     if args.odometry {
@@ -346,12 +341,38 @@ fn render_survey(
         args.lane * 1e3,
         args.step * 1e3,
         args.speed,
-        t0.elapsed().as_secs_f64(),
+        secs,
         crate::disk_usage(&dir)? as f64 / (1 << 20) as f64,
         dir.display(),
         truth.display()
     );
     Ok(())
+}
+
+/// Renders `frames` with their motion blur into the dataset folder `dir` (with or without
+/// `groundtruth.tum`), with a progress bar; returns the seconds it took.
+fn render_set(
+    args: &SynthArgs,
+    (sim, floor): (&CameraSim, &dyn Floor),
+    dir: &std::path::Path,
+    frames: &[(f64, Pose2)],
+    (exposure, seed): (f64, u64),
+    with_truth: bool,
+) -> Result<f64, CliError> {
+    let t0 = Instant::now();
+    let what = dir.file_name().and_then(|n| n.to_str()).unwrap_or("frames");
+    let bar = progress(args.quiet, frames.len(), what);
+    let moving = with_motion(frames, exposure);
+    let render = if with_truth {
+        floor_io::synth::render_dataset_moving
+    } else {
+        floor_io::synth::render_survey
+    };
+    render(dir, sim, floor, &moving, Pose2::IDENTITY, seed, &|| {
+        bar.inc(1)
+    })?;
+    bar.finish_and_clear();
+    Ok(t0.elapsed().as_secs_f64())
 }
 
 fn render_map(
@@ -375,20 +396,14 @@ fn render_map(
     );
     let used_spacing = [args.area.0 / cells.0, args.area.1 / cells.1];
     let map_dir = args.out.join("map");
-    let t0 = Instant::now();
-    let bar = progress(args.quiet, map_frames.len(), "map");
-    let moving = with_motion(&map_frames, args.exposure);
-    floor_io::synth::render_dataset_moving(
+    let map_secs = render_set(
+        args,
+        (sim, floor),
         &map_dir,
-        sim,
-        floor,
-        &moving,
-        Pose2::IDENTITY,
-        args.seed,
-        &|| bar.inc(1),
+        &map_frames,
+        (args.exposure, args.seed),
+        true,
     )?;
-    bar.finish_and_clear();
-    let map_secs = t0.elapsed().as_secs_f64();
     let map_bytes = crate::disk_usage(&map_dir)?;
     println!(
         "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} x {:.2} mm) in {map_secs:.1} s, {:.1} MiB -> {}",
@@ -433,29 +448,24 @@ fn render_queries(
             }
         };
         let query_dir = args.out.join("query");
-        let t0 = Instant::now();
-        let bar = progress(args.quiet, query_frames.len(), "query");
         let query_seed = args.seed ^ 0x9e37_79b9_7f4a_7c15;
         let exposure = if args.query_path == QueryPath::Trajectory {
             args.exposure
         } else {
             0.0
         };
-        let moving = with_motion(&query_frames, exposure);
-        floor_io::synth::render_dataset_moving(
+        let secs = render_set(
+            args,
+            (sim, floor),
             &query_dir,
-            sim,
-            floor,
-            &moving,
-            Pose2::IDENTITY,
-            query_seed,
-            &|| bar.inc(1),
+            &query_frames,
+            (exposure, query_seed),
+            true,
         )?;
-        bar.finish_and_clear();
         println!(
             "query: {} frames in {:.1} s, {:.1} MiB -> {}",
             query_frames.len(),
-            t0.elapsed().as_secs_f64(),
+            secs,
             crate::disk_usage(&query_dir)? as f64 / (1 << 20) as f64,
             query_dir.display()
         );

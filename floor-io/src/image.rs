@@ -75,19 +75,28 @@ pub fn image_size(path: &Path) -> Result<(u32, u32), Error> {
 /// # Errors
 /// [`Error::Image`] if encoding fails.
 pub fn encode_png(path: &Path, img: &GrayImage) -> Result<Vec<u8>, Error> {
-    let mut bytes = Vec::with_capacity(img.as_raw().len() + 1024);
+    encode_png_pixels(
+        path,
+        img.as_raw(),
+        img.dimensions(),
+        image::ExtendedColorType::L8,
+    )
+}
+
+fn encode_png_pixels(
+    path: &Path,
+    pixels: &[u8],
+    (width, height): (u32, u32),
+    colour: image::ExtendedColorType,
+) -> Result<Vec<u8>, Error> {
+    let mut bytes = Vec::with_capacity(pixels.len() + 1024);
     let enc = image::codecs::png::PngEncoder::new_with_quality(
         &mut bytes,
         image::codecs::png::CompressionType::Fast,
         image::codecs::png::FilterType::Adaptive,
     );
-    enc.write_image(
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::L8,
-    )
-    .map_err(|e| image_error(path, e))?;
+    enc.write_image(pixels, width, height, colour)
+        .map_err(|e| image_error(path, e))?;
     Ok(bytes)
 }
 
@@ -105,18 +114,11 @@ pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), Error> {
 /// # Errors
 /// [`Error::Io`] or [`Error::Image`] naming the file.
 pub fn save_rgb_png(path: &Path, img: &image::RgbImage) -> Result<(), Error> {
-    let mut bytes = Vec::new();
-    let enc = image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    enc.write_image(
+    let bytes = encode_png_pixels(
+        path,
         img.as_raw(),
-        img.width(),
-        img.height(),
+        (img.width(), img.height()),
         image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| image_error(path, e))?;
+    )?;
     crate::atomic::write_bytes_atomic(path, &bytes)
 }

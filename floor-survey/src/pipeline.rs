@@ -357,20 +357,23 @@ pub fn solve(
 
     // 5. A first adjustment on the sequential pairs.
     let t = Instant::now();
+    // Everything but the links, which grow with the loop closures.
+    let base = Problem {
+        scale,
+        links: &[],
+        use_link: &[],
+        active: &active,
+        fixed,
+        anchors: &anchors,
+        odometry: &odometry,
+    };
     let use_all = vec![true; links.len()];
-    adjust(
-        &mut flat,
-        &Problem {
-            scale,
-            links: &links,
-            use_link: &use_all,
-            active: &active,
-            fixed,
-            anchors: &anchors,
-            odometry: &odometry,
-        },
-        &config.adjust,
-    )?;
+    let first = Problem {
+        links: &links,
+        use_link: &use_all,
+        ..base
+    };
+    adjust(&mut flat, &first, &config.adjust)?;
     let mut adjust_secs = t.elapsed().as_secs_f64();
 
     // 6. Loop closures where the footprints overlap.
@@ -409,19 +412,12 @@ pub fn solve(
     let mut use_link = vec![true; links.len()];
     let mut stats;
     loop {
-        stats = adjust(
-            &mut flat,
-            &Problem {
-                scale,
-                links: &links,
-                use_link: &use_link,
-                active: &active,
-                fixed,
-                anchors: &anchors,
-                odometry: &odometry,
-            },
-            &config.adjust,
-        )?;
+        let joint = Problem {
+            links: &links,
+            use_link: &use_link,
+            ..base
+        };
+        stats = adjust(&mut flat, &joint, &config.adjust)?;
         let rms: Vec<f64> = links.iter().map(|l| link_rms_px(l, &flat, scale)).collect();
         let mut used: Vec<f64> = rms
             .iter()
