@@ -88,10 +88,14 @@ pub fn mosaic(
         }
     }
     let span = (bounds[2] - bounds[0]).max(bounds[3] - bounds[1]);
-    let mut k = options.downsample;
-    while span / (f64::from(k) * camera.meters_per_pixel) > f64::from(options.max_side) {
-        k += 1;
+    // The smallest downsampling at least the asked one that fits `max_side`.
+    let needed = (span / (camera.meters_per_pixel * f64::from(options.max_side))).ceil();
+    if !(needed.is_finite() && needed < 1e6) {
+        return Err(SurveyError::BadConfig(
+            "the survey's poses span too large an area for a mosaic",
+        ));
     }
+    let k = options.downsample.max(needed as u32);
     let mpp = f64::from(k) * camera.meters_per_pixel;
     let width = (((bounds[2] - bounds[0]) / mpp).ceil() as u32).max(1);
     let height = (((bounds[3] - bounds[1]) / mpp).ceil() as u32).max(1);

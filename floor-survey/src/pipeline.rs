@@ -210,7 +210,7 @@ pub fn solve(
     // 1. Each frame with the next few.
     let t = Instant::now();
     let candidates: Vec<(usize, usize)> = (0..n)
-        .flat_map(|i| (i + 1..=(i + config.ahead).min(n - 1)).map(move |j| (i, j)))
+        .flat_map(|i| (i + 1..=i.saturating_add(config.ahead).min(n - 1)).map(move |j| (i, j)))
         .filter(|&(i, j)| usable(i, &dropped) && usable(j, &dropped))
         .collect();
     report.sequential_candidates = candidates.len();

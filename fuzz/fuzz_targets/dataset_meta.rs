@@ -9,7 +9,9 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {
     let path = Path::new("dataset.toml");
-    let Ok(meta) = parse_meta(path, text) else { return };
+    let Ok(meta) = parse_meta(path, text) else {
+        return;
+    };
     let written = meta_to_string(&meta);
     let again = parse_meta(path, &written)
         .unwrap_or_else(|e| panic!("written meta does not parse: {e}\n{written}"));

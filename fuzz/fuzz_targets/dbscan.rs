@@ -18,9 +18,17 @@ fuzz_target!(|input: (Vec<[f64; 2]>, f64, u8, Vec<f64>)| {
                 labelled += 1;
             }
         }
-        assert_eq!((0..clusters).map(|c| clustering.cluster_size(c)).sum::<usize>(), labelled);
+        assert_eq!(
+            (0..clusters)
+                .map(|c| clustering.cluster_size(c))
+                .sum::<usize>(),
+            labelled
+        );
     }
     if let Ok(m) = circular_median(&angles) {
-        assert!((-core::f64::consts::PI..core::f64::consts::PI).contains(&m), "{m}");
+        assert!(
+            (-core::f64::consts::PI..core::f64::consts::PI).contains(&m),
+            "{m}"
+        );
     }
 });

@@ -22,14 +22,35 @@ fuzz_target!(|input: Input| {
     let keypoints: Vec<Keypoint> = input
         .keypoints
         .iter()
-        .map(|&(x, y, response, angle)| Keypoint { x, y, size: 1.0, angle, response, octave: 0 })
+        .map(|&(x, y, response, angle)| Keypoint {
+            x,
+            y,
+            size: 1.0,
+            angle,
+            response,
+            octave: 0,
+        })
         .collect();
-    let descriptors = vec![Descriptor::ZERO; keypoints.len() + usize::from(input.extra_descriptors)];
-    let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else { return };
+    let descriptors =
+        vec![Descriptor::ZERO; keypoints.len() + usize::from(input.extra_descriptors)];
+    let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else {
+        return;
+    };
     assert!(graph.len() <= N && graph.len() >= floor_graph::MIN_NODES);
-    let weakest_kept = graph.keypoints().iter().map(|k| k.response).fold(f32::INFINITY, f32::min);
+    let weakest_kept = graph
+        .keypoints()
+        .iter()
+        .map(|k| k.response)
+        .fold(f32::INFINITY, f32::min);
     let dropped = keypoints.len() - graph.len();
-    assert!(dropped == 0 || keypoints.iter().filter(|k| k.response > weakest_kept).count() <= graph.len());
+    assert!(
+        dropped == 0
+            || keypoints
+                .iter()
+                .filter(|k| k.response > weakest_kept)
+                .count()
+                <= graph.len()
+    );
 
     let (kind, k, sigma) = input.weight;
     let weight = match kind % 3 {
@@ -37,7 +58,9 @@ fuzz_target!(|input: Input| {
         1 => EdgeWeight::Gaussian { sigma },
         _ => EdgeWeight::Knn { k, sigma },
     };
-    let Ok(adj) = NormalizedAdjacency::new(&graph, weight) else { return };
+    let Ok(adj) = NormalizedAdjacency::new(&graph, weight) else {
+        return;
+    };
     let x = [1.0f32; N * 2];
     let mut y = [0.0f32; N * 2];
     adj.apply(&x, &mut y, 2, 2).unwrap();

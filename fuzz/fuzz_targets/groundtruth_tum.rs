@@ -13,11 +13,16 @@ const YAW_TOL: f64 = 1e-12;
 
 fuzz_target!(|text: &str| {
     let path = Path::new("groundtruth.tum");
-    let Ok(poses) = parse_tum(path, text) else { return };
+    let Ok(poses) = parse_tum(path, text) else {
+        return;
+    };
     for p in &poses {
         assert!(p.timestamp.is_finite() && p.pose.is_finite());
         let yaw = p.pose.yaw;
-        assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&yaw), "yaw {yaw}");
+        assert!(
+            (-std::f64::consts::PI..std::f64::consts::PI).contains(&yaw),
+            "yaw {yaw}"
+        );
     }
     let mut out = Vec::new();
     write_tum_lines(&mut out, poses.iter().map(|p| (p.timestamp, p.pose))).expect("to a Vec");
@@ -29,6 +34,11 @@ fuzz_target!(|text: &str| {
         assert_eq!(a.timestamp.to_bits(), p.timestamp.to_bits(), "{written}");
         assert_eq!((a.pose.x, a.pose.y), (p.pose.x, p.pose.y), "{written}");
         let d = angle_distance(a.pose.yaw, p.pose.yaw);
-        assert!(d <= YAW_TOL, "yaw {} became {} ({d} rad)", p.pose.yaw, a.pose.yaw);
+        assert!(
+            d <= YAW_TOL,
+            "yaw {} became {} ({d} rad)",
+            p.pose.yaw,
+            a.pose.yaw
+        );
     }
 });

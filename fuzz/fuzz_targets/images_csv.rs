@@ -9,14 +9,19 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {
     let path = Path::new("images.csv");
-    let Ok(rows) = parse_images_csv(path, text) else { return };
+    let Ok(rows) = parse_images_csv(path, text) else {
+        return;
+    };
     for row in &rows {
         assert!(row.timestamp.is_finite());
         assert!(!row.image.is_empty());
     }
     let mut out = Vec::new();
-    write_images_csv_lines(&mut out, rows.iter().map(|r| (r.timestamp, r.image.as_str())))
-        .expect("writing to a Vec");
+    write_images_csv_lines(
+        &mut out,
+        rows.iter().map(|r| (r.timestamp, r.image.as_str())),
+    )
+    .expect("writing to a Vec");
     let written = String::from_utf8(out).expect("the writer writes UTF-8");
     let again = parse_images_csv(path, &written)
         .unwrap_or_else(|e| panic!("written images.csv does not parse: {e}\n{written}"));

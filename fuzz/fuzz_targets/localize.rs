@@ -49,13 +49,22 @@ fn fixture() -> &'static Fixture {
         let mut rng = Pcg64::seed_from_u64(9);
         let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
         let weights = floor_fixture::weights_file(&mut rng).unwrap();
-        let camera = CameraInfo { width: WIDTH, height: HEIGHT, metres_per_pixel: MPP, mount: [0.0; 3] };
-        let map = floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng, |_| {})
-            .unwrap()
-            .bytes;
+        let camera = CameraInfo {
+            width: WIDTH,
+            height: HEIGHT,
+            metres_per_pixel: MPP,
+            mount: [0.0; 3],
+        };
+        let map =
+            floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng, |_| {})
+                .unwrap()
+                .bytes;
         let weights: &'static [u8] = weights.leak();
         let map: &'static [u8] = map.leak();
-        Fixture { weights: Weights::parse(weights).unwrap(), map: Map::parse(map).unwrap() }
+        Fixture {
+            weights: Weights::parse(weights).unwrap(),
+            map: Map::parse(map).unwrap(),
+        }
     })
 }
 
@@ -121,27 +130,32 @@ fuzz_target!(|input: Input| {
             descriptors.push(Descriptor(d));
         }
     }
-    let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else { return };
+    let Ok(graph) = Graph::<N>::from_features(image, &keypoints, &descriptors) else {
+        return;
+    };
     let k = 1 + usize::from(input.k) % map.len();
     let (estimator, iterations) = (input.estimator % 3, 1 + u32::from(input.iterations));
     let localizer = LOCALIZERS.with(|cache| {
-        *cache.borrow_mut().entry((k, estimator, iterations, input.baseline)).or_insert_with(|| {
-            let mut config = Config {
-                k,
-                estimator: match estimator {
-                    0 => EstimatorKind::Rigid,
-                    1 => EstimatorKind::Similarity,
-                    _ => EstimatorKind::Homography,
-                },
-                ..Config::default()
-            };
-            config.ransac.max_iterations = iterations;
-            if input.baseline {
-                Any::Baseline(BaselineLocalizer::new(map, config).unwrap())
-            } else {
-                Any::Embedding(Localizer::new(weights, map, config).unwrap())
-            }
-        })
+        *cache
+            .borrow_mut()
+            .entry((k, estimator, iterations, input.baseline))
+            .or_insert_with(|| {
+                let mut config = Config {
+                    k,
+                    estimator: match estimator {
+                        0 => EstimatorKind::Rigid,
+                        1 => EstimatorKind::Similarity,
+                        _ => EstimatorKind::Homography,
+                    },
+                    ..Config::default()
+                };
+                config.ransac.max_iterations = iterations;
+                if input.baseline {
+                    Any::Baseline(BaselineLocalizer::new(map, config).unwrap())
+                } else {
+                    Any::Embedding(Localizer::new(weights, map, config).unwrap())
+                }
+            })
     });
     let mut rng = Pcg64::seed_from_u64(input.seed);
     let fix = SCRATCH.with(|scratch| {
@@ -154,10 +168,16 @@ fuzz_target!(|input: Input| {
     let Ok(fix) = fix else { return };
     assert!(fix.neighbours.len() <= k);
     if fix.status == Status::Ok {
-        assert!(fix.pose.is_finite() && fix.camera_pose.is_finite(), "{fix:?}");
+        assert!(
+            fix.pose.is_finite() && fix.camera_pose.is_finite(),
+            "{fix:?}"
+        );
         let pi = std::f64::consts::PI;
         assert!((-pi..pi).contains(&fix.camera_pose.yaw), "{fix:?}");
         assert!(fix.inliers > 0 && fix.used >= 1 && fix.used <= k, "{fix:?}");
-        assert!(fix.covariance.iter().flatten().all(|v| !v.is_nan()), "{fix:?}");
+        assert!(
+            fix.covariance.iter().flatten().all(|v| !v.is_nan()),
+            "{fix:?}"
+        );
     }
 });

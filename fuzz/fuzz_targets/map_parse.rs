@@ -5,7 +5,9 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(map) = floor_db::Map::parse(data) else { return };
+    let Ok(map) = floor_db::Map::parse(data) else {
+        return;
+    };
     let mut embedding = vec![0.0f32; map.dim()];
     for i in 0..map.len().min(64) {
         assert!(map.pose(i).is_some());
@@ -14,7 +16,12 @@ fuzz_target!(|data: &[u8]| {
         for j in 0..keypoints.len().min(64) {
             let [x, y] = keypoints.position(j).unwrap();
             let camera = map.camera();
-            assert!(x >= 0.0 && x <= (camera.width - 1) as f32 && y >= 0.0 && y <= (camera.height - 1) as f32);
+            assert!(
+                x >= 0.0
+                    && x <= (camera.width - 1) as f32
+                    && y >= 0.0
+                    && y <= (camera.height - 1) as f32
+            );
             // Full descriptors, or PCA codes in a map with compressed keypoints.
             assert!(keypoints.descriptor(j).is_some() || keypoints.code(j).is_some());
         }
@@ -25,7 +32,9 @@ fuzz_target!(|data: &[u8]| {
         let hits = map.search(&query, 3).unwrap();
         assert_eq!(hits.len(), map.len().min(3));
         if let Some(ivf) = map.inverted_file() {
-            let hits = map.search_ivf(&query, 3, ivf.lists().min(floor_db::MAX_PROBES)).unwrap();
+            let hits = map
+                .search_ivf(&query, 3, ivf.lists().min(floor_db::MAX_PROBES))
+                .unwrap();
             assert!(hits.len() <= 3 && hits.iter().all(|h| (h.image as usize) < map.len()));
         }
         let near = map.search_near(&query, 3, [0.0, 0.0], 0.5).unwrap();

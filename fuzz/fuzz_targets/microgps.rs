@@ -33,8 +33,7 @@ fuzz_target!(|input: Input<'_>| {
     for entry in entries.iter().take(64) {
         assert!(!entry.image.is_empty());
         assert!(entry.transform.iter().all(|v| v.is_finite()));
-        if let Some((pose, scale)) =
-            entry.pose(input.width, input.height, origin, input.mm_per_px)
+        if let Some((pose, scale)) = entry.pose(input.width, input.height, origin, input.mm_per_px)
         {
             assert!(pose.is_finite() && scale > 0.0, "{pose:?} {scale}");
         }

@@ -23,11 +23,19 @@ thread_local! {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let [w, h, pad, mode, pixels @ ..] = data else { return };
+    let [w, h, pad, mode, pixels @ ..] = data else {
+        return;
+    };
     let (width, height) = (u32::from(*w % 80), u32::from(*h % 80));
     let stride = width as usize + usize::from(*pad % 4);
-    let Ok(view) = ImageView::new(pixels, width, height, stride) else { return };
-    let mut config = if mode & 1 == 0 { SiftConfig::fast() } else { SiftConfig::default() };
+    let Ok(view) = ImageView::new(pixels, width, height, stride) else {
+        return;
+    };
+    let mut config = if mode & 1 == 0 {
+        SiftConfig::fast()
+    } else {
+        SiftConfig::default()
+    };
     config.max_features = usize::from(mode >> 1);
     DETECTORS.with(|detectors| {
         let mut detectors = detectors.borrow_mut();
@@ -35,7 +43,10 @@ fuzz_target!(|data: &[u8]| {
         let Some(sift) = slot else { return };
         assert_eq!(*sift.config(), config);
         let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
-        if sift.detect_and_compute(view, &mut keypoints, &mut descriptors).is_err() {
+        if sift
+            .detect_and_compute(view, &mut keypoints, &mut descriptors)
+            .is_err()
+        {
             return;
         }
         assert_eq!(keypoints.len(), descriptors.len());
