@@ -11,6 +11,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod adjacency;
+mod camera;
 pub mod container;
 mod edge;
 mod error;
@@ -20,6 +21,7 @@ pub mod math;
 mod pose;
 
 pub use adjacency::NormalizedAdjacency;
+pub use camera::{Camera, CameraError, Lens, Mount};
 pub use edge::EdgeWeight;
 pub use error::GraphError;
 pub use graph::{Graph, MIN_NODES};

@@ -1,0 +1,428 @@
+//! The camera: which floor point each pixel sees.
+//!
+//! The **ideal** camera of DESIGN.md looks straight down with no lens distortion: pixel
+//! `(u, v)` sees the floor offset `s [u - c_u, -(v - c_v)]` from the image centre `c`, with
+//! `s` metres per pixel. A **real** camera adds pinhole intrinsics (`fx, fy, cx, cy`),
+//! OpenCV's lens distortion (`k1, k2, p1, p2, k3`) and its mount: the height of the centre of
+//! projection above the floor and the roll and pitch of the optical axis away from the floor
+//! normal.
+//!
+//! Offsets are in the camera's floor frame: `+x` along the image's `+u` axis, `+y` against
+//! its `+v` axis, metres, from the **nadir**, the floor point straight below the centre of
+//! projection (for the ideal camera, the floor point under the image centre). The nadir, not
+//! the point under the optical axis, is the camera's position on the floor: a tilt of the
+//! camera moves where the axis meets the floor (by `h tan(tilt)`, millimetres) but not where
+//! the camera is. Likewise the yaw is that of the level frame (the camera frame with roll and
+//! pitch removed), so a tilt does not turn the pose.
+
+use core::fmt;
+
+/// OpenCV's pinhole intrinsics and lens distortion (`k1, k2, p1, p2, k3`), pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Lens {
+    /// Focal length along `u`, pixels.
+    pub fx: f64,
+    /// Focal length along `v`, pixels.
+    pub fy: f64,
+    /// Principal point `u`, pixels.
+    pub cx: f64,
+    /// Principal point `v`, pixels.
+    pub cy: f64,
+    /// Radial distortion, `r^2` term.
+    pub k1: f64,
+    /// Radial distortion, `r^4` term.
+    pub k2: f64,
+    /// Tangential distortion.
+    pub p1: f64,
+    /// Tangential distortion.
+    pub p2: f64,
+    /// Radial distortion, `r^6` term.
+    pub k3: f64,
+}
+
+impl Lens {
+    /// A distortion-free pinhole lens.
+    pub const fn pinhole(fx: f64, fy: f64, cx: f64, cy: f64) -> Self {
+        Self {
+            fx,
+            fy,
+            cx,
+            cy,
+            k1: 0.0,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+        }
+    }
+
+    /// Distorts normalised image coordinates (OpenCV's model).
+    pub fn distort(&self, [x, y]: [f64; 2]) -> [f64; 2] {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        [
+            x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x),
+            y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+        ]
+    }
+
+    /// Undoes [`distort`](Self::distort) by Newton's method on the 2 x 2 Jacobian; `None` if
+    /// it does not converge to 1e-12 within 20 steps, or converges beyond the radius where
+    /// the radial distortion folds back on itself (outside the lens's usable field, where a
+    /// distorted point has a second, false preimage).
+    pub fn undistort(&self, d: [f64; 2]) -> Option<[f64; 2]> {
+        let p = self.undistort_newton(d)?;
+        let r2 = p[0] * p[0] + p[1] * p[1];
+        // d(r radial(r)) / dr: positive inside the usable field.
+        let slope = 1.0 + r2 * (3.0 * self.k1 + r2 * (5.0 * self.k2 + r2 * 7.0 * self.k3));
+        (slope > 0.0).then_some(p)
+    }
+
+    fn undistort_newton(&self, d: [f64; 2]) -> Option<[f64; 2]> {
+        if !(d[0].is_finite() && d[1].is_finite()) {
+            return None;
+        }
+        let mut p = d;
+        for _ in 0..20 {
+            let f = self.distort(p);
+            let e = [f[0] - d[0], f[1] - d[1]];
+            if e[0] * e[0] + e[1] * e[1] < 1e-24 {
+                return Some(p);
+            }
+            let j = self.jacobian(p);
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            if !(det.is_finite() && libm::fabs(det) > 1e-12) {
+                return None;
+            }
+            p[0] -= (j[1][1] * e[0] - j[0][1] * e[1]) / det;
+            p[1] -= (-j[1][0] * e[0] + j[0][0] * e[1]) / det;
+        }
+        let f = self.distort(p);
+        let e = [f[0] - d[0], f[1] - d[1]];
+        (e[0] * e[0] + e[1] * e[1] < 1e-20).then_some(p)
+    }
+
+    /// The Jacobian of [`distort`](Self::distort) at `p`.
+    fn jacobian(&self, [x, y]: [f64; 2]) -> [[f64; 2]; 2] {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        // d(radial)/d(r2)
+        let dr = self.k1 + r2 * (2.0 * self.k2 + 3.0 * r2 * self.k3);
+        [
+            [
+                radial + 2.0 * x * x * dr + 2.0 * self.p1 * y + 6.0 * self.p2 * x,
+                2.0 * x * y * dr + 2.0 * self.p1 * x + 2.0 * self.p2 * y,
+            ],
+            [
+                2.0 * x * y * dr + 2.0 * self.p1 * x + 2.0 * self.p2 * y,
+                radial + 2.0 * y * y * dr + 6.0 * self.p1 * y + 2.0 * self.p2 * x,
+            ],
+        ]
+    }
+
+    fn is_finite(&self) -> bool {
+        [
+            self.fx, self.fy, self.cx, self.cy, self.k1, self.k2, self.p1, self.p2, self.k3,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+}
+
+/// Where the camera sits: height of the centre of projection above the floor, and the tilt
+/// of the optical axis (roll about the image's `u` axis, then pitch about its `v` axis).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Mount {
+    /// Metres.
+    pub height: f64,
+    /// Radians.
+    pub roll: f64,
+    /// Radians.
+    pub pitch: f64,
+}
+
+/// What is wrong with a camera description.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CameraError {
+    /// Width or height is zero.
+    EmptyImage,
+    /// The scale is not finite and positive.
+    BadScale,
+    /// A lens parameter is not finite, or a focal length is not positive.
+    BadLens,
+    /// The height is not finite and positive, or a tilt is not finite or 45 degrees or more.
+    BadMount,
+}
+
+impl fmt::Display for CameraError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::EmptyImage => "camera width and height must be at least 1 px",
+            Self::BadScale => "metres per pixel must be finite and > 0",
+            Self::BadLens => "lens: fx, fy must be finite and > 0, every other value finite",
+            Self::BadMount => {
+                "mount: height must be finite and > 0, roll and pitch finite and below 45 degrees"
+            }
+        })
+    }
+}
+
+impl core::error::Error for CameraError {}
+
+/// A camera: image size, scale, and optionally a lens and a mount (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Camera {
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Metres on the floor per pixel at the image centre (for a real camera, `height / fx`).
+    pub metres_per_pixel: f64,
+    /// The lens and the mount of a real camera; `None` for the ideal one.
+    pub optics: Option<(Lens, Mount)>,
+}
+
+impl Camera {
+    /// The ideal camera.
+    pub const fn ideal(width: u32, height: u32, metres_per_pixel: f64) -> Self {
+        Self {
+            width,
+            height,
+            metres_per_pixel,
+            optics: None,
+        }
+    }
+
+    /// A real camera; its scale is `mount.height / lens.fx`.
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    pub fn real(width: u32, height: u32, lens: Lens, mount: Mount) -> Result<Self, CameraError> {
+        let camera = Self {
+            width,
+            height,
+            metres_per_pixel: mount.height / lens.fx,
+            optics: Some((lens, mount)),
+        };
+        camera.validate()?;
+        Ok(camera)
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// The first [`CameraError`] that applies.
+    pub fn validate(&self) -> Result<(), CameraError> {
+        if self.width == 0 || self.height == 0 {
+            return Err(CameraError::EmptyImage);
+        }
+        if let Some((lens, mount)) = &self.optics {
+            if !(lens.is_finite() && lens.fx > 0.0 && lens.fy > 0.0) {
+                return Err(CameraError::BadLens);
+            }
+            let limit = core::f64::consts::FRAC_PI_4;
+            let ok = mount.height.is_finite()
+                && mount.height > 0.0
+                && libm::fabs(mount.roll) < limit
+                && libm::fabs(mount.pitch) < limit;
+            if !ok {
+                return Err(CameraError::BadMount);
+            }
+        }
+        if !(self.metres_per_pixel.is_finite() && self.metres_per_pixel > 0.0) {
+            return Err(CameraError::BadScale);
+        }
+        Ok(())
+    }
+
+    /// The image centre `((W-1)/2, (H-1)/2)`, pixels.
+    pub fn centre(&self) -> [f64; 2] {
+        [
+            (f64::from(self.width) - 1.0) / 2.0,
+            (f64::from(self.height) - 1.0) / 2.0,
+        ]
+    }
+
+    /// The floor offset (metres, camera floor frame, from the nadir) that pixel `(u, v)` sees;
+    /// `None` where the lens model does not invert or the ray misses the floor.
+    pub fn pixel_to_floor(&self, [u, v]: [f64; 2]) -> Option<[f64; 2]> {
+        let Some((lens, mount)) = &self.optics else {
+            let [cu, cv] = self.centre();
+            let s = self.metres_per_pixel;
+            return Some([s * (u - cu), -s * (v - cv)]);
+        };
+        let [x, y] = lens.undistort([(u - lens.cx) / lens.fx, (v - lens.cy) / lens.fy])?;
+        // The ray in the level frame (z straight down to the floor, x along +u, y along +v).
+        let d = tilt(mount, [x, y, 1.0]);
+        if d[2] <= 1e-9 {
+            return None;
+        }
+        let t = mount.height / d[2];
+        Some([t * d[0], -(t * d[1])])
+    }
+
+    /// The pixel that sees floor offset `p` (inverse of [`pixel_to_floor`](Self::pixel_to_floor));
+    /// `None` for a point behind the camera.
+    pub fn floor_to_pixel(&self, p: [f64; 2]) -> Option<[f64; 2]> {
+        let Some((lens, mount)) = &self.optics else {
+            let [cu, cv] = self.centre();
+            let s = self.metres_per_pixel;
+            return Some([cu + p[0] / s, cv - p[1] / s]);
+        };
+        let r = untilt(mount, [p[0], -p[1], mount.height]);
+        if r[2] <= 1e-12 {
+            return None;
+        }
+        let [x, y] = lens.distort([r[0] / r[2], r[1] / r[2]]);
+        Some([lens.cx + lens.fx * x, lens.cy + lens.fy * y])
+    }
+}
+
+/// `R_pitch R_roll r`: camera frame to level frame.
+fn tilt(mount: &Mount, r: [f64; 3]) -> [f64; 3] {
+    let (sr, cr) = libm::sincos(mount.roll);
+    let (sp, cp) = libm::sincos(mount.pitch);
+    // Roll about x.
+    let a = [r[0], cr * r[1] - sr * r[2], sr * r[1] + cr * r[2]];
+    // Pitch about y.
+    [cp * a[0] + sp * a[2], a[1], -sp * a[0] + cp * a[2]]
+}
+
+/// The inverse of [`tilt`].
+fn untilt(mount: &Mount, d: [f64; 3]) -> [f64; 3] {
+    let (sr, cr) = libm::sincos(mount.roll);
+    let (sp, cp) = libm::sincos(mount.pitch);
+    let a = [cp * d[0] - sp * d[2], d[1], sp * d[0] + cp * d[2]];
+    [a[0], cr * a[1] + sr * a[2], -sr * a[1] + cr * a[2]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The half preset's footprint seen through a 1.2 x width focal length.
+    fn real(k1: f64, roll: f64, pitch: f64) -> Camera {
+        let lens = Lens {
+            k1,
+            k2: 0.01,
+            p1: 2e-4,
+            p2: -1e-4,
+            k3: 0.0,
+            ..Lens::pinhole(485.0, 485.0, 201.5, 151.5)
+        };
+        Camera::real(
+            404,
+            304,
+            lens,
+            Mount {
+                height: 485.0 * 0.27e-3,
+                roll,
+                pitch,
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_ideal_camera_is_designs_formula() {
+        let c = Camera::ideal(404, 304, 0.27e-3);
+        let p = c.pixel_to_floor([10.0, 300.0]).unwrap();
+        assert_eq!(p, [0.27e-3 * (10.0 - 201.5), -0.27e-3 * (300.0 - 151.5)]);
+        assert_eq!(c.floor_to_pixel(p).unwrap(), [10.0, 300.0]);
+    }
+
+    #[test]
+    fn a_level_pinhole_at_the_centre_is_the_ideal_camera() {
+        let c = Camera::real(
+            404,
+            304,
+            Lens::pinhole(485.0, 485.0, 201.5, 151.5),
+            Mount {
+                height: 485.0 * 0.27e-3,
+                roll: 0.0,
+                pitch: 0.0,
+            },
+        )
+        .unwrap();
+        let ideal = Camera::ideal(404, 304, c.metres_per_pixel);
+        for uv in [[0.0, 0.0], [403.0, 303.0], [17.25, 250.5]] {
+            let (a, b) = (
+                c.pixel_to_floor(uv).unwrap(),
+                ideal.pixel_to_floor(uv).unwrap(),
+            );
+            assert!((a[0] - b[0]).abs() < 1e-15 && (a[1] - b[1]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn pixels_round_trip_through_the_floor_with_distortion_and_tilt() {
+        for (k1, roll, pitch) in [
+            (0.04, 0.026, -0.02),
+            (-0.04, -0.026, 0.026),
+            (0.0, 0.0, 0.0),
+        ] {
+            let c = real(k1, roll, pitch);
+            for u in (0..404).step_by(31) {
+                for v in (0..304).step_by(29) {
+                    let uv = [f64::from(u), f64::from(v)];
+                    let p = c.pixel_to_floor(uv).unwrap();
+                    let back = c.floor_to_pixel(p).unwrap();
+                    assert!((back[0] - uv[0]).abs() < 1e-8 && (back[1] - uv[1]).abs() < 1e-8);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tilt_moves_the_axis_point_but_not_the_nadir() {
+        let pitch = 1.5f64.to_radians();
+        let c = real(0.0, 0.0, pitch);
+        // The optical axis meets the floor h tan(pitch) ahead of the nadir, which the camera
+        // sees fx tan(pitch) pixels from the principal point.
+        let axis = c.pixel_to_floor([201.5, 151.5]).unwrap();
+        let h = 485.0 * 0.27e-3;
+        assert!((axis[0] - h * pitch.tan()).abs() < 1e-6, "{axis:?}");
+        let nadir = c.floor_to_pixel([0.0, 0.0]).unwrap();
+        assert!(
+            (nadir[0] - (201.5 - 485.0 * pitch.tan())).abs() < 0.2,
+            "{nadir:?}"
+        );
+    }
+
+    #[test]
+    fn bad_descriptions_are_refused() {
+        let lens = Lens::pinhole(485.0, 485.0, 201.5, 151.5);
+        let mount = Mount {
+            height: 0.13,
+            roll: 0.0,
+            pitch: 0.0,
+        };
+        assert_eq!(
+            Camera::ideal(0, 10, 1e-4).validate(),
+            Err(CameraError::EmptyImage)
+        );
+        assert_eq!(
+            Camera::ideal(10, 10, f64::NAN).validate(),
+            Err(CameraError::BadScale)
+        );
+        let bad_lens = Lens { fx: -1.0, ..lens };
+        assert_eq!(
+            Camera::real(10, 10, bad_lens, mount),
+            Err(CameraError::BadLens)
+        );
+        let tilted = Mount {
+            pitch: 1.0,
+            ..mount
+        };
+        assert_eq!(
+            Camera::real(10, 10, lens, tilted),
+            Err(CameraError::BadMount)
+        );
+        // Barrel distortion so strong that no ray lands this far out.
+        assert_eq!(Lens { k1: -1.0, ..lens }.undistort([3.0, 3.0]), None);
+    }
+}
