@@ -107,6 +107,21 @@ fn graph_api() -> f32 {
         }
         sum += y.iter().sum::<f32>() + floor_graph::math::exp(black_box(-1.0));
     }
+    // The camera model: a tilted, distorted camera's pixel to the floor and back.
+    let lens = floor_graph::Lens {
+        k1: black_box(0.04),
+        ..floor_graph::Lens::pinhole(485.0, 485.0, 201.5, 151.5)
+    };
+    let mount = floor_graph::Mount {
+        height: 0.13,
+        roll: black_box(0.02),
+        pitch: 0.01,
+    };
+    if let Ok(camera) = floor_graph::Camera::real(404, 304, lens, mount) {
+        if let Some(p) = camera.pixel_to_floor(black_box([10.0, 20.0])) {
+            sum += camera.floor_to_pixel(p).map_or(0.0, |uv| uv[0] as f32);
+        }
+    }
     sum
 }
 
