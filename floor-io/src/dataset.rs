@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::tum::{TumPose, read_tum, write_tum};
 use crate::{CameraModel, Error, Pose2};
+use floor_graph::{Camera, Lens, Mount};
 
 /// The `format` value of `dataset.toml` this crate reads and writes.
 pub const FORMAT: &str = "floor-dataset/1";
@@ -30,6 +31,9 @@ pub struct DatasetMeta {
     pub camera: CameraModel,
     /// `T_base_camera`: the camera's pose in the robot's `base_link` frame.
     pub mount: Pose2,
+    /// A real camera's lens (`[camera.lens]`) and its height, roll and pitch above the floor
+    /// (`[camera.mount]`); `None` for the ideal camera.
+    pub optics: Option<(Lens, Mount)>,
 }
 
 impl DatasetMeta {
@@ -38,6 +42,17 @@ impl DatasetMeta {
         Self {
             camera,
             mount: Pose2::IDENTITY,
+            optics: None,
+        }
+    }
+
+    /// The camera as floor-graph describes it (the ideal one without `[camera.lens]`).
+    pub fn floor_camera(&self) -> Camera {
+        Camera {
+            width: self.camera.width,
+            height: self.camera.height,
+            metres_per_pixel: self.camera.meters_per_pixel,
+            optics: self.optics,
         }
     }
 
@@ -64,7 +79,27 @@ struct CameraToml {
     height: u32,
     meters_per_pixel: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    lens: Option<LensToml>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     mount: Option<MountToml>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct LensToml {
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    #[serde(default)]
+    k1: f64,
+    #[serde(default)]
+    k2: f64,
+    #[serde(default)]
+    p1: f64,
+    #[serde(default)]
+    p2: f64,
+    #[serde(default)]
+    k3: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -75,7 +110,16 @@ struct MountToml {
     y: f64,
     #[serde(default)]
     yaw: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    height: Option<f64>,
+    #[serde(default)]
+    roll: f64,
+    #[serde(default)]
+    pitch: f64,
 }
+
+/// How far `meters_per_pixel` may differ from a lens's `height / fx` (relative).
+pub const SCALE_TOLERANCE: f64 = 1e-3;
 
 fn line_of_offset(text: &str, offset: usize) -> usize {
     text.as_bytes()[..offset.min(text.len())]
@@ -169,7 +213,15 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
     let mount = match &c.mount {
         None => Pose2::IDENTITY,
         Some(m) => {
-            for (field, v) in [("x", m.x), ("y", m.y), ("yaw", m.yaw)] {
+            let fields = [
+                ("x", m.x),
+                ("y", m.y),
+                ("yaw", m.yaw),
+                ("roll", m.roll),
+                ("pitch", m.pitch),
+                ("height", m.height.unwrap_or(0.0)),
+            ];
+            for (field, v) in fields {
                 if !v.is_finite() {
                     return Err(Error::NonFinite {
                         path: path.into(),
@@ -181,7 +233,94 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
             Pose2::new(m.x, m.y, m.yaw)
         }
     };
-    Ok(DatasetMeta { camera, mount })
+    let optics = parse_optics(path, text, c)?;
+    Ok(DatasetMeta {
+        camera,
+        mount,
+        optics,
+    })
+}
+
+/// The lens and the mount's height, roll and pitch, checked against the scale.
+fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens, Mount)>, Error> {
+    let tilted = c
+        .mount
+        .as_ref()
+        .is_some_and(|m| m.roll != 0.0 || m.pitch != 0.0 || m.height.is_some());
+    let Some(l) = &c.lens else {
+        if tilted {
+            return Err(Error::parse(
+                path,
+                line_of_key(text, "height").max(line_of_key(text, "roll")),
+                "a [camera.lens] section with the mount's height, roll or pitch",
+                "no [camera.lens]",
+            ));
+        }
+        return Ok(None);
+    };
+    let lens = Lens {
+        fx: l.fx,
+        fy: l.fy,
+        cx: l.cx,
+        cy: l.cy,
+        k1: l.k1,
+        k2: l.k2,
+        p1: l.p1,
+        p2: l.p2,
+        k3: l.k3,
+    };
+    let fields = [
+        ("fx", l.fx),
+        ("fy", l.fy),
+        ("cx", l.cx),
+        ("cy", l.cy),
+        ("k1", l.k1),
+        ("k2", l.k2),
+        ("p1", l.p1),
+        ("p2", l.p2),
+        ("k3", l.k3),
+    ];
+    for (field, v) in fields {
+        if !v.is_finite() {
+            return Err(Error::NonFinite {
+                path: path.into(),
+                line: line_of_key(text, field),
+                field,
+            });
+        }
+    }
+    let m = c.mount.as_ref();
+    // Without a height, the scale gives it: the centre of projection is fx * scale above the
+    // floor.
+    let height = m
+        .and_then(|m| m.height)
+        .unwrap_or(l.fx * c.meters_per_pixel);
+    let mount = Mount {
+        height,
+        roll: m.map_or(0.0, |m| m.roll),
+        pitch: m.map_or(0.0, |m| m.pitch),
+    };
+    let camera = Camera::real(c.width, c.height, lens, mount).map_err(|e| {
+        Error::parse(
+            path,
+            line_of_key(text, "fx"),
+            e.to_string(),
+            "[camera.lens]",
+        )
+    })?;
+    let relative = (camera.metres_per_pixel - c.meters_per_pixel).abs() / c.meters_per_pixel;
+    if relative > SCALE_TOLERANCE {
+        return Err(Error::parse(
+            path,
+            line_of_key(text, "meters_per_pixel"),
+            format!(
+                "meters_per_pixel = mount height / fx = {} (within {SCALE_TOLERANCE} of it)",
+                camera.metres_per_pixel
+            ),
+            &c.meters_per_pixel.to_string(),
+        ));
+    }
+    Ok(Some((lens, mount)))
 }
 
 /// Reads `dataset.toml`.
@@ -201,10 +340,24 @@ pub fn meta_to_string(meta: &DatasetMeta) -> String {
             width: meta.camera.width,
             height: meta.camera.height,
             meters_per_pixel: meta.camera.meters_per_pixel,
-            mount: (meta.mount != Pose2::IDENTITY).then_some(MountToml {
+            lens: meta.optics.map(|(l, _)| LensToml {
+                fx: l.fx,
+                fy: l.fy,
+                cx: l.cx,
+                cy: l.cy,
+                k1: l.k1,
+                k2: l.k2,
+                p1: l.p1,
+                p2: l.p2,
+                k3: l.k3,
+            }),
+            mount: (meta.mount != Pose2::IDENTITY || meta.optics.is_some()).then_some(MountToml {
                 x: meta.mount.x,
                 y: meta.mount.y,
                 yaw: meta.mount.yaw,
+                height: meta.optics.map(|(_, m)| m.height),
+                roll: meta.optics.map_or(0.0, |(_, m)| m.roll),
+                pitch: meta.optics.map_or(0.0, |(_, m)| m.pitch),
             }),
         },
     };

@@ -25,8 +25,8 @@ fn img(seed: u8) -> GrayImage {
 /// Writes a valid 3-frame map set and returns its folder.
 fn write_map(dir: &Path) -> Dataset {
     let meta = DatasetMeta {
-        camera: CAM,
         mount: Pose2::new(0.01, -0.02, 0.3),
+        ..DatasetMeta::new(CAM)
     };
     let mut w = DatasetWriter::create(dir, meta).unwrap();
     for i in 0..3 {
@@ -368,4 +368,44 @@ fn writer_refuses_duplicate_timestamps_and_bad_sizes() {
         })
     ));
     assert!(!dir.path().join("dataset.toml").exists());
+}
+
+#[test]
+fn a_real_camera_round_trips_and_bad_optics_are_refused() {
+    let path = Path::new("dataset.toml");
+    let text = "format = \"floor-dataset/1\"\n[camera]\nwidth = 404\nheight = 304\nmeters_per_pixel = 0.00027\n\
+                [camera.lens]\nfx = 485.0\nfy = 484.0\ncx = 200.0\ncy = 150.0\nk1 = -0.04\np2 = 1e-4\n\
+                [camera.mount]\nyaw = 0.5\nheight = 0.13095\npitch = 0.02\n";
+    let meta = floor_io::dataset::parse_meta(path, text).unwrap();
+    let (lens, mount) = meta.optics.unwrap();
+    assert_eq!(
+        (lens.fx, lens.k1, lens.p2, lens.k2),
+        (485.0, -0.04, 1e-4, 0.0)
+    );
+    assert_eq!(
+        (mount.height, mount.roll, mount.pitch),
+        (0.13095, 0.0, 0.02)
+    );
+    assert_eq!(meta.mount.yaw, 0.5);
+    let again =
+        floor_io::dataset::parse_meta(path, &floor_io::dataset::meta_to_string(&meta)).unwrap();
+    assert_eq!(again, meta);
+    assert!(meta.floor_camera().pixel_to_floor([10.0, 20.0]).is_some());
+    // Without a height, the scale gives it.
+    let no_height = text.replace("height = 0.13095\n", "");
+    let meta = floor_io::dataset::parse_meta(path, &no_height).unwrap();
+    assert!((meta.optics.unwrap().1.height - 485.0 * 0.00027).abs() < 1e-12);
+    // A scale that disagrees with the lens, a tilt without a lens, a non-finite focal length.
+    let cases = [
+        (text.replace("0.00027", "0.0003"), "meters_per_pixel = mount height / fx"),
+        (text.replace("[camera.lens]\nfx = 485.0\nfy = 484.0\ncx = 200.0\ncy = 150.0\nk1 = -0.04\np2 = 1e-4\n", ""), "[camera.lens]"),
+        (text.replace("fx = 485.0", "fx = nan"), "fx"),
+        (text.replace("pitch = 0.02", "pitch = 1.2"), "mount"),
+    ];
+    for (bad, says) in cases {
+        let err = floor_io::dataset::parse_meta(path, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(says), "{err}");
+    }
 }

@@ -193,8 +193,8 @@ fn render_frames(
     with_truth: bool,
 ) -> Result<Dataset, Error> {
     let meta = DatasetMeta {
-        camera: sim.camera,
         mount,
+        ..DatasetMeta::new(sim.camera)
     };
     let mut writer = DatasetWriter::create(dir, meta)?;
     let names: Vec<String> = (0..frames.len()).map(DatasetWriter::image_name).collect();
