@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{Scratch as GcnScratch, Weights};
-use floor_graph::{Descriptor, Graph, ImageSize, Keypoint};
+use floor_graph::{Camera, Descriptor, Graph, ImageSize, Keypoint};
 use floor_io::{CameraModel, Dataset, GrayImage, Pose2};
 use floor_localize::{
     BaselineLocalizer, Config, EstimatorKind, FeatureVoting, Fix, Localizer, Scratch, Status,
@@ -117,12 +117,37 @@ pub type Features = (Vec<Keypoint>, Vec<Descriptor>);
 ///
 /// # Errors
 /// floor-features refuses the image (too small, too large).
-pub fn features(sift: &mut Sift, image: &GrayImage) -> Result<Features, CliError> {
+pub fn features(
+    sift: &mut Sift,
+    image: &GrayImage,
+    camera: Option<&Camera>,
+) -> Result<Features, CliError> {
     let (w, h) = image.dimensions();
     let view = ImageView::packed(image.as_raw().as_slice(), w, h)?;
     let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
     sift.detect_and_compute(view, &mut keypoints, &mut descriptors)?;
-    Ok((keypoints, descriptors))
+    match camera.filter(|c| c.optics.is_some()) {
+        None => Ok((keypoints, descriptors)),
+        Some(camera) => Ok(rectify(camera, &keypoints, &descriptors)),
+    }
+}
+
+/// Keypoints moved to where the ideal camera would see them ([`Camera::rectify`]), strongest
+/// first as before; those that leave the image or that the lens model cannot invert are
+/// dropped with their descriptors.
+pub fn rectify(camera: &Camera, keypoints: &[Keypoint], descriptors: &[Descriptor]) -> Features {
+    keypoints
+        .iter()
+        .zip(descriptors)
+        .filter_map(|(k, d)| {
+            let uv = camera.rectify([f64::from(k.x), f64::from(k.y)])?;
+            camera.contains(uv).then(|| {
+                let mut k = *k;
+                (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
+                (k, *d)
+            })
+        })
+        .unzip()
 }
 
 /// The graph of the `N` strongest keypoints.
@@ -297,6 +322,7 @@ pub fn build_map_onto<const N: usize>(
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
     let weights = model.weights()?;
+    let camera = dataset.meta().floor_camera();
     let dim = weights.config().embedding_len();
     let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
     let mut builder = MapBuilder::new(
@@ -321,7 +347,8 @@ pub fn build_map_onto<const N: usize>(
                 let name = &dataset.frames()[i].image;
                 let sift = sift.as_mut().map_err(|e| e.to_string())?;
                 let image = dataset.load_image(i)?;
-                let feats = features(sift, &image).map_err(|e| format!("{name}: {e}"))?;
+                let feats =
+                    features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
                 let g =
                     graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
                 let e = floor_gcn::embed(&weights, &g, scratch)
@@ -632,6 +659,7 @@ pub fn localize_dataset<const N: usize>(
     show_progress: bool,
 ) -> Result<Vec<FrameResult>, CliError> {
     let weights = model.weights()?;
+    let camera = dataset.meta().floor_camera();
     let map = Map::parse(map_bytes)?;
     check_camera(&map, dataset.meta().camera)?;
     let config = args.config();
@@ -662,7 +690,7 @@ pub fn localize_dataset<const N: usize>(
             locate_s: 0.0,
         };
         let t = Instant::now();
-        let feats = features(&mut sift, &image);
+        let feats = features(&mut sift, &image, Some(&camera));
         r.features_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let g = feats.and_then(|f| graph::<N>(image.dimensions(), &f));

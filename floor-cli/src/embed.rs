@@ -31,7 +31,7 @@ fn embed_n<const N: usize>(args: &EmbedArgs) -> Result<(), CliError> {
     let image = floor_io::image::load_grey(&args.image)?;
     let mut sift = args.features.sift(N)?;
     let name = args.image.display().to_string();
-    let feats = features(&mut sift, &image).map_err(|e| format!("{name}: {e}"))?;
+    let feats = features(&mut sift, &image, None).map_err(|e| format!("{name}: {e}"))?;
     let g = graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
     let mut scratch = Box::new(Scratch::<N>::new());
     let e = floor_gcn::embed(&weights, &g, &mut scratch)?;

@@ -30,7 +30,7 @@ pub fn run(args: &FeaturesArgs) -> Result<(), CliError> {
     let image = floor_io::image::load_grey(&args.image)?;
     let mut sift = args.features.sift(args.n)?;
     let (keypoints, descriptors) =
-        features(&mut sift, &image).map_err(|e| format!("{}: {e}", args.image.display()))?;
+        features(&mut sift, &image, None).map_err(|e| format!("{}: {e}", args.image.display()))?;
     let list: Vec<_> = keypoints
         .iter()
         .zip(&descriptors)

@@ -68,6 +68,7 @@ pub fn index_recall<const N: usize>(
         return Err(format!("the map was not built with {}", model.name).into());
     }
     let camera = dataset.meta().camera;
+    let floor_camera = dataset.meta().floor_camera();
     let bar = if show_progress {
         progress(map.len() + dataset.len(), "index")
     } else {
@@ -105,7 +106,8 @@ pub fn index_recall<const N: usize>(
                 let image = dataset.load_image(i)?;
                 // A frame without enough keypoints has no embedding: it is left out, as
                 // `floor eval` counts it failed.
-                let Ok(g) = features(sift, &image).and_then(|f| graph::<N>(image.dimensions(), &f))
+                let Ok(g) = features(sift, &image, Some(&floor_camera))
+                    .and_then(|f| graph::<N>(image.dimensions(), &f))
                 else {
                     return Ok(None);
                 };

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
+use floor_graph::{Lens, Mount};
 use floor_io::synth::path::{self, Area};
 use floor_io::synth::{
     CameraSim, Floor, Motion, PAPER_DENSITY, PhotoFloor, ProceduralFloor, TextureKind,
@@ -153,9 +154,65 @@ pub struct SynthArgs {
     /// `[X, X + WIDTH)` a uniform grey), as tape or a drain cover would be.
     #[arg(long, value_parser = parse_strip)]
     pub strip: Option<(f64, f64)>,
+    /// A real camera: focal length in pixels (fx = fy, principal point at the image centre,
+    /// the height above the floor `focal x --mpp`); with `--k1`, `--k2`, `--roll-deg`,
+    /// `--pitch-deg`. Written to `dataset.toml` as `[camera.lens]` unless `--hide-lens`.
+    #[arg(long)]
+    pub focal_px: Option<f64>,
+    /// Radial distortion k1 (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub k1: f64,
+    /// Radial distortion k2 (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub k2: f64,
+    /// Camera roll away from the floor normal, degrees (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub roll_deg: f64,
+    /// Camera pitch away from the floor normal, degrees (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub pitch_deg: f64,
+    /// Render through the lens but write the ideal camera to `dataset.toml` (an uncalibrated
+    /// camera, to measure what ignoring the lens costs).
+    #[arg(long)]
+    pub hide_lens: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+impl SynthArgs {
+    /// The lens and mount the arguments describe, if any.
+    ///
+    /// # Errors
+    /// Lens options without `--focal-px`, or a description floor-graph refuses.
+    pub fn optics(&self, camera: &CameraModel) -> Result<Option<(Lens, Mount)>, CliError> {
+        let Some(f) = self.focal_px else {
+            let lensless = self.k1 == 0.0
+                && self.k2 == 0.0
+                && self.roll_deg == 0.0
+                && self.pitch_deg == 0.0
+                && !self.hide_lens;
+            return if lensless {
+                Ok(None)
+            } else {
+                Err("--k1, --k2, --roll-deg, --pitch-deg and --hide-lens need --focal-px".into())
+            };
+        };
+        let [cx, cy] = camera.centre();
+        let lens = Lens {
+            k1: self.k1,
+            k2: self.k2,
+            ..Lens::pinhole(f, f, cx, cy)
+        };
+        let mount = Mount {
+            height: f * camera.meters_per_pixel,
+            roll: self.roll_deg.to_radians(),
+            pitch: self.pitch_deg.to_radians(),
+        };
+        let real = floor_graph::Camera::real(camera.width, camera.height, lens, mount)
+            .map_err(|e| format!("camera: {e}"))?;
+        Ok(real.optics)
+    }
 }
 
 fn parse_strip(s: &str) -> Result<(f64, f64), String> {
@@ -265,6 +322,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         return Err("--odometry needs --survey".into());
     }
     let mut sim = CameraSim::new(camera);
+    sim.optics = args.optics(&camera)?;
     sim.effects.defocus_sigma_px = args.defocus_px;
     sim.effects.read_noise = args.read_noise;
     sim.effects.shot_noise = args.shot_noise;
@@ -368,10 +426,20 @@ fn render_set(
     } else {
         floor_io::synth::render_survey
     };
-    render(dir, sim, floor, &moving, Pose2::IDENTITY, seed, &|| {
+    let dataset = render(dir, sim, floor, &moving, Pose2::IDENTITY, seed, &|| {
         bar.inc(1)
     })?;
     bar.finish_and_clear();
+    if args.hide_lens {
+        let meta = floor_io::DatasetMeta {
+            optics: None,
+            ..*dataset.meta()
+        };
+        floor_io::write_bytes_atomic(
+            &dir.join(floor_io::dataset::META_FILE),
+            floor_io::dataset::meta_to_string(&meta).as_bytes(),
+        )?;
+    }
     Ok(t0.elapsed().as_secs_f64())
 }
 

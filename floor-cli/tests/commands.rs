@@ -445,3 +445,64 @@ fn survey_map_locate_without_ground_truth() {
     ]);
     assert!(err.contains("does not exist"), "{err}");
 }
+
+/// A real camera (k1 = 0.04, focal length 1.2 x width, tilted by 1 and 0.5 degrees):
+/// described in `dataset.toml`, its keypoints are rectified and the fixes are as exact as the
+/// ideal camera's; hidden (an uncalibrated camera), the tilt alone moves them by millimetres.
+#[test]
+fn a_calibrated_lens_costs_nothing_and_an_uncalibrated_one_shows() {
+    let dir = TempDir::new("lens");
+    let mut medians = Vec::new();
+    for hide in [false, true] {
+        let root = dir.join(if hide { "hidden" } else { "calibrated" });
+        let mut args = vec![
+            "synth",
+            "--out",
+            &root,
+            "--half",
+            "--area",
+            "0.05",
+            "--queries",
+            "6",
+            "--seed",
+            "3",
+            "--focal-px",
+            "485",
+            "--k1",
+            "0.04",
+            "--pitch-deg",
+            "1.0",
+            "--roll-deg",
+            "0.5",
+            "--quiet",
+        ];
+        if hide {
+            args.push("--hide-lens");
+        }
+        ok(&args);
+        let toml = std::fs::read_to_string(format!("{root}/map/dataset.toml")).unwrap();
+        assert_eq!(toml.contains("[camera.lens]"), !hide, "{toml}");
+        let map = format!("{root}/m.fmap");
+        ok(&[
+            "map",
+            "--dataset",
+            &format!("{root}/map"),
+            "--out",
+            &map,
+            "--quiet",
+        ]);
+        let eval = ok(&[
+            "eval",
+            "--map",
+            &map,
+            "--dataset",
+            &format!("{root}/query"),
+            "--json",
+            "--quiet",
+        ]);
+        let eval: serde_json::Value = serde_json::from_str(&eval).unwrap();
+        medians.push(eval["median_position_mm"].as_f64().unwrap());
+    }
+    assert!(medians[0] < 0.01, "calibrated: {medians:?}");
+    assert!(medians[1] > 0.5, "hidden lens: {medians:?}");
+}

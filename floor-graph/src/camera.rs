@@ -282,6 +282,28 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// Where the ideal camera of the same size and scale, level at the nadir, would see what
+    /// pixel `(u, v)` sees: the pixel position with the lens and the tilt taken out, so that
+    /// every later stage can treat the frame as ideal. The identity for the ideal camera;
+    /// `None` where [`pixel_to_floor`](Self::pixel_to_floor) is.
+    pub fn rectify(&self, uv: [f64; 2]) -> Option<[f64; 2]> {
+        if self.optics.is_none() {
+            return Some(uv);
+        }
+        let p = self.pixel_to_floor(uv)?;
+        Camera::ideal(self.width, self.height, self.metres_per_pixel).floor_to_pixel(p)
+    }
+
+    /// Whether `uv` lies inside the image, `[0, W - 1] x [0, H - 1]`.
+    pub fn contains(&self, uv: [f64; 2]) -> bool {
+        uv[0] >= 0.0
+            && uv[1] >= 0.0
+            && uv[0] <= f64::from(self.width) - 1.0
+            && uv[1] <= f64::from(self.height) - 1.0
+    }
+}
+
 /// `R_pitch R_roll r`: camera frame to level frame.
 fn tilt(mount: &Mount, r: [f64; 3]) -> [f64; 3] {
     let (sr, cr) = libm::sincos(mount.roll);

@@ -1,14 +1,15 @@
 //! Per-frame features in the camera's floor frame.
 
 use floor_features::{ImageView, Sift, SiftConfig};
-use floor_graph::{Descriptor, Keypoint};
-use floor_io::{CameraModel, GrayImage};
+use floor_graph::{Camera, Descriptor, Keypoint};
+use floor_io::GrayImage;
 
 /// The most keypoints a survey frame keeps (the matching capacity).
 pub const MAX_KEYPOINTS: usize = 1024;
 
-/// One frame's keypoints as floor offsets from the image centre, in pixels with `+y` up
-/// (`[u - c_u, -(v - c_v)]`, so metres are these times the scale), and their descriptors.
+/// One frame's keypoints as floor offsets from the nadir in pixels with `+y` up (for the
+/// ideal camera `[u - c_u, -(v - c_v)]`; metres are these times the scale), and their
+/// descriptors.
 #[derive(Clone, Debug, Default)]
 pub struct FrameFeatures {
     /// Keypoint positions, pixels, `+y` up, origin at the image centre.
@@ -18,18 +19,25 @@ pub struct FrameFeatures {
 }
 
 impl FrameFeatures {
-    /// The keypoints of `keypoints` (pixel `(u, v)`, `v` down) in the camera's floor frame.
+    /// The keypoints of `keypoints` (pixel `(u, v)`, `v` down) in the camera's floor frame,
+    /// through the camera model (lens and tilt taken out); a keypoint the lens model cannot
+    /// invert is dropped with its descriptor.
     pub fn from_keypoints(
-        camera: &CameraModel,
+        camera: &Camera,
         keypoints: &[Keypoint],
         descriptors: Vec<Descriptor>,
     ) -> Self {
-        let [cu, cv] = camera.centre();
+        let s = camera.metres_per_pixel;
+        let (points, descriptors) = keypoints
+            .iter()
+            .zip(descriptors)
+            .filter_map(|(k, d)| {
+                let p = camera.pixel_to_floor([f64::from(k.x), f64::from(k.y)])?;
+                Some(([p[0] / s, p[1] / s], d))
+            })
+            .unzip();
         Self {
-            points: keypoints
-                .iter()
-                .map(|k| [f64::from(k.x) - cu, cv - f64::from(k.y)])
-                .collect(),
+            points,
             descriptors,
         }
     }
@@ -59,7 +67,7 @@ pub fn detector(max_keypoints: usize) -> Result<Sift, floor_features::SiftError>
 /// floor-features refuses the image (too small, too large).
 pub fn extract(
     sift: &mut Sift,
-    camera: &CameraModel,
+    camera: &Camera,
     image: &GrayImage,
 ) -> Result<FrameFeatures, floor_features::SiftError> {
     let (w, h) = image.dimensions();

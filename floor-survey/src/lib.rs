@@ -44,7 +44,7 @@ pub fn dataset_features(
 ) -> Result<Vec<Result<FrameFeatures, String>>, SurveyError> {
     features::detector(max_keypoints)
         .map_err(|_| SurveyError::BadConfig("max_keypoints refused by the SIFT detector"))?;
-    let camera = dataset.meta().camera;
+    let camera = dataset.meta().floor_camera();
     Ok((0..dataset.len())
         .into_par_iter()
         .map_init(

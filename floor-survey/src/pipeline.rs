@@ -598,7 +598,8 @@ fn loop_candidates(
             let mut found = Vec::new();
             for dx in -1..=1 {
                 for dy in -1..=1 {
-                    for &j in grid.get(&(cx + dx, cy + dy)).into_iter().flatten() {
+                    let key = (cx.saturating_add(dx), cy.saturating_add(dy));
+                    for &j in grid.get(&key).into_iter().flatten() {
                         if j <= i || tried.contains(&(i, j)) {
                             continue;
                         }

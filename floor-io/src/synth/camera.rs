@@ -9,6 +9,8 @@ use image::GrayImage;
 use rand_core::RngCore;
 
 use super::Floor;
+use floor_graph::{Camera, Lens, Mount};
+
 use crate::{CameraModel, Error, Pose2};
 
 /// Motion during the exposure, for motion blur.
@@ -95,6 +97,10 @@ impl Effects {
 pub struct CameraSim {
     /// Image size and scale.
     pub camera: CameraModel,
+    /// A real camera's lens and its height, roll and pitch (floor-graph's model); `None`
+    /// renders the ideal camera. The frame's pose is then that of the nadir and the level
+    /// frame, as floor-graph's `Camera` defines it.
+    pub optics: Option<(Lens, Mount)>,
     /// Effects applied to each frame.
     pub effects: Effects,
     /// Samples per pixel side; 0 chooses `clamp(ceil(2 s / texel), 2, 8)`.
@@ -106,6 +112,7 @@ impl CameraSim {
     pub fn new(camera: CameraModel) -> Self {
         Self {
             camera,
+            optics: None,
             effects: Effects::default(),
             supersampling: 0,
         }
@@ -127,6 +134,9 @@ impl CameraSim {
         pose: &Pose2,
         margin: usize,
     ) -> Result<(Vec<f32>, usize, usize), Error> {
+        if let Some(optics) = self.optics {
+            return self.render_sharp_real(floor, pose, margin, optics);
+        }
         let cam = &self.camera;
         let (w, h) = (
             cam.width as usize + 2 * margin,
@@ -199,6 +209,93 @@ impl CameraSim {
                 }
             }
             row.iter_mut().for_each(|a| *a *= norm);
+        }
+        Ok((out, w, h))
+    }
+
+    /// [`render_sharp`](Self::render_sharp) through a lens and a tilt: every sample's floor
+    /// point from floor-graph's camera model (slower than the ideal camera's affine steps).
+    fn render_sharp_real(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+        margin: usize,
+        (lens, mount): (Lens, Mount),
+    ) -> Result<(Vec<f32>, usize, usize), Error> {
+        let cam = &self.camera;
+        let (w, h) = (
+            cam.width as usize + 2 * margin,
+            cam.height as usize + 2 * margin,
+        );
+        let m = margin as f64;
+        let padded = Camera {
+            width: w as u32,
+            height: h as u32,
+            metres_per_pixel: cam.meters_per_pixel,
+            optics: Some((
+                Lens {
+                    cx: lens.cx + m,
+                    cy: lens.cy + m,
+                    ..lens
+                },
+                mount,
+            )),
+        };
+        padded
+            .validate()
+            .map_err(|e| Error::invalid(format!("camera: {e}")))?;
+        let t = floor.texel_size();
+        let n = self.samples(t);
+        // Every sample's floor point in texel units (texel centres at integers).
+        let mut points = Vec::with_capacity(w * h * n * n);
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for v in 0..h {
+            for j in 0..n {
+                let vv = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
+                for u in 0..w {
+                    for i in 0..n {
+                        let uu = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
+                        let p = padded.pixel_to_floor([uu, vv]).ok_or_else(|| {
+                            Error::invalid(format!(
+                                "camera: the lens model does not invert at pixel ({uu:.1}, {vv:.1})"
+                            ))
+                        })?;
+                        let q = pose.transform_point(p);
+                        let q = [q[0] / t - 0.5, q[1] / t - 0.5];
+                        for k in 0..2 {
+                            lo[k] = lo[k].min(q[k]);
+                            hi[k] = hi[k].max(q[k]);
+                        }
+                        points.push(q);
+                    }
+                }
+            }
+        }
+        let ix0 = lo[0].floor() as i64 - 1;
+        let iy0 = lo[1].floor() as i64 - 1;
+        let ww = (hi[0].ceil() as i64 + 2 - ix0) as usize;
+        let wh = (hi[1].ceil() as i64 + 2 - iy0) as usize;
+        if ww.saturating_mul(wh) > 400_000_000 {
+            return Err(Error::invalid(
+                "camera footprint covers more than 4e8 texels",
+            ));
+        }
+        let mut win = vec![0f32; ww * wh];
+        floor.read_texels(ix0, iy0, ww, wh, &mut win)?;
+        let (max_x, max_y) = ((ww - 2) as f64, (wh - 2) as f64);
+        let norm = 1.0 / (n * n) as f32;
+        let mut out = vec![0f32; w * h];
+        // `points` runs row by row: sample row j of pixel row v, then pixel u, then sample i.
+        for (k, q) in points.iter().enumerate() {
+            let (v, u) = (k / (n * w * n), (k / n) % w);
+            let x = (q[0] - ix0 as f64).clamp(0.0, max_x);
+            let y = (q[1] - iy0 as f64).clamp(0.0, max_y);
+            let (xi, yi) = (x as usize, y as usize);
+            let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
+            let p = yi * ww + xi;
+            let a = win[p] + (win[p + 1] - win[p]) * fx;
+            let b = win[p + ww] + (win[p + ww + 1] - win[p + ww]) * fx;
+            out[v * w + u] += (a + (b - a) * fy) * norm;
         }
         Ok((out, w, h))
     }

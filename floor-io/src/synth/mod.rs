@@ -194,6 +194,7 @@ fn render_frames(
 ) -> Result<Dataset, Error> {
     let meta = DatasetMeta {
         mount,
+        optics: sim.optics,
         ..DatasetMeta::new(sim.camera)
     };
     let mut writer = DatasetWriter::create(dir, meta)?;
