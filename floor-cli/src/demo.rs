@@ -243,7 +243,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
 
     let cam = query_set.meta().camera;
     println!(
-        "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} images posed, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, SIFT {}, k = {}\n",
+        "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} keyframes as map images, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, SIFT {}, k = {}\n",
         texture,
         survey_set.len(),
         frames.len(),
