@@ -711,7 +711,12 @@ pub fn localize_dataset<const N: usize>(
                 };
                 r.locate_s = t.elapsed().as_secs_f64();
                 match fix {
-                    Ok(f) => r.fix = Some(f),
+                    Ok(mut f) => {
+                        // The query's own mount, not the map's: another robot's camera may sit
+                        // elsewhere on it.
+                        f.rebase(&dataset.meta().mount);
+                        r.fix = Some(f);
+                    }
                     Err(e) => r.error = Some(e.to_string()),
                 }
             }

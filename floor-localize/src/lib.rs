@@ -20,4 +20,4 @@ pub use localizer::{BaselineLocalizer, Localizer};
 pub use retrieval::{
     BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Prior, Retrieval,
 };
-pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status, Strategy};
+pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status, Strategy, base_pose};

@@ -105,8 +105,10 @@ pub struct Fix {
     pub pose: Pose2,
     /// Pose of the camera (image centre, `+u` direction) in the map frame.
     pub camera_pose: Pose2,
-    /// Covariance of the camera pose `(x, y, yaw)`, square metres and radians.
+    /// Covariance of `pose`, the `base_link` pose `(x, y, yaw)`, square metres and radians.
     pub covariance: [[f64; 3]; 3],
+    /// Covariance of `camera_pose`.
+    pub camera_covariance: [[f64; 3]; 3],
     /// Inliers summed over the neighbours that form the answer.
     pub inliers: usize,
     /// Neighbours whose candidates form the answer.
@@ -116,6 +118,19 @@ pub struct Fix {
 }
 
 impl Fix {
+    /// Puts `pose` and `covariance` on another `base_link`: the camera pose composed with the
+    /// inverse of `mount` (`T_base_camera`), the covariance carried through that composition
+    /// to first order. The localizer uses the map's mount; a query from another robot (or
+    /// another mounting) rebases on its own.
+    pub fn rebase(&mut self, mount: &Pose2) {
+        if self.status != Status::Ok {
+            return;
+        }
+        let (pose, covariance) = base_pose(&self.camera_pose, &self.camera_covariance, mount);
+        self.pose = pose;
+        self.covariance = covariance;
+    }
+
     fn failed(neighbours: HVec<u32, MAX_NEIGHBOURS>) -> Self {
         let zero = Pose2::new(0.0, 0.0, 0.0);
         Self {
@@ -123,6 +138,7 @@ impl Fix {
             pose: zero,
             camera_pose: zero,
             covariance: [[0.0; 3]; 3],
+            camera_covariance: [[0.0; 3]; 3],
             inliers: 0,
             used: 0,
             neighbours,
@@ -352,6 +368,33 @@ pub(crate) fn rerank(found: &mut HVec<(u32, Candidate), MAX_NEIGHBOURS>, k: usiz
     found.truncate(k);
 }
 
+/// The `base_link` pose `camera * mount^-1` and its covariance `J C J^T`, with `J` the
+/// Jacobian of that composition with respect to the camera pose: the base sits at the camera
+/// position plus the rotated lever arm, so a yaw uncertainty moves it sideways.
+pub fn base_pose(
+    camera: &Pose2,
+    covariance: &[[f64; 3]; 3],
+    mount: &Pose2,
+) -> (Pose2, [[f64; 3]; 3]) {
+    let inverse = mount.inverse();
+    let base = camera.compose(&inverse);
+    let arm = Pose2::new(0.0, 0.0, camera.yaw).transform_point([inverse.x, inverse.y]);
+    let j = [[1.0, 0.0, -arm[1]], [0.0, 1.0, arm[0]], [0.0, 0.0, 1.0]];
+    let mut jc = [[0.0; 3]; 3];
+    for (r, row) in jc.iter_mut().enumerate() {
+        for (k, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|m| j[r][m] * covariance[m][k]).sum();
+        }
+    }
+    let mut out = [[0.0; 3]; 3];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (k, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|m| jc[r][m] * j[k][m]).sum();
+        }
+    }
+    (base, out)
+}
+
 /// Fuses the candidates into a fix; `neighbours` is what the fix reports as retrieved.
 pub(crate) fn fuse_candidates(
     map: &Map<'_>,
@@ -362,15 +405,19 @@ pub(crate) fn fuse_candidates(
     let (_, mount) = map_camera(map)?;
     let candidates: HVec<Candidate, MAX_NEIGHBOURS> = found.iter().map(|&(_, c)| c).collect();
     match fuse::<MAX_NEIGHBOURS>(&candidates, &config.fusion) {
-        Ok(estimate) => Ok(Fix {
-            status: Status::Ok,
-            pose: estimate.pose.compose(&mount.inverse()),
-            camera_pose: estimate.pose,
-            covariance: estimate.covariance,
-            inliers: estimate.inliers,
-            used: estimate.cluster_size,
-            neighbours,
-        }),
+        Ok(estimate) => {
+            let (pose, covariance) = base_pose(&estimate.pose, &estimate.covariance, &mount);
+            Ok(Fix {
+                status: Status::Ok,
+                pose,
+                camera_pose: estimate.pose,
+                covariance,
+                camera_covariance: estimate.covariance,
+                inliers: estimate.inliers,
+                used: estimate.cluster_size,
+                neighbours,
+            })
+        }
         Err(e) if e.kind() == ErrorKind::Failed => Ok(Fix::failed(neighbours)),
         Err(e) => Err(LocalizeError::Pose(e)),
     }
