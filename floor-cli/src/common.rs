@@ -122,25 +122,45 @@ pub fn features(
     image: &GrayImage,
     camera: Option<&Camera>,
 ) -> Result<Features, CliError> {
+    features_at(sift, image, camera, camera.map(|c| c.metres_per_pixel))
+}
+
+/// As [`features`], rectified into the ideal camera of scale `metres_per_pixel` (a map's):
+/// a query camera whose scale differs from the map's by a few per cent still matches it.
+///
+/// # Errors
+/// As [`features`].
+pub fn features_at(
+    sift: &mut Sift,
+    image: &GrayImage,
+    camera: Option<&Camera>,
+    metres_per_pixel: Option<f64>,
+) -> Result<Features, CliError> {
     let (w, h) = image.dimensions();
     let view = ImageView::packed(image.as_raw().as_slice(), w, h)?;
     let (mut keypoints, mut descriptors) = (Vec::new(), Vec::new());
     sift.detect_and_compute(view, &mut keypoints, &mut descriptors)?;
-    match camera.filter(|c| c.optics.is_some()) {
+    let target = metres_per_pixel.zip(camera);
+    match target.filter(|(s, c)| c.optics.is_some() || *s != c.metres_per_pixel) {
         None => Ok((keypoints, descriptors)),
-        Some(camera) => Ok(rectify(camera, &keypoints, &descriptors)),
+        Some((s, camera)) => Ok(rectify(camera, s, &keypoints, &descriptors)),
     }
 }
 
-/// Keypoints moved to where the ideal camera would see them ([`Camera::rectify`]), strongest
-/// first as before; those that leave the image or that the lens model cannot invert are
-/// dropped with their descriptors.
-pub fn rectify(camera: &Camera, keypoints: &[Keypoint], descriptors: &[Descriptor]) -> Features {
+/// Keypoints moved to where the ideal camera of scale `metres_per_pixel` would see them
+/// ([`Camera::rectify_to`]), strongest first as before; those that leave the image or that
+/// the lens model cannot invert are dropped with their descriptors.
+pub fn rectify(
+    camera: &Camera,
+    metres_per_pixel: f64,
+    keypoints: &[Keypoint],
+    descriptors: &[Descriptor],
+) -> Features {
     keypoints
         .iter()
         .zip(descriptors)
         .filter_map(|(k, d)| {
-            let uv = camera.rectify([f64::from(k.x), f64::from(k.y)])?;
+            let uv = camera.rectify_to(metres_per_pixel, [f64::from(k.x), f64::from(k.y)])?;
             camera.contains(uv).then(|| {
                 let mut k = *k;
                 (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
@@ -661,7 +681,8 @@ pub fn localize_dataset<const N: usize>(
     let weights = model.weights()?;
     let camera = dataset.meta().floor_camera();
     let map = Map::parse(map_bytes)?;
-    check_camera(&map, dataset.meta().camera)?;
+    check_camera(&map, dataset.meta().camera, QUERY_SCALE_TOLERANCE)?;
+    let map_scale = map.camera().metres_per_pixel;
     let config = args.config();
     let localizer = Localizer::new(weights, map, config)
         .map_err(|e| format!("{}: {e} (was the map built with {}?)", "map", model.name))?;
@@ -690,7 +711,7 @@ pub fn localize_dataset<const N: usize>(
             locate_s: 0.0,
         };
         let t = Instant::now();
-        let feats = features(&mut sift, &image, Some(&camera));
+        let feats = features_at(&mut sift, &image, Some(&camera), Some(map_scale));
         r.features_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let g = feats.and_then(|f| graph::<N>(image.dimensions(), &f));
@@ -728,23 +749,31 @@ pub fn localize_dataset<const N: usize>(
     Ok(out)
 }
 
-/// Refuses a query set whose camera is not the map's.
+/// How far a query camera's scale may differ from the map's (relative): within it, keypoints
+/// are rectified into the map's scale; beyond it, the frames are refused (a camera that far
+/// off is another camera, or a wrong calibration).
+pub const QUERY_SCALE_TOLERANCE: f64 = 0.05;
+
+/// Refuses a dataset whose camera is not the map's: another image size, or a scale that
+/// differs by more than `tolerance` (relative).
 ///
 /// # Errors
 /// Size or scale differ.
-pub fn check_camera(map: &Map<'_>, camera: CameraModel) -> Result<(), CliError> {
+pub fn check_camera(map: &Map<'_>, camera: CameraModel, tolerance: f64) -> Result<(), CliError> {
     let c = map.camera();
-    let same_scale =
-        (c.metres_per_pixel - camera.meters_per_pixel).abs() <= 1e-9 * camera.meters_per_pixel;
-    if c.width != camera.width || c.height != camera.height || !same_scale {
+    let scale_ok = (c.metres_per_pixel - camera.meters_per_pixel).abs()
+        <= tolerance.max(1e-9) * c.metres_per_pixel;
+    if c.width != camera.width || c.height != camera.height || !scale_ok {
         return Err(format!(
-            "the map's camera is {}x{} px at {} m/px, the dataset's {}x{} px at {} m/px",
+            "the map's camera is {}x{} px at {} m/px, the dataset's {}x{} px at {} m/px \
+             (the sizes must be equal, the scales within {:.1} %)",
             c.width,
             c.height,
             c.metres_per_pixel,
             camera.width,
             camera.height,
-            camera.meters_per_pixel
+            camera.meters_per_pixel,
+            100.0 * tolerance.max(1e-9)
         )
         .into());
     }

@@ -304,7 +304,8 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
             let weights = model.weights()?;
             let map = floor_db::Map::parse_for_model(bytes, weights.identity())
                 .map_err(|e| format!("--extend: {e} (was it built with {}?)", model.name))?;
-            crate::common::check_camera(&map, dataset.meta().camera)?;
+            // The new images join the old ones' pixel units: the same camera only.
+            crate::common::check_camera(&map, dataset.meta().camera, 0.0)?;
             Some(map)
         }
         None => None,

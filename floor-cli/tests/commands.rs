@@ -506,3 +506,54 @@ fn a_calibrated_lens_costs_nothing_and_an_uncalibrated_one_shows() {
     assert!(medians[0] < 0.01, "calibrated: {medians:?}");
     assert!(medians[1] > 0.5, "hidden lens: {medians:?}");
 }
+
+/// A query camera 3 % coarser than the map's (a recalibrated camera, another height) still
+/// localizes, its keypoints rectified into the map's scale; 11 % is refused, naming both.
+#[test]
+fn a_query_camera_a_few_per_cent_off_the_map_still_localizes() {
+    let dir = TempDir::new("scale");
+    let (map_set, near, far) = (dir.join("map"), dir.join("near"), dir.join("far"));
+    let floor = [
+        "--area", "0.05", "--seed", "4", "--texel", "0.000135", "--quiet",
+    ];
+    let mut args: Vec<&str> = vec!["synth", "--out", &map_set, "--half", "--queries", "0"];
+    args.extend(floor);
+    ok(&args);
+    for (out, mpp) in [(&near, "0.0002781"), (&far, "0.0003")] {
+        let mut args: Vec<&str> = vec!["synth", "--out", out, "--width", "404", "--height", "304"];
+        args.extend(["--mpp", mpp, "--queries", "8", "--density", "1"]);
+        args.extend(floor);
+        ok(&args);
+    }
+    let map = dir.join("m.fmap");
+    ok(&[
+        "map",
+        "--dataset",
+        &format!("{map_set}/map"),
+        "--out",
+        &map,
+        "--quiet",
+    ]);
+    let near_query = format!("{near}/query");
+    let eval = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &near_query,
+        "--json",
+        "--quiet",
+    ]);
+    let eval: serde_json::Value = serde_json::from_str(&eval).unwrap();
+    assert_eq!(eval["failure_rate"].as_f64(), Some(0.0), "{eval}");
+    assert!(
+        eval["median_position_mm"].as_f64().unwrap() < 0.01,
+        "{eval}"
+    );
+    let far_query = format!("{far}/query");
+    let err = fails(&["eval", "--map", &map, "--dataset", &far_query, "--quiet"]);
+    assert!(
+        err.contains("0.00027") && err.contains("0.0003") && err.contains("5.0 %"),
+        "{err}"
+    );
+}

@@ -291,8 +291,14 @@ impl Camera {
         if self.optics.is_none() {
             return Some(uv);
         }
+        self.rectify_to(self.metres_per_pixel, uv)
+    }
+
+    /// As [`rectify`](Self::rectify), into an ideal camera of the same size at another scale
+    /// (a map's, when this camera's differs from it by a few per cent).
+    pub fn rectify_to(&self, metres_per_pixel: f64, uv: [f64; 2]) -> Option<[f64; 2]> {
         let p = self.pixel_to_floor(uv)?;
-        Camera::ideal(self.width, self.height, self.metres_per_pixel).floor_to_pixel(p)
+        Camera::ideal(self.width, self.height, metres_per_pixel).floor_to_pixel(p)
     }
 
     /// Whether `uv` lies inside the image, `[0, W - 1] x [0, H - 1]`.
