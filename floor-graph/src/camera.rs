@@ -17,7 +17,8 @@
 
 use core::fmt;
 
-/// OpenCV's pinhole intrinsics and lens distortion (`k1, k2, p1, p2, k3`), pixels.
+/// OpenCV's pinhole intrinsics and lens distortion (`k1, k2, p1, p2, k3`), pixels. With the
+/// `serde` feature the distortion terms default to 0 when absent.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Lens {
@@ -30,14 +31,19 @@ pub struct Lens {
     /// Principal point `v`, pixels.
     pub cy: f64,
     /// Radial distortion, `r^2` term.
+    #[cfg_attr(feature = "serde", serde(default))]
     pub k1: f64,
     /// Radial distortion, `r^4` term.
+    #[cfg_attr(feature = "serde", serde(default))]
     pub k2: f64,
     /// Tangential distortion.
+    #[cfg_attr(feature = "serde", serde(default))]
     pub p1: f64,
     /// Tangential distortion.
+    #[cfg_attr(feature = "serde", serde(default))]
     pub p2: f64,
     /// Radial distortion, `r^6` term.
+    #[cfg_attr(feature = "serde", serde(default))]
     pub k3: f64,
 }
 

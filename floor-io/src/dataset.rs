@@ -79,27 +79,9 @@ struct CameraToml {
     height: u32,
     meters_per_pixel: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    lens: Option<LensToml>,
+    lens: Option<Lens>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     mount: Option<MountToml>,
-}
-
-#[derive(Serialize, Deserialize)]
-struct LensToml {
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-    #[serde(default)]
-    k1: f64,
-    #[serde(default)]
-    k2: f64,
-    #[serde(default)]
-    p1: f64,
-    #[serde(default)]
-    p2: f64,
-    #[serde(default)]
-    k3: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -258,17 +240,7 @@ fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens,
         }
         return Ok(None);
     };
-    let lens = Lens {
-        fx: l.fx,
-        fy: l.fy,
-        cx: l.cx,
-        cy: l.cy,
-        k1: l.k1,
-        k2: l.k2,
-        p1: l.p1,
-        p2: l.p2,
-        k3: l.k3,
-    };
+    let lens = *l;
     let fields = [
         ("fx", l.fx),
         ("fy", l.fy),
@@ -340,17 +312,7 @@ pub fn meta_to_string(meta: &DatasetMeta) -> String {
             width: meta.camera.width,
             height: meta.camera.height,
             meters_per_pixel: meta.camera.meters_per_pixel,
-            lens: meta.optics.map(|(l, _)| LensToml {
-                fx: l.fx,
-                fy: l.fy,
-                cx: l.cx,
-                cy: l.cy,
-                k1: l.k1,
-                k2: l.k2,
-                p1: l.p1,
-                p2: l.p2,
-                k3: l.k3,
-            }),
+            lens: meta.optics.map(|(l, _)| l),
             mount: (meta.mount != Pose2::IDENTITY || meta.optics.is_some()).then_some(MountToml {
                 x: meta.mount.x,
                 y: meta.mount.y,

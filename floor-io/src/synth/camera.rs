@@ -92,6 +92,51 @@ impl Effects {
     }
 }
 
+/// The texels under a footprint, one texel to spare on every side for bilinear sampling.
+struct Window {
+    ix0: i64,
+    iy0: i64,
+    w: usize,
+    h: usize,
+    texels: Vec<f32>,
+}
+
+impl Window {
+    /// The window covering texel coordinates `lo ..= hi` (texel centres at integers).
+    fn read(floor: &dyn Floor, lo: [f64; 2], hi: [f64; 2]) -> Result<Self, Error> {
+        let ix0 = lo[0].floor() as i64 - 1;
+        let iy0 = lo[1].floor() as i64 - 1;
+        let w = (hi[0].ceil() as i64 + 2 - ix0) as usize;
+        let h = (hi[1].ceil() as i64 + 2 - iy0) as usize;
+        if w.saturating_mul(h) > 400_000_000 {
+            return Err(Error::invalid(
+                "camera footprint covers more than 4e8 texels",
+            ));
+        }
+        let mut texels = vec![0f32; w * h];
+        floor.read_texels(ix0, iy0, w, h, &mut texels)?;
+        Ok(Self {
+            ix0,
+            iy0,
+            w,
+            h,
+            texels,
+        })
+    }
+
+    /// The bilinear surface at window coordinates `(x, y)`, both in `[0, w - 2] x [0, h - 2]`.
+    #[inline]
+    fn bilinear(&self, x: f64, y: f64) -> f32 {
+        let (xi, yi) = (x as usize, y as usize);
+        let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
+        let (win, ww) = (&self.texels, self.w);
+        let p = yi * ww + xi;
+        let a = win[p] + (win[p + 1] - win[p]) * fx;
+        let b = win[p + ww] + (win[p + ww + 1] - win[p + ww]) * fx;
+        a + (b - a) * fy
+    }
+}
+
 /// A simulated camera: geometry, sampling and effects.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraSim {
@@ -166,17 +211,8 @@ impl CameraSim {
                 hi[k] = hi[k].max(c);
             }
         }
-        let ix0 = lo[0].floor() as i64 - 1;
-        let iy0 = lo[1].floor() as i64 - 1;
-        let ww = (hi[0].ceil() as i64 + 2 - ix0) as usize;
-        let wh = (hi[1].ceil() as i64 + 2 - iy0) as usize;
-        if ww.saturating_mul(wh) > 400_000_000 {
-            return Err(Error::invalid(
-                "camera footprint covers more than 4e8 texels",
-            ));
-        }
-        let mut win = vec![0f32; ww * wh];
-        floor.read_texels(ix0, iy0, ww, wh, &mut win)?;
+        let window = Window::read(floor, lo, hi)?;
+        let (ix0, iy0, ww, wh) = (window.ix0, window.iy0, window.w, window.h);
         let o = [o[0] - ix0 as f64, o[1] - iy0 as f64];
         let n = self.samples(t);
         let norm = 1.0 / (n * n) as f32;
@@ -198,12 +234,7 @@ impl CameraSim {
                         let k = (u * n + i) as f64;
                         let x = (bx + k * step[0]).clamp(0.0, max_x);
                         let y = (by + k * step[1]).clamp(0.0, max_y);
-                        let (xi, yi) = (x as usize, y as usize);
-                        let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
-                        let p = yi * ww + xi;
-                        let a = win[p] + (win[p + 1] - win[p]) * fx;
-                        let b = win[p + ww] + (win[p + ww + 1] - win[p + ww]) * fx;
-                        sum += a + (b - a) * fy;
+                        sum += window.bilinear(x, y);
                     }
                     *acc += sum;
                 }
@@ -271,17 +302,8 @@ impl CameraSim {
                 }
             }
         }
-        let ix0 = lo[0].floor() as i64 - 1;
-        let iy0 = lo[1].floor() as i64 - 1;
-        let ww = (hi[0].ceil() as i64 + 2 - ix0) as usize;
-        let wh = (hi[1].ceil() as i64 + 2 - iy0) as usize;
-        if ww.saturating_mul(wh) > 400_000_000 {
-            return Err(Error::invalid(
-                "camera footprint covers more than 4e8 texels",
-            ));
-        }
-        let mut win = vec![0f32; ww * wh];
-        floor.read_texels(ix0, iy0, ww, wh, &mut win)?;
+        let window = Window::read(floor, lo, hi)?;
+        let (ix0, iy0, ww, wh) = (window.ix0, window.iy0, window.w, window.h);
         let (max_x, max_y) = ((ww - 2) as f64, (wh - 2) as f64);
         let norm = 1.0 / (n * n) as f32;
         let mut out = vec![0f32; w * h];
@@ -290,12 +312,7 @@ impl CameraSim {
             let (v, u) = (k / (n * w * n), (k / n) % w);
             let x = (q[0] - ix0 as f64).clamp(0.0, max_x);
             let y = (q[1] - iy0 as f64).clamp(0.0, max_y);
-            let (xi, yi) = (x as usize, y as usize);
-            let (fx, fy) = ((x - xi as f64) as f32, (y - yi as f64) as f32);
-            let p = yi * ww + xi;
-            let a = win[p] + (win[p + 1] - win[p]) * fx;
-            let b = win[p + ww] + (win[p + ww + 1] - win[p + ww]) * fx;
-            out[v * w + u] += (a + (b - a) * fy) * norm;
+            out[v * w + u] += window.bilinear(x, y) * norm;
         }
         Ok((out, w, h))
     }
