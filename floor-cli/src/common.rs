@@ -483,6 +483,9 @@ pub enum PositionArg {
 /// Estimators on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum EstimatorArg {
+    /// Chosen per neighbour: homography when its inliers pin one down, similarity when not,
+    /// rigid when they are few (the default; the choice is in `frames.csv`).
+    Auto,
     /// Rotation and translation (3 DoF).
     Rigid,
     /// Rotation, translation and scale within 0.9..1.1 (4 DoF).
@@ -517,7 +520,7 @@ pub struct LocateArgs {
     #[arg(long, value_enum, default_value_t = PositionArg::Projected)]
     pub position: PositionArg,
     /// Transform fitted per neighbour.
-    #[arg(long, value_enum, default_value_t = EstimatorArg::Rigid)]
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Auto)]
     pub estimator: EstimatorArg,
     /// Retrieval strategy (default: the Localizer's default).
     #[arg(long, value_enum)]
@@ -553,7 +556,7 @@ impl LocateArgs {
             nodes: None,
             k: 3,
             position: PositionArg::Projected,
-            estimator: EstimatorArg::Rigid,
+            estimator: EstimatorArg::Auto,
             retrieval: None,
             probes: None,
             rerank: None,
@@ -591,6 +594,7 @@ impl LocateArgs {
                 None => defaults.rerank,
             },
             estimator: match self.estimator {
+                EstimatorArg::Auto => EstimatorKind::Auto,
                 EstimatorArg::Rigid => EstimatorKind::Rigid,
                 EstimatorArg::Similarity => EstimatorKind::Similarity,
                 EstimatorArg::Homography => EstimatorKind::Homography,
@@ -624,7 +628,7 @@ impl LocateArgs {
         if self.position == PositionArg::Paper {
             s += ", paper positions";
         }
-        if self.estimator != EstimatorArg::Rigid {
+        if self.estimator != EstimatorArg::Auto {
             s += &format!(", {:?}", self.estimator).to_lowercase();
         }
         s

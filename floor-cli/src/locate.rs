@@ -72,7 +72,7 @@ pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
     floor_io::write_atomic(&dir.join("frames.csv"), |w: &mut dyn Write| {
         writeln!(
             w,
-            "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms"
+            "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,estimator"
         )?;
         for r in results {
             let image = if r.image.contains([',', '"']) {
@@ -86,13 +86,14 @@ pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
                     let ids: Vec<String> = f.neighbours.iter().map(u32::to_string).collect();
                     writeln!(
                         w,
-                        "{},{image},ok,{},{},{},{},{},{latency:.3}",
+                        "{},{image},ok,{},{},{},{},{},{latency:.3},{}",
                         r.timestamp,
                         f.pose.x,
                         f.pose.y,
                         f.pose.yaw,
                         f.inliers,
-                        ids.join(" ")
+                        ids.join(" "),
+                        f.model.name()
                     )?;
                 }
                 (fix, _) => {
@@ -102,7 +103,7 @@ pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
                     });
                     writeln!(
                         w,
-                        "{},{image},failed,,,,{inliers},{ids},{latency:.3}",
+                        "{},{image},failed,,,,{inliers},{ids},{latency:.3},",
                         r.timestamp
                     )?;
                 }

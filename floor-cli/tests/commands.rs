@@ -91,7 +91,7 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
     let mut lines = frames.lines();
     assert_eq!(
         lines.next(),
-        Some("timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms")
+        Some("timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,estimator")
     );
     assert_eq!(lines.count(), 6);
     let tum = std::fs::read_to_string(format!("{run}/estimate.tum")).unwrap();

@@ -4,8 +4,9 @@
 use floor_db::Map;
 use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
-    Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator, MatchConfig, Pose2,
-    RansacConfig, RigidEstimator, SimilarityEstimator, candidate, fit_neighbour, fuse,
+    AutoConfig, Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator,
+    MatchConfig, ModelKind, Pose2, RansacConfig, RigidEstimator, SimilarityEstimator, candidate,
+    correspondences_into, fit_auto, fit_neighbour, fuse, match_descriptors_into,
 };
 use heapless::Vec as HVec;
 use rand_core::RngCore;
@@ -20,8 +21,14 @@ pub const MAX_NEIGHBOURS: usize = floor_db::MAX_K;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum EstimatorKind {
-    /// Rotation and translation (3 DoF): a downward camera at a fixed height.
+    /// Chosen per neighbour (floor-pose's [`fit_auto`](floor_pose::fit_auto)): a homography
+    /// where the inliers are many and spread enough to pin one down (a tilted camera), a
+    /// similarity where they are not (a camera at another height), a rigid motion where they
+    /// are few. The default: right under tilt and height change, and no worse than the fixed
+    /// models on an ideal camera.
     #[default]
+    Auto,
+    /// Rotation and translation (3 DoF): a downward camera at a fixed height.
     Rigid,
     /// Rotation, translation and scale (4 DoF), as OpenCV's `estimateAffinePartial2D`; the
     /// scale is held to 0.9..1.1, since the camera's height above the floor is fixed.
@@ -60,6 +67,8 @@ pub struct Config {
     pub rerank: Option<usize>,
     /// The transform fitted per neighbour.
     pub estimator: EstimatorKind,
+    /// When [`EstimatorKind::Auto`] trusts each model.
+    pub auto: AutoConfig,
     /// Descriptor matching.
     pub matching: MatchConfig,
     /// RANSAC.
@@ -71,14 +80,15 @@ pub struct Config {
 impl Default for Config {
     /// `k = 3` (the paper's best), [`Strategy::Auto`] with the default [`FeatureVoting`],
     /// re-ranking of 4 candidates (with the 64 strongest nodes voting, the fastest
-    /// configuration without failures on rendered SIFT floors, see the README), rigid fits
-    /// and the defaults of floor-pose.
+    /// configuration without failures on rendered SIFT floors, see the README), the estimator
+    /// chosen per neighbour and the defaults of floor-pose.
     fn default() -> Self {
         Self {
             k: 3,
             strategy: Strategy::Auto(FeatureVoting::default()),
             rerank: Some(4),
-            estimator: EstimatorKind::Rigid,
+            estimator: EstimatorKind::Auto,
+            auto: AutoConfig::default(),
             matching: MatchConfig::default(),
             ransac: RansacConfig::default(),
             fusion: FusionConfig::default(),
@@ -113,6 +123,9 @@ pub struct Fix {
     pub inliers: usize,
     /// Neighbours whose candidates form the answer.
     pub used: usize,
+    /// The transform fitted to most of the neighbours matched (ties: the richer one): with
+    /// [`EstimatorKind::Auto`], what the frame was judged to need.
+    pub model: ModelKind,
     /// The retrieved map images, best first.
     pub neighbours: HVec<u32, MAX_NEIGHBOURS>,
 }
@@ -141,6 +154,7 @@ impl Fix {
             camera_covariance: [[0.0; 3]; 3],
             inliers: 0,
             used: 0,
+            model: ModelKind::Rigid,
             neighbours,
         }
     }
@@ -328,7 +342,14 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let neighbour =
             Features::new(&keypoints[..n], &descriptors[..n]).map_err(LocalizeError::Pose)?;
         let pose = Pose2::new(p[0], p[1], p[2]);
+        let with_kind = |kind: ModelKind| move |c: Candidate| Candidate { model: kind, ..c };
         let fit = match config.estimator {
+            EstimatorKind::Auto => {
+                let side = f64::from(camera.width().max(camera.height()));
+                fit_auto_candidate::<_, N>(&query, &neighbour, config, side, rng).and_then(
+                    |(fit, kind)| candidate(&fit, &camera, &pose, &camera).map(with_kind(kind)),
+                )
+            }
             EstimatorKind::Rigid => {
                 fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
@@ -337,10 +358,12 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
                 let estimator = SimilarityEstimator::new(0.9, 1.1).map_err(LocalizeError::Pose)?;
                 fit_candidate::<_, _, N>(&estimator, &query, &neighbour, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+                    .map(with_kind(ModelKind::Similarity))
             }
             EstimatorKind::Homography => {
                 fit_candidate::<_, _, N>(&HomographyEstimator, &query, &neighbour, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+                    .map(with_kind(ModelKind::Homography))
             }
         };
         match fit {
@@ -415,12 +438,52 @@ pub(crate) fn fuse_candidates(
                 camera_covariance: estimate.covariance,
                 inliers: estimate.inliers,
                 used: estimate.cluster_size,
+                model: dominant_model(found),
                 neighbours,
             })
         }
         Err(e) if e.kind() == ErrorKind::Failed => Ok(Fix::failed(neighbours)),
         Err(e) => Err(LocalizeError::Pose(e)),
     }
+}
+
+/// The model most candidates were fitted with; ties go to the richer model.
+fn dominant_model(found: &[(u32, Candidate)]) -> ModelKind {
+    let kinds = [
+        ModelKind::Homography,
+        ModelKind::Similarity,
+        ModelKind::Rigid,
+    ];
+    let count = |k: ModelKind| found.iter().filter(|(_, c)| c.model == k).count();
+    let mut best = ModelKind::Rigid;
+    let mut most = 0;
+    for k in kinds {
+        if count(k) > most {
+            (best, most) = (k, count(k));
+        }
+    }
+    best
+}
+
+/// [`fit_candidate`] for [`EstimatorKind::Auto`]: matches, then floor-pose's `fit_auto`.
+#[inline(never)]
+fn fit_auto_candidate<R: RngCore, const N: usize>(
+    query: &Features<'_>,
+    neighbour: &Features<'_>,
+    config: &Config,
+    image_side: f64,
+    rng: &mut R,
+) -> Result<(floor_pose::Fit<floor_pose::Homography>, ModelKind), floor_pose::PoseError> {
+    let mut matches = HVec::<floor_pose::Match, N>::new();
+    match_descriptors_into(
+        query.descriptors,
+        neighbour.descriptors,
+        &config.matching,
+        &mut matches,
+    )?;
+    let mut pairs = HVec::<floor_pose::Correspondence, N>::new();
+    correspondences_into(query.keypoints, neighbour.keypoints, &matches, &mut pairs)?;
+    fit_auto(&pairs, &config.auto, &config.ransac, image_side, rng)
 }
 
 fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(

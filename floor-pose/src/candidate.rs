@@ -5,6 +5,7 @@ use floor_graph::{Descriptor, Keypoint};
 use heapless::Vec;
 use rand_core::RngCore;
 
+use crate::auto::ModelKind;
 use crate::estimator::{Estimator, MIN_SPREAD_PX2};
 use crate::matching::{Match, MatchConfig, match_descriptors_into};
 use crate::pose::{Camera, Pose2, wrap_angle};
@@ -28,13 +29,19 @@ pub struct Candidate {
     pub position_variance: f64,
     /// Variance of `yaw` from the inlier residuals, square radians.
     pub yaw_variance: f64,
+    /// The transform fitted ([`candidate`] sets [`ModelKind::Rigid`]; the caller that knows
+    /// better overwrites it).
+    pub model: ModelKind,
 }
 
 /// Turns a fit of query pixels to neighbour pixels into a pose candidate.
 ///
-/// With `theta` the fit's rotation in the pixel frame (v down), the query's `+u` axis points
-/// along `neighbour.yaw - theta` in the world: the v-axis flip turns a clockwise pixel
-/// rotation into a counter-clockwise world one.
+/// The position is where the fit carries the query's image centre; the yaw comes from the
+/// fit's local rotation at that centre ([`Transform2::rotation_at`]), so that the
+/// perspective of a tilted camera, which turns the fit's linear part differently across the
+/// image, does not leak into it. With `theta` that rotation in the pixel frame (v down), the
+/// query's `+u` axis points along `neighbour.yaw - theta` in the world: the v-axis flip
+/// turns a clockwise pixel rotation into a counter-clockwise world one.
 ///
 /// The variances are first-order: per-axis pixel noise `sigma^2 = rms^2 / 2`, rotation
 /// variance `sigma^2 / (k spread)`, and the centre's variance `sigma^2 / k` plus the
@@ -56,7 +63,8 @@ pub fn candidate<M: Transform2>(
     let centre = query_camera.centre();
     let in_neighbour = fit.model.apply(centre).ok_or(PoseError::Degenerate)?;
     let projected_position = neighbour_camera.pixel_to_world(neighbour, in_neighbour);
-    let yaw = wrap_angle(neighbour.yaw - fit.model.rotation());
+    let theta = fit.model.rotation_at(centre).ok_or(PoseError::Degenerate)?;
+    let yaw = wrap_angle(neighbour.yaw - theta);
     if !(yaw.is_finite() && projected_position.iter().all(|c| c.is_finite())) {
         return Err(PoseError::Degenerate);
     }
@@ -77,6 +85,7 @@ pub fn candidate<M: Transform2>(
         inliers: fit.inliers,
         position_variance,
         yaw_variance,
+        model: ModelKind::Rigid,
     })
 }
 

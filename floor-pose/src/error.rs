@@ -26,6 +26,8 @@ pub enum Parameter {
     Eps,
     /// DBSCAN's `min_points`: must be at least 1.
     MinPoints,
+    /// `AutoConfig`'s spread and perspective limits: finite and non-negative.
+    AutoLimits,
 }
 
 impl fmt::Display for Parameter {
@@ -41,6 +43,9 @@ impl fmt::Display for Parameter {
             Self::Pose => "pose (every field must be finite)",
             Self::Eps => "eps (must be finite and non-negative, metres)",
             Self::MinPoints => "min_points (must be at least 1)",
+            Self::AutoLimits => {
+                "automatic estimator limits (spread and perspective finite and non-negative)"
+            }
         })
     }
 }

@@ -19,6 +19,7 @@
     )
 )]
 
+pub mod auto;
 pub mod candidate;
 pub mod dbscan;
 mod error;
@@ -31,6 +32,7 @@ pub mod ransac;
 pub mod rotation;
 pub mod transform;
 
+pub use auto::{AutoConfig, ModelKind, fit_auto};
 pub use candidate::{
     Candidate, Features, candidate, correspondences, correspondences_into, fit_neighbour,
 };

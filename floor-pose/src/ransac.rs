@@ -80,6 +80,21 @@ pub struct Fit<M> {
     pub iterations: u32,
 }
 
+impl<M: Transform2> Fit<M> {
+    /// The same fit with its model as a homography matrix (every model is one).
+    pub fn into_homography(self) -> Fit<crate::transform::Homography> {
+        Fit {
+            model: crate::transform::Homography::from(&self.model),
+            inliers: self.inliers,
+            total: self.total,
+            rms_px: self.rms_px,
+            centroid_px: self.centroid_px,
+            spread_px2: self.spread_px2,
+            iterations: self.iterations,
+        }
+    }
+}
+
 /// Score of a model: inlier count first, then the MSAC cost (sum of truncated squared
 /// errors, lower is better).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -321,7 +336,7 @@ fn local_optimise<E: Estimator>(
     (model, s)
 }
 
-fn summarise<M: Transform2>(
+pub(crate) fn summarise<M: Transform2>(
     model: M,
     pairs: &[Correspondence],
     t2: f64,

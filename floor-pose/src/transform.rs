@@ -48,11 +48,56 @@ pub trait Transform2: Copy + core::fmt::Debug {
 
     /// Rotation angle of the linear part in the pixel frame, radians, positive from `+u`
     /// towards `+v` (clockwise on screen). For a homography: the rotation of the polar
-    /// decomposition of its upper-left 2x2 block.
+    /// decomposition of its upper-left 2x2 block, which is not its local rotation anywhere
+    /// in particular once it has perspective; see [`rotation_at`](Self::rotation_at).
     fn rotation(&self) -> f64;
 
     /// The 3x3 matrix acting on homogeneous pixel coordinates, row-major.
     fn matrix(&self) -> [[f64; 3]; 3];
+
+    /// The Jacobian `d apply / d p` at `p`, row-major; `None` where
+    /// [`apply`](Self::apply) is. Constant for rigid and similarity transforms; for a
+    /// homography it varies across the image, and a tilted camera makes it differ from the
+    /// upper-left block most far from the origin.
+    fn jacobian_at(&self, p: [f64; 2]) -> Option<[[f64; 2]; 2]> {
+        let m = self.matrix();
+        let w = m[2][0] * p[0] + m[2][1] * p[1] + m[2][2];
+        let q = self.apply(p)?;
+        let in_front = w > f64::EPSILON;
+        if !in_front {
+            return None;
+        }
+        // d(a / w) = (da - (a / w) dw) / w, row by row.
+        let j = [
+            [
+                (m[0][0] - q[0] * m[2][0]) / w,
+                (m[0][1] - q[0] * m[2][1]) / w,
+            ],
+            [
+                (m[1][0] - q[1] * m[2][0]) / w,
+                (m[1][1] - q[1] * m[2][1]) / w,
+            ],
+        ];
+        j.iter().flatten().all(|v| v.is_finite()).then_some(j)
+    }
+
+    /// The rotation of the transform's local linear part at `p`: the angle of the polar
+    /// decomposition of [`jacobian_at`](Self::jacobian_at), same sign convention as
+    /// [`rotation`](Self::rotation). Where the query's centre lands is where the pose is
+    /// read, so this, not the rotation at the pixel origin, is the query's yaw.
+    fn rotation_at(&self, p: [f64; 2]) -> Option<f64> {
+        let j = self.jacobian_at(p)?;
+        Some(libm::atan2(j[1][0] - j[0][1], j[0][0] + j[1][1]))
+    }
+
+    /// The local scale at `p`: the square root of the Jacobian's determinant (1 for a rigid
+    /// transform, the camera's height ratio for a level camera at another height); `None`
+    /// where the Jacobian is undefined or reverses orientation.
+    fn scale_at(&self, p: [f64; 2]) -> Option<f64> {
+        let j = self.jacobian_at(p)?;
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        (det > 0.0).then(|| libm::sqrt(det))
+    }
 
     /// Squared transfer error `|T(src) - dst|^2` in pixels squared; infinite where
     /// [`apply`](Self::apply) is `None`.
@@ -239,6 +284,53 @@ mod tests {
             hom.rotation(),
             best.1
         );
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences() {
+        let hom = Homography {
+            h: [[0.98, -0.21, 12.0], [0.2, 1.01, -7.0], [2e-5, -3e-5, 1.0]],
+        };
+        for p in [[0.0, 0.0], [201.5, 151.5], [400.0, 10.0]] {
+            let j = hom.jacobian_at(p).unwrap();
+            let e = 1e-3;
+            for k in 0..2 {
+                let (mut a, mut b) = (p, p);
+                a[k] -= e;
+                b[k] += e;
+                let (qa, qb) = (hom.apply(a).unwrap(), hom.apply(b).unwrap());
+                for r in 0..2 {
+                    let d = (qb[r] - qa[r]) / (2.0 * e);
+                    assert!(
+                        (d - j[r][k]).abs() < 1e-8,
+                        "{p:?} {r}{k}: {d} vs {}",
+                        j[r][k]
+                    );
+                }
+            }
+        }
+        // Away from the origin the local rotation differs from the block's.
+        let at_centre = hom.rotation_at([201.5, 151.5]).unwrap();
+        assert!((at_centre - hom.rotation()).abs() > 1e-3);
+        // Where the homography maps the origin to itself, its block is the local part there.
+        let mut through_origin = hom;
+        through_origin.h[0][2] = 0.0;
+        through_origin.h[1][2] = 0.0;
+        let at_origin = through_origin.rotation_at([0.0, 0.0]).unwrap();
+        assert!((at_origin - through_origin.rotation()).abs() < 1e-12);
+        // Constant for a similarity.
+        let sim = Similarity {
+            scale: 1.02,
+            angle: 0.3,
+            t: [1.0, 2.0],
+        };
+        assert!((sim.rotation_at([300.0, 7.0]).unwrap() - 0.3).abs() < 1e-12);
+        assert!((sim.scale_at([300.0, 7.0]).unwrap() - 1.02).abs() < 1e-12);
+        // Undefined beyond the horizon.
+        let far = Homography {
+            h: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.01, 0.0, 1.0]],
+        };
+        assert!(far.jacobian_at([-150.0, 0.0]).is_none());
     }
 
     #[test]

@@ -13,6 +13,7 @@ fn cand(x: f64, y: f64, yaw: f64, inliers: usize) -> Candidate {
         inliers,
         position_variance: 1e-10,
         yaw_variance: 1e-6,
+        model: ModelKind::Rigid,
     }
 }
 

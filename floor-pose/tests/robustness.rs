@@ -315,6 +315,7 @@ fn wild_candidate() -> impl Strategy<Value = Candidate> {
             inliers,
             position_variance: pv,
             yaw_variance: yv,
+            model: ModelKind::Rigid,
         })
 }
 

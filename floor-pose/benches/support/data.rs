@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
-use floor_pose::{Camera, Candidate, Pose2};
+use floor_pose::{Camera, Candidate, ModelKind, Pose2};
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -109,6 +109,7 @@ pub fn candidates(k: usize) -> Vec<Candidate> {
                 inliers: 50 + i,
                 position_variance: 1e-12,
                 yaw_variance: 1e-8,
+                model: ModelKind::Rigid,
             }
         })
         .collect()
