@@ -1,12 +1,13 @@
 //! One neighbour: matching 256 x 256 descriptors plus RANSAC (goal: at most 0.5 ms), and
-//! RANSAC alone, for each model.
+//! RANSAC alone, for each model and for the automatic choice.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use floor_pose::{
-    Correspondence, Estimator, Features, HomographyEstimator, MatchConfig, RansacConfig,
-    RigidEstimator, SimilarityEstimator, correspondences, fit_neighbour, match_descriptors, ransac,
+    AutoConfig, Correspondence, Estimator, Features, HomographyEstimator, MatchConfig,
+    RansacConfig, RigidEstimator, SimilarityEstimator, correspondences, fit_auto, fit_neighbour,
+    match_descriptors, ransac,
 };
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
@@ -46,7 +47,23 @@ fn one<E: Estimator>(c: &mut Criterion, name: &str, estimator: &E) {
     });
 }
 
+/// The per-neighbour model choice on the same pairs: the similarity RANSAC, the homography
+/// grown from it and the F-tests.
+fn auto(c: &mut Criterion) {
+    let ((qk, qd), (nk, nd)) = data::views();
+    let matches = match_descriptors::<256>(&qd, &nd, &MatchConfig::default()).unwrap();
+    let pairs: heapless::Vec<Correspondence, 256> = correspondences(&qk, &nk, &matches).unwrap();
+    let (cfg, auto) = (RansacConfig::default(), AutoConfig::default());
+    let mut rng = Pcg64::seed_from_u64(1);
+    let (fit, kind) = fit_auto(&pairs, &auto, &cfg, 404.0, &mut rng).unwrap();
+    eprintln!("auto: {} inliers, chose {}", fit.inliers, kind.name());
+    c.bench_function("ransac_only_auto", |b| {
+        b.iter(|| fit_auto(black_box(&pairs), &auto, &cfg, 404.0, &mut rng))
+    });
+}
+
 fn bench(c: &mut Criterion) {
+    auto(c);
     one(c, "rigid", &RigidEstimator);
     one(c, "similarity", &SimilarityEstimator::default());
     one(c, "homography", &HomographyEstimator);

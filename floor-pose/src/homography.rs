@@ -1,4 +1,4 @@
-//! Homography by the normalised direct linear transform (Hartley), solved with nalgebra's SVD.
+//! Homography by the normalised direct linear transform (Hartley), solved with nalgebra's LU.
 
 use nalgebra::SMatrix;
 
@@ -9,19 +9,13 @@ use crate::transform::{Correspondence, Homography};
 /// below this fraction of `|b - a| * |c - a|` (the sine of the angle at `a`).
 pub const MIN_SAMPLE_SINE: f64 = 1e-2;
 
-/// The refit is refused if the second-smallest singular value of the normalised `A^T A` is
-/// below this fraction of the largest: the points leave a family of homographies open
-/// (collinear points, fewer than four distinct points).
-pub const MIN_SINGULAR_RATIO: f64 = 1e-12;
-
 /// Normalised DLT homography estimator (8 DoF).
 ///
 /// The minimal sample is 4 pairs, solved as an 8x8 linear system (LU); samples with three
 /// nearly collinear points, or whose orientation differs between the images (a mirror), are
-/// refused. The least-squares refit on inliers takes the right singular vector of the
-/// smallest singular value of the normalised `A^T A` (nalgebra's SVD, iteration-capped). Fits whose matrix has a
-/// non-positive determinant (orientation-reversing) are refused too: a floor seen from above
-/// is never mirrored.
+/// refused. The least-squares refit on inliers solves the normalised DLT with `h22 = 1` by
+/// its 8x8 normal equations (LU). Fits whose matrix has a non-positive determinant
+/// (orientation-reversing) are refused too: a floor seen from above is never mirrored.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct HomographyEstimator;
 
@@ -69,62 +63,6 @@ where
     let scale = libm::sqrt(2.0 / mean_square);
     (mean_square > 1e-18 && scale.is_finite() && m[0].is_finite() && m[1].is_finite())
         .then_some((m, scale))
-}
-
-/// The normalised DLT through `pairs`.
-fn dlt<'a, I>(pairs: I) -> Option<Homography>
-where
-    I: Iterator<Item = &'a Correspondence> + Clone,
-{
-    let (ms, ks) = normaliser(pairs.clone(), |p| p.src)?;
-    let (md, kd) = normaliser(pairs.clone(), |p| p.dst)?;
-    let mut ata = [[0.0f64; 9]; 9];
-    let mut n = 0usize;
-    for p in pairs {
-        n += 1;
-        let (x, y) = ((p.src[0] - ms[0]) * ks, (p.src[1] - ms[1]) * ks);
-        let (u, v) = ((p.dst[0] - md[0]) * kd, (p.dst[1] - md[1]) * kd);
-        let r1 = [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v];
-        let r2 = [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u];
-        for i in 0..9 {
-            for j in i..9 {
-                ata[i][j] += r1[i] * r1[j] + r2[i] * r2[j];
-            }
-        }
-    }
-    if n < 4 {
-        return None;
-    }
-    let m = SMatrix::<f64, 9, 9>::from_fn(|i, j| if i <= j { ata[i][j] } else { ata[j][i] });
-    if !m.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    let svd = m.try_svd_unordered(false, true, f64::EPSILON, 10_000)?;
-    let v_t = svd.v_t?;
-    let sv = svd.singular_values;
-    let (mut lo, mut hi) = (0usize, 0.0f64);
-    for (i, &s) in sv.iter().enumerate() {
-        if s < sv[lo] {
-            lo = i;
-        }
-        hi = hi.max(s);
-    }
-    let second = sv
-        .iter()
-        .enumerate()
-        .filter(|&(i, _)| i != lo)
-        .map(|(_, &s)| s)
-        .fold(f64::INFINITY, f64::min);
-    let unique = second > MIN_SINGULAR_RATIO * hi;
-    if !unique {
-        return None;
-    }
-    let hn = [
-        [v_t[(lo, 0)], v_t[(lo, 1)], v_t[(lo, 2)]],
-        [v_t[(lo, 3)], v_t[(lo, 4)], v_t[(lo, 5)]],
-        [v_t[(lo, 6)], v_t[(lo, 7)], v_t[(lo, 8)]],
-    ];
-    denormalise(&hn, (ms, ks), (md, kd))
 }
 
 /// Undoes the normalisations: `H = Td^-1 Hn Ts`, scaled to `h22 = 1`, refused if not finite
@@ -193,6 +131,69 @@ fn four_point(sample: &[Correspondence]) -> Option<Homography> {
     denormalise(&hn, (ms, ks), (md, kd))
 }
 
+/// The refit is refused if a pivot of its normal equations is below this fraction of the
+/// largest: the points leave a family of homographies open (collinear points, fewer than four
+/// distinct points).
+pub const MIN_PIVOT_RATIO: f64 = 1e-12;
+
+/// The least-squares homography through `pairs`: the normalised DLT with `h22 = 1`, solved by
+/// its 8 x 8 normal equations (LU).
+///
+/// Fixing `h22` (instead of the unit norm of the SVD solution) loses only homographies that
+/// carry the query's centroid to infinity, which a floor seen from above never needs; the
+/// normal equations are well conditioned after Hartley's normalisation, and the solve is
+/// cheaper than a 9 x 9 SVD and much smaller in code, which matters on a microcontroller.
+/// `None` for fewer than four pairs, points that leave the fit open, or a mirrored or
+/// non-finite result.
+fn least_squares<'a, I>(pairs: I) -> Option<Homography>
+where
+    I: Iterator<Item = &'a Correspondence> + Clone,
+{
+    {
+        let (ms, ks) = normaliser(pairs.clone(), |p| p.src)?;
+        let (md, kd) = normaliser(pairs.clone(), |p| p.dst)?;
+        let mut ata = SMatrix::<f64, 8, 8>::zeros();
+        let mut atb = SMatrix::<f64, 8, 1>::zeros();
+        let mut n = 0usize;
+        for p in pairs {
+            n += 1;
+            let (x, y) = ((p.src[0] - ms[0]) * ks, (p.src[1] - ms[1]) * ks);
+            let (u, v) = ((p.dst[0] - md[0]) * kd, (p.dst[1] - md[1]) * kd);
+            let rows = [
+                ([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u),
+                ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v),
+            ];
+            for (r, rhs) in rows {
+                for i in 0..8 {
+                    atb[i] += r[i] * rhs;
+                    for j in 0..8 {
+                        ata[(i, j)] += r[i] * r[j];
+                    }
+                }
+            }
+        }
+        if n < 4 || !ata.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let lu = ata.lu();
+        let u = lu.u();
+        let (lo, hi) = (0..8).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+            let d = libm::fabs(u[(i, i)]);
+            (lo.min(d), hi.max(d))
+        });
+        let determined = lo > MIN_PIVOT_RATIO * hi;
+        if !determined {
+            return None;
+        }
+        let h = lu.solve(&atb)?;
+        if !h.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let hn = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
+        denormalise(&hn, (ms, ks), (md, kd))
+    }
+}
+
 fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let mut c = [[0.0; 3]; 3];
     for (i, row) in c.iter_mut().enumerate() {
@@ -231,7 +232,7 @@ impl Estimator for HomographyEstimator {
     where
         I: Iterator<Item = &'a Correspondence> + Clone,
     {
-        dlt(pairs)
+        least_squares(pairs)
     }
 }
 
@@ -239,6 +240,34 @@ impl Estimator for HomographyEstimator {
 mod tests {
     use super::*;
     use crate::transform::Transform2;
+
+    #[test]
+    fn least_squares_recovers_exact_data_and_averages_noise() {
+        let pairs = grid(8);
+        let h = HomographyEstimator.fit(pairs.iter()).unwrap();
+        for p in &pairs {
+            assert!(h.residual_squared(p) < 1e-14);
+        }
+        let noisy: std::vec::Vec<_> = pairs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let e = ((i * 37 % 11) as f64 - 5.0) * 0.05;
+                Correspondence::new(p.src, [p.dst[0] + e, p.dst[1] - 0.7 * e])
+            })
+            .collect();
+        let a = HomographyEstimator.fit(noisy.iter()).unwrap();
+        for s in [[0.0, 0.0], [400.0, 300.0], [800.0, 600.0]] {
+            let (pa, pb) = (a.apply(s).unwrap(), TRUTH.apply(s).unwrap());
+            assert!((pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 0.1, "{pa:?} {pb:?}");
+        }
+        // Collinear points leave it open; three points are too few.
+        let line: std::vec::Vec<_> = (0..10)
+            .map(|i| Correspondence::new([i as f64, 2.0 * i as f64], [i as f64, i as f64]))
+            .collect();
+        assert!(HomographyEstimator.fit(line.iter()).is_none());
+        assert!(HomographyEstimator.fit(pairs[..3].iter()).is_none());
+    }
 
     const TRUTH: Homography = Homography {
         h: [[0.9, -0.3, 40.0], [0.35, 1.05, -20.0], [1e-4, -5e-5, 1.0]],
