@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use clap::{Args, Parser};
 use floor_io::Dataset;
+use floor_io::synth::Capture;
 
 use crate::common::{
     FeatureArgs, FrameResult, LocateArgs, MapOptions, Model, RetrievalArg, build_map,
@@ -16,7 +17,7 @@ use crate::common::{
 };
 use crate::eval::{Report, align_results, map_alignment, report};
 use crate::map::{MapFrames, SurveyArgs, map_frames};
-use crate::synth::Texture;
+use crate::synth::{Texture, parse_capture};
 use crate::{Cli, CliError, Command};
 
 /// Arguments of `floor demo`.
@@ -47,6 +48,10 @@ pub struct DemoArgs {
     /// its rows (the survey map stays the default).
     #[arg(long)]
     pub ground_truth_map: bool,
+    /// Capture effects of every frame rendered (the survey, the queries and the map set), as
+    /// `floor synth --capture` takes them; `none` renders ideal frames.
+    #[arg(long, default_value = "moderate", value_parser = parse_capture)]
+    pub capture: Capture,
     /// Feature options.
     #[command(flatten)]
     pub features: FeatureArgs,
@@ -64,6 +69,7 @@ fn synthesise(
     let queries = queries.to_string();
     let seed = args.seed.to_string();
     let texture = format!("{:?}", args.texture).to_lowercase();
+    let capture = args.capture.to_string();
     let mut argv = vec![
         "floor",
         "synth",
@@ -77,6 +83,8 @@ fn synthesise(
         &seed,
         "--texture",
         &texture,
+        "--capture",
+        &capture,
         "--quiet",
     ];
     if survey {
@@ -161,10 +169,11 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     };
     let texture = format!("{:?}", args.texture).to_lowercase();
     eprintln!(
-        "1/4 rendering a survey drive and {} query frames over a {texture} floor of {} m x {} m in {}",
+        "1/4 rendering a survey drive and {} query frames over a {texture} floor of {} m x {} m (capture {}) in {}",
         args.queries,
         args.area,
         args.area,
+        args.capture,
         root.display()
     );
     synthesise(args, &root, true, args.queries)?;
@@ -243,7 +252,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
 
     let cam = query_set.meta().camera;
     println!(
-        "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} keyframes as map images, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, SIFT {}, k = {}\n",
+        "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} keyframes as map images, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, capture {}, SIFT {}, k = {}\n",
         texture,
         survey_set.len(),
         frames.len(),
@@ -252,6 +261,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         cam.width,
         cam.height,
         cam.meters_per_pixel * 1e3,
+        args.capture,
         if args.features.fast {
             "fast"
         } else {

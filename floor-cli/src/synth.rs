@@ -8,7 +8,8 @@ use clap::{Args, ValueEnum};
 use floor_graph::{Lens, Mount};
 use floor_io::synth::path::{self, Area};
 use floor_io::synth::{
-    CameraSim, Floor, Motion, PAPER_DENSITY, PhotoFloor, ProceduralFloor, TextureKind,
+    AlteredFloor, CameraSim, Capture, Floor, Motion, PAPER_DENSITY, PhotoFloor, ProceduralFloor,
+    TextureKind,
 };
 use floor_io::{CameraModel, Pose2};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -165,6 +166,15 @@ pub struct SynthArgs {
     /// Radial distortion k2 (needs `--focal-px`).
     #[arg(long, default_value_t = 0.0)]
     pub k2: f64,
+    /// Tangential distortion p1 (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub p1: f64,
+    /// Tangential distortion p2 (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub p2: f64,
+    /// Radial distortion k3 (needs `--focal-px`).
+    #[arg(long, default_value_t = 0.0)]
+    pub k3: f64,
     /// Camera roll away from the floor normal, degrees (needs `--focal-px`).
     #[arg(long, default_value_t = 0.0)]
     pub roll_deg: f64,
@@ -175,9 +185,36 @@ pub struct SynthArgs {
     /// camera, to measure what ignoring the lens costs).
     #[arg(long)]
     pub hide_lens: bool,
+    /// Per-frame capture effects of both sets: `none`, `moderate`, or comma-separated
+    /// `tilt=DEG,height=FRACTION,blur=PX,gradient=FRACTION,hotspot=FRACTION,jpeg=LO-HI,
+    /// debris=FRACTION` (each the largest per-frame value; presets and keys apply left to
+    /// right, e.g. `moderate,blur=5`). Tilted or raised frames of a lens-less set are
+    /// rendered through a pinhole of 1.2 x width; their truth is the floor point under the
+    /// reference pixel (the image centre for a level camera).
+    #[arg(long, default_value = "none", value_parser = parse_capture)]
+    pub capture: Capture,
+    /// The map (or survey) set's capture effects, instead of `--capture`.
+    #[arg(long, value_parser = parse_capture)]
+    pub map_capture: Option<Capture>,
+    /// The query set's capture effects, instead of `--capture`.
+    #[arg(long, value_parser = parse_capture)]
+    pub query_capture: Option<Capture>,
+    /// Fraction of the floor changed between mapping and query (new marks, dust, missing
+    /// patches in cells of 6 mm): the query set sees the changed floor, the map set the
+    /// original.
+    #[arg(long, default_value_t = 0.0)]
+    pub floor_change: f64,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// Parses a capture spec (see `--capture`) for clap.
+///
+/// # Errors
+/// The spec's first bad item, its key and accepted range.
+pub fn parse_capture(s: &str) -> Result<Capture, String> {
+    s.parse().map_err(|e: floor_io::Error| e.to_string())
 }
 
 impl SynthArgs {
@@ -187,21 +224,28 @@ impl SynthArgs {
     /// Lens options without `--focal-px`, or a description floor-graph refuses.
     pub fn optics(&self, camera: &CameraModel) -> Result<Option<(Lens, Mount)>, CliError> {
         let Some(f) = self.focal_px else {
-            let lensless = self.k1 == 0.0
-                && self.k2 == 0.0
+            let lensless = [self.k1, self.k2, self.p1, self.p2, self.k3]
+                .iter()
+                .all(|&k| k == 0.0)
                 && self.roll_deg == 0.0
                 && self.pitch_deg == 0.0
                 && !self.hide_lens;
             return if lensless {
                 Ok(None)
             } else {
-                Err("--k1, --k2, --roll-deg, --pitch-deg and --hide-lens need --focal-px".into())
+                Err(
+                    "--k1, --k2, --p1, --p2, --k3, --roll-deg, --pitch-deg and --hide-lens need --focal-px"
+                        .into(),
+                )
             };
         };
         let [cx, cy] = camera.centre();
         let lens = Lens {
             k1: self.k1,
             k2: self.k2,
+            p1: self.p1,
+            p2: self.p2,
+            k3: self.k3,
             ..Lens::pinhole(f, f, cx, cy)
         };
         let mount = Mount {
@@ -343,13 +387,43 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         }
         None => return Err("--density must be positive".into()),
     };
+    if !(args.floor_change.is_finite() && (0.0..=1.0).contains(&args.floor_change)) {
+        return Err("--floor-change must be a fraction in [0, 1]".into());
+    }
+    let map_sim = CameraSim {
+        capture: args.map_capture.unwrap_or(args.capture),
+        ..sim
+    };
+    let query_sim = CameraSim {
+        capture: args.query_capture.unwrap_or(args.capture),
+        ..sim
+    };
     if args.survey {
-        render_survey(args, &sim, floor.as_ref(), &area)?;
+        render_survey(args, &map_sim, floor.as_ref(), &area)?;
     } else {
-        render_map(args, &sim, floor.as_ref(), &area, spacing)?;
+        render_map(args, &map_sim, floor.as_ref(), &area, spacing)?;
     }
     if args.queries > 0 {
-        render_queries(args, &sim, floor.as_ref(), &area)?;
+        if args.floor_change > 0.0 {
+            let altered = AlteredFloor {
+                floor: floor.as_ref(),
+                fraction: args.floor_change,
+                seed: args.seed ^ 0x0f1_00c4_a46e,
+            };
+            let share = altered.altered_share(area.to_array());
+            println!(
+                "floor change for the query set: {:.1} % requested, {:.2} % of the area changed \
+                 (marks {:.2} %, dust {:.2} %, missing patches {:.2} %)",
+                args.floor_change * 100.0,
+                share.total * 100.0,
+                share.marks * 100.0,
+                share.dust * 100.0,
+                share.missing * 100.0
+            );
+            render_queries(args, &query_sim, &altered, &area)?;
+        } else {
+            render_queries(args, &query_sim, floor.as_ref(), &area)?;
+        }
     }
     Ok(())
 }
@@ -374,7 +448,7 @@ fn render_survey(
         .map(|(travelled, p)| (travelled / args.speed, p))
         .collect();
     let dir = args.out.join("survey");
-    let secs = render_set(
+    let (secs, truths) = render_set(
         args,
         (sim, floor),
         &dir,
@@ -383,7 +457,12 @@ fn render_survey(
         false,
     )?;
     let truth = args.out.join(SURVEY_TRUTH);
-    floor_io::tum::write_tum(&truth, &frames)?;
+    let truth_frames: Vec<(f64, Pose2)> = frames
+        .iter()
+        .zip(&truths)
+        .map(|(&(t, _), &p)| (t, p))
+        .collect();
+    floor_io::tum::write_tum(&truth, &truth_frames)?;
     if args.odometry {
         let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x0d0_4e7e_12ab);
         let odometry = path::wheel_odometry(
@@ -394,11 +473,12 @@ fn render_survey(
         floor_io::tum::write_tum(&dir.join(floor_survey::ODOMETRY_FILE), &odometry)?;
     }
     println!(
-        "survey: {} frames (lanes {:.1} mm apart, a frame every {:.1} mm, {:.2} m/s) in {:.1} s, {:.1} MiB -> {} (truth in {})",
+        "survey: {} frames (lanes {:.1} mm apart, a frame every {:.1} mm, {:.2} m/s, capture {}) in {:.1} s, {:.1} MiB -> {} (truth in {})",
         frames.len(),
         args.lane * 1e3,
         args.step * 1e3,
         args.speed,
+        sim.capture,
         secs,
         crate::disk_usage(&dir)? as f64 / (1 << 20) as f64,
         dir.display(),
@@ -407,8 +487,9 @@ fn render_survey(
     Ok(())
 }
 
-/// Renders `frames` with their motion blur into the dataset folder `dir` (with or without
-/// `groundtruth.tum`), with a progress bar; returns the seconds it took.
+/// Renders `frames` with their motion blur and `sim`'s capture effects into the dataset
+/// folder `dir` (with or without `groundtruth.tum`), with a progress bar; returns the seconds
+/// it took and every frame's ground-truth camera pose.
 fn render_set(
     args: &SynthArgs,
     (sim, floor): (&CameraSim, &dyn Floor),
@@ -416,19 +497,21 @@ fn render_set(
     frames: &[(f64, Pose2)],
     (exposure, seed): (f64, u64),
     with_truth: bool,
-) -> Result<f64, CliError> {
+) -> Result<(f64, Vec<Pose2>), CliError> {
     let t0 = Instant::now();
     let what = dir.file_name().and_then(|n| n.to_str()).unwrap_or("frames");
     let bar = progress(args.quiet, frames.len(), what);
     let moving = with_motion(frames, exposure);
-    let render = if with_truth {
-        floor_io::synth::render_dataset_moving
-    } else {
-        floor_io::synth::render_survey
-    };
-    let dataset = render(dir, sim, floor, &moving, Pose2::IDENTITY, seed, &|| {
-        bar.inc(1)
-    })?;
+    let (dataset, truths) = floor_io::synth::render_captured_frames(
+        dir,
+        sim,
+        floor,
+        &moving,
+        Pose2::IDENTITY,
+        seed,
+        with_truth,
+        &|| bar.inc(1),
+    )?;
     bar.finish_and_clear();
     if args.hide_lens {
         let meta = floor_io::DatasetMeta {
@@ -440,7 +523,7 @@ fn render_set(
             floor_io::dataset::meta_to_string(&meta).as_bytes(),
         )?;
     }
-    Ok(t0.elapsed().as_secs_f64())
+    Ok((t0.elapsed().as_secs_f64(), truths))
 }
 
 fn render_map(
@@ -464,7 +547,7 @@ fn render_map(
     );
     let used_spacing = [args.area.0 / cells.0, args.area.1 / cells.1];
     let map_dir = args.out.join("map");
-    let map_secs = render_set(
+    let (map_secs, _) = render_set(
         args,
         (sim, floor),
         &map_dir,
@@ -474,13 +557,14 @@ fn render_map(
     )?;
     let map_bytes = crate::disk_usage(&map_dir)?;
     println!(
-        "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} x {:.2} mm) in {map_secs:.1} s, {:.1} MiB -> {}",
+        "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} x {:.2} mm, capture {}) in {map_secs:.1} s, {:.1} MiB -> {}",
         map_frames.len(),
         camera.width,
         camera.height,
         camera.meters_per_pixel * 1e3,
         used_spacing[0] * 1e3,
         used_spacing[1] * 1e3,
+        sim.capture,
         map_bytes as f64 / (1 << 20) as f64,
         map_dir.display()
     );
@@ -522,7 +606,7 @@ fn render_queries(
         } else {
             0.0
         };
-        let secs = render_set(
+        let (secs, _) = render_set(
             args,
             (sim, floor),
             &query_dir,
@@ -531,8 +615,9 @@ fn render_queries(
             true,
         )?;
         println!(
-            "query: {} frames in {:.1} s, {:.1} MiB -> {}",
+            "query: {} frames (capture {}) in {:.1} s, {:.1} MiB -> {}",
             query_frames.len(),
+            sim.capture,
             secs,
             crate::disk_usage(&query_dir)? as f64 / (1 << 20) as f64,
             query_dir.display()

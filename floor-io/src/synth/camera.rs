@@ -8,7 +8,7 @@
 use image::GrayImage;
 use rand_core::RngCore;
 
-use super::Floor;
+use super::{Capture, Floor, FrameCapture};
 use floor_graph::{Camera, Lens, Mount};
 
 use crate::{CameraModel, Error, Pose2};
@@ -137,6 +137,15 @@ impl Window {
     }
 }
 
+/// The floor offsets of every sample of a padded real-camera image (see
+/// [`CameraSim::real_offsets`]).
+struct RealOffsets {
+    offsets: Vec<[f64; 2]>,
+    w: usize,
+    h: usize,
+    n: usize,
+}
+
 /// A simulated camera: geometry, sampling and effects.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraSim {
@@ -148,6 +157,10 @@ pub struct CameraSim {
     pub optics: Option<(Lens, Mount)>,
     /// Effects applied to each frame.
     pub effects: Effects,
+    /// Per-frame random capture effects, drawn for each frame by the dataset renderers
+    /// ([`render_dataset`](super::render_dataset) and the others); [`render`](Self::render)
+    /// ignores them and [`render_captured`](Self::render_captured) takes one frame's draw.
+    pub capture: Capture,
     /// Samples per pixel side; 0 chooses `clamp(ceil(2 s / texel), 2, 8)`.
     pub supersampling: u32,
 }
@@ -159,6 +172,7 @@ impl CameraSim {
             camera,
             optics: None,
             effects: Effects::default(),
+            capture: Capture::NONE,
             supersampling: 0,
         }
     }
@@ -179,9 +193,6 @@ impl CameraSim {
         pose: &Pose2,
         margin: usize,
     ) -> Result<(Vec<f32>, usize, usize), Error> {
-        if let Some(optics) = self.optics {
-            return self.render_sharp_real(floor, pose, margin, optics);
-        }
         let cam = &self.camera;
         let (w, h) = (
             cam.width as usize + 2 * margin,
@@ -244,15 +255,15 @@ impl CameraSim {
         Ok((out, w, h))
     }
 
-    /// [`render_sharp`](Self::render_sharp) through a lens and a tilt: every sample's floor
-    /// point from floor-graph's camera model (slower than the ideal camera's affine steps).
-    fn render_sharp_real(
+    /// The floor offsets (camera floor frame, metres) of every sample of the `margin`-padded
+    /// image through a lens and a tilt, from floor-graph's camera model; the same for every
+    /// pose of an exposure, so they are computed once per frame.
+    fn real_offsets(
         &self,
-        floor: &dyn Floor,
-        pose: &Pose2,
         margin: usize,
         (lens, mount): (Lens, Mount),
-    ) -> Result<(Vec<f32>, usize, usize), Error> {
+        texel: f64,
+    ) -> Result<RealOffsets, Error> {
         let cam = &self.camera;
         let (w, h) = (
             cam.width as usize + 2 * margin,
@@ -275,11 +286,8 @@ impl CameraSim {
         padded
             .validate()
             .map_err(|e| Error::invalid(format!("camera: {e}")))?;
-        let t = floor.texel_size();
-        let n = self.samples(t);
-        // Every sample's floor point in texel units (texel centres at integers).
-        let mut points = Vec::with_capacity(w * h * n * n);
-        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        let n = self.samples(texel);
+        let mut offsets = Vec::with_capacity(w * h * n * n);
         for v in 0..h {
             for j in 0..n {
                 let vv = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
@@ -291,15 +299,35 @@ impl CameraSim {
                                 "camera: the lens model does not invert at pixel ({uu:.1}, {vv:.1})"
                             ))
                         })?;
-                        let q = pose.transform_point(p);
-                        let q = [q[0] / t - 0.5, q[1] / t - 0.5];
-                        for k in 0..2 {
-                            lo[k] = lo[k].min(q[k]);
-                            hi[k] = hi[k].max(q[k]);
-                        }
-                        points.push(q);
+                        offsets.push(p);
                     }
                 }
+            }
+        }
+        Ok(RealOffsets { offsets, w, h, n })
+    }
+
+    /// [`render_sharp`](Self::render_sharp) through a lens and a tilt: every sample's floor
+    /// point from its offset in `real` (slower than the ideal camera's affine steps).
+    fn render_sharp_real(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+        real: &RealOffsets,
+    ) -> Result<(Vec<f32>, usize, usize), Error> {
+        let RealOffsets { offsets, w, h, n } = real;
+        let (w, h, n) = (*w, *h, *n);
+        let t = floor.texel_size();
+        // Every sample's floor point in texel units (texel centres at integers).
+        let texel_point = |p: &[f64; 2]| {
+            let q = pose.transform_point(*p);
+            [q[0] / t - 0.5, q[1] / t - 0.5]
+        };
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for q in offsets.iter().map(texel_point) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
             }
         }
         let window = Window::read(floor, lo, hi)?;
@@ -307,8 +335,8 @@ impl CameraSim {
         let (max_x, max_y) = ((ww - 2) as f64, (wh - 2) as f64);
         let norm = 1.0 / (n * n) as f32;
         let mut out = vec![0f32; w * h];
-        // `points` runs row by row: sample row j of pixel row v, then pixel u, then sample i.
-        for (k, q) in points.iter().enumerate() {
+        // `offsets` runs row by row: sample row j of pixel row v, then pixel u, then sample i.
+        for (k, q) in offsets.iter().map(texel_point).enumerate() {
             let (v, u) = (k / (n * w * n), (k / n) % w);
             let x = (q[0] - ix0 as f64).clamp(0.0, max_x);
             let y = (q[1] - iy0 as f64).clamp(0.0, max_y);
@@ -337,9 +365,16 @@ impl CameraSim {
             0
         };
         let poses = self.exposure_poses(pose);
+        let real = match self.optics {
+            Some(optics) => Some(self.real_offsets(margin, optics, floor.texel_size())?),
+            None => None,
+        };
         let mut sum: Option<(Vec<f32>, usize, usize)> = None;
         for p in &poses {
-            let (img, w, h) = self.render_sharp(floor, p, margin)?;
+            let (img, w, h) = match &real {
+                Some(real) => self.render_sharp_real(floor, p, real)?,
+                None => self.render_sharp(floor, p, margin)?,
+            };
             match &mut sum {
                 None => sum = Some((img, w, h)),
                 Some((acc, _, _)) => acc.iter_mut().zip(&img).for_each(|(a, b)| *a += b),
@@ -396,7 +431,93 @@ impl CameraSim {
         pose: &Pose2,
         rng: &mut dyn RngCore,
     ) -> Result<GrayImage, Error> {
-        let mut img = self.render_irradiance(floor, pose)?;
+        let img = self.render_irradiance(floor, pose)?;
+        self.expose(img, rng)
+    }
+
+    /// Renders an 8-bit frame at camera pose `pose` with one frame's capture effects
+    /// (`capture`, e.g. from [`Capture::draw`](super::Capture::draw)), drawing noise from
+    /// `rng`; returns the frame and its ground-truth camera pose (see
+    /// [`captured_truth`](super::captured_truth)): `pose` itself unless the frame is tilted
+    /// or raised. [`FrameCapture::NONE`] gives exactly [`render`](Self::render)'s frame.
+    ///
+    /// A tilted or raised frame is rendered through `optics`, or, without a lens, through
+    /// [`default_optics`](super::default_optics). Motion blur adds a straight motion over
+    /// the exposure (1 ms when the frame has none) centred on `pose`; debris, the gradient
+    /// and the hot spot act on the irradiance before vignetting, gain and noise; JPEG last.
+    ///
+    /// # Errors
+    /// As [`render_irradiance`](Self::render_irradiance), and for a bad `capture`.
+    pub fn render_captured(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+        capture: &FrameCapture,
+        rng: &mut dyn RngCore,
+    ) -> Result<(GrayImage, Pose2), Error> {
+        capture.validate()?;
+        let sim = self.perturbed(capture, pose);
+        let mut img = sim.render_irradiance(floor, pose)?;
+        capture.apply_light(
+            &mut img,
+            self.camera.width as usize,
+            self.camera.height as usize,
+        );
+        let frame = capture.apply_jpeg(sim.expose(img, rng)?)?;
+        let truth = if capture.is_geometric() {
+            super::captured_truth(&self.floor_camera(), &sim.floor_camera(), pose)?
+        } else {
+            *pose
+        };
+        Ok((frame, truth))
+    }
+
+    /// floor-graph's description of this camera.
+    pub fn floor_camera(&self) -> Camera {
+        Camera {
+            width: self.camera.width,
+            height: self.camera.height,
+            metres_per_pixel: self.camera.meters_per_pixel,
+            optics: self.optics,
+        }
+    }
+
+    /// This camera with `capture`'s tilt, height change and motion blur for a frame at `pose`.
+    fn perturbed(&self, capture: &FrameCapture, pose: &Pose2) -> Self {
+        let mut sim = *self;
+        if capture.is_geometric() {
+            let cam = &self.camera;
+            let (lens, mount) = self.optics.unwrap_or_else(|| {
+                super::default_optics(cam.width, cam.height, cam.meters_per_pixel)
+            });
+            sim.optics = Some((lens, capture.mount(&mount)));
+        }
+        if capture.blur != [0.0, 0.0] {
+            // The blur in the camera's floor frame (+x along +u, +y against +v), then in map.
+            let s = self.camera.meters_per_pixel;
+            let (fx, fy) = (capture.blur[0] * s, -capture.blur[1] * s);
+            let (sin, cos) = pose.yaw.sin_cos();
+            let d = [cos * fx - sin * fy, sin * fx + cos * fy];
+            sim.effects.motion = Some(match self.effects.motion {
+                Some(m) if m.exposure > 0.0 => Motion {
+                    velocity: [
+                        m.velocity[0] + d[0] / m.exposure,
+                        m.velocity[1] + d[1] / m.exposure,
+                    ],
+                    ..m
+                },
+                _ => Motion {
+                    velocity: [d[0] / 1e-3, d[1] / 1e-3],
+                    yaw_rate: 0.0,
+                    exposure: 1e-3,
+                },
+            });
+        }
+        sim
+    }
+
+    /// Vignetting, gain and offset, noise from `rng` and 8-bit rounding of an irradiance.
+    fn expose(&self, mut img: Vec<f32>, rng: &mut dyn RngCore) -> Result<GrayImage, Error> {
         let e = &self.effects;
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         let [cu, cv] = self.camera.centre();

@@ -3,11 +3,15 @@
 //! - [`ProceduralFloor`]: epoxy, concrete, asphalt-like textures, made tile by tile.
 //! - [`PhotoFloor`]: the user's own photo or mosaic as a floor.
 //! - [`CameraSim`]: renders a frame for any pose with area sampling and optional effects.
+//! - [`Capture`]: per-frame random capture effects (tilt, height, blur, light, JPEG, debris)
+//!   with exact ground truth; [`AlteredFloor`]: a floor changed between mapping and query.
 //! - [`path`]: zig-zag mapping runs, random query poses, smooth trajectories.
 //! - [`render_dataset`]: renders many frames on all cores into a dataset folder;
 //!   [`render_survey`] the same without the ground truth, as a survey drive gives it.
 
+mod altered;
 mod camera;
+mod capture;
 mod noise;
 pub mod path;
 mod photo;
@@ -18,7 +22,9 @@ use std::path::Path;
 use rand_core::SeedableRng;
 use rayon::prelude::*;
 
+pub use altered::{AlteredFloor, AlteredShare, Change};
 pub use camera::{CameraSim, Effects, Motion};
+pub use capture::{Capture, DEFAULT_FOCAL_WIDTHS, FrameCapture, captured_truth, default_optics};
 pub use path::{Area, OdometryNoise, PAPER_DENSITY, SurveyDrive};
 pub use photo::PhotoFloor;
 pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
@@ -95,6 +101,27 @@ impl<F: Floor> Floor for FeaturelessStrip<F> {
             }
         }
         Ok(())
+    }
+}
+
+impl<F: Floor + ?Sized> Floor for &F {
+    fn texel_size(&self) -> f64 {
+        (**self).texel_size()
+    }
+
+    fn bounds(&self) -> Option<[f64; 4]> {
+        (**self).bounds()
+    }
+
+    fn read_texels(
+        &self,
+        ix0: i64,
+        iy0: i64,
+        w: usize,
+        h: usize,
+        out: &mut [f32],
+    ) -> Result<(), Error> {
+        (**self).read_texels(ix0, iy0, w, h, out)
     }
 }
 
@@ -192,6 +219,30 @@ fn render_frames(
     progress: &(dyn Fn() + Sync),
     with_truth: bool,
 ) -> Result<Dataset, Error> {
+    render_captured_frames(dir, sim, floor, frames, mount, seed, with_truth, progress)
+        .map(|(dataset, _)| dataset)
+}
+
+/// As [`render_dataset_moving`] (`with_truth`) or [`render_survey`] (not), returning each
+/// frame's ground-truth camera pose too: with `sim.capture` ([`CameraSim::capture`]) frame
+/// `i` gets the capture effects [`Capture::draw`]`(seed, i, ..)`, and a tilted or raised
+/// frame's truth is not its pose (see [`captured_truth`]). `groundtruth.tum` holds these
+/// truths (as `base_link`, through `mount`).
+///
+/// # Errors
+/// As [`render_dataset`].
+#[allow(clippy::too_many_arguments)]
+pub fn render_captured_frames(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2, Option<Motion>)],
+    mount: Pose2,
+    seed: u64,
+    with_truth: bool,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Dataset, Vec<Pose2>), Error> {
+    sim.capture.validate()?;
     let meta = DatasetMeta {
         mount,
         optics: sim.optics,
@@ -199,23 +250,26 @@ fn render_frames(
     };
     let mut writer = DatasetWriter::create(dir, meta)?;
     let names: Vec<String> = (0..frames.len()).map(DatasetWriter::image_name).collect();
-    frames
+    let (width, height) = (sim.camera.width, sim.camera.height);
+    let truths = frames
         .par_iter()
         .zip(&names)
         .enumerate()
-        .try_for_each(|(i, ((_, pose, motion), name))| {
+        .map(|(i, ((_, pose, motion), name))| {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(frame_seed(seed, i));
             let mut sim = *sim;
             sim.effects.motion = *motion;
-            let img = sim.render(floor, pose, &mut rng)?;
+            let capture = sim.capture.draw(seed, i, width, height);
+            let (img, truth) = sim.render_captured(floor, pose, &capture, &mut rng)?;
             writer.save_image(name, &img)?;
             progress();
-            Ok::<(), Error>(())
-        })?;
-    for ((t, pose, _), name) in frames.iter().zip(&names) {
-        writer.push(*t, name, with_truth.then(|| meta.base_pose(pose)))?;
+            Ok::<Pose2, Error>(truth)
+        })
+        .collect::<Result<Vec<Pose2>, Error>>()?;
+    for ((t, _, _), (name, truth)) in frames.iter().zip(names.iter().zip(&truths)) {
+        writer.push(*t, name, with_truth.then(|| meta.base_pose(truth)))?;
     }
-    writer.finish()
+    Ok((writer.finish()?, truths))
 }
 
 /// The motion of each frame of a timed path for an exposure of `exposure` seconds, from its
