@@ -22,7 +22,7 @@ use image::GrayImage;
 use crate::Error;
 use crate::source::{Frame, FrameSource};
 
-fn cv_err(operation: impl Into<String>) -> impl FnOnce(::opencv::Error) -> Error {
+pub(crate) fn cv_err(operation: impl Into<String>) -> impl FnOnce(::opencv::Error) -> Error {
     let operation = operation.into();
     move |e| Error::OpenCv {
         operation,
@@ -212,7 +212,7 @@ impl OpenCvSift {
     }
 }
 
-fn grey_mat(image: &GrayImage) -> Result<BoxedRef<'_, Mat>, Error> {
+pub(crate) fn grey_mat(image: &GrayImage) -> Result<BoxedRef<'_, Mat>, Error> {
     let (w, h) = image.dimensions();
     if w == 0 || h == 0 {
         return Err(Error::invalid("image is empty"));

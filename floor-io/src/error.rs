@@ -105,6 +105,14 @@ pub enum Error {
         /// Which parameter and what it must be.
         what: String,
     },
+    /// A calibration input cannot be used (feature `opencv`): no board in a frame, too few
+    /// frames, a solver result that is not finite or not a camera floor-graph accepts.
+    Calibration {
+        /// The frame or folder, if the problem is about one.
+        path: Option<PathBuf>,
+        /// Why.
+        reason: String,
+    },
     /// OpenCV refused an operation (feature `opencv`): a capture that cannot be opened or
     /// read, an image it cannot convert, a solver that threw.
     OpenCv {
@@ -128,7 +136,7 @@ impl Error {
             | Self::UnknownFormat { path, .. }
             | Self::Image { path, .. }
             | Self::ImageSize { path, .. } => Some(path),
-            Self::FloorTooSmall { path, .. } => path.as_deref(),
+            Self::FloorTooSmall { path, .. } | Self::Calibration { path, .. } => path.as_deref(),
             Self::InvalidArgument { .. } | Self::OpenCv { .. } => None,
         }
     }
@@ -276,6 +284,10 @@ impl fmt::Display for Error {
             }
             Self::InvalidArgument { what } => write!(f, "invalid argument: {what}"),
             Self::OpenCv { operation, message } => write!(f, "OpenCV: {operation}: {message}"),
+            Self::Calibration { path, reason } => match path {
+                Some(p) => write!(f, "{}: calibration: {reason}", p.display()),
+                None => write!(f, "calibration: {reason}"),
+            },
         }
     }
 }

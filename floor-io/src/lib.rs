@@ -3,6 +3,8 @@
 
 mod atomic;
 #[cfg(feature = "opencv")]
+pub mod calib;
+#[cfg(feature = "opencv")]
 pub mod cv;
 pub mod dataset;
 mod error;

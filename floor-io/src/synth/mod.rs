@@ -10,6 +10,7 @@
 //!   [`render_survey`] the same without the ground truth, as a survey drive gives it.
 
 mod altered;
+mod board;
 mod camera;
 mod capture;
 mod noise;
@@ -23,6 +24,7 @@ use rand_core::SeedableRng;
 use rayon::prelude::*;
 
 pub use altered::{AlteredFloor, AlteredShare, Change};
+pub use board::{Chessboard, calibration_views};
 pub use camera::{CameraSim, Effects, Motion};
 pub use capture::{Capture, DEFAULT_FOCAL_WIDTHS, FrameCapture, captured_truth, default_optics};
 pub use path::{Area, OdometryNoise, PAPER_DENSITY, SurveyDrive};
