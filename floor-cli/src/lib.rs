@@ -3,6 +3,7 @@
 
 pub mod align;
 pub mod bench;
+pub mod calibrate;
 pub mod common;
 pub mod demo;
 pub mod embed;
@@ -58,6 +59,9 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Estimated poses against their truth after one rigid alignment (judging a survey).
     Align(align::AlignArgs),
+    /// The lens from chessboard frames and the mount from a floor frame (chessboard needs
+    /// `--features opencv`), or the scale checked on a straight drive of known length.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Runs a parsed command line.
@@ -78,6 +82,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Model(args) => model::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Align(args) => align::run(&args),
+        Command::Calibrate(args) => calibrate::run(&args),
     }
 }
 
