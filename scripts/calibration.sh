@@ -32,7 +32,7 @@ done
 # ... and one through a lens with a tilt (dataset.toml holds the true lens and mount).
 "$FLOOR" synth --out "$OUT/drive-lens" --half --survey --area 0.4x0.01 --lane 0.05 \
     --queries 0 --texture concrete --read-noise 0.01 --shot-noise 1e-4 --seed 4 --quiet \
-    --focal-px 485 --k1 -0.04 --roll-deg 1 --pitch-deg -0.6
+    --focal-px 485 --k1=-0.04 --roll-deg 1 --pitch-deg=-0.6
 length=$(awk '!/^#/ {n++; if (n == 1) {x0 = $2; y0 = $3} x = $2; y = $3}
     END {printf "%.6f", sqrt((x - x0)^2 + (y - y0)^2)}' "$OUT/drive-lens/survey-truth.tum")
 "$FLOOR" calibrate --check-scale "$OUT/drive-lens/survey" --length "$length"
