@@ -2,6 +2,8 @@
 #![forbid(unsafe_code)]
 
 pub mod align;
+#[cfg(feature = "opencv")]
+pub mod baseline;
 pub mod bench;
 pub mod calibrate;
 pub mod common;
@@ -62,6 +64,9 @@ pub enum Command {
     /// The lens from chessboard frames and the mount from a floor frame (chessboard needs
     /// `--features opencv`), or the scale checked on a straight drive of known length.
     Calibrate(calibrate::CalibrateArgs),
+    /// Our default pipeline beside an OpenCV similarity pipeline on the same frames.
+    #[cfg(feature = "opencv")]
+    Baseline(baseline::BaselineArgs),
 }
 
 /// Runs a parsed command line.
@@ -83,6 +88,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bench(args) => bench::run(&args),
         Command::Align(args) => align::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
+        #[cfg(feature = "opencv")]
+        Command::Baseline(args) => baseline::run(&args),
     }
 }
 

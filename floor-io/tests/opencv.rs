@@ -316,3 +316,35 @@ fn video_source_names_what_is_missing() {
     assert!(err.to_string().contains("garbage.avi"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn ratio_match_keeps_unambiguous_nearest_neighbours() {
+    use floor_graph::Descriptor;
+    let desc = |seed: u8| {
+        let mut d = [0u8; floor_graph::DESCRIPTOR_LEN];
+        for (i, b) in d.iter_mut().enumerate() {
+            *b = (i as u8).wrapping_mul(seed).wrapping_add(seed) % 200;
+        }
+        Descriptor(d)
+    };
+    let train: Vec<Descriptor> = (1..=8).map(desc).collect();
+    // Queries 0..3 are train 4..7 exactly; query 4 is halfway between train 0 and train 1.
+    let mut query: Vec<Descriptor> = train[4..].to_vec();
+    let mut mid = train[0];
+    for (m, (a, b)) in mid.0.iter_mut().zip(train[0].0.iter().zip(&train[1].0)) {
+        *m = ((u16::from(*a) + u16::from(*b)) / 2) as u8;
+    }
+    query.push(mid);
+    let matches = cv::ratio_match(&query, &train, 0.8).unwrap();
+    let pairs: Vec<(usize, usize)> = matches.iter().map(|m| (m.query, m.train)).collect();
+    assert_eq!(pairs, [(0, 4), (1, 5), (2, 6), (3, 7)]);
+    assert!(matches.iter().all(|m| m.distance == 0.0));
+    assert!(cv::ratio_match(&[], &train, 0.8).unwrap().is_empty());
+    assert!(
+        cv::ratio_match(&query, &train[..1], 0.8)
+            .unwrap()
+            .is_empty()
+    );
+    assert!(cv::ratio_match(&query, &train, 0.0).is_err());
+    assert!(cv::ratio_match(&query, &train, f32::NAN).is_err());
+}

@@ -1,0 +1,185 @@
+//! `floor baseline` end to end on a tiny synthetic floor: both pipelines localize the same
+//! frames with sane errors, the outputs are written, and bad input is refused.
+#![cfg(feature = "opencv")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn floor(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_floor"))
+        .args(args)
+        .output()
+        .expect("the floor binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = floor(args);
+    assert!(
+        out.status.success(),
+        "floor {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = floor(args);
+    assert!(!out.status.success(), "floor {args:?} should fail");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("floor-cli-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+    fn join(&self, s: &str) -> String {
+        self.0.join(s).to_string_lossy().into_owned()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn both_pipelines_localize_and_bad_input_is_refused() {
+    let dir = TempDir::new("baseline");
+    let root = dir.join("floor");
+    ok(&[
+        "synth",
+        "--out",
+        &root,
+        "--half",
+        "--area",
+        "0.05",
+        "--texture",
+        "asphalt",
+        "--queries",
+        "6",
+        "--quiet",
+    ]);
+    let (map_set, query) = (format!("{root}/map"), format!("{root}/query"));
+    let map = dir.join("floor.fmap");
+    ok(&[
+        "map",
+        "--dataset",
+        &map_set,
+        "--out",
+        &map,
+        "--fast",
+        "--quiet",
+    ]);
+    let (json, csv) = (dir.join("baseline.json"), dir.join("frames.csv"));
+    let base = [
+        "baseline",
+        "--map",
+        &map,
+        "--map-dataset",
+        &map_set,
+        "--fast",
+        "--quiet",
+    ];
+    for retrieval in ["ours", "truth"] {
+        let mut args = base.to_vec();
+        args.extend([
+            "--dataset",
+            &query,
+            "--retrieval",
+            retrieval,
+            "--json",
+            &json,
+            "--frames-csv",
+            &csv,
+        ]);
+        let table = ok(&args);
+        assert!(
+            table.contains("| ours (floor locate defaults) |"),
+            "{table}"
+        );
+        assert!(table.contains("ours / OpenCV: median position"), "{table}");
+        let rep: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(rep["frames"], 6);
+        assert_eq!(rep["retrieval"], retrieval);
+        for pipeline in ["ours", "opencv"] {
+            let p = &rep[pipeline];
+            // Every query overlaps the 2 x 2 map: both pose stages place every frame, to a
+            // fraction of a millimetre (a pixel is 0.27 mm).
+            assert!(p["failure_rate"].as_f64().unwrap() <= 1.0 / 6.0, "{rep}");
+            assert!(p["success_rate"].as_f64().unwrap() >= 5.0 / 6.0, "{rep}");
+            let median = p["median_position_mm"].as_f64().unwrap();
+            assert!(median < 0.5, "{pipeline}: {rep}");
+            assert!(p["max_position_mm"].as_f64().unwrap() >= median, "{rep}");
+            assert!(p["median_rotation_deg"].as_f64().unwrap() < 0.5, "{rep}");
+            assert!(p["median_frame_ms"].as_f64().unwrap() > 0.0, "{rep}");
+        }
+        let ratio = rep["median_position_ratio"].as_f64().unwrap();
+        let want = rep["ours"]["median_position_mm"].as_f64().unwrap()
+            / rep["opencv"]["median_position_mm"].as_f64().unwrap();
+        assert!((ratio - want).abs() <= 1e-12 * want.abs().max(1.0), "{rep}");
+        let frames = std::fs::read_to_string(&csv).unwrap();
+        let mut lines = frames.lines();
+        assert!(lines.next().unwrap().starts_with(
+            "timestamp,image,neighbours,ours_status,ours_position_mm,ours_yaw_deg,ours_ms,opencv_status"
+        ));
+        assert_eq!(lines.clone().count(), 6);
+        for line in lines {
+            let cells: Vec<&str> = line.split(',').collect();
+            assert_eq!(cells.len(), 13, "{line}");
+            assert_eq!(cells[2].split(' ').count(), 3, "k = 3 neighbours: {line}");
+        }
+    }
+
+    // A query set without ground truth.
+    let no_truth = dir.join("no-truth");
+    copy_dir(Path::new(&query), Path::new(&no_truth));
+    std::fs::remove_file(format!("{no_truth}/groundtruth.tum")).unwrap();
+    let mut args = base.to_vec();
+    args.extend(["--dataset", &no_truth]);
+    let err = fails(&args);
+    assert!(err.contains("ground truth"), "{err}");
+
+    // A query camera of another size than the map's.
+    let other = dir.join("other-camera");
+    copy_dir(Path::new(&query), Path::new(&other));
+    let toml = std::fs::read_to_string(format!("{other}/dataset.toml")).unwrap();
+    assert!(toml.contains("width = 404"), "{toml}");
+    std::fs::write(
+        format!("{other}/dataset.toml"),
+        toml.replace("width = 404", "width = 400"),
+    )
+    .unwrap();
+    let mut args = base.to_vec();
+    args.extend(["--dataset", &other]);
+    let err = fails(&args);
+    assert!(err.contains("404x304") && err.contains("400x304"), "{err}");
+
+    // The map with another mapping dataset: its images are not the map's.
+    let mut args = base.to_vec();
+    args[4] = &query;
+    args.extend(["--dataset", &query]);
+    let err = fails(&args);
+    assert!(err.contains("matches no frame"), "{err}");
+}
