@@ -512,6 +512,8 @@ pub fn evaluate(
             camera_covariance: [[0.0; 3]; 3],
             inliers: 0,
             used: 0,
+            // OpenCV's estimateAffinePartial2D fits a similarity.
+            model: floor_pose::ModelKind::Similarity,
             neighbours: Default::default(),
         };
         for &id in &ids {

@@ -1,0 +1,164 @@
+#!/usr/bin/env bash
+# Regenerates the capture-effect figures of EVALUATION.md (issue 17) with the `floor` command:
+# random-pose queries rendered with a real camera's effects, localized against a map of the
+# same floor, scored against the exact truth the synthesis keeps (the floor point under the
+# image centre and the local rotation there). Prints markdown to stdout; data goes to OUT
+# (default /tmp/floor-capture).
+#
+#   bash scripts/capture.sh [OUT]
+#   QUERIES=200 (goal runs), SWEEP_QUERIES=100 (per-effect sweeps), SWEEP=0 skips the sweeps.
+#   The OpenCV comparison runs when the binary was built with `--features opencv` (this
+#   script builds it so if libopencv-dev is installed, else without).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-/tmp/floor-capture}
+QUERIES=${QUERIES:-200}
+SWEEP_QUERIES=${SWEEP_QUERIES:-100}
+SWEEP=${SWEEP:-1}
+if pkg-config --exists opencv4 2>/dev/null; then
+    cargo build --release -q -p floor-cli --features opencv
+    OPENCV=1
+else
+    cargo build --release -q -p floor-cli
+    OPENCV=0
+fi
+FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
+mkdir -p "$OUT"
+# The camera of the goals: the half preset (404 x 304 px, 0.27 mm/px) behind a lens of focal
+# length 1.2 x width with k1 = 0.04, calibrated (the lens is in dataset.toml).
+CAMERA=(--half --focal-px 485 --area 0.1)
+LENS=${LENS:-0.04}
+# Every effect of the goals at once.
+ALL=tilt=1.5,height=0.02,blur=5,gradient=0.35,debris=0.15,jpeg=55-95
+
+echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs); load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "Commit $(git rev-parse --short HEAD); command: bash scripts/capture.sh $OUT ($(date -u +%F)); OpenCV comparison: $([ $OPENCV = 1 ] && echo yes || echo 'no (built without opencv)')"
+echo
+
+# A map of floor $1 (texture) at $2 (folder), rendered clean: a robot maps slowly, and the
+# map's own capture is issue 16's survey, measured by scripts/survey.sh.
+make_map() {
+    local texture=$1 dir=$2
+    if [ ! -f "$dir/map.fmap" ]; then
+        "$FLOOR" synth --out "$dir" --texture "$texture" "${CAMERA[@]}" --k1="${3:-$LENS}" --queries 0 --quiet >/dev/null
+        "$FLOOR" map --dataset "$dir/map" --out "$dir/map.fmap" --quiet 2>/dev/null
+    fi
+}
+
+# Queries of floor $1 with capture $2 into $3, against the map in $4, $5 of them, with the
+# lens k1 = $6 and extra synth options after; then eval into $3/eval.json. The map set of this
+# run is one frame (spacing 1 m), unused: the floor and the query poses depend only on the
+# seed, so every run sees the same floor and the same poses.
+run_queries() {
+    local texture=$1 capture=$2 dir=$3 mapdir=$4 n=$5 k1=$6; shift 6
+    rm -rf "$dir"
+    "$FLOOR" synth --out "$dir" --texture "$texture" "${CAMERA[@]}" --k1="$k1" --queries "$n" --quiet \
+        --map-capture none --query-capture "$capture" --spacing 1 "$@" >/dev/null
+    "$FLOOR" eval --map "$mapdir/map.fmap" --dataset "$dir/query" --json --quiet --run "$dir/run" \
+        > "$dir/eval.json" 2>/dev/null
+}
+
+baseline() {
+    local dir=$1 mapdir=$2
+    [ $OPENCV = 1 ] || return 0
+    "$FLOOR" baseline --map "$mapdir/map.fmap" --map-dataset "$mapdir/map" --dataset "$dir/query" \
+        --json "$dir/baseline.json" >/dev/null 2>&1
+}
+
+row() {
+    python3 - "$@" <<'PY'
+import json, os, sys, collections
+label, d = sys.argv[1], sys.argv[2]
+e = json.load(open(os.path.join(d, "eval.json")))
+kinds = collections.Counter()
+with open(os.path.join(d, "run", "frames.csv")) as f:
+    next(f)
+    for line in f:
+        k = line.rstrip("\n").split(",")[-1]
+        kinds[k or "failed"] += 1
+picked = ", ".join(f"{k} {v}" for k, v in kinds.most_common())
+cells = [label, f"{100 * e['success_rate']:.1f} %", f"{e['median_position_mm']:.4f}",
+         f"{e['p95_position_mm']:.4f}", f"{e['median_rotation_deg']:.4f}", picked]
+b = os.path.join(d, "baseline.json")
+if os.path.exists(b):
+    j = json.load(open(b))
+    cv = j["opencv"]
+    cells += [f"{cv['median_position_mm']:.4f}", f"{e['median_position_mm'] / cv['median_position_mm']:.2f}"]
+print("| " + " | ".join(cells) + " |")
+PY
+}
+
+header() {
+    if [ $OPENCV = 1 ]; then
+        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame | OpenCV median (mm) | ours / OpenCV |"
+        echo "|---|---|---|---|---|---|---|---|"
+    else
+        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame |"
+        echo "|---|---|---|---|---|---|"
+    fi
+}
+
+echo "### Every effect at once ($ALL, calibrated k1 = 0.04), $QUERIES random-pose queries"
+echo
+header "floor (capture)"
+for texture in epoxy asphalt; do
+    make_map "$texture" "$OUT/map-$texture"
+    for capture in none "$ALL" "$ALL,hotspot=0.3"; do
+        tag=$(echo "$texture-$capture" | tr -c 'a-zA-Z0-9-' '_')
+        run_queries "$texture" "$capture" "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS"
+        baseline "$OUT/$tag" "$OUT/map-$texture"
+        row "$texture ($capture)" "$OUT/$tag"
+    done
+    for change in 0.1; do
+        tag=$texture-change-$change
+        run_queries "$texture" none "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS" --floor-change "$change"
+        baseline "$OUT/$tag" "$OUT/map-$texture"
+        row "$texture (floor change $change)" "$OUT/$tag"
+        tag=$texture-change-$change-all
+        run_queries "$texture" "$ALL" "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS" --floor-change "$change"
+        baseline "$OUT/$tag" "$OUT/map-$texture"
+        row "$texture (floor change $change, every effect)" "$OUT/$tag"
+    done
+done
+echo "(epoxy is a floor kind the default model was trained on, asphalt one it never saw)"
+echo
+echo "### The lens: calibrated distortion against none, and distortion left uncalibrated (epoxy, no other effect)"
+echo
+header "lens"
+for k1 in 0 -0.04 0.04; do
+    make_map epoxy "$OUT/map-lens$k1" "$k1"
+    run_queries epoxy none "$OUT/lens$k1" "$OUT/map-lens$k1" "$QUERIES" "$k1"
+    row "k1 = $k1, calibrated" "$OUT/lens$k1"
+done
+for k1 in 0.005 0.01 0.02 0.04; do
+    run_queries epoxy none "$OUT/hidden$k1" "$OUT/map-lens0" "$QUERIES" "$k1" --hide-lens
+    row "k1 = $k1, not calibrated (an ideal camera in dataset.toml)" "$OUT/hidden$k1"
+done
+
+[ "$SWEEP" = 1 ] || exit 0
+echo
+echo "### Each effect alone on epoxy, $SWEEP_QUERIES queries per row, until success drops below 99 %"
+echo
+sweep() {
+    local name=$1; shift
+    header "$name"
+    for level in "$@"; do
+        tag=sweep-$(echo "$name-$level" | tr -c 'a-zA-Z0-9-' '_')
+        case $name in
+            floor-change) run_queries epoxy none "$OUT/$tag" "$OUT/map-epoxy" "$SWEEP_QUERIES" "$LENS" --floor-change "$level" ;;
+            *) run_queries epoxy "$name=$level" "$OUT/$tag" "$OUT/map-epoxy" "$SWEEP_QUERIES" "$LENS" ;;
+        esac
+        row "$level" "$OUT/$tag"
+        ok=$(python3 -c "import json; print(int(json.load(open('$OUT/$tag/eval.json'))['success_rate'] >= 0.99))")
+        [ "$ok" = 1 ] || break
+    done
+    echo
+}
+sweep tilt 0.5 1 1.5 2 3 5 8
+sweep height 0.01 0.02 0.05 0.08 0.12 0.19
+sweep blur 2 5 8 12 20 30
+sweep gradient 0.15 0.35 0.6 0.85
+sweep hotspot 0.2 0.5 1
+sweep jpeg 95-95 75-75 55-55 35-35 15-15 5-5 1-1
+sweep debris 0.05 0.15 0.3 0.5 0.7 0.85
+sweep floor-change 0.05 0.1 0.2 0.4 0.6
