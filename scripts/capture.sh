@@ -6,7 +6,8 @@
 # (default /tmp/floor-capture).
 #
 #   bash scripts/capture.sh [OUT]
-#   QUERIES=200 (goal runs), SWEEP_QUERIES=100 (per-effect sweeps), SWEEP=0 skips the sweeps.
+#   QUERIES=200 (goal runs), SWEEP_QUERIES=100 (per-effect sweeps), SWEEP=0 skips the sweeps,
+#   FLOOR=path uses that binary instead of building one.
 #   The OpenCV comparison runs when the binary was built with `--features opencv` (this
 #   script builds it so if libopencv-dev is installed, else without).
 set -euo pipefail
@@ -15,14 +16,15 @@ OUT=${1:-/tmp/floor-capture}
 QUERIES=${QUERIES:-200}
 SWEEP_QUERIES=${SWEEP_QUERIES:-100}
 SWEEP=${SWEEP:-1}
-if pkg-config --exists opencv4 2>/dev/null; then
-    cargo build --release -q -p floor-cli --features opencv
-    OPENCV=1
-else
-    cargo build --release -q -p floor-cli
-    OPENCV=0
+if [ -z "${FLOOR:-}" ]; then
+    if pkg-config --exists opencv4 2>/dev/null; then
+        cargo build --release -q -p floor-cli --features opencv
+    else
+        cargo build --release -q -p floor-cli
+    fi
+    FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
 fi
-FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
+OPENCV=$("$FLOOR" baseline --help >/dev/null 2>&1 && echo 1 || echo 0)
 mkdir -p "$OUT"
 # The camera of the goals: the half preset (404 x 304 px, 0.27 mm/px) behind a lens of focal
 # length 1.2 x width with k1 = 0.04, calibrated (the lens is in dataset.toml).
