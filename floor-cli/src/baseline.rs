@@ -228,13 +228,9 @@ pub struct CvCandidate {
 /// the world with the neighbour's camera pose; the yaw is the neighbour's minus the fit's
 /// pixel rotation (the v axis points down, so a clockwise pixel rotation is a
 /// counter-clockwise world one). `None` for a non-finite result.
-pub fn cv_candidate(
-    fit: &cv::CvFit,
-    camera: &floor_pose::Camera,
-    neighbour: &Pose2,
-) -> Option<CvCandidate> {
+pub fn cv_candidate(fit: &cv::CvFit, camera: &Camera, neighbour: &Pose2) -> Option<CvCandidate> {
     let in_neighbour = fit.apply(camera.centre());
-    let position = camera.pixel_to_world(neighbour, in_neighbour);
+    let position = camera.pixel_to_world(neighbour, in_neighbour)?;
     let m = &fit.matrix;
     let yaw = floor_io::wrap_angle(neighbour.yaw - m[1][0].atan2(m[0][0]));
     (yaw.is_finite() && position.iter().all(|c| c.is_finite())).then_some(CvCandidate {
@@ -357,7 +353,7 @@ impl CvFront {
 fn locate_cv(
     query: &Features,
     neighbours: &[(Pose2, &Features)],
-    camera: &floor_pose::Camera,
+    camera: &Camera,
     args: &BaselineArgs,
 ) -> Result<Option<(Pose2, usize, usize)>, CliError> {
     let ransac = CvRansac::default();
@@ -436,8 +432,8 @@ pub fn evaluate(
     // OpenCV, on one thread like ours.
     cv::single_thread()?;
     let c = map.camera();
-    let camera = floor_pose::Camera::new(c.width, c.height, c.metres_per_pixel)
-        .map_err(|e| format!("map camera: {e}"))?;
+    let camera = Camera::ideal(c.width, c.height, c.metres_per_pixel);
+    camera.validate().map_err(|e| format!("map camera: {e}"))?;
     let mut front = CvFront {
         sift: OpenCvSift::new(OpenCvSiftConfig {
             nfeatures: args.cv_features,
@@ -682,7 +678,7 @@ mod tests {
 
     #[test]
     fn candidate_follows_the_pixel_and_yaw_convention() {
-        let camera = floor_pose::Camera::new(5, 3, 0.5).unwrap();
+        let camera = Camera::ideal(5, 3, 0.5);
         // The query's centre (2, 1) lands on neighbour pixel (4, 1), rotated by +90 degrees
         // in the pixel frame.
         let (s, c) = (PI / 2.0).sin_cos();
@@ -697,7 +693,7 @@ mod tests {
         };
         let neighbour = Pose2::new(10.0, 20.0, 0.3);
         let got = cv_candidate(&fit, &camera, &neighbour).unwrap();
-        let want = camera.pixel_to_world(&neighbour, [4.0, 1.0]);
+        let want = camera.pixel_to_world(&neighbour, [4.0, 1.0]).unwrap();
         assert!((got.position[0] - want[0]).abs() < 1e-12);
         assert!((got.position[1] - want[1]).abs() < 1e-12);
         assert!(floor_pose::angle_distance(got.yaw, 0.3 - PI / 2.0) < 1e-12);

@@ -17,6 +17,8 @@
 
 use core::fmt;
 
+use crate::Pose2;
+
 /// OpenCV's pinhole intrinsics and lens distortion (`k1, k2, p1, p2, k3`), pixels. With the
 /// `serde` feature the distortion terms default to 0 when absent.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -289,6 +291,22 @@ impl Camera {
 }
 
 impl Camera {
+    /// Where pixel `uv` of a frame taken at camera pose `pose` lies on the floor, in the frame
+    /// `pose` is in: [`pixel_to_floor`](Self::pixel_to_floor) carried by the pose. For the
+    /// ideal camera `t + R(yaw) s [u - c_u, -(v - c_v)]`.
+    pub fn pixel_to_world(&self, pose: &Pose2, uv: [f64; 2]) -> Option<[f64; 2]> {
+        self.pixel_to_floor(uv).map(|p| pose.transform_point(p))
+    }
+
+    /// The pixel of a frame at `pose` that shows world point `p` (the inverse of
+    /// [`pixel_to_world`](Self::pixel_to_world)); `None` as
+    /// [`floor_to_pixel`](Self::floor_to_pixel).
+    pub fn world_to_pixel(&self, pose: &Pose2, p: [f64; 2]) -> Option<[f64; 2]> {
+        let (s, c) = libm::sincos(pose.yaw);
+        let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
+        self.floor_to_pixel([c * dx + s * dy, -s * dx + c * dy])
+    }
+
     /// Where the ideal camera of the same size and scale, level at the nadir, would see what
     /// pixel `(u, v)` sees: the pixel position with the lens and the tilt taken out, so that
     /// every later stage can treat the frame as ideal. The identity for the ideal camera;
@@ -425,6 +443,29 @@ mod tests {
             (nadir[0] - (201.5 - 485.0 * pitch.tan())).abs() < 0.2,
             "{nadir:?}"
         );
+    }
+
+    #[test]
+    fn world_frame_convention() {
+        let cam = Camera::ideal(5, 3, 0.5);
+        assert_eq!(cam.centre(), [2.0, 1.0]);
+        // Yaw 0: +u is +x, +v is -y.
+        let p = Pose2::new(10.0, 20.0, 0.0);
+        assert_eq!(cam.pixel_to_world(&p, [2.0, 1.0]), Some([10.0, 20.0]));
+        assert_eq!(cam.pixel_to_world(&p, [4.0, 1.0]), Some([11.0, 20.0]));
+        assert_eq!(cam.pixel_to_world(&p, [2.0, 0.0]), Some([10.0, 20.5]));
+        // Yaw pi/2: +u points to +y.
+        let q = Pose2::new(0.0, 0.0, core::f64::consts::FRAC_PI_2);
+        let w = cam.pixel_to_world(&q, [4.0, 1.0]).unwrap();
+        assert!(w[0].abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
+        let back = cam.world_to_pixel(&q, w).unwrap();
+        assert!((back[0] - 4.0).abs() < 1e-12 && (back[1] - 1.0).abs() < 1e-12);
+        // Through a lens and a tilt too.
+        let real = real(0.04, 0.01, -0.02);
+        let pose = Pose2::new(0.3, -0.2, 2.0);
+        let w = real.pixel_to_world(&pose, [17.0, 250.0]).unwrap();
+        let back = real.world_to_pixel(&pose, w).unwrap();
+        assert!((back[0] - 17.0).abs() < 1e-8 && (back[1] - 250.0).abs() < 1e-8);
     }
 
     #[test]

@@ -276,7 +276,10 @@ pub(crate) fn check_frame<const N: usize>(
 /// The map's camera and mount in floor-pose's types.
 pub(crate) fn map_camera(map: &Map<'_>) -> Result<(Camera, Pose2), LocalizeError> {
     let c = map.camera();
-    let camera = Camera::new(c.width, c.height, c.metres_per_pixel).map_err(LocalizeError::Pose)?;
+    let camera = Camera::ideal(c.width, c.height, c.metres_per_pixel);
+    camera
+        .validate()
+        .map_err(|e| LocalizeError::Pose(e.into()))?;
     Ok((camera, Pose2::new(c.mount[0], c.mount[1], c.mount[2])))
 }
 
@@ -345,7 +348,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let with_kind = |kind: ModelKind| move |c: Candidate| Candidate { model: kind, ..c };
         let fit = match config.estimator {
             EstimatorKind::Auto => {
-                let side = f64::from(camera.width().max(camera.height()));
+                let side = f64::from(camera.width.max(camera.height));
                 fit_auto_candidate::<_, N>(&query, &neighbour, config, side, rng).and_then(
                     |(fit, kind)| candidate(&fit, &camera, &pose, &camera).map(with_kind(kind)),
                 )

@@ -62,7 +62,9 @@ pub fn candidate<M: Transform2>(
     }
     let centre = query_camera.centre();
     let in_neighbour = fit.model.apply(centre).ok_or(PoseError::Degenerate)?;
-    let projected_position = neighbour_camera.pixel_to_world(neighbour, in_neighbour);
+    let projected_position = neighbour_camera
+        .pixel_to_world(neighbour, in_neighbour)
+        .ok_or(PoseError::Degenerate)?;
     let theta = fit.model.rotation_at(centre).ok_or(PoseError::Degenerate)?;
     let yaw = wrap_angle(neighbour.yaw - theta);
     if !(yaw.is_finite() && projected_position.iter().all(|c| c.is_finite())) {
@@ -76,7 +78,7 @@ pub fn candidate<M: Transform2>(
         centre[1] - fit.centroid_px[1],
     ];
     let lever2 = lever[0] * lever[0] + lever[1] * lever[1];
-    let s = neighbour_camera.metres_per_pixel();
+    let s = neighbour_camera.metres_per_pixel;
     let position_variance = (sigma2 / k + yaw_variance * lever2) * s * s;
     Ok(Candidate {
         yaw,

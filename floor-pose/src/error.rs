@@ -28,6 +28,8 @@ pub enum Parameter {
     MinPoints,
     /// `AutoConfig`'s spread and perspective limits: finite and non-negative.
     AutoLimits,
+    /// A camera's lens or mount (see floor-graph's `CameraError`).
+    Camera,
 }
 
 impl fmt::Display for Parameter {
@@ -43,6 +45,7 @@ impl fmt::Display for Parameter {
             Self::Pose => "pose (every field must be finite)",
             Self::Eps => "eps (must be finite and non-negative, metres)",
             Self::MinPoints => "min_points (must be at least 1)",
+            Self::Camera => "camera lens or mount (floor-graph's Camera::validate refuses it)",
             Self::AutoLimits => {
                 "automatic estimator limits (spread and perspective finite and non-negative)"
             }

@@ -46,7 +46,7 @@ pub fn descriptors() -> (Vec<Descriptor>, Vec<Descriptor>) {
 /// moved to a random place (mismatches, so RANSAC has outliers to reject).
 pub fn views() -> (View, View) {
     let mut rng = Pcg64::seed_from_u64(7);
-    let cam = Camera::new(808, 608, 1.35e-4).unwrap();
+    let cam = Camera::ideal(808, 608, 1.35e-4);
     let points: Vec<([f64; 2], Descriptor)> = (0..3000)
         .map(|_| {
             let mut d = [0u8; DESCRIPTOR_LEN];
@@ -61,7 +61,7 @@ pub fn views() -> (View, View) {
     let view = |pose: Pose2, rng: &mut Pcg64| {
         let (mut k, mut ds) = (Vec::new(), Vec::new());
         for (p, d) in &points {
-            let uv = cam.world_to_pixel(&pose, *p);
+            let uv = cam.world_to_pixel(&pose, *p).unwrap();
             let uv = [
                 uv[0] + uniform(rng, -0.5, 0.5),
                 uv[1] + uniform(rng, -0.5, 0.5),

@@ -13,7 +13,7 @@ pub const HEIGHT: u32 = 608;
 pub const MPP: f64 = 1.35e-4;
 
 pub fn camera() -> Camera {
-    Camera::new(WIDTH, HEIGHT, MPP).unwrap()
+    Camera::ideal(WIDTH, HEIGHT, MPP)
 }
 
 /// A proptest runner with `cases` cases from a fixed seed, never persisting failures.
@@ -87,7 +87,7 @@ impl Floor {
         let cam = camera();
         let (mut kps, mut ds) = (Vec::new(), Vec::new());
         for (p, d) in self.points.iter().zip(&self.descriptors) {
-            let uv = cam.world_to_pixel(pose, *p);
+            let uv = cam.world_to_pixel(pose, *p).unwrap();
             let uv = [
                 uv[0] + noise_px * gaussian(rng),
                 uv[1] + noise_px * gaussian(rng),
@@ -127,8 +127,8 @@ impl Floor {
         self.points
             .iter()
             .filter_map(|p| {
-                let a = cam.world_to_pixel(query, *p);
-                let b = cam.world_to_pixel(neighbour, *p);
+                let a = cam.world_to_pixel(query, *p).unwrap();
+                let b = cam.world_to_pixel(neighbour, *p).unwrap();
                 (inside(a) && inside(b)).then_some(Correspondence::new(a, b))
             })
             .collect()
