@@ -105,7 +105,7 @@ echo
 header "floor (capture)"
 for texture in epoxy asphalt; do
     make_map "$texture" "$OUT/map-$texture"
-    for capture in none "$ALL" "$ALL,hotspot=0.3"; do
+    for capture in none "$ALL"; do
         tag=$(echo "$texture-$capture" | tr -c 'a-zA-Z0-9-' '_')
         run_queries "$texture" "$capture" "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS"
         baseline "$OUT/$tag" "$OUT/map-$texture"
@@ -114,12 +114,7 @@ for texture in epoxy asphalt; do
     for change in 0.1; do
         tag=$texture-change-$change
         run_queries "$texture" none "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS" --floor-change "$change"
-        baseline "$OUT/$tag" "$OUT/map-$texture"
         row "$texture (floor change $change)" "$OUT/$tag"
-        tag=$texture-change-$change-all
-        run_queries "$texture" "$ALL" "$OUT/$tag" "$OUT/map-$texture" "$QUERIES" "$LENS" --floor-change "$change"
-        baseline "$OUT/$tag" "$OUT/map-$texture"
-        row "$texture (floor change $change, every effect)" "$OUT/$tag"
     done
 done
 echo "(epoxy is a floor kind the default model was trained on, asphalt one it never saw)"
@@ -127,12 +122,15 @@ echo
 echo "### The lens: calibrated distortion against none, and distortion left uncalibrated (epoxy, no other effect)"
 echo
 header "lens"
-for k1 in 0 -0.04 0.04; do
+for k1 in 0 -0.04; do
     make_map epoxy "$OUT/map-lens$k1" "$k1"
     run_queries epoxy none "$OUT/lens$k1" "$OUT/map-lens$k1" "$QUERIES" "$k1"
     row "k1 = $k1, calibrated" "$OUT/lens$k1"
 done
-for k1 in 0.005 0.01 0.02 0.04; do
+for k1 in 0.04; do
+    row "k1 = $k1, calibrated (the epoxy row above)" "$OUT/epoxy-none"
+done
+for k1 in 0.01 0.04; do
     run_queries epoxy none "$OUT/hidden$k1" "$OUT/map-lens0" "$QUERIES" "$k1" --hide-lens
     row "k1 = $k1, not calibrated (an ideal camera in dataset.toml)" "$OUT/hidden$k1"
 done
@@ -156,11 +154,11 @@ sweep() {
     done
     echo
 }
-sweep tilt 0.5 1 1.5 2 3 5 8
-sweep height 0.01 0.02 0.05 0.08 0.12 0.19
-sweep blur 2 5 8 12 20 30
-sweep gradient 0.15 0.35 0.6 0.85
-sweep hotspot 0.2 0.5 1
-sweep jpeg 95-95 75-75 55-55 35-35 15-15 5-5 1-1
-sweep debris 0.05 0.15 0.3 0.5 0.7 0.85
-sweep floor-change 0.05 0.1 0.2 0.4 0.6
+sweep tilt 1.5 3 5 8
+sweep height 0.02 0.05 0.1 0.19
+sweep blur 5 12 20 30
+sweep gradient 0.35 0.6 0.85
+sweep hotspot 0.3 0.6 1
+sweep jpeg 55-55 25-25 10-10 1-1
+sweep debris 0.15 0.3 0.5 0.7
+sweep floor-change 0.1 0.2 0.4 0.6
