@@ -128,7 +128,7 @@ for k1 in 0 -0.04; do
     row "k1 = $k1, calibrated" "$OUT/lens$k1"
 done
 for k1 in 0.04; do
-    row "k1 = $k1, calibrated (the epoxy row above)" "$OUT/epoxy-none"
+    row "k1 = $k1, calibrated (the epoxy row above)" "$OUT/epoxy-none_"
 done
 for k1 in 0.01 0.04; do
     run_queries epoxy none "$OUT/hidden$k1" "$OUT/map-lens0" "$QUERIES" "$k1" --hide-lens
