@@ -118,6 +118,8 @@ pub fn fit_auto<R: RngCore>(
     let similarity = SimilarityEstimator::new(auto.min_scale, auto.max_scale)?;
     let sim = ransac(&similarity, pairs, config, rng)?;
     let t2 = config.threshold_px * config.threshold_px;
+    // What RANSAC guarantees of its fit; every refit below keeps it.
+    let required = config.min_inliers.max(3);
     let homography = if sim.inliers >= auto.homography_min_inliers {
         grow_homography(pairs, &sim, auto, t2, image_side)
     } else {
@@ -160,13 +162,13 @@ pub fn fit_auto<R: RngCore>(
         && (!scale_matters || n < auto.rigid_below)
     {
         let fit = summarise(r, pairs, t2, sim.iterations);
-        if fit.inliers + 1 >= n {
+        if fit.inliers + 1 >= n && fit.inliers >= required {
             return Ok((fit.into_homography(), ModelKind::Rigid));
         }
     }
-    let fit = match sim_refit {
-        Some(m) => summarise(m, pairs, t2, sim.iterations),
-        None => sim,
+    let fit = match sim_refit.map(|m| summarise(m, pairs, t2, sim.iterations)) {
+        Some(refit) if refit.inliers >= required => refit,
+        _ => sim,
     };
     Ok((fit.into_homography(), ModelKind::Similarity))
 }

@@ -134,7 +134,7 @@ fuzz_target!(|input: Input| {
         return;
     };
     let k = 1 + usize::from(input.k) % map.len();
-    let (estimator, iterations) = (input.estimator % 3, 1 + u32::from(input.iterations));
+    let (estimator, iterations) = (input.estimator % 4, 1 + u32::from(input.iterations));
     let localizer = LOCALIZERS.with(|cache| {
         *cache
             .borrow_mut()
@@ -145,7 +145,8 @@ fuzz_target!(|input: Input| {
                     estimator: match estimator {
                         0 => EstimatorKind::Rigid,
                         1 => EstimatorKind::Similarity,
-                        _ => EstimatorKind::Homography,
+                        2 => EstimatorKind::Homography,
+                        _ => EstimatorKind::Auto,
                     },
                     ..Config::default()
                 };

@@ -1,10 +1,11 @@
-//! RANSAC with every estimator on arbitrary correspondences: never a panic, and a fit it
-//! reports is consistent (inliers within the pairs and above the minimum, finite error).
+//! RANSAC with every estimator, and the automatic model choice, on arbitrary correspondences:
+//! never a panic, and a fit it reports is consistent (inliers within the pairs and above the
+//! minimum, finite error, a finite local rotation where the model is defined).
 #![no_main]
 
 use floor_pose::{
-    Correspondence, Estimator, HomographyEstimator, RansacConfig, RigidEstimator,
-    SimilarityEstimator, Transform2, ransac,
+    AutoConfig, Correspondence, Estimator, HomographyEstimator, RansacConfig, RigidEstimator,
+    SimilarityEstimator, Transform2, fit_auto, ransac,
 };
 use libfuzzer_sys::fuzz_target;
 use rand_core::SeedableRng;
@@ -41,7 +42,20 @@ fuzz_target!(|input: Input| {
         min_inliers: usize::from(input.min_inliers),
         ..RansacConfig::default()
     };
-    match input.estimator % 3 {
+    match input.estimator % 4 {
+        3 => {
+            let mut rng = rand_pcg::Pcg32::seed_from_u64(input.seed);
+            if let Ok((fit, _)) = fit_auto(&pairs, &AutoConfig::default(), &config, 404.0, &mut rng)
+            {
+                assert!(fit.inliers <= pairs.len());
+                assert!(fit.inliers >= config.min_inliers.max(3));
+                assert!(fit.rms_px.is_finite());
+                assert!(fit.model.matrix().iter().flatten().all(|v| v.is_finite()));
+                if let Some(r) = fit.model.rotation_at(fit.centroid_px) {
+                    assert!(r.is_finite());
+                }
+            }
+        }
         0 => check(&RigidEstimator, &pairs, &config, input.seed),
         1 => {
             if let Ok(e) = SimilarityEstimator::new(0.5, 2.0) {
