@@ -38,7 +38,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut histogram = [0usize; 256];
     for rel in &files {
         let Ok(y) = image::open(b.join(rel)) else {
-            println!("{}: missing or unreadable in {}", rel.display(), b.display());
+            println!(
+                "{}: missing or unreadable in {}",
+                rel.display(),
+                b.display()
+            );
             bad += 1;
             continue;
         };
@@ -64,7 +68,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         files.len(),
         100.0 * differing as f64 / pixels.max(1) as f64
     );
-    for (d, count) in histogram.iter().enumerate().skip(1).filter(|(_, c)| **c > 0) {
+    for (d, count) in histogram
+        .iter()
+        .enumerate()
+        .skip(1)
+        .filter(|(_, c)| **c > 0)
+    {
         println!("  {d} DN: {count} pixels");
     }
     if bad > 0 {
