@@ -71,6 +71,7 @@ row() {
     python3 - "$@" <<'PY'
 import json, os, sys, collections
 label, d = sys.argv[1], sys.argv[2]
+plain = len(sys.argv) > 3
 e = json.load(open(os.path.join(d, "eval.json")))
 kinds = collections.Counter()
 with open(os.path.join(d, "run", "frames.csv")) as f:
@@ -82,7 +83,7 @@ picked = ", ".join(f"{k} {v}" for k, v in kinds.most_common())
 cells = [label, f"{100 * e['success_rate']:.1f} %", f"{e['median_position_mm']:.4f}",
          f"{e['p95_position_mm']:.4f}", f"{e['median_rotation_deg']:.4f}", picked]
 b = os.path.join(d, "baseline.json")
-if os.path.exists(b):
+if os.path.exists(b) and not plain:
     j = json.load(open(b))
     cv = j["opencv"]
     cells += [f"{cv['median_position_mm']:.4f}", f"{e['median_position_mm'] / cv['median_position_mm']:.2f}"]
@@ -91,7 +92,7 @@ PY
 }
 
 header() {
-    if [ $OPENCV = 1 ]; then
+    if [ $OPENCV = 1 ] && [ "${2:-}" != plain ]; then
         echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame | OpenCV median (mm) | ours / OpenCV |"
         echo "|---|---|---|---|---|---|---|---|"
     else
@@ -121,18 +122,18 @@ echo "(epoxy is a floor kind the default model was trained on, asphalt one it ne
 echo
 echo "### The lens: calibrated distortion against none, and distortion left uncalibrated (epoxy, no other effect)"
 echo
-header "lens"
+header "lens" plain
 for k1 in 0 -0.04; do
     make_map epoxy "$OUT/map-lens$k1" "$k1"
     run_queries epoxy none "$OUT/lens$k1" "$OUT/map-lens$k1" "$QUERIES" "$k1"
-    row "k1 = $k1, calibrated" "$OUT/lens$k1"
+    row "k1 = $k1, calibrated" "$OUT/lens$k1" plain
 done
 for k1 in 0.04; do
-    row "k1 = $k1, calibrated (the epoxy row above)" "$OUT/epoxy-none_"
+    row "k1 = $k1, calibrated (the epoxy row above)" "$OUT/epoxy-none_" plain
 done
 for k1 in 0.01 0.04; do
     run_queries epoxy none "$OUT/hidden$k1" "$OUT/map-lens0" "$QUERIES" "$k1" --hide-lens
-    row "k1 = $k1, not calibrated (an ideal camera in dataset.toml)" "$OUT/hidden$k1"
+    row "k1 = $k1, not calibrated (an ideal camera in dataset.toml)" "$OUT/hidden$k1" plain
 done
 
 [ "$SWEEP" = 1 ] || exit 0
@@ -141,14 +142,14 @@ echo "### Each effect alone on epoxy, $SWEEP_QUERIES queries per row, until succ
 echo
 sweep() {
     local name=$1; shift
-    header "$name"
+    header "$name" plain
     for level in "$@"; do
         tag=sweep-$(echo "$name-$level" | tr -c 'a-zA-Z0-9-' '_')
         case $name in
             floor-change) run_queries epoxy none "$OUT/$tag" "$OUT/map-epoxy" "$SWEEP_QUERIES" "$LENS" --floor-change "$level" ;;
             *) run_queries epoxy "$name=$level" "$OUT/$tag" "$OUT/map-epoxy" "$SWEEP_QUERIES" "$LENS" ;;
         esac
-        row "$level" "$OUT/$tag"
+        row "$level" "$OUT/$tag" plain
         ok=$(python3 -c "import json; print(int(json.load(open('$OUT/$tag/eval.json'))['success_rate'] >= 0.99))")
         [ "$ok" = 1 ] || break
     done
