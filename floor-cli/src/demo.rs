@@ -16,7 +16,7 @@ use crate::common::{
     ground_truth_frames, localize_dataset,
 };
 use crate::eval::{Report, align_results, map_alignment, report};
-use crate::map::{MapFrames, SurveyArgs, map_frames};
+use crate::map::{MapFrames, SurveyArgs, build_survey_map, map_frames};
 use crate::synth::{Texture, parse_capture};
 use crate::{Cli, CliError, Command};
 
@@ -198,11 +198,16 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         survey: false,
         survey_keypoints: 1000,
         ahead: 3,
+        survey_camera: floor_survey::CameraFreedom::Tilt,
+        tilt_sigma_deg: 2.0,
+        height_sigma: 0.03,
     };
-    let MapFrames { frames, .. } = map_frames(&survey_set, &survey_args, true)?;
-    let map = build_map::<256>(
+    let MapFrames { frames, survey } = map_frames(&survey_set, &survey_args, true)?;
+    let map = build_survey_map::<256>(
+        None,
         &survey_set,
         &frames,
+        survey.as_ref(),
         &model,
         &args.features,
         &MapOptions::default(),

@@ -6,12 +6,14 @@ use std::time::Instant;
 
 use clap::Args;
 use floor_io::{Dataset, Pose2};
-use floor_survey::{Survey, SurveyConfig};
+use floor_survey::{CameraFreedom, Survey, SurveyConfig};
 
 use crate::CliError;
+use rayon::prelude::*;
+
 use crate::common::{
-    FeatureArgs, LocateArgs, MapOptions, Model, build_map_onto, localize_dataset, progress,
-    with_nodes,
+    FeatureArgs, Features, LocateArgs, MapOptions, Model, SelectionArg, build_map_onto,
+    camera_info, features, graph, localize_dataset, progress, stored_graph, with_nodes,
 };
 
 /// Arguments of `floor map`.
@@ -84,15 +86,42 @@ pub struct SurveyArgs {
     /// Each survey frame is registered with this many following frames.
     #[arg(long, default_value_t = 3)]
     pub ahead: usize,
+    /// What the survey estimates of each frame's camera besides its pose: `rigid` (the
+    /// calibrated camera exactly), `tilt` (height and tilt to first order, 3 per frame) or
+    /// `homography` (height and tilt exactly, 5 per frame). The map's keypoints are then
+    /// corrected with each frame's estimate.
+    #[arg(long, default_value = "tilt", value_parser = parse_freedom)]
+    pub survey_camera: CameraFreedom,
+    /// Prior standard deviation of each frame's camera tilt (roll and pitch), degrees.
+    #[arg(long, default_value_t = 2.0)]
+    pub tilt_sigma_deg: f64,
+    /// Prior standard deviation of each frame's relative camera height change.
+    #[arg(long, default_value_t = 0.03)]
+    pub height_sigma: f64,
+}
+
+fn parse_freedom(s: &str) -> Result<CameraFreedom, String> {
+    s.parse()
 }
 
 impl SurveyArgs {
     /// The survey configuration the arguments describe.
     pub fn config(&self) -> SurveyConfig {
+        let defaults = SurveyConfig::default();
         SurveyConfig {
             max_keypoints: self.survey_keypoints,
             ahead: self.ahead,
-            ..SurveyConfig::default()
+            register: floor_survey::register::RegisterConfig {
+                homography_inliers: self.survey_camera != CameraFreedom::Rigid,
+                ..defaults.register
+            },
+            adjust: floor_survey::adjust::AdjustConfig {
+                freedom: self.survey_camera,
+                tilt_sigma_rad: self.tilt_sigma_deg.to_radians(),
+                height_sigma: self.height_sigma,
+                ..defaults.adjust
+            },
+            ..defaults
         }
     }
 
@@ -242,6 +271,176 @@ pub fn map_frames_anchored(
     Ok(MapFrames { frames, survey })
 }
 
+/// [`build_map_onto`] with each survey frame's keypoints corrected by its estimated camera
+/// perturbation (its tilt and height of that moment, [`Survey::corrected`]): each keypoint is
+/// moved to where the ideal camera at the frame's pose sees that floor point, so that the
+/// localizer, which projects the map's keypoints through the ideal camera at the image's
+/// pose, finds them where the floor has them. Without a survey, or when every perturbation
+/// is nil, this is [`build_map_onto`].
+///
+/// # Errors
+/// As [`build_map_onto`].
+#[allow(clippy::too_many_arguments)]
+pub fn build_survey_map<const N: usize>(
+    old: Option<&floor_db::Map<'_>>,
+    dataset: &Dataset,
+    frames: &[(usize, Pose2)],
+    survey: Option<&Survey>,
+    model: &Model,
+    feature_args: &FeatureArgs,
+    options: &MapOptions,
+    show_progress: bool,
+) -> Result<Vec<u8>, CliError> {
+    let perturbed = survey.filter(|s| {
+        s.perturbations
+            .iter()
+            .flatten()
+            .any(|p| *p != floor_survey::Perturbation::NONE)
+    });
+    let Some(survey) = perturbed else {
+        return build_map_onto::<N>(
+            old,
+            dataset,
+            frames,
+            model,
+            feature_args,
+            options,
+            show_progress,
+        );
+    };
+    let weights = model.weights()?;
+    let camera = dataset.meta().floor_camera();
+    let [cu, cv] = camera.centre();
+    let dim = weights.config().embedding_len();
+    let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
+    let mut builder = floor_db::MapBuilder::new(
+        camera_info(dataset),
+        weights.identity(),
+        nodes,
+        dim,
+        floor_db::Quantization::SymmetricI8,
+    )?;
+    apply_options(options, &mut builder)?;
+    let bar = if show_progress {
+        progress(frames.len(), "map")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    type Entry<const N: usize> = (Box<floor_graph::Graph<N>>, Vec<f32>, Pose2);
+    let entries: Vec<Result<Entry<N>, CliError>> = frames
+        .par_iter()
+        .map_init(
+            || {
+                (
+                    feature_args.sift(N),
+                    Box::new(floor_gcn::Scratch::<N>::new()),
+                )
+            },
+            |(sift, scratch), &(i, pose)| {
+                let name = &dataset.frames()[i].image;
+                let sift = sift.as_mut().map_err(|e| e.to_string())?;
+                let image = dataset.load_image(i)?;
+                let (keypoints, descriptors) =
+                    features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
+                // Rectified pixel -> offset from the centre (+y up) -> the floor's offset ->
+                // the ideal camera's pixel; strongest first as before.
+                let corrected: Features = keypoints
+                    .iter()
+                    .zip(&descriptors)
+                    .filter_map(|(k, d)| {
+                        let r = [f64::from(k.x) - cu, cv - f64::from(k.y)];
+                        let h = survey.corrected(i, r)?;
+                        let uv = [cu + h[0], cv - h[1]];
+                        camera.contains(uv).then(|| {
+                            let mut k = *k;
+                            (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
+                            (k, *d)
+                        })
+                    })
+                    .unzip();
+                let g = graph::<N>(image.dimensions(), &corrected)
+                    .map_err(|e| format!("{name}: {e}"))?;
+                let e = floor_gcn::embed(&weights, &g, scratch)
+                    .map_err(|e| format!("{name}: embedding: {e}"))?;
+                bar.inc(1);
+                Ok((g, e.as_slice().to_vec(), pose))
+            },
+        )
+        .collect();
+    bar.finish_and_clear();
+    if let Some(old) = old {
+        if usize::from(old.nodes()) != N {
+            return Err(format!(
+                "the map to extend has {} nodes per image, this build {N}",
+                old.nodes()
+            )
+            .into());
+        }
+        if old.model_identity() != weights.identity() {
+            return Err("the map to extend was built with another model".into());
+        }
+        let mut scratch = Box::new(floor_gcn::Scratch::<N>::new());
+        for i in 0..old.len() {
+            let g = stored_graph::<N>(old, i)?;
+            let e = floor_gcn::embed(&weights, &g, &mut scratch)
+                .map_err(|e| format!("map image {i}: embedding: {e}"))?;
+            let pose = old
+                .pose(i)
+                .ok_or_else(|| format!("map image {i}: no pose"))?;
+            builder
+                .add(&floor_db::MapImage {
+                    pose,
+                    embedding: e.as_slice(),
+                    keypoints: g.keypoints(),
+                    descriptors: g.descriptors(),
+                })
+                .map_err(|e| format!("map image {i}: {e}"))?;
+        }
+    }
+    for (&(i, _), entry) in frames.iter().zip(entries) {
+        let (g, embedding, pose) = entry?;
+        builder
+            .add(&floor_db::MapImage {
+                pose: [pose.x, pose.y, pose.yaw],
+                embedding: &embedding,
+                keypoints: g.keypoints(),
+                descriptors: g.descriptors(),
+            })
+            .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
+    }
+    Ok(builder.build()?)
+}
+
+/// `MapOptions::apply` of common.rs (private there), for [`build_survey_map`].
+fn apply_options(options: &MapOptions, builder: &mut floor_db::MapBuilder) -> Result<(), CliError> {
+    if !options.no_vote_index {
+        builder.vote_index(floor_db::VoteOptions {
+            per_image: options.vote_per_image,
+            dims: options.vote_dims,
+            ..floor_db::VoteOptions::default()
+        })?;
+    }
+    if let Some(dims) = options.compress {
+        builder.compress_keypoints(floor_db::CompressOptions {
+            dims,
+            max_keypoints: options.keep_keypoints,
+            selection: match options.selection {
+                SelectionArg::Repeatable => floor_db::Selection::Repeatable {
+                    radius: options.repeat_radius,
+                },
+                SelectionArg::Strongest => floor_db::Selection::Strongest,
+            },
+        })?;
+    }
+    if let Some(side) = options.cells {
+        builder.spatial_cells(side)?;
+    }
+    if let Some(lists) = options.ivf {
+        builder.inverted_file(lists, 1)?;
+    }
+    Ok(())
+}
+
 /// The frames of `dataset` that localize in the map being extended, with their camera poses
 /// in its frame: the anchors of the new survey.
 ///
@@ -314,14 +513,15 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
         (Some(bytes), Some(map)) => Some(localized_anchors(bytes, map, &dataset, &model, args)?),
         _ => None,
     };
-    let MapFrames { frames, .. } =
+    let MapFrames { frames, survey } =
         map_frames_anchored(&dataset, &args.survey, anchors, !args.quiet)?;
     let bytes = with_nodes!(
         args.nodes,
-        build_map_onto(
+        build_survey_map(
             old.as_ref(),
             &dataset,
             &frames,
+            survey.as_ref(),
             &model,
             &args.features,
             &args.sections,

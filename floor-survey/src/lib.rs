@@ -21,12 +21,14 @@ use floor_io::dataset::TIMESTAMP_TOLERANCE;
 use floor_io::tum::read_tum;
 use rayon::prelude::*;
 
+pub use adjust::{CameraFreedom, Perturbation};
 pub use error::SurveyError;
 pub use features::FrameFeatures;
-pub use pipeline::{Priors, Survey, SurveyConfig, solve};
+pub use pipeline::{ASSUMED_FOCAL_WIDTHS, Priors, Survey, SurveyConfig, solve};
 pub use register::{Link, LinkKind, Rejection};
 pub use report::{
-    DropReason, DroppedFrame, PairResidual, RejectedPair, StageSeconds, SurveyReport,
+    CameraPerturbations, DropReason, DroppedFrame, PairResidual, RejectedPair, StageSeconds,
+    SurveyReport,
 };
 
 /// The optional wheel-odometry file of a dataset folder (TUM, `base_link` in `odom`).
@@ -121,7 +123,13 @@ pub fn survey_dataset_with(
     let t = Instant::now();
     let features = dataset_features(dataset, config.max_keypoints, progress)?;
     let feature_secs = t.elapsed().as_secs_f64();
-    let mut survey = solve(&dataset.meta().camera, &features, &priors, config)?;
+    let config = SurveyConfig {
+        focal_px: config
+            .focal_px
+            .or(dataset.meta().optics.map(|(lens, _)| lens.fx)),
+        ..*config
+    };
+    let mut survey = solve(&dataset.meta().camera, &features, &priors, &config)?;
     survey.report.seconds.features = feature_secs;
     survey.report.seconds.total += feature_secs;
     Ok(survey)

@@ -10,11 +10,15 @@ use floor_io::CameraModel;
 use rayon::prelude::*;
 
 use crate::SurveyError;
-use crate::adjust::{AdjustConfig, Anchor, Problem, RelativePrior, adjust, link_rms_px};
+use crate::adjust::{
+    AdjustConfig, Anchor, Perturbation, Problem, RelativePrior, adjust, link_rms_px,
+};
 use crate::align::{median, rigid_alignment};
 use crate::features::{FrameFeatures, MAX_KEYPOINTS};
 use crate::register::{Link, LinkKind, RegisterConfig, Rejection, register};
-use crate::report::{DropReason, DroppedFrame, PairResidual, RejectedPair, SurveyReport};
+use crate::report::{
+    CameraPerturbations, DropReason, DroppedFrame, PairResidual, RejectedPair, SurveyReport,
+};
 use crate::retrieve::{RetrievalConfig, candidates as appearance_candidates};
 
 /// Settings of a survey.
@@ -58,7 +62,15 @@ pub struct SurveyConfig {
     pub retrieval_min_links: usize,
     /// Seed of the RANSAC samplers.
     pub seed: u64,
+    /// Focal length of the rectified camera in pixels (its height over the scale), for the
+    /// tilt prior of the adjustment; `None`: the dataset's lens, or else
+    /// [`ASSUMED_FOCAL_WIDTHS`] times the image width.
+    pub focal_px: Option<f64>,
 }
+
+/// The focal length, in image widths, that a camera without a lens model is assumed to have
+/// (only the tilt prior uses it): a typical downward floor camera's.
+pub const ASSUMED_FOCAL_WIDTHS: f64 = 1.2;
 
 impl Default for SurveyConfig {
     fn default() -> Self {
@@ -80,6 +92,7 @@ impl Default for SurveyConfig {
             retrieval: RetrievalConfig::default(),
             retrieval_min_links: 2,
             seed: 0x5eed_f100,
+            focal_px: None,
         }
     }
 }
@@ -111,6 +124,9 @@ impl SurveyConfig {
             self.anchor_sigma_rad,
             self.odometry_sigma_m,
             self.odometry_sigma_rad,
+            self.adjust.tilt_sigma_rad,
+            self.adjust.height_sigma,
+            self.focal_px.unwrap_or(1.0),
         ];
         if !all.into_iter().all(positive) {
             return Err(SurveyError::BadConfig(
@@ -137,12 +153,26 @@ pub struct Priors {
 /// A solved survey.
 #[derive(Clone, Debug)]
 pub struct Survey {
-    /// Each frame's camera pose in the map frame, `None` for a dropped frame.
+    /// Each frame's camera pose in the map frame, `None` for a dropped frame: the floor point
+    /// under the image centre and the local rotation there.
     pub poses: Vec<Option<Pose2>>,
+    /// Each posed frame's estimated camera perturbation (tilt and height of that moment;
+    /// [`Perturbation::NONE`] with
+    /// [`CameraFreedom::Rigid`](crate::adjust::CameraFreedom::Rigid)), `None` for a dropped frame.
+    pub perturbations: Vec<Option<Perturbation>>,
     /// The verified pairs of the final adjustment.
     pub links: Vec<Link>,
     /// The account.
     pub report: SurveyReport,
+}
+
+impl Survey {
+    /// Where frame `frame`'s rectified point `r` (pixels from the image centre, `+y` up) is
+    /// on the floor, in pixels from the frame's pose in its frame: where the ideal camera at
+    /// the frame's pose sees it (`h(r)` of its [`Perturbation`]). `None` for a dropped frame.
+    pub fn corrected(&self, frame: usize, r: [f64; 2]) -> Option<[f64; 2]> {
+        self.perturbations.get(frame).copied().flatten()?.apply(r)
+    }
 }
 
 struct UnionFind(Vec<usize>);
@@ -357,9 +387,14 @@ pub fn solve(
 
     // 5. A first adjustment on the sequential pairs.
     let t = Instant::now();
+    let focal_px = config
+        .focal_px
+        .unwrap_or(ASSUMED_FOCAL_WIDTHS * f64::from(camera.width));
+    let mut perts = vec![Perturbation::NONE; n];
     // Everything but the links, which grow with the loop closures.
     let base = Problem {
         scale,
+        focal_px,
         links: &[],
         use_link: &[],
         active: &active,
@@ -373,7 +408,7 @@ pub fn solve(
         use_link: &use_all,
         ..base
     };
-    adjust(&mut flat, &first, &config.adjust)?;
+    adjust(&mut flat, &mut perts, &first, &config.adjust)?;
     let mut adjust_secs = t.elapsed().as_secs_f64();
 
     // 6. Loop closures where the footprints overlap.
@@ -417,8 +452,11 @@ pub fn solve(
             use_link: &use_link,
             ..base
         };
-        stats = adjust(&mut flat, &joint, &config.adjust)?;
-        let rms: Vec<f64> = links.iter().map(|l| link_rms_px(l, &flat, scale)).collect();
+        stats = adjust(&mut flat, &mut perts, &joint, &config.adjust)?;
+        let rms: Vec<f64> = links
+            .iter()
+            .map(|l| link_rms_px(l, &flat, &perts, scale))
+            .collect();
         let mut used: Vec<f64> = rms
             .iter()
             .zip(&use_link)
@@ -453,7 +491,7 @@ pub fn solve(
     let (mut sum2, mut count) = (0.0, 0usize);
     for (l, u) in links.into_iter().zip(&use_link) {
         if *u {
-            let r = link_rms_px(&l, &flat, scale);
+            let r = link_rms_px(&l, &flat, &perts, scale);
             sum2 += r * r * l.points.len() as f64;
             count += l.points.len();
             report.worst_pairs.push(PairResidual {
@@ -489,10 +527,18 @@ pub fn solve(
         .filter_map(|(frame, d)| d.clone().map(|reason| DroppedFrame { frame, reason }))
         .collect();
     let poses: Vec<Option<Pose2>> = (0..n).map(|i| active[i].then_some(flat[i])).collect();
+    let perturbations: Vec<Option<Perturbation>> =
+        (0..n).map(|i| active[i].then_some(perts[i])).collect();
+    report.camera = CameraPerturbations::of(
+        config.adjust.freedom,
+        perturbations.iter().flatten(),
+        focal_px,
+    );
     report.posed = poses.iter().filter(|p| p.is_some()).count();
     report.seconds.total = t_start.elapsed().as_secs_f64();
     Ok(Survey {
         poses,
+        perturbations,
         links: kept,
         report,
     })

@@ -2,8 +2,8 @@
 
 use floor_graph::Pose2;
 use floor_pose::{
-    Correspondence, MatchConfig, RansacConfig, RigidEstimator, Transform2, match_descriptors,
-    ransac,
+    Correspondence, Estimator, HomographyEstimator, MatchConfig, RansacConfig, RigidEstimator,
+    Transform2, match_descriptors, ransac,
 };
 use rand_core::SeedableRng;
 use serde::Serialize;
@@ -64,15 +64,21 @@ pub struct RegisterConfig {
     pub threshold_px: f64,
     /// Fewest inliers for a verified pair.
     pub min_inliers: usize,
+    /// After the rigid consensus, select the inliers under the least-squares homography of
+    /// the inliers instead (repeated while they grow): a tilted or raised camera bends the
+    /// rigid motion by up to a few pixels at the edges of the overlap, which the rigid
+    /// threshold would cut off.
+    pub homography_inliers: bool,
 }
 
 impl Default for RegisterConfig {
-    /// Ratio 0.8 with the mutual check, 1.5 px, 20 inliers.
+    /// Ratio 0.8 with the mutual check, 1.5 px, 20 inliers, homography inliers.
     fn default() -> Self {
         Self {
             ratio: 0.8,
             threshold_px: 1.5,
             min_inliers: 20,
+            homography_inliers: true,
         }
     }
 }
@@ -115,11 +121,34 @@ pub fn register(
     let fit = ransac(&RigidEstimator, &pairs, &ransac_config, &mut rng)
         .map_err(|_| Rejection::NoConsensus)?;
     let t2 = config.threshold_px * config.threshold_px;
-    let points: Vec<[[f64; 2]; 2]> = pairs
+    let mut inliers: Vec<&Correspondence> = pairs
         .iter()
         .filter(|p| fit.model.residual_squared(p) < t2)
-        .map(|p| [p.src, p.dst])
         .collect();
+    let mut fit_rms_px = fit.rms_px;
+    if config.homography_inliers {
+        for _ in 0..4 {
+            let Some(h) = HomographyEstimator.fit(inliers.iter().copied()) else {
+                break;
+            };
+            let next: Vec<&Correspondence> = pairs
+                .iter()
+                .filter(|p| h.residual_squared(p) < t2)
+                .collect();
+            if next.len() < inliers.len() {
+                break;
+            }
+            let grew = next.len() > inliers.len();
+            fit_rms_px = (next.iter().map(|p| h.residual_squared(p)).sum::<f64>()
+                / next.len().max(1) as f64)
+                .sqrt();
+            inliers = next;
+            if !grew {
+                break;
+            }
+        }
+    }
+    let points: Vec<[[f64; 2]; 2]> = inliers.iter().map(|p| [p.src, p.dst]).collect();
     if points.len() < config.min_inliers {
         return Err(Rejection::NoConsensus);
     }
@@ -134,6 +163,6 @@ pub fn register(
         kind,
         relative,
         points,
-        fit_rms_px: fit.rms_px,
+        fit_rms_px,
     })
 }

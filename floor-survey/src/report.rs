@@ -4,6 +4,7 @@ use core::fmt;
 
 use serde::Serialize;
 
+use crate::adjust::{CameraFreedom, Perturbation};
 use crate::register::{LinkKind, Rejection};
 
 /// Why a frame has no pose.
@@ -71,6 +72,65 @@ pub struct StageSeconds {
     pub total: f64,
 }
 
+/// What the adjustment made of the frames' cameras.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CameraPerturbations {
+    /// What was estimated per frame.
+    pub freedom: CameraFreedom,
+    /// Focal length the tilts are measured with, pixels.
+    pub focal_px: f64,
+    /// RMS over the posed frames of the tilt (angle of the axis from the floor normal),
+    /// degrees.
+    pub tilt_rms_deg: f64,
+    /// The largest tilt, degrees.
+    pub tilt_max_deg: f64,
+    /// RMS of the relative height change (the scale term).
+    pub height_rms: f64,
+    /// The largest relative height change, in absolute value.
+    pub height_max: f64,
+}
+
+impl Default for CameraPerturbations {
+    fn default() -> Self {
+        Self {
+            freedom: CameraFreedom::Rigid,
+            focal_px: 0.0,
+            tilt_rms_deg: 0.0,
+            tilt_max_deg: 0.0,
+            height_rms: 0.0,
+            height_max: 0.0,
+        }
+    }
+}
+
+impl CameraPerturbations {
+    /// The statistics of `perturbations`.
+    pub fn of<'a>(
+        freedom: CameraFreedom,
+        perturbations: impl Iterator<Item = &'a Perturbation>,
+        focal_px: f64,
+    ) -> Self {
+        let mut out = Self {
+            freedom,
+            focal_px,
+            ..Self::default()
+        };
+        let (mut n, mut t2, mut h2) = (0usize, 0.0, 0.0);
+        for p in perturbations {
+            let t = p.tilt_rad(focal_px).to_degrees();
+            n += 1;
+            t2 += t * t;
+            h2 += p.scale * p.scale;
+            out.tilt_max_deg = out.tilt_max_deg.max(t);
+            out.height_max = out.height_max.max(p.scale.abs());
+        }
+        let n = n.max(1) as f64;
+        out.tilt_rms_deg = (t2 / n).sqrt();
+        out.height_rms = (h2 / n).sqrt();
+        out
+    }
+}
+
 /// The survey's account of itself.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct SurveyReport {
@@ -116,6 +176,8 @@ pub struct SurveyReport {
     pub adjustment_iterations: usize,
     /// Metres per pixel used.
     pub meters_per_pixel: f64,
+    /// The frames' estimated tilts and height changes.
+    pub camera: CameraPerturbations,
     /// Time per stage.
     pub seconds: StageSeconds,
 }
@@ -152,6 +214,19 @@ impl fmt::Display for SurveyReport {
             self.anchors,
             self.odometry_priors
         )?;
+        let c = &self.camera;
+        if c.freedom != CameraFreedom::Rigid {
+            writeln!(
+                f,
+                "  camera per frame ({:?}): tilt RMS {:.3} deg, max {:.3} deg (focal {:.0} px); height change RMS {:.2} %, max {:.2} %",
+                c.freedom,
+                c.tilt_rms_deg,
+                c.tilt_max_deg,
+                c.focal_px,
+                100.0 * c.height_rms,
+                100.0 * c.height_max
+            )?;
+        }
         for p in self.worst_pairs.iter().take(3) {
             writeln!(
                 f,
