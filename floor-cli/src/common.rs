@@ -341,6 +341,38 @@ pub fn build_map_onto<const N: usize>(
     options: &MapOptions,
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
+    build_map_corrected::<N>(
+        old,
+        dataset,
+        frames,
+        model,
+        feature_args,
+        options,
+        show_progress,
+        &|_, features| features,
+    )
+}
+
+/// A frame's rectified features corrected before its graph is built: the dataset index of
+/// the frame and its features, strongest first.
+pub type Correction<'a> = &'a (dyn Fn(usize, Features) -> Features + Sync);
+
+/// [`build_map_onto`] with each frame's rectified features passed through `correct` first (a
+/// survey's per-frame camera estimate).
+///
+/// # Errors
+/// As [`build_map_onto`].
+#[allow(clippy::too_many_arguments)]
+pub fn build_map_corrected<const N: usize>(
+    old: Option<&Map<'_>>,
+    dataset: &Dataset,
+    frames: &[(usize, Pose2)],
+    model: &Model,
+    feature_args: &FeatureArgs,
+    options: &MapOptions,
+    show_progress: bool,
+    correct: Correction<'_>,
+) -> Result<Vec<u8>, CliError> {
     let weights = model.weights()?;
     let camera = dataset.meta().floor_camera();
     let dim = weights.config().embedding_len();
@@ -369,6 +401,7 @@ pub fn build_map_onto<const N: usize>(
                 let image = dataset.load_image(i)?;
                 let feats =
                     features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
+                let feats = correct(i, feats);
                 let g =
                     graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
                 let e = floor_gcn::embed(&weights, &g, scratch)

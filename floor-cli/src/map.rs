@@ -9,11 +9,10 @@ use floor_io::{Dataset, Pose2};
 use floor_survey::{CameraFreedom, Survey, SurveyConfig};
 
 use crate::CliError;
-use rayon::prelude::*;
 
 use crate::common::{
-    FeatureArgs, Features, LocateArgs, MapOptions, Model, SelectionArg, build_map_onto,
-    camera_info, features, graph, localize_dataset, progress, stored_graph, with_nodes,
+    FeatureArgs, Features, LocateArgs, MapOptions, Model, build_map_corrected, build_map_onto,
+    localize_dataset, progress, with_nodes,
 };
 
 /// Arguments of `floor map`.
@@ -308,137 +307,36 @@ pub fn build_survey_map<const N: usize>(
             show_progress,
         );
     };
-    let weights = model.weights()?;
     let camera = dataset.meta().floor_camera();
     let [cu, cv] = camera.centre();
-    let dim = weights.config().embedding_len();
-    let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
-    let mut builder = floor_db::MapBuilder::new(
-        camera_info(dataset),
-        weights.identity(),
-        nodes,
-        dim,
-        floor_db::Quantization::SymmetricI8,
-    )?;
-    apply_options(options, &mut builder)?;
-    let bar = if show_progress {
-        progress(frames.len(), "map")
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    type Entry<const N: usize> = (Box<floor_graph::Graph<N>>, Vec<f32>, Pose2);
-    let entries: Vec<Result<Entry<N>, CliError>> = frames
-        .par_iter()
-        .map_init(
-            || {
-                (
-                    feature_args.sift(N),
-                    Box::new(floor_gcn::Scratch::<N>::new()),
-                )
-            },
-            |(sift, scratch), &(i, pose)| {
-                let name = &dataset.frames()[i].image;
-                let sift = sift.as_mut().map_err(|e| e.to_string())?;
-                let image = dataset.load_image(i)?;
-                let (keypoints, descriptors) =
-                    features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
-                // Rectified pixel -> offset from the centre (+y up) -> the floor's offset ->
-                // the ideal camera's pixel; strongest first as before.
-                let corrected: Features = keypoints
-                    .iter()
-                    .zip(&descriptors)
-                    .filter_map(|(k, d)| {
-                        let r = [f64::from(k.x) - cu, cv - f64::from(k.y)];
-                        let h = survey.corrected(i, r)?;
-                        let uv = [cu + h[0], cv - h[1]];
-                        camera.contains(uv).then(|| {
-                            let mut k = *k;
-                            (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
-                            (k, *d)
-                        })
-                    })
-                    .unzip();
-                let g = graph::<N>(image.dimensions(), &corrected)
-                    .map_err(|e| format!("{name}: {e}"))?;
-                let e = floor_gcn::embed(&weights, &g, scratch)
-                    .map_err(|e| format!("{name}: embedding: {e}"))?;
-                bar.inc(1);
-                Ok((g, e.as_slice().to_vec(), pose))
-            },
-        )
-        .collect();
-    bar.finish_and_clear();
-    if let Some(old) = old {
-        if usize::from(old.nodes()) != N {
-            return Err(format!(
-                "the map to extend has {} nodes per image, this build {N}",
-                old.nodes()
-            )
-            .into());
-        }
-        if old.model_identity() != weights.identity() {
-            return Err("the map to extend was built with another model".into());
-        }
-        let mut scratch = Box::new(floor_gcn::Scratch::<N>::new());
-        for i in 0..old.len() {
-            let g = stored_graph::<N>(old, i)?;
-            let e = floor_gcn::embed(&weights, &g, &mut scratch)
-                .map_err(|e| format!("map image {i}: embedding: {e}"))?;
-            let pose = old
-                .pose(i)
-                .ok_or_else(|| format!("map image {i}: no pose"))?;
-            builder
-                .add(&floor_db::MapImage {
-                    pose,
-                    embedding: e.as_slice(),
-                    keypoints: g.keypoints(),
-                    descriptors: g.descriptors(),
+    // Rectified pixel -> offset from the centre (+y up) -> the floor's offset -> the ideal
+    // camera's pixel; strongest first as before.
+    let correct = |i: usize, (keypoints, descriptors): Features| -> Features {
+        keypoints
+            .iter()
+            .zip(&descriptors)
+            .filter_map(|(k, d)| {
+                let r = [f64::from(k.x) - cu, cv - f64::from(k.y)];
+                let h = survey.corrected(i, r)?;
+                let uv = [cu + h[0], cv - h[1]];
+                camera.contains(uv).then(|| {
+                    let mut k = *k;
+                    (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
+                    (k, *d)
                 })
-                .map_err(|e| format!("map image {i}: {e}"))?;
-        }
-    }
-    for (&(i, _), entry) in frames.iter().zip(entries) {
-        let (g, embedding, pose) = entry?;
-        builder
-            .add(&floor_db::MapImage {
-                pose: [pose.x, pose.y, pose.yaw],
-                embedding: &embedding,
-                keypoints: g.keypoints(),
-                descriptors: g.descriptors(),
             })
-            .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
-    }
-    Ok(builder.build()?)
-}
-
-/// `MapOptions::apply` of common.rs (private there), for [`build_survey_map`].
-fn apply_options(options: &MapOptions, builder: &mut floor_db::MapBuilder) -> Result<(), CliError> {
-    if !options.no_vote_index {
-        builder.vote_index(floor_db::VoteOptions {
-            per_image: options.vote_per_image,
-            dims: options.vote_dims,
-            ..floor_db::VoteOptions::default()
-        })?;
-    }
-    if let Some(dims) = options.compress {
-        builder.compress_keypoints(floor_db::CompressOptions {
-            dims,
-            max_keypoints: options.keep_keypoints,
-            selection: match options.selection {
-                SelectionArg::Repeatable => floor_db::Selection::Repeatable {
-                    radius: options.repeat_radius,
-                },
-                SelectionArg::Strongest => floor_db::Selection::Strongest,
-            },
-        })?;
-    }
-    if let Some(side) = options.cells {
-        builder.spatial_cells(side)?;
-    }
-    if let Some(lists) = options.ivf {
-        builder.inverted_file(lists, 1)?;
-    }
-    Ok(())
+            .unzip()
+    };
+    build_map_corrected::<N>(
+        old,
+        dataset,
+        frames,
+        model,
+        feature_args,
+        options,
+        show_progress,
+        &correct,
+    )
 }
 
 /// The frames of `dataset` that localize in the map being extended, with their camera poses
