@@ -2,52 +2,16 @@
 //! frames with sane errors, the outputs are written, and bad input is refused.
 #![cfg(feature = "opencv")]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn floor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_floor"))
-        .args(args)
-        .output()
-        .expect("the floor binary runs")
-}
+mod common;
+use common::{TempDir, ok};
 
-fn ok(args: &[&str]) -> String {
-    let out = floor(args);
-    assert!(
-        out.status.success(),
-        "floor {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
+/// [`common::fails`], and the refusal must not be a panic.
 fn fails(args: &[&str]) -> String {
-    let out = floor(args);
-    assert!(!out.status.success(), "floor {args:?} should fail");
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let stderr = common::fails(args);
     assert!(!stderr.contains("panicked"), "{stderr}");
     stderr
-}
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("floor-cli-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-    fn join(&self, s: &str) -> String {
-        self.0.join(s).to_string_lossy().into_owned()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 fn copy_dir(from: &Path, to: &Path) {

@@ -2,43 +2,15 @@
 //! dataset.toml (with `--features opencv`), its refusals, and the scale check on a straight
 //! drive of known length.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::synth::{CameraSim, Chessboard, ProceduralFloor, TextureKind};
 use floor_io::{CameraModel, DatasetMeta, Pose2};
 use rand_core::SeedableRng;
 
-fn floor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_floor"))
-        .args(args)
-        .output()
-        .expect("the floor binary runs")
-}
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("floor-cal-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-    fn path(&self, s: &str) -> PathBuf {
-        self.0.join(s)
-    }
-    fn join(&self, s: &str) -> String {
-        self.path(s).to_string_lossy().into_owned()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::{TempDir, floor};
 
 const W: u32 = 404;
 const H: u32 = 304;

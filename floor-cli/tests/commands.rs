@@ -1,51 +1,10 @@
 //! The `floor` binary end to end on a tiny synthetic floor: synth -> map -> locate -> eval,
 //! the inspection commands, and the errors a person gets for bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn floor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_floor"))
-        .args(args)
-        .output()
-        .expect("the floor binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = floor(args);
-    assert!(
-        out.status.success(),
-        "floor {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = floor(args);
-    assert!(!out.status.success(), "floor {args:?} should fail");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("floor-cli-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-    fn join(&self, s: &str) -> String {
-        self.0.join(s).to_string_lossy().into_owned()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::{TempDir, fails, floor, ok};
 
 #[test]
 fn synth_map_locate_eval_on_a_tiny_floor() {
