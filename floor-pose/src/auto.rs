@@ -305,6 +305,19 @@ mod tests {
         out
     }
 
+    /// [`fit_auto`] with the default settings on a 404 px wide image.
+    fn fit_default(pairs: &[Correspondence], seed: u64) -> (Fit<Homography>, ModelKind) {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        fit_auto(
+            pairs,
+            &AutoConfig::default(),
+            &RansacConfig::default(),
+            404.0,
+            &mut rng,
+        )
+        .unwrap()
+    }
+
     /// A level camera 2 % higher, turned by 0.3 rad: the query sees the floor 2 % smaller.
     fn scaled() -> Similarity {
         Similarity {
@@ -332,15 +345,7 @@ mod tests {
             .into_iter()
             .map(|s| Correspondence::new(s, truth.apply(s).unwrap()))
             .collect();
-        let mut rng = Pcg64::seed_from_u64(3);
-        let (fit, kind) = fit_auto(
-            &pairs,
-            &AutoConfig::default(),
-            &RansacConfig::default(),
-            404.0,
-            &mut rng,
-        )
-        .unwrap();
+        let (fit, kind) = fit_default(&pairs, 3);
         assert_eq!(kind, ModelKind::Homography);
         let c = [201.5, 151.5];
         let (got, want) = (fit.model.apply(c).unwrap(), truth.apply(c).unwrap());
@@ -359,15 +364,7 @@ mod tests {
             .into_iter()
             .map(|s| Correspondence::new(s, truth.apply(s).unwrap()))
             .collect();
-        let mut rng = Pcg64::seed_from_u64(4);
-        let (fit, _) = fit_auto(
-            &pairs,
-            &AutoConfig::default(),
-            &RansacConfig::default(),
-            404.0,
-            &mut rng,
-        )
-        .unwrap();
+        let (fit, _) = fit_default(&pairs, 4);
         let c = [201.5, 151.5];
         let (got, want) = (fit.model.apply(c).unwrap(), truth.apply(c).unwrap());
         assert!((got[0] - want[0]).hypot(got[1] - want[1]) < 1e-6);
