@@ -6,7 +6,7 @@ use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
     AutoConfig, Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator,
     MatchConfig, ModelKind, Pose2, RansacConfig, RigidEstimator, SimilarityEstimator, candidate,
-    correspondences_into, fit_auto, fit_neighbour, fuse, match_descriptors_into,
+    fit_neighbour, fit_neighbour_auto, fuse,
 };
 use heapless::Vec as HVec;
 use rand_core::RngCore;
@@ -349,9 +349,18 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let fit = match config.estimator {
             EstimatorKind::Auto => {
                 let side = f64::from(camera.width.max(camera.height));
-                fit_auto_candidate::<_, N>(&query, &neighbour, config, side, rng).and_then(
-                    |(fit, kind)| candidate(&fit, &camera, &pose, &camera).map(with_kind(kind)),
+                fit_neighbour_auto::<_, N>(
+                    &query,
+                    &neighbour,
+                    &config.matching,
+                    &config.auto,
+                    &config.ransac,
+                    side,
+                    rng,
                 )
+                .and_then(|(fit, kind)| {
+                    candidate(&fit, &camera, &pose, &camera).map(with_kind(kind))
+                })
             }
             EstimatorKind::Rigid => {
                 fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, config, rng)
@@ -466,27 +475,6 @@ fn dominant_model(found: &[(u32, Candidate)]) -> ModelKind {
         }
     }
     best
-}
-
-/// [`fit_candidate`] for [`EstimatorKind::Auto`]: matches, then floor-pose's `fit_auto`.
-#[inline(never)]
-fn fit_auto_candidate<R: RngCore, const N: usize>(
-    query: &Features<'_>,
-    neighbour: &Features<'_>,
-    config: &Config,
-    image_side: f64,
-    rng: &mut R,
-) -> Result<(floor_pose::Fit<floor_pose::Homography>, ModelKind), floor_pose::PoseError> {
-    let mut matches = HVec::<floor_pose::Match, N>::new();
-    match_descriptors_into(
-        query.descriptors,
-        neighbour.descriptors,
-        &config.matching,
-        &mut matches,
-    )?;
-    let mut pairs = HVec::<floor_pose::Correspondence, N>::new();
-    correspondences_into(query.keypoints, neighbour.keypoints, &matches, &mut pairs)?;
-    fit_auto(&pairs, &config.auto, &config.ransac, image_side, rng)
 }
 
 fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(

@@ -5,12 +5,12 @@ use floor_graph::{Descriptor, Keypoint};
 use heapless::Vec;
 use rand_core::RngCore;
 
-use crate::auto::ModelKind;
+use crate::auto::{AutoConfig, ModelKind, fit_auto};
 use crate::estimator::{Estimator, MIN_SPREAD_PX2};
 use crate::matching::{Match, MatchConfig, match_descriptors_into};
 use crate::pose::{Camera, Pose2, wrap_angle};
 use crate::ransac::{Fit, RansacConfig, ransac};
-use crate::transform::{Correspondence, Transform2};
+use crate::transform::{Correspondence, Homography, Transform2};
 use crate::{Parameter, PoseError};
 
 /// What one neighbour says about the query pose.
@@ -197,6 +197,40 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
     config: &RansacConfig,
     rng: &mut R,
 ) -> Result<Fit<E::Model>, PoseError> {
+    let mut pairs = Vec::<Correspondence, N>::new();
+    neighbour_pairs(query, neighbour, matching, &mut pairs)?;
+    ransac(estimator, &pairs, config, rng)
+}
+
+/// [`fit_neighbour`] with the model chosen per neighbour ([`fit_auto`]): the fit as a
+/// homography matrix and which model it is. `image_side` is the query image's larger side,
+/// pixels.
+///
+/// # Errors
+/// As [`fit_neighbour`], and [`fit_auto`]'s.
+#[inline(never)]
+pub fn fit_neighbour_auto<R: RngCore, const N: usize>(
+    query: &Features<'_>,
+    neighbour: &Features<'_>,
+    matching: &MatchConfig,
+    auto: &AutoConfig,
+    config: &RansacConfig,
+    image_side: f64,
+    rng: &mut R,
+) -> Result<(Fit<Homography>, ModelKind), PoseError> {
+    let mut pairs = Vec::<Correspondence, N>::new();
+    neighbour_pairs(query, neighbour, matching, &mut pairs)?;
+    fit_auto(&pairs, auto, config, image_side, rng)
+}
+
+/// The matched pixel pairs of `query` and `neighbour` into `pairs`; the matches live in this
+/// frame only.
+fn neighbour_pairs<const N: usize>(
+    query: &Features<'_>,
+    neighbour: &Features<'_>,
+    matching: &MatchConfig,
+    pairs: &mut Vec<Correspondence, N>,
+) -> Result<(), PoseError> {
     for f in [query, neighbour] {
         Features::new(f.keypoints, f.descriptors)?;
     }
@@ -207,7 +241,5 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
         matching,
         &mut matches,
     )?;
-    let mut pairs = Vec::<Correspondence, N>::new();
-    correspondences_into(query.keypoints, neighbour.keypoints, &matches, &mut pairs)?;
-    ransac(estimator, &pairs, config, rng)
+    correspondences_into(query.keypoints, neighbour.keypoints, &matches, pairs)
 }

@@ -35,6 +35,7 @@ pub mod transform;
 pub use auto::{AutoConfig, ModelKind, fit_auto};
 pub use candidate::{
     Candidate, Features, candidate, correspondences, correspondences_into, fit_neighbour,
+    fit_neighbour_auto,
 };
 pub use dbscan::{Clustering, dbscan};
 pub use error::{ErrorKind, Parameter, PoseError};
