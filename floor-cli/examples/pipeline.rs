@@ -16,13 +16,11 @@
 use std::error::Error;
 use std::time::Instant;
 
-use floor_db::{
-    CameraInfo, CompressOptions, Map, MapBuilder, MapImage, Quantization, Selection, VoteOptions,
-};
+use floor_db::{CompressOptions, Map, MapBuilder, MapImage, Quantization, Selection, VoteOptions};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr};
 use floor_graph::{EdgeWeight, Graph, ImageSize};
-use floor_io::{CameraModel, Dataset, GrayImage, Pose2};
+use floor_io::{Camera, Dataset, GrayImage, Pose2};
 use floor_localize::{
     BaselineLocalizer, Config, FeatureVoting, Fix, Localizer, Scratch, Status, Strategy,
 };
@@ -63,7 +61,7 @@ struct Tally {
 
 impl Tally {
     /// Counts the frame if a neighbour sees at least half of the query footprint.
-    fn recall(&mut self, fix: &Fix, truth: &Pose2, poses: &[Pose2], camera: &CameraModel) {
+    fn recall(&mut self, fix: &Fix, truth: &Pose2, poses: &[Pose2], camera: &Camera) {
         if fix
             .neighbours
             .iter()
@@ -130,12 +128,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let weights = Weights::parse(&weights_file)?;
 
     let camera = map_set.meta().camera;
-    let info = CameraInfo {
-        width: camera.width,
-        height: camera.height,
-        metres_per_pixel: camera.meters_per_pixel,
-        mount: [0.0; 3],
-    };
+    let info = Camera::ideal(camera.width, camera.height, camera.metres_per_pixel);
     let dim = weights.config().embedding_len();
     let mut builder = MapBuilder::new(
         info,

@@ -442,10 +442,7 @@ pub fn evaluate(
         quarter_pixel: !args.raw_cv_keypoints,
         scale: c.metres_per_pixel,
     };
-    let (query_camera, map_camera) = (
-        dataset.meta().floor_camera(),
-        map_dataset.meta().floor_camera(),
-    );
+    let (query_camera, map_camera) = (dataset.meta().camera, map_dataset.meta().camera);
     let mut cache: HashMap<u32, Features> = HashMap::new();
     let mut map_features_s = 0.0;
     let bar = if args.quiet {

@@ -214,14 +214,9 @@ fn chessboard(args: &CalibrateArgs, images: &str) -> Result<(), CliError> {
                 print!("{}", lens_block(&cal.lens));
                 return Ok(());
             };
-            let meta = floor_io::DatasetMeta {
-                optics: Some((cal.lens, mount)),
-                ..floor_io::DatasetMeta::new(floor_io::CameraModel {
-                    width: size.0,
-                    height: size.1,
-                    meters_per_pixel: mount.height / cal.lens.fx,
-                })
-            };
+            let camera = floor_graph::Camera::real(size.0, size.1, cal.lens, mount)
+                .map_err(|e| format!("the calibrated camera: {e}"))?;
+            let meta = floor_io::DatasetMeta::new(camera);
             floor_io::dataset::meta_to_string(&meta)
         }
     };
@@ -255,10 +250,10 @@ fn write_camera(
 ) -> Result<floor_io::DatasetMeta, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let old = floor_io::dataset::parse_meta(path, &text)?;
-    let mount = floor.unwrap_or(match old.optics {
+    let mount = floor.unwrap_or(match old.camera.optics {
         Some((_, m)) => m,
         None => floor_graph::Mount {
-            height: lens.fx * old.camera.meters_per_pixel,
+            height: lens.fx * old.camera.metres_per_pixel,
             roll: 0.0,
             pitch: 0.0,
         },
@@ -266,13 +261,8 @@ fn write_camera(
     let camera = floor_graph::Camera::real(size.0, size.1, lens, mount)
         .map_err(|e| format!("{}: the calibrated camera: {e}", path.display()))?;
     let meta = floor_io::DatasetMeta {
-        camera: floor_io::CameraModel {
-            width: size.0,
-            height: size.1,
-            meters_per_pixel: camera.metres_per_pixel,
-        },
+        camera,
         mount: old.mount,
-        optics: camera.optics,
     };
     // Merge the new camera table into the old document, so keys this crate does not know
     // survive (comments do not: the toml crate drops them).
@@ -306,7 +296,7 @@ fn write_camera(
     let out = toml::to_string(&doc).map_err(|e| format!("{}: {e}", path.display()))?;
     // What is written must read back as this camera.
     let back = floor_io::dataset::parse_meta(path, &out)?;
-    if back.optics != meta.optics || back.camera != meta.camera || back.mount != meta.mount {
+    if back.camera != meta.camera || back.mount != meta.mount {
         return Err(format!(
             "{}: the updated camera block does not read back",
             path.display()
@@ -401,7 +391,7 @@ pub struct ScaleCheck {
     /// `measured / length`.
     pub ratio: f64,
     /// The dataset's `meters_per_pixel`.
-    pub meters_per_pixel: f64,
+    pub metres_per_pixel: f64,
     /// `meters_per_pixel / ratio`: the scale that makes the drive `length` long.
     pub corrected: f64,
 }
@@ -446,11 +436,11 @@ pub fn check_scale(dataset: &Path, length: f64, keypoints: usize) -> Result<Scal
         )
         .into());
     }
-    let mpp = ds.meta().camera.meters_per_pixel;
+    let mpp = ds.meta().camera.metres_per_pixel;
     let check = ScaleCheck {
         measured,
         ratio: measured / length,
-        meters_per_pixel: mpp,
+        metres_per_pixel: mpp,
         corrected: mpp * length / measured,
     };
     let posed = survey.poses.iter().filter(|p| p.is_some()).count();
@@ -468,7 +458,7 @@ pub fn check_scale(dataset: &Path, length: f64, keypoints: usize) -> Result<Scal
         (check.ratio - 1.0) * 100.0,
         check.corrected
     );
-    if let Some((lens, mount)) = ds.meta().optics {
+    if let Some((lens, mount)) = ds.meta().camera.optics {
         println!(
             "with the lens (fx {:.2} px): corrected mount height = {:.5} m (was {:.5} m)",
             lens.fx,

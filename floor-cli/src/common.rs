@@ -5,11 +5,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
-use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
+use floor_db::{Map, MapBuilder, MapImage, Quantization};
 use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{Scratch as GcnScratch, Weights};
 use floor_graph::{Camera, Descriptor, Graph, ImageSize, Keypoint};
-use floor_io::{CameraModel, Dataset, GrayImage, Pose2};
+use floor_io::{Dataset, GrayImage, Pose2};
 use floor_localize::{
     BaselineLocalizer, Config, EstimatorKind, FeatureVoting, Fix, Localizer, Scratch, Status,
     Strategy,
@@ -197,15 +197,11 @@ pub fn progress(len: usize, what: &str) -> ProgressBar {
     bar
 }
 
-/// The camera of a dataset as the map stores it.
-pub fn camera_info(dataset: &Dataset) -> CameraInfo {
-    let meta = dataset.meta();
-    CameraInfo {
-        width: meta.camera.width,
-        height: meta.camera.height,
-        metres_per_pixel: meta.camera.meters_per_pixel,
-        mount: [meta.mount.x, meta.mount.y, meta.mount.yaw],
-    }
+/// The camera a map of `dataset` stores: the ideal camera of the dataset's size and scale,
+/// which its keypoints are rectified into.
+pub fn map_camera(dataset: &Dataset) -> Camera {
+    let c = dataset.meta().camera;
+    Camera::ideal(c.width, c.height, c.metres_per_pixel)
 }
 
 /// Keypoint selection of compressed maps on the command line.
@@ -374,16 +370,17 @@ pub fn build_map_corrected<const N: usize>(
     correct: Correction<'_>,
 ) -> Result<Vec<u8>, CliError> {
     let weights = model.weights()?;
-    let camera = dataset.meta().floor_camera();
+    let camera = dataset.meta().camera;
     let dim = weights.config().embedding_len();
     let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
     let mut builder = MapBuilder::new(
-        camera_info(dataset),
+        map_camera(dataset),
         weights.identity(),
         nodes,
         dim,
         Quantization::SymmetricI8,
     )?;
+    builder.mount(dataset.meta().mount)?;
     options.apply(&mut builder)?;
     let bar = if show_progress {
         progress(frames.len(), "map")
@@ -716,7 +713,7 @@ pub fn localize_dataset<const N: usize>(
     show_progress: bool,
 ) -> Result<Vec<FrameResult>, CliError> {
     let weights = model.weights()?;
-    let camera = dataset.meta().floor_camera();
+    let camera = dataset.meta().camera;
     let map = Map::parse(map_bytes)?;
     check_camera(&map, dataset.meta().camera, QUERY_SCALE_TOLERANCE)?;
     let map_scale = map.camera().metres_per_pixel;
@@ -796,9 +793,9 @@ pub const QUERY_SCALE_TOLERANCE: f64 = 0.05;
 ///
 /// # Errors
 /// Size or scale differ.
-pub fn check_camera(map: &Map<'_>, camera: CameraModel, tolerance: f64) -> Result<(), CliError> {
+pub fn check_camera(map: &Map<'_>, camera: Camera, tolerance: f64) -> Result<(), CliError> {
     let c = map.camera();
-    let scale_ok = (c.metres_per_pixel - camera.meters_per_pixel).abs()
+    let scale_ok = (c.metres_per_pixel - camera.metres_per_pixel).abs()
         <= tolerance.max(1e-9) * c.metres_per_pixel;
     if c.width != camera.width || c.height != camera.height || !scale_ok {
         return Err(format!(
@@ -809,7 +806,7 @@ pub fn check_camera(map: &Map<'_>, camera: CameraModel, tolerance: f64) -> Resul
             c.metres_per_pixel,
             camera.width,
             camera.height,
-            camera.meters_per_pixel,
+            camera.metres_per_pixel,
             100.0 * tolerance.max(1e-9)
         )
         .into());

@@ -265,7 +265,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         query_set.len(),
         cam.width,
         cam.height,
-        cam.meters_per_pixel * 1e3,
+        cam.metres_per_pixel * 1e3,
         args.capture,
         if args.features.fast {
             "fast"

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use floor_db::Map;
-use floor_io::{CameraModel, Dataset, Pose2};
+use floor_io::{Camera, Dataset, Pose2};
 use serde::Serialize;
 
 use crate::CliError;
@@ -243,7 +243,7 @@ pub fn report(
     })
 }
 
-pub(crate) fn relevant(map: &Map<'_>, camera: &CameraModel, query: &Pose2, id: usize) -> bool {
+pub(crate) fn relevant(map: &Map<'_>, camera: &Camera, query: &Pose2, id: usize) -> bool {
     map.pose(id)
         .is_some_and(|p| camera.overlap(query, &Pose2::new(p[0], p[1], p[2])) >= 0.5)
 }

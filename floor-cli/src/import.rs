@@ -49,7 +49,7 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
         summary.skipped,
         summary.camera.width,
         summary.camera.height,
-        summary.camera.meters_per_pixel * 1e3,
+        summary.camera.metres_per_pixel * 1e3,
         summary.median_scale,
         args.out.display()
     );

@@ -68,7 +68,7 @@ pub fn index_recall<const N: usize>(
         return Err(format!("the map was not built with {}", model.name).into());
     }
     let camera = dataset.meta().camera;
-    let floor_camera = dataset.meta().floor_camera();
+    let floor_camera = dataset.meta().camera;
     let bar = if show_progress {
         progress(map.len() + dataset.len(), "index")
     } else {

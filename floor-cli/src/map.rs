@@ -307,7 +307,7 @@ pub fn build_survey_map<const N: usize>(
             show_progress,
         );
     };
-    let camera = dataset.meta().floor_camera();
+    let camera = dataset.meta().camera;
     let [cu, cv] = camera.centre();
     // Rectified pixel -> offset from the centre (+y up) -> the floor's offset -> the ideal
     // camera's pixel; strongest first as before.

@@ -11,7 +11,7 @@ use floor_io::synth::{
     AlteredFloor, CameraSim, Capture, Floor, Motion, PAPER_DENSITY, PhotoFloor, ProceduralFloor,
     TextureKind,
 };
-use floor_io::{CameraModel, Pose2};
+use floor_io::{Camera, Pose2};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::CliError;
@@ -77,13 +77,13 @@ pub struct SynthArgs {
     #[arg(long)]
     pub photo_mpp: Option<f64>,
     /// Image width, pixels.
-    #[arg(long, default_value_t = CameraModel::PAPER.width)]
+    #[arg(long, default_value_t = Camera::PAPER.width)]
     pub width: u32,
     /// Image height, pixels.
-    #[arg(long, default_value_t = CameraModel::PAPER.height)]
+    #[arg(long, default_value_t = Camera::PAPER.height)]
     pub height: u32,
     /// Metres on the floor per pixel.
-    #[arg(long, default_value_t = CameraModel::PAPER.meters_per_pixel)]
+    #[arg(long, default_value_t = Camera::PAPER.metres_per_pixel)]
     pub mpp: f64,
     /// The half-resolution preset: 404x304 px at 0.27 mm per pixel (overrides the three above).
     #[arg(long)]
@@ -222,7 +222,7 @@ impl SynthArgs {
     ///
     /// # Errors
     /// Lens options without `--focal-px`, or a description floor-graph refuses.
-    pub fn optics(&self, camera: &CameraModel) -> Result<Option<(Lens, Mount)>, CliError> {
+    pub fn optics(&self, camera: &Camera) -> Result<Option<(Lens, Mount)>, CliError> {
         let Some(f) = self.focal_px else {
             let lensless = [self.k1, self.k2, self.p1, self.p2, self.k3]
                 .iter()
@@ -249,7 +249,7 @@ impl SynthArgs {
             ..Lens::pinhole(f, f, cx, cy)
         };
         let mount = Mount {
-            height: f * camera.meters_per_pixel,
+            height: f * camera.metres_per_pixel,
             roll: self.roll_deg.to_radians(),
             pitch: self.pitch_deg.to_radians(),
         };
@@ -296,15 +296,11 @@ fn parse_area(s: &str) -> Result<(f64, f64), String> {
 
 impl SynthArgs {
     /// The camera the arguments describe.
-    pub fn camera(&self) -> CameraModel {
+    pub fn camera(&self) -> Camera {
         if self.half {
-            CameraModel::HALF
+            Camera::HALF
         } else {
-            CameraModel {
-                width: self.width,
-                height: self.height,
-                meters_per_pixel: self.mpp,
-            }
+            Camera::ideal(self.width, self.height, self.mpp)
         }
     }
 }
@@ -349,7 +345,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
             Box::new(photo)
         }
         None => {
-            let texel = args.texel.unwrap_or(camera.meters_per_pixel / 2.0);
+            let texel = args.texel.unwrap_or(camera.metres_per_pixel / 2.0);
             Box::new(ProceduralFloor::new(args.texture.into(), args.seed, texel)?)
         }
     };
@@ -366,7 +362,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         return Err("--odometry needs --survey".into());
     }
     let mut sim = CameraSim::new(camera);
-    sim.optics = args.optics(&camera)?;
+    sim.camera.optics = args.optics(&camera)?;
     sim.effects.defocus_sigma_px = args.defocus_px;
     sim.effects.read_noise = args.read_noise;
     sim.effects.shot_noise = args.shot_noise;
@@ -514,10 +510,8 @@ fn render_set(
     )?;
     bar.finish_and_clear();
     if args.hide_lens {
-        let meta = floor_io::DatasetMeta {
-            optics: None,
-            ..*dataset.meta()
-        };
+        let mut meta = *dataset.meta();
+        meta.camera.optics = None;
         floor_io::write_bytes_atomic(
             &dir.join(floor_io::dataset::META_FILE),
             floor_io::dataset::meta_to_string(&meta).as_bytes(),
@@ -561,7 +555,7 @@ fn render_map(
         map_frames.len(),
         camera.width,
         camera.height,
-        camera.meters_per_pixel * 1e3,
+        camera.metres_per_pixel * 1e3,
         used_spacing[0] * 1e3,
         used_spacing[1] * 1e3,
         sim.capture,

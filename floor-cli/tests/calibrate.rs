@@ -6,7 +6,7 @@ use std::path::Path;
 
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::synth::{CameraSim, Chessboard, ProceduralFloor, TextureKind};
-use floor_io::{CameraModel, DatasetMeta, Pose2};
+use floor_io::{DatasetMeta, Pose2};
 use rand_core::SeedableRng;
 
 mod common;
@@ -23,12 +23,8 @@ fn lens() -> Lens {
 }
 
 fn sim(mount: Mount) -> CameraSim {
-    let mut sim = CameraSim::new(CameraModel {
-        width: W,
-        height: H,
-        meters_per_pixel: mount.height / lens().fx,
-    });
-    sim.optics = Some((lens(), mount));
+    let mut sim = CameraSim::new(Camera::ideal(W, H, mount.height / lens().fx));
+    sim.camera.optics = Some((lens(), mount));
     sim.effects.read_noise = 0.01;
     sim
 }
@@ -97,13 +93,13 @@ fn calibrate_writes_the_camera_block_and_keeps_the_rest() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.starts_with("[camera]"), "{stdout}");
     let meta: DatasetMeta = floor_io::dataset::read_meta(&toml).unwrap();
-    let (l, m) = meta.optics.unwrap();
+    let (l, m) = meta.camera.optics.unwrap();
     assert!((l.fx / 485.0 - 1.0).abs() < 0.005, "{l:?}");
     assert!((l.k1 + 0.04).abs() < 0.01, "{l:?}");
     assert!((m.height - truth.height).abs() < 0.5e-3, "{m:?}");
     assert!((m.roll - truth.roll).abs() < 0.2f64.to_radians(), "{m:?}");
     assert!((m.pitch - truth.pitch).abs() < 0.2f64.to_radians(), "{m:?}");
-    let mpp = meta.camera.meters_per_pixel;
+    let mpp = meta.camera.metres_per_pixel;
     assert!((mpp / 0.27e-3 - 1.0).abs() < 0.005, "{mpp}");
     assert_eq!(meta.mount, Pose2::new(0.01, -0.02, 0.1));
     let text = std::fs::read_to_string(&toml).unwrap();
@@ -227,11 +223,11 @@ fn straight_drive(dir: &Path, frames: usize, mpp: f64) -> f64 {
             (k as f64 * 0.02, Pose2::new(0.05 + s, 0.05, yaw), None)
         })
         .collect();
-    let sim = CameraSim::new(CameraModel::HALF);
+    let sim = CameraSim::new(Camera::HALF);
     floor_io::synth::render_survey(dir, &sim, &floor, &poses, Pose2::IDENTITY, 1, &|| {}).unwrap();
-    let meta = DatasetMeta::new(CameraModel {
-        meters_per_pixel: mpp,
-        ..CameraModel::HALF
+    let meta = DatasetMeta::new(Camera {
+        metres_per_pixel: mpp,
+        ..Camera::HALF
     });
     std::fs::write(
         dir.join("dataset.toml"),

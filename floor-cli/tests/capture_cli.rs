@@ -51,7 +51,7 @@ fn capture_effects_are_per_set_and_keep_the_truth_exact() {
     // The queries are tilted and raised: their truth moved from the nadir by up to
     // h tan(tilt), a few millimetres; the images changed; no lens is listed.
     let (q0, q1) = (open(&plain, "query"), open(&captured, "query"));
-    assert!(q1.meta().optics.is_none());
+    assert!(q1.meta().camera.optics.is_none());
     for i in 0..q0.len() {
         let (a, b) = (q0.camera_pose(i).unwrap(), q1.camera_pose(i).unwrap());
         let moved = (a.x - b.x).hypot(a.y - b.y);

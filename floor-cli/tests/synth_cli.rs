@@ -33,7 +33,7 @@ fn synth_writes_a_map_and_a_query_set() {
     let map = Dataset::open_map(dir.join("map")).unwrap();
     // round(0.05 * sqrt(2232)) x round(0.03 * sqrt(2232)) = 2 x 1 cells.
     assert_eq!(map.len(), 2);
-    assert_eq!(map.meta().camera, floor_io::CameraModel::HALF);
+    assert_eq!(map.meta().camera, floor_io::Camera::HALF);
     map.verify_images().unwrap();
     let query = Dataset::open_map(dir.join("query")).unwrap();
     assert_eq!(query.len(), 3);

@@ -6,17 +6,13 @@
 //! ```
 #![allow(missing_docs)]
 
-use floor_db::{CameraInfo, CompressOptions, Map, MapBuilder, MapImage, Quantization, VoteOptions};
+use floor_db::{CompressOptions, Map, MapBuilder, MapImage, Quantization, VoteOptions};
+use floor_graph::Camera;
 use floor_graph::{Descriptor, Keypoint};
 
 fn main() {
     let out = std::env::args().nth(1).expect("usage: fuzz_seed OUT");
-    let camera = CameraInfo {
-        width: 64,
-        height: 48,
-        metres_per_pixel: 0.001,
-        mount: [0.0; 3],
-    };
+    let camera = Camera::ideal(64, 48, 0.001);
     let mut b = MapBuilder::new(camera, 7, 16, 4, Quantization::SymmetricI8).unwrap();
     for i in 0..4u8 {
         let f = f32::from(i);

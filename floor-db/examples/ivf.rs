@@ -40,7 +40,8 @@ fn thread_cpu_us() -> f64 {
     t.sec as f64 * 1e6 + t.nsec as f64 * 1e-3
 }
 
-use floor_db::{CameraInfo, Map, MapBuilder, MapImage, Quantization};
+use floor_db::{Map, MapBuilder, MapImage, Quantization};
+use floor_graph::Camera;
 
 const DIM: usize = 16;
 const K: usize = 3;
@@ -150,12 +151,7 @@ fn main() {
         .split(',')
         .map(String::from)
         .collect();
-    let camera = CameraInfo {
-        width: 808,
-        height: 608,
-        metres_per_pixel: 0.000_135,
-        mount: [0.0; 3],
-    };
+    let camera = Camera::ideal(808, 608, 0.000_135);
     println!(
         "| entries | kind | lists | search | probes | recall@{K} vs exact f32 | median CPU (us) | p95 CPU (us) | median wall (us) |"
     );

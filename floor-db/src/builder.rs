@@ -4,14 +4,14 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use floor_graph::container::{Tag, Writer, encoded_len};
-use floor_graph::{Descriptor, Keypoint};
+use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 
 use crate::format::{CAMR_LEN, DESC_LEN, INFO_LEN, KCOD_HEADER, KPT_LEN, POSE_LEN};
 use crate::index::MAX_DIM;
 use crate::ivf::Layout;
 use crate::pca::{MAX_PCA_DIMS, pca_len};
 use crate::train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
-use crate::{CameraInfo, FORMAT, MapError, Quantization, VERSION_MINOR, tag};
+use crate::{FORMAT, MapError, Quantization, VERSION_MINOR, tag};
 
 /// The descriptor index for feature voting (section `vidx`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -115,7 +115,8 @@ pub struct MapImage<'a> {
 /// Collects mapped images and writes a `.fmap` file.
 #[derive(Clone, Debug)]
 pub struct MapBuilder {
-    camera: CameraInfo,
+    camera: Camera,
+    mount: Pose2,
     model: u64,
     nodes: u16,
     quantization: Quantization,
@@ -133,15 +134,17 @@ pub struct MapBuilder {
 }
 
 impl MapBuilder {
-    /// A builder for images from `camera`, embedded by the model whose weights file has
-    /// identity `model`, with graphs of `nodes` nodes and embeddings of `dim` values.
+    /// A builder for images from the ideal `camera` (a real camera's keypoints are rectified
+    /// into the ideal camera of its size and scale first), embedded by the model whose weights
+    /// file has identity `model`, with graphs of `nodes` nodes and embeddings of `dim` values.
+    /// The camera sits at the robot's origin until [`mount`](Self::mount) says otherwise.
     ///
     /// # Errors
-    /// [`MapError::BadInput`] for a camera with a zero side, a non-positive or non-finite
-    /// scale, a non-finite mount, a camera too large for fixed-point keypoints, or `dim`
-    /// outside `1..=1024`.
+    /// [`MapError::BadInput`] for a camera with a lens or a tilt, a zero side, a non-positive
+    /// or non-finite scale, a camera too large for fixed-point keypoints, or `dim` outside
+    /// `1..=1024`.
     pub fn new(
-        camera: CameraInfo,
+        camera: Camera,
         model: u64,
         nodes: u16,
         dim: usize,
@@ -154,14 +157,15 @@ impl MapBuilder {
         if !(camera.metres_per_pixel.is_finite() && camera.metres_per_pixel > 0.0) {
             return bad("metres per pixel must be finite and positive");
         }
-        if !camera.mount.iter().all(|v| v.is_finite()) {
-            return bad("camera mount must be finite");
+        if camera.optics.is_some() {
+            return bad("the map's camera must be ideal: rectify a real camera's keypoints first");
         }
         if dim == 0 || dim > MAX_DIM {
             return bad("embedding dimension must be 1..=1024");
         }
         Ok(Self {
             camera,
+            mount: Pose2::IDENTITY,
             model,
             nodes,
             quantization,
@@ -177,6 +181,21 @@ impl MapBuilder {
             cell_side: None,
             ivf: None,
         })
+    }
+
+    /// The camera's pose in the robot's `base_link` frame, `T_base_camera`.
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for a non-finite pose.
+    pub fn mount(&mut self, mount: Pose2) -> Result<&mut Self, MapError> {
+        if !mount.is_finite() {
+            return Err(MapError::BadInput {
+                what: "camera mount must be finite",
+                image: 0,
+            });
+        }
+        self.mount = mount;
+        Ok(self)
     }
 
     /// Also write a descriptor index for feature voting (and the PCA basis it needs).
@@ -514,7 +533,10 @@ impl MapBuilder {
         camr[0..4].copy_from_slice(&self.camera.width.to_le_bytes());
         camr[4..8].copy_from_slice(&self.camera.height.to_le_bytes());
         camr[8..16].copy_from_slice(&self.camera.metres_per_pixel.to_le_bytes());
-        for (k, v) in self.camera.mount.iter().enumerate() {
+        for (k, v) in [self.mount.x, self.mount.y, self.mount.yaw]
+            .iter()
+            .enumerate()
+        {
             camr[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
         }
         sections.push((tag::CAMR, camr));

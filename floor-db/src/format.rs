@@ -1,6 +1,7 @@
 //! The `.fmap` map file: section layout and the checked zero-copy view.
 
 use floor_graph::container::{Container, Format, Tag};
+use floor_graph::{Camera, Pose2};
 use heapless::Vec as HVec;
 
 use crate::MapError;
@@ -134,19 +135,6 @@ impl Quantization {
     }
 }
 
-/// The camera a map was recorded with.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CameraInfo {
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// Floor metres per pixel.
-    pub metres_per_pixel: f64,
-    /// `T_base_camera` as `x, y, yaw` (metres, radians).
-    pub mount: [f64; 3],
-}
-
 pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
     b.get(at..at + 2)
         .and_then(|s| s.try_into().ok())
@@ -184,7 +172,8 @@ pub struct Map<'a> {
     nodes: u16,
     scale: f32,
     model: u64,
-    camera: CameraInfo,
+    camera: Camera,
+    mount: Pose2,
     poses: &'a [u8],
     embeddings: &'a [u8],
     offsets: &'a [u8],
@@ -257,16 +246,16 @@ impl<'a> Map<'a> {
         let model = u64_at(info, i::MODEL);
 
         use field::camr as c;
-        let camera = CameraInfo {
-            width: u32_at(camr, c::WIDTH),
-            height: u32_at(camr, c::HEIGHT),
-            metres_per_pixel: f64_at(camr, c::MPP),
-            mount: [
-                f64_at(camr, c::MOUNT),
-                f64_at(camr, c::MOUNT + 8),
-                f64_at(camr, c::MOUNT + 16),
-            ],
-        };
+        let camera = Camera::ideal(
+            u32_at(camr, c::WIDTH),
+            u32_at(camr, c::HEIGHT),
+            f64_at(camr, c::MPP),
+        );
+        let mount = Pose2::new(
+            f64_at(camr, c::MOUNT),
+            f64_at(camr, c::MOUNT + 8),
+            f64_at(camr, c::MOUNT + 16),
+        );
         let bad_cam = |field| MapError::BadField {
             tag: tag::CAMR,
             field,
@@ -277,7 +266,7 @@ impl<'a> Map<'a> {
         if !(camera.metres_per_pixel.is_finite() && camera.metres_per_pixel > 0.0) {
             return Err(bad_cam("metres per pixel"));
         }
-        if !camera.mount.iter().all(|v| v.is_finite()) {
+        if !mount.is_finite() {
             return Err(bad_cam("mount"));
         }
         // Fixed-point keypoints must reach the last pixel centre of the image.
@@ -429,6 +418,7 @@ impl<'a> Map<'a> {
             scale,
             model,
             camera,
+            mount,
             poses,
             embeddings,
             offsets,
@@ -494,9 +484,15 @@ impl<'a> Map<'a> {
     pub const fn model_identity(&self) -> u64 {
         self.model
     }
-    /// The camera.
-    pub const fn camera(&self) -> CameraInfo {
+    /// The ideal camera the map's keypoints are in (a real camera's frames are rectified into
+    /// it before they are mapped or localized).
+    pub const fn camera(&self) -> Camera {
         self.camera
+    }
+
+    /// `T_base_camera`: the camera's pose in the robot's `base_link` frame.
+    pub const fn mount(&self) -> Pose2 {
+        self.mount
     }
 
     /// Camera pose `x, y, yaw` of image `i`.

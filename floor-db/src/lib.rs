@@ -29,7 +29,7 @@ mod vote;
 pub use builder::{CompressOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
 pub use cells::Cells;
 pub use error::MapError;
-pub use format::{CameraInfo, FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
+pub use format::{FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
 pub use index::{Hit, MAX_K, search_exact};
 pub use ivf::{InvertedFile, MAX_PROBES, RERANK};
 pub use pca::{MAX_PCA_DIMS, Pca, Projector};

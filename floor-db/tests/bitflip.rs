@@ -3,18 +3,13 @@
 //! a flip in the header or section table, and the section cut short for a truncation.
 #![cfg(feature = "alloc")]
 
-use floor_db::{CameraInfo, FORMAT, Map, MapBuilder, MapError, MapImage, Quantization};
+use floor_db::{FORMAT, Map, MapBuilder, MapError, MapImage, Quantization};
 use floor_graph::container::{Container, ContainerError, Tag};
-use floor_graph::{Descriptor, Keypoint};
+use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 
 /// Three images of three keypoints each, 8-d embeddings: a complete file of about 1.5 KB.
 fn small_map() -> Vec<u8> {
-    let camera = CameraInfo {
-        width: 64,
-        height: 48,
-        metres_per_pixel: 0.001,
-        mount: [0.01, 0.0, 0.1],
-    };
+    let camera = Camera::ideal(64, 48, 0.001);
     let mut builder = MapBuilder::new(
         camera,
         0x1234_5678_9abc_def0,
@@ -23,6 +18,9 @@ fn small_map() -> Vec<u8> {
         Quantization::SymmetricI8,
     )
     .expect("valid builder");
+    builder
+        .mount(Pose2::new(0.01, 0.0, 0.1))
+        .expect("finite mount");
     for i in 0..3u8 {
         let f = f32::from(i);
         let keypoints: Vec<Keypoint> = (0..3)

@@ -1,16 +1,16 @@
 //! Map file round trips, refusal of damaged files, and search against brute force.
 #![cfg(feature = "alloc")]
 
-use floor_db::{CameraInfo, Map, MapBuilder, MapError, MapImage, Quantization};
-use floor_graph::{Descriptor, Keypoint};
+use floor_db::{Map, MapBuilder, MapError, MapImage, Quantization};
+use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const CAMERA: CameraInfo = CameraInfo {
-    width: 808,
-    height: 608,
-    metres_per_pixel: 0.000_135,
-    mount: [0.01, -0.02, 0.5],
+const CAMERA: Camera = Camera::ideal(808, 608, 0.000_135);
+const MOUNT: Pose2 = Pose2 {
+    x: 0.01,
+    y: -0.02,
+    yaw: 0.5,
 };
 
 struct Image {
@@ -58,6 +58,7 @@ fn random_images(rng: &mut TestRng, n: usize, dim: usize, signed: bool) -> Vec<I
 
 fn build(images: &[Image], dim: usize, q: Quantization) -> Vec<u8> {
     let mut b = MapBuilder::new(CAMERA, 0x1234_5678_9abc_def0, 256, dim, q).unwrap();
+    b.mount(MOUNT).unwrap();
     for im in images {
         b.add(&MapImage {
             pose: im.pose,
@@ -96,6 +97,7 @@ fn round_trip_preserves_everything() {
                 prop_assert_eq!(map.len(), n);
                 prop_assert_eq!(map.dim(), dim);
                 prop_assert_eq!(map.camera(), CAMERA);
+                prop_assert_eq!(map.mount(), MOUNT);
                 prop_assert_eq!(map.model_identity(), 0x1234_5678_9abc_def0);
                 let (_, scale) = map.quantization();
                 let max = images
@@ -204,9 +206,23 @@ fn builder_refuses_bad_images() {
         );
     }
     assert_eq!(b.len(), 1);
-    let zero = CameraInfo { width: 0, ..CAMERA };
+    let zero = Camera { width: 0, ..CAMERA };
     assert!(MapBuilder::new(zero, 1, 256, 2, Quantization::SqrtU8).is_err());
     assert!(MapBuilder::new(CAMERA, 1, 256, 0, Quantization::SqrtU8).is_err());
+    let tilted = Camera::real(
+        808,
+        608,
+        floor_graph::Lens::pinhole(1000.0, 1000.0, 403.5, 303.5),
+        floor_graph::Mount {
+            height: 0.135,
+            roll: 0.01,
+            pitch: 0.0,
+        },
+    )
+    .unwrap();
+    assert!(MapBuilder::new(tilted, 1, 256, 2, Quantization::SqrtU8).is_err());
+    let mut b = MapBuilder::new(CAMERA, 1, 256, 2, Quantization::SqrtU8).unwrap();
+    assert!(b.mount(Pose2::new(f64::NAN, 0.0, 0.0)).is_err());
 }
 
 #[test]

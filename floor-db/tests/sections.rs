@@ -4,20 +4,16 @@
 #![cfg(feature = "alloc")]
 
 use floor_db::{
-    CameraInfo, CompressOptions, FORMAT, Map, MapBuilder, MapError, MapImage, Quantization,
-    Selection, VERSION_MINOR, VoteOptions, tag,
+    CompressOptions, FORMAT, Map, MapBuilder, MapError, MapImage, Quantization, Selection,
+    VERSION_MINOR, VoteOptions, tag,
 };
+use floor_graph::Camera;
 use floor_graph::container::{Container, ContainerError, Tag, Writer, encoded_len};
 use floor_graph::{Descriptor, Keypoint};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-const CAMERA: CameraInfo = CameraInfo {
-    width: 404,
-    height: 304,
-    metres_per_pixel: 0.000_27,
-    mount: [0.0; 3],
-};
+const CAMERA: Camera = Camera::ideal(404, 304, 0.000_27);
 
 struct Image {
     pose: [f64; 3],

@@ -2,17 +2,11 @@
 //! ([`Selection::Repeatable`]), not the strongest, and refuse a bad radius.
 #![cfg(feature = "alloc")]
 
-use floor_db::{
-    CameraInfo, CompressOptions, Map, MapBuilder, MapError, MapImage, Quantization, Selection,
-};
+use floor_db::{CompressOptions, Map, MapBuilder, MapError, MapImage, Quantization, Selection};
+use floor_graph::Camera;
 use floor_graph::{Descriptor, Keypoint};
 
-const CAMERA: CameraInfo = CameraInfo {
-    width: 404,
-    height: 304,
-    metres_per_pixel: 0.000_27,
-    mount: [0.0; 3],
-};
+const CAMERA: Camera = Camera::ideal(404, 304, 0.000_27);
 
 /// Pixel of world point `p` in the image at `pose` (DESIGN.md's frame convention).
 fn pixel(pose: [f64; 3], p: [f64; 2]) -> [f32; 2] {

@@ -8,13 +8,13 @@
 //! example's committed `data/` (regenerate it and say so) and the fuzz target's fixture.
 //!
 //! ```
-//! use floor_db::CameraInfo;
 //! use floor_fixture::{Floor, map_file, weights_file};
+//! use floor_graph::Camera;
 //! use rand_core::SeedableRng;
 //! use rand_pcg::Pcg64;
 //!
 //! let mut rng = Pcg64::seed_from_u64(1);
-//! let camera = CameraInfo { width: 160, height: 120, metres_per_pixel: 0.0005, mount: [0.0; 3] };
+//! let camera = Camera::ideal(160, 120, 0.0005);
 //! let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
 //! let weights = weights_file(&mut rng)?;
 //! let map = map_file::<32>(&floor, &weights, camera, 2, 0.02, &mut rng, |_| {})?;
@@ -25,11 +25,11 @@
 
 use std::error::Error;
 
-use floor_db::{CameraInfo, MapBuilder, MapImage, Quantization};
+use floor_db::{MapBuilder, MapImage, Quantization};
 use floor_gcn::{
     ModelConfig, Output, Pooling, Scratch as GcnScratch, Weights, WeightsRepr, embed, init_glorot,
 };
-use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
+use floor_graph::{Camera, Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
 use rand_core::RngCore;
 use rand_pcg::Pcg64;
 
@@ -70,7 +70,7 @@ impl Floor {
     /// `noise_px` (two draws per feature, seen or not, also when `noise_px` is 0).
     pub fn view(
         &self,
-        camera: &CameraInfo,
+        camera: &Camera,
         pose: [f64; 3],
         noise_px: f64,
         strongest: usize,
@@ -134,7 +134,7 @@ pub struct MapFile {
 pub fn map_file<const N: usize>(
     floor: &Floor,
     weights: &[u8],
-    camera: CameraInfo,
+    camera: Camera,
     grid: usize,
     spacing: f64,
     rng: &mut Pcg64,

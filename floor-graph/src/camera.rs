@@ -325,6 +325,92 @@ impl Camera {
         Camera::ideal(self.width, self.height, metres_per_pixel).floor_to_pixel(p)
     }
 
+    /// The paper's camera: 808 x 608 px at 0.135 mm per pixel, ideal.
+    pub const PAPER: Self = Self::ideal(808, 608, 0.135e-3);
+
+    /// Half the paper's resolution over the same footprint: 404 x 304 px at 0.27 mm per
+    /// pixel, ideal.
+    pub const HALF: Self = Self::ideal(404, 304, 0.27e-3);
+
+    /// The footprint on the floor at the camera's scale, `(width, height)` in metres.
+    pub fn footprint(&self) -> [f64; 2] {
+        [
+            f64::from(self.width) * self.metres_per_pixel,
+            f64::from(self.height) * self.metres_per_pixel,
+        ]
+    }
+
+    /// The corners of the footprint of the ideal camera of this size and scale at `pose`,
+    /// counter-clockwise, in `pose`'s frame (pixel squares span `-0.5 .. W - 0.5`). This is
+    /// the footprint a map image covers: the map's keypoints are in the ideal camera.
+    pub fn footprint_corners(&self, pose: &Pose2) -> [[f64; 2]; 4] {
+        let ideal = Self::ideal(self.width, self.height, self.metres_per_pixel);
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        let [cu, cv] = ideal.centre();
+        let s = self.metres_per_pixel;
+        // +v is -y, so this order is counter-clockwise.
+        [
+            [-0.5, h - 0.5],
+            [w - 0.5, h - 0.5],
+            [w - 0.5, -0.5],
+            [-0.5, -0.5],
+        ]
+        .map(|[u, v]| pose.transform_point([s * (u - cu), -s * (v - cv)]))
+    }
+
+    /// The fraction of the footprint at `a` that the footprint at `b` also covers, in
+    /// `[0, 1]`, exact (the two rectangles of [`footprint_corners`](Self::footprint_corners)
+    /// clipped against each other). DESIGN.md's retrieval relevance is
+    /// `overlap(query, map image) >= 0.5`.
+    pub fn overlap(&self, a: &Pose2, b: &Pose2) -> f64 {
+        let [fw, fh] = self.footprint();
+        let (dx, dy) = (a.x - b.x, a.y - b.y);
+        if dx * dx + dy * dy >= fw * fw + fh * fh || fw * fh <= 0.0 {
+            return 0.0;
+        }
+        let clip = self.footprint_corners(b);
+        // Sutherland-Hodgman: a convex polygon clipped by each edge of a convex one stays
+        // convex and gains at most one vertex per edge, so 4 + 4 vertices bound it.
+        let mut poly = [[0.0; 2]; 8];
+        poly[..4].copy_from_slice(&self.footprint_corners(a));
+        let mut len = 4;
+        for i in 0..4 {
+            let (e0, e1) = (clip[i], clip[(i + 1) % 4]);
+            let side =
+                |p: [f64; 2]| (e1[0] - e0[0]) * (p[1] - e0[1]) - (e1[1] - e0[1]) * (p[0] - e0[0]);
+            let input = poly;
+            let mut out = 0;
+            for j in 0..len {
+                let cur = input[j];
+                let prev = input[(j + len - 1) % len];
+                let (sc, sp) = (side(cur), side(prev));
+                if (sc >= 0.0) != (sp >= 0.0) && out < poly.len() {
+                    let t = sp / (sp - sc);
+                    poly[out] = [
+                        prev[0] + t * (cur[0] - prev[0]),
+                        prev[1] + t * (cur[1] - prev[1]),
+                    ];
+                    out += 1;
+                }
+                if sc >= 0.0 && out < poly.len() {
+                    poly[out] = cur;
+                    out += 1;
+                }
+            }
+            len = out;
+            if len == 0 {
+                return 0.0;
+            }
+        }
+        let twice_area: f64 = (0..len)
+            .map(|i| {
+                let (p, q) = (poly[i], poly[(i + 1) % len]);
+                p[0] * q[1] - q[0] * p[1]
+            })
+            .sum();
+        (0.5 * twice_area / (fw * fh)).clamp(0.0, 1.0)
+    }
+
     /// Whether `uv` lies inside the image, `[0, W - 1] x [0, H - 1]`.
     pub fn contains(&self, uv: [f64; 2]) -> bool {
         uv[0] >= 0.0
@@ -499,5 +585,67 @@ mod tests {
         );
         // Barrel distortion so strong that no ray lands this far out.
         assert_eq!(Lens { k1: -1.0, ..lens }.undistort([3.0, 3.0]), None);
+    }
+
+    #[test]
+    fn pixel_convention_matches_design() {
+        let cam = Camera::ideal(5, 3, 0.001);
+        // Yaw 0: +u is +x, +v is -y; the centre pixel (2, 1) is at the pose.
+        let pose = Pose2::new(1.0, 2.0, 0.0);
+        assert_eq!(cam.pixel_to_world(&pose, [2.0, 1.0]).unwrap(), [1.0, 2.0]);
+        let p = cam.pixel_to_world(&pose, [4.0, 2.0]).unwrap();
+        assert!((p[0] - 1.002).abs() < 1e-12 && (p[1] - 1.999).abs() < 1e-12);
+        // Yaw 90 degrees: +u points to +y.
+        let pose = Pose2::new(0.0, 0.0, core::f64::consts::FRAC_PI_2);
+        let p = cam.pixel_to_world(&pose, [3.0, 1.0]).unwrap();
+        assert!(p[0].abs() < 1e-12 && (p[1] - 0.001).abs() < 1e-12);
+        let back = cam.world_to_pixel(&pose, p).unwrap();
+        assert!((back[0] - 3.0).abs() < 1e-9 && (back[1] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn overlap_of_shifted_and_rotated_footprints() {
+        let cam = Camera::HALF;
+        let [fw, fh] = cam.footprint();
+        let a = Pose2::new(0.3, 0.2, 0.4);
+        assert!((cam.overlap(&a, &a) - 1.0).abs() < 1e-12);
+        // Shifted by a quarter of the width along the image's +u axis: three quarters seen.
+        let (s, c) = a.yaw.sin_cos();
+        let b = Pose2::new(a.x + 0.25 * fw * c, a.y + 0.25 * fw * s, a.yaw);
+        assert!(
+            (cam.overlap(&a, &b) - 0.75).abs() < 1e-9,
+            "{}",
+            cam.overlap(&a, &b)
+        );
+        // Far apart: nothing.
+        assert_eq!(cam.overlap(&a, &Pose2::new(a.x + 2.0 * fw, a.y, 0.0)), 0.0);
+        // Same centre, rotated by 90 degrees: the central fh x fh square of a (fh < fw).
+        let r = Pose2::new(a.x, a.y, a.yaw + core::f64::consts::FRAC_PI_2);
+        let expect = fh * fh / (fw * fh);
+        assert!((cam.overlap(&a, &r) - expect).abs() < 1e-9);
+        // Against a dense point count at a random-ish pose.
+        let q = Pose2::new(a.x + 0.3 * fw, a.y - 0.2 * fh, a.yaw + 0.7);
+        let n = 400;
+        let mut inside = 0;
+        for i in 0..n {
+            for j in 0..n {
+                let u = (f64::from(i) + 0.5) / f64::from(n) * f64::from(cam.width) - 0.5;
+                let v = (f64::from(j) + 0.5) / f64::from(n) * f64::from(cam.height) - 0.5;
+                let [pu, pv] = cam
+                    .world_to_pixel(&q, cam.pixel_to_world(&a, [u, v]).unwrap())
+                    .unwrap();
+                if (-0.5..f64::from(cam.width) - 0.5).contains(&pu)
+                    && (-0.5..f64::from(cam.height) - 0.5).contains(&pv)
+                {
+                    inside += 1;
+                }
+            }
+        }
+        let counted = f64::from(inside) / f64::from(n * n);
+        assert!(
+            (cam.overlap(&a, &q) - counted).abs() < 0.01,
+            "{} vs {counted}",
+            cam.overlap(&a, &q)
+        );
     }
 }

@@ -2,11 +2,11 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use floor_io::synth::{CameraSim, Floor, ProceduralFloor, TILE, TextureKind};
-use floor_io::{CameraModel, Pose2};
+use floor_io::{Camera, Pose2};
 
 fn bench(c: &mut Criterion) {
-    let cam = CameraModel::HALF;
-    let floor = ProceduralFloor::new(TextureKind::Epoxy, 1, cam.meters_per_pixel / 2.0).unwrap();
+    let cam = Camera::HALF;
+    let floor = ProceduralFloor::new(TextureKind::Epoxy, 1, cam.metres_per_pixel / 2.0).unwrap();
     let sim = CameraSim::new(cam);
     let pose = Pose2::new(0.05, 0.05, 0.7);
     let mut rng = rand_pcg::Pcg64::new(1, 1);
@@ -19,7 +19,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             seed += 1;
             let f =
-                ProceduralFloor::new(TextureKind::Epoxy, seed, cam.meters_per_pixel / 2.0).unwrap();
+                ProceduralFloor::new(TextureKind::Epoxy, seed, cam.metres_per_pixel / 2.0).unwrap();
             f.read_texels(0, 0, TILE, TILE, &mut buf).unwrap();
         })
     });

@@ -8,9 +8,9 @@
 //! `cargo run -p floor-io --features opencv --example calibration_accuracy -- [SEEDS]`
 
 use floor_graph::{Camera, Lens, Mount};
+use floor_io::Pose2;
 use floor_io::calib::{self, Board, CalibrateOptions, View};
 use floor_io::synth::{CameraSim, Chessboard, calibration_views};
-use floor_io::{CameraModel, Pose2};
 use rand_core::SeedableRng;
 
 const W: u32 = 404;
@@ -28,12 +28,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cv_board = Board::new([9, 6], 0.008)?;
     let (read_noise, shot_noise, defocus) = (0.01, 1e-4, 0.5);
     let render = |mount: Mount, pose: &Pose2, seed: u64| -> Result<_, floor_io::Error> {
-        let mut sim = CameraSim::new(CameraModel {
-            width: W,
-            height: H,
-            meters_per_pixel: mount.height / lens.fx,
-        });
-        sim.optics = Some((lens, mount));
+        let mut sim = CameraSim::new(Camera::ideal(W, H, mount.height / lens.fx));
+        sim.camera.optics = Some((lens, mount));
         sim.effects.read_noise = read_noise;
         sim.effects.shot_noise = shot_noise;
         sim.effects.defocus_sigma_px = defocus;

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::synth::{CameraSim, Chessboard, calibration_views};
-use floor_io::{CameraModel, DatasetMeta, Pose2};
+use floor_io::{DatasetMeta, Pose2};
 use rand_core::SeedableRng;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -31,12 +31,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let height = 485.0 * 0.27e-3;
     let board = Chessboard::new([9, 6], 0.008, [0.1, 0.1])?;
     let render = |mount: Mount, pose: &Pose2, k: u64| -> Result<_, Box<dyn std::error::Error>> {
-        let mut sim = CameraSim::new(CameraModel {
-            width: w,
-            height: h,
-            meters_per_pixel: mount.height / lens.fx,
-        });
-        sim.optics = Some((lens, mount));
+        let mut sim = CameraSim::new(Camera::ideal(w, h, mount.height / lens.fx));
+        sim.camera.optics = Some((lens, mount));
         sim.effects.read_noise = read_noise;
         sim.effects.shot_noise = 1e-4;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(floor_io::synth::frame_seed(seed, k as usize));
@@ -63,14 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .ok_or("the board does not fit the floor frame")?;
     let img = render(mount, &pose, n as u64)?;
     floor_io::image::save_png(&out.join("floor.png"), &img)?;
-    let meta = DatasetMeta {
-        optics: camera.optics,
-        ..DatasetMeta::new(CameraModel {
-            width: w,
-            height: h,
-            meters_per_pixel: camera.metres_per_pixel,
-        })
-    };
+    let meta = DatasetMeta::new(camera);
     std::fs::write(
         out.join("truth.toml"),
         floor_io::dataset::meta_to_string(&meta),

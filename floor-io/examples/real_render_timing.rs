@@ -5,15 +5,15 @@
 
 use floor_graph::{Lens, Mount};
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind};
-use floor_io::{CameraModel, Pose2};
+use floor_io::{Camera, Pose2};
 
 fn main() -> Result<(), floor_io::Error> {
-    let cam = CameraModel::HALF;
-    let floor = ProceduralFloor::new(TextureKind::Asphalt, 1, cam.meters_per_pixel / 2.0)?;
+    let cam = Camera::HALF;
+    let floor = ProceduralFloor::new(TextureKind::Asphalt, 1, cam.metres_per_pixel / 2.0)?;
     let f = 1.2 * f64::from(cam.width);
     let pinhole = Lens::pinhole(f, f, 201.5, 151.5);
     let mount = Mount {
-        height: f * cam.meters_per_pixel,
+        height: f * cam.metres_per_pixel,
         roll: 0.01,
         pitch: -0.02,
     };
@@ -33,7 +33,7 @@ fn main() -> Result<(), floor_io::Error> {
         ),
     ] {
         let mut sim = CameraSim::new(cam);
-        sim.optics = optics;
+        sim.camera.optics = optics;
         let mut rng = rand_pcg::Pcg64::new(1, 2);
         sim.render(&floor, &pose, &mut rng)?;
         let reps = 10;

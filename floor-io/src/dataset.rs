@@ -8,8 +8,8 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
 use crate::tum::{TumPose, read_tum, write_tum};
-use crate::{CameraModel, Error, Pose2};
-use floor_graph::{Camera, Lens, Mount};
+use crate::{Camera, Error, Pose2};
+use floor_graph::{Lens, Mount};
 
 /// The `format` value of `dataset.toml` this crate reads and writes.
 pub const FORMAT: &str = "floor-dataset/1";
@@ -27,32 +27,19 @@ pub const IMAGES_DIR: &str = "images";
 /// What `dataset.toml` says: the camera and its mount on the robot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DatasetMeta {
-    /// Image size and scale.
-    pub camera: CameraModel,
+    /// Image size, scale and, for a real camera, its lens (`[camera.lens]`) and its height,
+    /// roll and pitch above the floor (`[camera.mount]`'s `height`, `roll`, `pitch`).
+    pub camera: Camera,
     /// `T_base_camera`: the camera's pose in the robot's `base_link` frame.
     pub mount: Pose2,
-    /// A real camera's lens (`[camera.lens]`) and its height, roll and pitch above the floor
-    /// (`[camera.mount]`); `None` for the ideal camera.
-    pub optics: Option<(Lens, Mount)>,
 }
 
 impl DatasetMeta {
     /// A camera mounted at the robot's origin (identity mount).
-    pub fn new(camera: CameraModel) -> Self {
+    pub fn new(camera: Camera) -> Self {
         Self {
             camera,
             mount: Pose2::IDENTITY,
-            optics: None,
-        }
-    }
-
-    /// The camera as floor-graph describes it (the ideal one without `[camera.lens]`).
-    pub fn floor_camera(&self) -> Camera {
-        Camera {
-            width: self.camera.width,
-            height: self.camera.height,
-            metres_per_pixel: self.camera.meters_per_pixel,
-            optics: self.optics,
         }
     }
 
@@ -162,11 +149,6 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
         )
     })?;
     let c = &raw.camera;
-    let camera = CameraModel {
-        width: c.width,
-        height: c.height,
-        meters_per_pixel: c.meters_per_pixel,
-    };
     for (key, value) in [("width", c.width), ("height", c.height)] {
         if value == 0 {
             return Err(Error::parse(
@@ -216,11 +198,11 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
         }
     };
     let optics = parse_optics(path, text, c)?;
-    Ok(DatasetMeta {
-        camera,
-        mount,
+    let camera = Camera {
         optics,
-    })
+        ..Camera::ideal(c.width, c.height, c.meters_per_pixel)
+    };
+    Ok(DatasetMeta { camera, mount })
 }
 
 /// The lens and the mount's height, roll and pitch, checked against the scale.
@@ -306,20 +288,21 @@ pub fn read_meta(path: &Path) -> Result<DatasetMeta, Error> {
 
 /// The text of `dataset.toml` for `meta`.
 pub fn meta_to_string(meta: &DatasetMeta) -> String {
+    let optics = meta.camera.optics;
     let raw = MetaToml {
         format: FORMAT.to_owned(),
         camera: CameraToml {
             width: meta.camera.width,
             height: meta.camera.height,
-            meters_per_pixel: meta.camera.meters_per_pixel,
-            lens: meta.optics.map(|(l, _)| l),
-            mount: (meta.mount != Pose2::IDENTITY || meta.optics.is_some()).then_some(MountToml {
+            meters_per_pixel: meta.camera.metres_per_pixel,
+            lens: optics.map(|(l, _)| l),
+            mount: (meta.mount != Pose2::IDENTITY || optics.is_some()).then_some(MountToml {
                 x: meta.mount.x,
                 y: meta.mount.y,
                 yaw: meta.mount.yaw,
-                height: meta.optics.map(|(_, m)| m.height),
-                roll: meta.optics.map_or(0.0, |(_, m)| m.roll),
-                pitch: meta.optics.map_or(0.0, |(_, m)| m.pitch),
+                height: optics.map(|(_, m)| m.height),
+                roll: optics.map_or(0.0, |(_, m)| m.roll),
+                pitch: optics.map_or(0.0, |(_, m)| m.pitch),
             }),
         },
     };
@@ -327,7 +310,7 @@ pub fn meta_to_string(meta: &DatasetMeta) -> String {
     toml::to_string(&raw).unwrap_or_else(|_| {
         format!(
             "format = \"{FORMAT}\"\n\n[camera]\nwidth = {}\nheight = {}\nmeters_per_pixel = {}\n",
-            meta.camera.width, meta.camera.height, meta.camera.meters_per_pixel
+            meta.camera.width, meta.camera.height, meta.camera.metres_per_pixel
         )
     })
 }

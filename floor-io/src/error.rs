@@ -300,3 +300,9 @@ impl std::error::Error for Error {
         }
     }
 }
+
+impl From<floor_graph::CameraError> for Error {
+    fn from(e: floor_graph::CameraError) -> Self {
+        Self::invalid(format!("camera: {e}"))
+    }
+}

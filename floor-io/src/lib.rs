@@ -18,7 +18,7 @@ pub mod tum;
 pub use atomic::{write_atomic, write_bytes_atomic};
 pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FrameRecord};
 pub use error::Error;
-pub use pose::{CameraModel, Pose2, wrap_angle};
+pub use pose::{Camera, Pose2, wrap_angle};
 pub use source::{DatasetSource, FolderSource, Frame, FrameSource};
 
 /// Re-exported so callers need not depend on `image` for the frame type.

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::calib::{self, Board, CalibrateOptions, View};
 use floor_io::synth::{CameraSim, Chessboard, ProceduralFloor, TextureKind, calibration_views};
-use floor_io::{CameraModel, Error, GrayImage, Pose2};
+use floor_io::{Error, GrayImage, Pose2};
 use rand_core::SeedableRng;
 
 const W: u32 = 404;
@@ -28,12 +28,8 @@ fn board() -> Chessboard {
 }
 
 fn sim(lens: Lens, mount: Mount, read_noise: f64) -> CameraSim {
-    let mut sim = CameraSim::new(CameraModel {
-        width: W,
-        height: H,
-        meters_per_pixel: mount.height / lens.fx,
-    });
-    sim.optics = Some((lens, mount));
+    let mut sim = CameraSim::new(Camera::ideal(W, H, mount.height / lens.fx));
+    sim.camera.optics = Some((lens, mount));
     sim.effects.read_noise = read_noise;
     sim
 }

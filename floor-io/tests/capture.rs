@@ -8,13 +8,13 @@ use floor_io::synth::{
     AlteredFloor, CameraSim, Capture, Change, Floor, FrameCapture, ProceduralFloor, TextureKind,
     captured_truth, default_optics, frame_seed, render_dataset,
 };
-use floor_io::{CameraModel, Dataset, Error, GrayImage, Pose2};
+use floor_io::{Dataset, Error, GrayImage, Pose2};
 use rand_core::SeedableRng;
 
-const HALF: CameraModel = CameraModel::HALF;
+const HALF: Camera = Camera::HALF;
 
 fn asphalt() -> ProceduralFloor {
-    ProceduralFloor::new(TextureKind::Asphalt, 3, HALF.meters_per_pixel / 2.0).unwrap()
+    ProceduralFloor::new(TextureKind::Asphalt, 3, HALF.metres_per_pixel / 2.0).unwrap()
 }
 
 fn rng(seed: u64) -> rand_pcg::Pcg64 {
@@ -29,7 +29,7 @@ struct Dots {
 
 impl Floor for Dots {
     fn texel_size(&self) -> f64 {
-        HALF.meters_per_pixel / 2.0
+        HALF.metres_per_pixel / 2.0
     }
 
     fn bounds(&self) -> Option<[f64; 4]> {
@@ -122,13 +122,13 @@ fn no_capture_reproduces_todays_frames_byte_for_byte() {
         ..Lens::pinhole(485.0, 485.0, 201.5, 151.5)
     };
     let mount = Mount {
-        height: 485.0 * HALF.meters_per_pixel,
+        height: 485.0 * HALF.metres_per_pixel,
         roll: 0.01,
         pitch: 0.0,
     };
     for optics in [None, Some((lens, mount))] {
         let mut sim = CameraSim::new(HALF);
-        sim.optics = optics;
+        sim.camera.optics = optics;
         sim.effects.read_noise = 0.01;
         let today = sim.render(&f, &pose, &mut rng(5)).unwrap();
         // Zero ranges draw a frame capture that changes nothing, whatever the seed.
@@ -352,7 +352,7 @@ fn a_tilted_raised_frame_sees_its_truth_at_the_image_centre() {
         (at[0] - centre[0]).abs() < 0.05 && (at[1] - centre[1]).abs() < 0.05,
         "{at:?} vs {centre:?}"
     );
-    let px = 6e-3 / HALF.meters_per_pixel;
+    let px = 6e-3 / HALF.metres_per_pixel;
     let ax = centroid(&img, [centre[0] + px, centre[1]], 8);
     let ay = centroid(&img, [centre[0], centre[1] - px], 8);
     // The truth's axes run along +u and -v (to 0.05 degrees).
@@ -379,13 +379,13 @@ fn truth_is_the_floor_point_under_the_reference_pixel() {
         ..Lens::pinhole(485.0, 485.0, 200.0, 153.0)
     };
     let mount = Mount {
-        height: 485.0 * HALF.meters_per_pixel,
+        height: 485.0 * HALF.metres_per_pixel,
         roll: 0.01,
         pitch: -0.008,
     };
     let nominal = Camera::real(HALF.width, HALF.height, lens, mount).unwrap();
-    let (dl, dm) = default_optics(HALF.width, HALF.height, HALF.meters_per_pixel);
-    let ideal = Camera::ideal(HALF.width, HALF.height, HALF.meters_per_pixel);
+    let (dl, dm) = default_optics(HALF.width, HALF.height, HALF.metres_per_pixel);
+    let ideal = Camera::ideal(HALF.width, HALF.height, HALF.metres_per_pixel);
     for nominal in [nominal, ideal] {
         let (lens, mount) = nominal.optics.unwrap_or((dl, dm));
         // An unperturbed camera measures its pose.
@@ -583,7 +583,7 @@ fn a_captured_dataset_writes_the_truths() {
     assert_eq!(truths, truths2);
     let set = Dataset::open_map(set.root()).unwrap();
     // A level pinhole stand-in is the ideal camera: no lens in dataset.toml.
-    assert!(set.meta().optics.is_none());
+    assert!(set.meta().camera.optics.is_none());
     for (i, (_, p, _)) in frames.iter().enumerate() {
         assert_eq!(set.load_image(i).unwrap(), set2.load_image(i).unwrap());
         let t = set.camera_pose(i).unwrap();

@@ -6,15 +6,11 @@ use std::fs;
 use std::path::Path;
 
 use floor_io::{
-    CameraModel, Dataset, DatasetMeta, DatasetSource, DatasetWriter, Error, FolderSource,
-    FrameSource, GrayImage, Pose2,
+    Camera, Dataset, DatasetMeta, DatasetSource, DatasetWriter, Error, FolderSource, FrameSource,
+    GrayImage, Pose2,
 };
 
-const CAM: CameraModel = CameraModel {
-    width: 8,
-    height: 6,
-    meters_per_pixel: 0.001,
-};
+const CAM: Camera = Camera::ideal(8, 6, 0.001);
 
 fn img(seed: u8) -> GrayImage {
     GrayImage::from_fn(CAM.width, CAM.height, |x, y| {
@@ -377,7 +373,7 @@ fn a_real_camera_round_trips_and_bad_optics_are_refused() {
                 [camera.lens]\nfx = 485.0\nfy = 484.0\ncx = 200.0\ncy = 150.0\nk1 = -0.04\np2 = 1e-4\n\
                 [camera.mount]\nyaw = 0.5\nheight = 0.13095\npitch = 0.02\n";
     let meta = floor_io::dataset::parse_meta(path, text).unwrap();
-    let (lens, mount) = meta.optics.unwrap();
+    let (lens, mount) = meta.camera.optics.unwrap();
     assert_eq!(
         (lens.fx, lens.k1, lens.p2, lens.k2),
         (485.0, -0.04, 1e-4, 0.0)
@@ -390,11 +386,11 @@ fn a_real_camera_round_trips_and_bad_optics_are_refused() {
     let again =
         floor_io::dataset::parse_meta(path, &floor_io::dataset::meta_to_string(&meta)).unwrap();
     assert_eq!(again, meta);
-    assert!(meta.floor_camera().pixel_to_floor([10.0, 20.0]).is_some());
+    assert!(meta.camera.pixel_to_floor([10.0, 20.0]).is_some());
     // Without a height, the scale gives it.
     let no_height = text.replace("height = 0.13095\n", "");
     let meta = floor_io::dataset::parse_meta(path, &no_height).unwrap();
-    assert!((meta.optics.unwrap().1.height - 485.0 * 0.00027).abs() < 1e-12);
+    assert!((meta.camera.optics.unwrap().1.height - 485.0 * 0.00027).abs() < 1e-12);
     // A scale that disagrees with the lens, a tilt without a lens, a non-finite focal length.
     let cases = [
         (text.replace("0.00027", "0.0003"), "meters_per_pixel = mount height / fx"),

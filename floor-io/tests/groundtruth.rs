@@ -4,7 +4,7 @@
 mod common;
 
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind, render_dataset};
-use floor_io::{CameraModel, Dataset, Pose2};
+use floor_io::{Camera, Dataset, Pose2};
 use rand_core::RngCore;
 
 fn to_f32(img: &image::GrayImage) -> Vec<f32> {
@@ -183,10 +183,10 @@ fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> [f64; 3] {
 #[test]
 fn registered_motion_matches_poses() {
     let dir = common::TempDir::new("groundtruth");
-    let camera = CameraModel::HALF;
+    let camera = Camera::HALF;
     let sim = CameraSim::new(camera);
     let floor =
-        ProceduralFloor::new(TextureKind::Epoxy, 11, camera.meters_per_pixel / 2.0).unwrap();
+        ProceduralFloor::new(TextureKind::Epoxy, 11, camera.metres_per_pixel / 2.0).unwrap();
     let mut rng = rand_pcg::Pcg64::new(0xcafe, 0xf00d);
     let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
     let mut frames = Vec::new();
@@ -231,8 +231,10 @@ fn registered_motion_matches_poses() {
         let mut n = 0.0;
         for y in (0..h).step_by(8) {
             for x in (0..w).step_by(8) {
-                let pred =
-                    camera.floor_to_pixel(&pb, camera.pixel_to_floor(&pa, x as f64, y as f64));
+                let floor = camera.pixel_to_world(&pa, [x as f64, y as f64]);
+                let pred = floor
+                    .and_then(|p| camera.world_to_pixel(&pb, p))
+                    .expect("ideal camera");
                 if pred[0] < 0.0
                     || pred[1] < 0.0
                     || pred[0] > (w - 1) as f64

@@ -6,7 +6,7 @@ use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 
 use floor_io::import::{MicroGpsOptions, PixelOrigin, import_microgps, parse_database};
-use floor_io::{CameraModel, Dataset, Error, GrayImage};
+use floor_io::{Camera, Dataset, Error, GrayImage};
 
 const DB: &str = "\
 images/a.png
@@ -74,11 +74,7 @@ fn imported_pose_reproduces_the_transform_at_every_pixel() {
     let text = format!("x.png\n{c} {} 1234.5 {s} {c} -87.25 0 0 1\n", -s);
     let (e, _) = parse_database(Path::new("db"), &text).unwrap();
     let mm = 0.135;
-    let cam = CameraModel {
-        width: 808,
-        height: 608,
-        meters_per_pixel: mm * 1e-3,
-    };
+    let cam = Camera::ideal(808, 608, mm * 1e-3);
     for (origin, shift) in [
         (PixelOrigin::TopLeftPixel, 0.0),
         (PixelOrigin::TopLeftCorner, 0.5),
@@ -94,7 +90,7 @@ fn imported_pose_reproduces_the_transform_at_every_pixel() {
             let (uu, vv) = (u + shift, v + shift);
             let m = [c * uu - s * vv + 1234.5, s * uu + c * vv - 87.25];
             let expect = [m[0] * mm * 1e-3, -m[1] * mm * 1e-3];
-            let got = cam.pixel_to_floor(&pose, u, v);
+            let got = cam.pixel_to_world(&pose, [u, v]).expect("ideal camera");
             assert!(
                 (got[0] - expect[0]).abs() < 1e-12 && (got[1] - expect[1]).abs() < 1e-12,
                 "{origin:?} {u},{v}: {got:?} vs {expect:?}"
@@ -146,7 +142,7 @@ fn imports_into_a_dataset_folder() {
     assert_eq!((summary.frames, summary.skipped), (2, 1));
     let ds = Dataset::open_map(&out).unwrap();
     assert_eq!(ds.meta().camera.width, 5);
-    assert!((ds.meta().camera.meters_per_pixel - 0.0005).abs() < 1e-15);
+    assert!((ds.meta().camera.metres_per_pixel - 0.0005).abs() < 1e-15);
     assert_eq!(ds.frames()[1].timestamp, 0.5);
     let p = ds.frames()[0].pose.unwrap();
     assert!((p.x - 0.051).abs() < 1e-12 && (p.y + 0.1005).abs() < 1e-12);

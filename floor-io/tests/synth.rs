@@ -4,12 +4,12 @@ use std::f64::consts::PI;
 
 use floor_io::synth::path::{self, Area, PAPER_DENSITY};
 use floor_io::synth::{CameraSim, Floor, Motion, PhotoFloor, ProceduralFloor, TILE, TextureKind};
-use floor_io::{CameraModel, Error, GrayImage, Pose2};
+use floor_io::{Camera, Error, GrayImage, Pose2};
 
-const HALF: CameraModel = CameraModel::HALF;
+const HALF: Camera = Camera::HALF;
 
 fn floor(kind: TextureKind, seed: u64) -> ProceduralFloor {
-    ProceduralFloor::new(kind, seed, HALF.meters_per_pixel / 2.0).unwrap()
+    ProceduralFloor::new(kind, seed, HALF.metres_per_pixel / 2.0).unwrap()
 }
 
 fn rng(seed: u64) -> rand_pcg::Pcg64 {
@@ -282,11 +282,7 @@ fn photo_floor_follows_the_pixel_convention() {
         image::Luma([v.round() as u8])
     });
     let f = PhotoFloor::from_image(&photo, 0.5e-3).unwrap();
-    let cam = CameraModel {
-        width: 41,
-        height: 31,
-        meters_per_pixel: 0.5e-3,
-    };
+    let cam = Camera::ideal(41, 31, 0.5e-3);
     // Centre pixel (20, 15) at photo pixel (150, 100): world ((150.5) t, (200 - 1 - 100 + 0.5) t).
     let pose = Pose2::new(150.5 * 0.5e-3, 99.5 * 0.5e-3, 0.0);
     let img = CameraSim::new(cam).render(&f, &pose, &mut rng(1)).unwrap();

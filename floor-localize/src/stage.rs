@@ -273,14 +273,13 @@ pub(crate) fn check_frame<const N: usize>(
     Ok(())
 }
 
-/// The map's camera and mount in floor-pose's types.
+/// The map's camera and mount, checked.
 pub(crate) fn map_camera(map: &Map<'_>) -> Result<(Camera, Pose2), LocalizeError> {
-    let c = map.camera();
-    let camera = Camera::ideal(c.width, c.height, c.metres_per_pixel);
+    let camera = map.camera();
     camera
         .validate()
         .map_err(|e| LocalizeError::Pose(e.into()))?;
-    Ok((camera, Pose2::new(c.mount[0], c.mount[1], c.mount[2])))
+    Ok((camera, map.mount()))
 }
 
 /// Fits `graph` against each of `images`; the images with a trustworthy fit and their pose

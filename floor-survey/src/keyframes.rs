@@ -3,12 +3,12 @@
 //! drops below a threshold.
 
 use floor_graph::Pose2;
-use floor_io::CameraModel;
+use floor_io::Camera;
 
 /// The keyframes among `frames` (`(frame index, camera pose)` in drive order): the first,
 /// then each frame whose footprint overlaps the last keyframe's by less than `max_overlap`.
 /// Returns positions into `frames`.
-pub fn keyframes(camera: &CameraModel, frames: &[(usize, Pose2)], max_overlap: f64) -> Vec<usize> {
+pub fn keyframes(camera: &Camera, frames: &[(usize, Pose2)], max_overlap: f64) -> Vec<usize> {
     let mut kept: Vec<usize> = Vec::new();
     for (k, (_, pose)) in frames.iter().enumerate() {
         match kept.last() {
@@ -21,7 +21,7 @@ pub fn keyframes(camera: &CameraModel, frames: &[(usize, Pose2)], max_overlap: f
 
 /// The floor area the footprints of `poses` cover together, square metres (rasterised on a
 /// grid of `cell` metres).
-pub fn covered_area(camera: &CameraModel, poses: &[Pose2], cell: f64) -> f64 {
+pub fn covered_area(camera: &Camera, poses: &[Pose2], cell: f64) -> f64 {
     if poses.is_empty() || !(cell.is_finite() && cell > 0.0) {
         return 0.0;
     }
@@ -87,7 +87,7 @@ mod tests {
 
     #[test]
     fn keeps_a_frame_when_the_overlap_drops() {
-        let camera = CameraModel::HALF;
+        let camera = Camera::HALF;
         // 1 cm steps along x with a 10.9 cm footprint: overlap drops by about 0.09 a step.
         let frames: Vec<(usize, Pose2)> = (0..30)
             .map(|i| (i, Pose2::new(0.01 * i as f64, 0.0, 0.0)))
@@ -105,7 +105,7 @@ mod tests {
 
     #[test]
     fn covered_area_of_one_and_two_footprints() {
-        let camera = CameraModel::HALF;
+        let camera = Camera::HALF;
         let [fw, fh] = camera.footprint();
         let one = covered_area(&camera, &[Pose2::IDENTITY], 1e-4);
         assert!((one - fw * fh).abs() < 0.01 * fw * fh, "{one}");

@@ -46,7 +46,7 @@ pub fn dataset_features(
 ) -> Result<Vec<Result<FrameFeatures, String>>, SurveyError> {
     features::detector(max_keypoints)
         .map_err(|_| SurveyError::BadConfig("max_keypoints refused by the SIFT detector"))?;
-    let camera = dataset.meta().floor_camera();
+    let camera = dataset.meta().camera;
     Ok((0..dataset.len())
         .into_par_iter()
         .map_init(
@@ -126,7 +126,7 @@ pub fn survey_dataset_with(
     let config = SurveyConfig {
         focal_px: config
             .focal_px
-            .or(dataset.meta().optics.map(|(lens, _)| lens.fx)),
+            .or(dataset.meta().camera.optics.map(|(lens, _)| lens.fx)),
         ..*config
     };
     let mut survey = solve(&dataset.meta().camera, &features, &priors, &config)?;

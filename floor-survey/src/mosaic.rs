@@ -2,7 +2,7 @@
 //! with the survey path, the loop closures, the worst pairs and a scale bar drawn over it.
 
 use floor_graph::Pose2;
-use floor_io::{CameraModel, Dataset};
+use floor_io::{Camera, Dataset};
 use image::{Rgb, RgbImage};
 use rayon::prelude::*;
 
@@ -89,14 +89,14 @@ pub fn mosaic(
     }
     let span = (bounds[2] - bounds[0]).max(bounds[3] - bounds[1]);
     // The smallest downsampling at least the asked one that fits `max_side`.
-    let needed = (span / (camera.meters_per_pixel * f64::from(options.max_side))).ceil();
+    let needed = (span / (camera.metres_per_pixel * f64::from(options.max_side))).ceil();
     if !(needed.is_finite() && needed < 1e6) {
         return Err(SurveyError::BadConfig(
             "the survey's poses span too large an area for a mosaic",
         ));
     }
     let k = options.downsample.max(needed as u32);
-    let mpp = f64::from(k) * camera.meters_per_pixel;
+    let mpp = f64::from(k) * camera.metres_per_pixel;
     let width = (((bounds[2] - bounds[0]) / mpp).ceil() as u32).max(1);
     let height = (((bounds[3] - bounds[1]) / mpp).ceil() as u32).max(1);
     // Mosaic pixel (c, r) has its centre at (x0 + (c + 0.5) mpp, y1 - (r + 0.5) mpp).
@@ -181,7 +181,7 @@ pub fn mosaic(
 }
 
 fn patch(
-    camera: &CameraModel,
+    camera: &Camera,
     image: &floor_io::GrayImage,
     pose: &Pose2,
     k: u32,
@@ -237,7 +237,9 @@ fn patch(
                 origin[0] + (mx as f64 + 0.5) * mpp,
                 origin[1] - (my as f64 + 0.5) * mpp,
             ];
-            let [u, v] = camera.floor_to_pixel(pose, world);
+            let Some([u, v]) = camera.world_to_pixel(pose, world) else {
+                continue;
+            };
             // In the box-filtered frame.
             let (su, sv) = ((u + 0.5) / kf - 0.5, (v + 0.5) / kf - 0.5);
             if su < 0.0 || sv < 0.0 || su > (sw - 1) as f64 || sv > (sh - 1) as f64 {

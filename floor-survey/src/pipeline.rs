@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use floor_graph::{Pose2, wrap_angle};
-use floor_io::CameraModel;
+use floor_io::Camera;
 use rayon::prelude::*;
 
 use crate::SurveyError;
@@ -207,7 +207,7 @@ fn pair_seed(seed: u64, a: usize, b: usize) -> u64 {
 /// [`SurveyError::BadConfig`], [`SurveyError::TooFewFrames`], [`SurveyError::NothingRegistered`],
 /// or a solver failure.
 pub fn solve(
-    camera: &CameraModel,
+    camera: &Camera,
     features: &[Result<FrameFeatures, String>],
     priors: &Priors,
     config: &SurveyConfig,
@@ -218,10 +218,10 @@ pub fn solve(
     if n < 2 {
         return Err(SurveyError::TooFewFrames { found: n });
     }
-    let scale = camera.meters_per_pixel;
+    let scale = camera.metres_per_pixel;
     let mut report = SurveyReport {
         frames: n,
-        meters_per_pixel: scale,
+        metres_per_pixel: scale,
         ..SurveyReport::default()
     };
     let mut dropped: Vec<Option<DropReason>> = features
@@ -619,7 +619,7 @@ fn spanning_tree(
 /// Pairs not yet tried whose predicted footprints overlap enough, the largest overlaps first,
 /// at most `loop_max_per_frame` per frame.
 fn loop_candidates(
-    camera: &CameraModel,
+    camera: &Camera,
     poses: &[Pose2],
     active: &[bool],
     tried: &std::collections::HashSet<(usize, usize)>,

@@ -175,7 +175,7 @@ pub struct SurveyReport {
     /// Gauss-Newton steps of the final adjustment.
     pub adjustment_iterations: usize,
     /// Metres per pixel used.
-    pub meters_per_pixel: f64,
+    pub metres_per_pixel: f64,
     /// The frames' estimated tilts and height changes.
     pub camera: CameraPerturbations,
     /// Time per stage.

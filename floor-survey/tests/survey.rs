@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use floor_graph::Pose2;
 use floor_io::synth::path::{Area, SurveyDrive, survey};
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind, path_motion, render_survey};
-use floor_io::{CameraModel, Dataset};
+use floor_io::{Camera, Dataset};
 use floor_survey::align::{pose_errors, rigid_alignment};
 use floor_survey::{DropReason, SurveyConfig, survey_dataset};
 
@@ -30,8 +30,8 @@ impl Drop for TempDir {
 /// Renders a two-lane survey of a 0.1 m long strip (half preset, sensor noise, defocus and
 /// motion blur) into `dir`; returns the dataset and the truth (camera poses by frame).
 fn render(dir: &Path, seed: u64) -> (Dataset, Vec<Pose2>) {
-    let camera = CameraModel::HALF;
-    let floor = ProceduralFloor::new(TextureKind::Epoxy, seed, camera.meters_per_pixel / 2.0)
+    let camera = Camera::HALF;
+    let floor = ProceduralFloor::new(TextureKind::Epoxy, seed, camera.metres_per_pixel / 2.0)
         .expect("floor");
     let mut sim = CameraSim::new(camera);
     sim.effects.read_noise = 0.004;
@@ -163,7 +163,7 @@ fn frames_that_see_nothing_in_common_are_reported_not_merged() {
 
 #[test]
 fn bad_configurations_are_refused() {
-    let camera = CameraModel::HALF;
+    let camera = Camera::HALF;
     let config = SurveyConfig {
         max_keypoints: 5000,
         ..SurveyConfig::default()

@@ -1,6 +1,6 @@
 //! Training floors: frames with poses and features, and the pairs of the curriculum.
 //!
-//! Footprint overlap is floor-io's exact one, [`CameraModel::overlap`] (the two footprint
+//! Footprint overlap is floor-io's exact one, [`Camera::overlap`] (the two footprint
 //! rectangles clipped against each other): the fraction of an anchor's footprint a map image
 //! covers. DESIGN.md's retrieval relevance is `camera.overlap(query, map image) >= 0.5`.
 
@@ -8,7 +8,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use floor_graph::ImageSize;
-use floor_io::{CameraModel, Dataset, Pose2};
+use floor_io::{Camera, Dataset, Pose2};
 use rand_core::RngCore;
 
 use crate::Error;
@@ -29,7 +29,7 @@ pub struct Floor {
     /// The folder.
     pub name: String,
     /// Camera of both sets.
-    pub camera: CameraModel,
+    pub camera: Camera,
     /// Map frames.
     pub map: Vec<Frame>,
     /// Query frames (those with ground truth).
@@ -103,7 +103,7 @@ pub enum Level {
     Mixed,
 }
 
-/// Pair-selection thresholds on the exact footprint overlap ([`CameraModel::overlap`]).
+/// Pair-selection thresholds on the exact footprint overlap ([`Camera::overlap`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairRules {
     /// A positive must cover at least this fraction of the anchor's footprint.
@@ -253,7 +253,7 @@ mod tests {
     /// second a negative; the exact overlap calls them neither.
     #[test]
     fn pair_rules_use_the_exact_overlap() {
-        let camera = CameraModel::HALF;
+        let camera = Camera::HALF;
         let [fw, _] = camera.footprint();
         let anchor = Pose2::new(0.1, 0.1, 0.3);
         let (s, c) = anchor.yaw.sin_cos();

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use floor_features::SiftConfig;
-use floor_io::{CameraModel, Dataset, Pose2};
+use floor_io::{Camera, Dataset, Pose2};
 use floor_train::features::FeatureCache;
 
 fn scratch_dir(name: &str) -> PathBuf {
@@ -21,11 +21,7 @@ fn scratch_dir(name: &str) -> PathBuf {
 /// only within 0.05 of them).
 #[test]
 fn footprint_overlap() {
-    let camera = CameraModel {
-        width: 404,
-        height: 304,
-        meters_per_pixel: 0.00027,
-    };
+    let camera = Camera::ideal(404, 304, 0.00027);
     let p = Pose2::new(0.1, 0.1, 0.3);
     assert!((camera.overlap(&p, &p) - 1.0).abs() < 1e-12);
     assert_eq!(camera.overlap(&p, &Pose2::new(0.5, 0.1, 0.3)), 0.0);

@@ -18,7 +18,8 @@ use std::collections::HashMap;
 use std::sync::OnceLock;
 
 use arbitrary::Arbitrary;
-use floor_db::{CameraInfo, Map};
+use floor_db::Map;
+use floor_graph::Camera;
 use floor_gcn::Weights;
 use floor_graph::{Descriptor, Graph, ImageSize, Keypoint};
 use floor_localize::{BaselineLocalizer, Config, EstimatorKind, Localizer, Scratch, Status};
@@ -49,12 +50,7 @@ fn fixture() -> &'static Fixture {
         let mut rng = Pcg64::seed_from_u64(9);
         let floor = Floor::random(&mut rng, 800, 0.14, 0.05);
         let weights = floor_fixture::weights_file(&mut rng).unwrap();
-        let camera = CameraInfo {
-            width: WIDTH,
-            height: HEIGHT,
-            metres_per_pixel: MPP,
-            mount: [0.0; 3],
-        };
+        let camera = Camera::ideal(WIDTH, HEIGHT, MPP);
         let map =
             floor_fixture::map_file::<N>(&floor, &weights, camera, GRID, SPACING, &mut rng, |_| {})
                 .unwrap()

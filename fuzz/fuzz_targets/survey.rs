@@ -4,7 +4,7 @@
 #![no_main]
 
 use floor_graph::{Descriptor, Pose2};
-use floor_io::CameraModel;
+use floor_io::Camera;
 use floor_survey::{FrameFeatures, Priors, SurveyConfig, solve};
 use libfuzzer_sys::fuzz_target;
 
@@ -88,7 +88,7 @@ fuzz_target!(|input: Input| {
     };
     config.adjust.huber_px = input.huber;
     config.adjust.max_iterations = 8;
-    if let Ok(survey) = solve(&CameraModel::HALF, &features, &priors, &config) {
+    if let Ok(survey) = solve(&Camera::HALF, &features, &priors, &config) {
         let r = &survey.report;
         assert_eq!(survey.poses.len(), features.len());
         assert_eq!(r.posed + r.dropped.len(), r.frames);

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::{CameraModel, DatasetMeta, DatasetWriter, Error, Pose2};
+use crate::{Camera, DatasetMeta, DatasetWriter, Error, Pose2};
 
 /// Which image pixel coordinates the transform expects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -194,7 +194,7 @@ pub struct MicroGpsSummary {
     /// Median map pixels per image pixel (1 for a pure rigid stitch).
     pub median_scale: f64,
     /// The camera written to `dataset.toml`.
-    pub camera: CameraModel,
+    pub camera: Camera,
 }
 
 /// Imports `database.txt` into a dataset folder at `out`: every image (paths relative to the
@@ -238,11 +238,7 @@ pub fn import_microgps(
     let mut scales: Vec<f64> = poses.iter().map(|p| p.1).collect();
     scales.sort_by(f64::total_cmp);
     let median_scale = scales[scales.len() / 2];
-    let camera = CameraModel {
-        width: w,
-        height: h,
-        meters_per_pixel: opts.mm_per_px * 1e-3 * median_scale,
-    };
+    let camera = Camera::ideal(w, h, opts.mm_per_px * 1e-3 * median_scale);
     let mut writer = DatasetWriter::create(out, DatasetMeta::new(camera))?;
     for (i, (e, (pose, _))) in entries.iter().zip(&poses).enumerate() {
         let img = crate::image::load_grey_sized(&base.join(&e.image), (w, h))?;

@@ -11,7 +11,7 @@ use rand_core::RngCore;
 use super::{Capture, Floor, FrameCapture};
 use floor_graph::{Camera, Lens, Mount};
 
-use crate::{CameraModel, Error, Pose2};
+use crate::{Error, Pose2};
 
 /// Motion during the exposure, for motion blur.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -404,12 +404,10 @@ impl RealOffsets {
 /// A simulated camera: geometry, sampling and effects.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraSim {
-    /// Image size and scale.
-    pub camera: CameraModel,
-    /// A real camera's lens and its height, roll and pitch (floor-graph's model); `None`
-    /// renders the ideal camera. The frame's pose is then that of the nadir and the level
-    /// frame, as floor-graph's `Camera` defines it.
-    pub optics: Option<(Lens, Mount)>,
+    /// Image size, scale and, for a real camera, its lens and its height, roll and pitch
+    /// (`optics`; `None` renders the ideal camera). A real camera's frame pose is that of the
+    /// nadir and the level frame, as floor-graph's `Camera` defines it.
+    pub camera: Camera,
     /// Effects applied to each frame.
     pub effects: Effects,
     /// Per-frame random capture effects, drawn for each frame by the dataset renderers
@@ -422,10 +420,9 @@ pub struct CameraSim {
 
 impl CameraSim {
     /// A perfect camera (no effects, automatic supersampling).
-    pub fn new(camera: CameraModel) -> Self {
+    pub fn new(camera: Camera) -> Self {
         Self {
             camera,
-            optics: None,
             effects: Effects::default(),
             capture: Capture::NONE,
             supersampling: 0,
@@ -436,7 +433,7 @@ impl CameraSim {
         if self.supersampling > 0 {
             self.supersampling.min(16) as usize
         } else {
-            ((2.0 * self.camera.meters_per_pixel / texel).ceil() as usize).clamp(2, 8)
+            ((2.0 * self.camera.metres_per_pixel / texel).ceil() as usize).clamp(2, 8)
         }
     }
 
@@ -455,13 +452,14 @@ impl CameraSim {
         );
         let m = margin as f64;
         let t = floor.texel_size();
-        let s = cam.meters_per_pixel;
+        let s = cam.metres_per_pixel;
         let (sin, cos) = pose.yaw.sin_cos();
         // In texel units: floor point of pixel (u, v) of the padded image is
         // o + u * eu + v * ev, with texel centres at integers.
         let eu = [s * cos / t, s * sin / t];
         let ev = [s * sin / t, -s * cos / t];
-        let p00 = cam.pixel_to_floor(pose, -m, -m);
+        let [cu, cv] = cam.centre();
+        let p00 = pose.transform_point([s * (-m - cu), -s * (-m - cv)]);
         let o = [p00[0] / t - 0.5, p00[1] / t - 0.5];
         // The texel window covering every sample, with one texel to spare for bilinear.
         let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
@@ -536,7 +534,7 @@ impl CameraSim {
         let padded = Camera {
             width: w as u32,
             height: h as u32,
-            metres_per_pixel: cam.meters_per_pixel,
+            metres_per_pixel: cam.metres_per_pixel,
             optics: Some((lens, mount)),
         };
         padded
@@ -608,7 +606,7 @@ impl CameraSim {
             0
         };
         let poses = self.exposure_poses(pose);
-        let real = match self.optics {
+        let real = match self.camera.optics {
             Some(optics) => Some(self.real_offsets(margin, optics, floor.texel_size())?),
             None => None,
         };
@@ -647,7 +645,7 @@ impl CameraSim {
         let Some(m) = self.effects.motion else {
             return vec![*pose];
         };
-        let s = self.camera.meters_per_pixel;
+        let s = self.camera.metres_per_pixel;
         let half_diag = 0.5 * f64::from(self.camera.width).hypot(f64::from(self.camera.height));
         let travel_px = m.velocity[0].hypot(m.velocity[1]) * m.exposure / s
             + m.yaw_rate.abs() * m.exposure * half_diag;
@@ -708,21 +706,11 @@ impl CameraSim {
         );
         let frame = capture.apply_jpeg(sim.expose(img, rng)?)?;
         let truth = if capture.is_geometric() {
-            super::captured_truth(&self.floor_camera(), &sim.floor_camera(), pose)?
+            super::captured_truth(&self.camera, &sim.camera, pose)?
         } else {
             *pose
         };
         Ok((frame, truth))
-    }
-
-    /// floor-graph's description of this camera.
-    pub fn floor_camera(&self) -> Camera {
-        Camera {
-            width: self.camera.width,
-            height: self.camera.height,
-            metres_per_pixel: self.camera.meters_per_pixel,
-            optics: self.optics,
-        }
     }
 
     /// This camera with `capture`'s tilt, height change and motion blur for a frame at `pose`.
@@ -730,14 +718,14 @@ impl CameraSim {
         let mut sim = *self;
         if capture.is_geometric() {
             let cam = &self.camera;
-            let (lens, mount) = self.optics.unwrap_or_else(|| {
-                super::default_optics(cam.width, cam.height, cam.meters_per_pixel)
+            let (lens, mount) = self.camera.optics.unwrap_or_else(|| {
+                super::default_optics(cam.width, cam.height, cam.metres_per_pixel)
             });
-            sim.optics = Some((lens, capture.mount(&mount)));
+            sim.camera.optics = Some((lens, capture.mount(&mount)));
         }
         if capture.blur != [0.0, 0.0] {
             // The blur in the camera's floor frame (+x along +u, +y against +v), then in map.
-            let s = self.camera.meters_per_pixel;
+            let s = self.camera.metres_per_pixel;
             let (fx, fy) = (capture.blur[0] * s, -capture.blur[1] * s);
             let (sin, cos) = pose.yaw.sin_cos();
             let d = [cos * fx - sin * fy, sin * fx + cos * fy];
@@ -931,11 +919,7 @@ mod tests {
     /// A `width x height` camera at `mpp` through a 1.2 x width lens with `distortion`
     /// (`k1, k2, p1, p2, k3`) tilted by `roll, pitch` degrees.
     fn sim(width: u32, height: u32, mpp: f64, distortion: [f64; 5], tilt: [f64; 2]) -> CameraSim {
-        let mut sim = CameraSim::new(CameraModel {
-            width,
-            height,
-            meters_per_pixel: mpp,
-        });
+        let mut sim = CameraSim::new(Camera::ideal(width, height, mpp));
         let f = 1.2 * f64::from(width);
         let [k1, k2, p1, p2, k3] = distortion;
         let lens = Lens {
@@ -956,18 +940,18 @@ mod tests {
             roll: tilt[0].to_radians(),
             pitch: tilt[1].to_radians(),
         };
-        sim.optics = Some((lens, mount));
+        sim.camera.optics = Some((lens, mount));
         sim
     }
 
     /// The padded camera [`CameraSim::real_offsets`] models.
     fn padded(sim: &CameraSim, margin: usize) -> Camera {
-        let (lens, mount) = sim.optics.unwrap();
+        let (lens, mount) = sim.camera.optics.unwrap();
         let m = margin as f64;
         Camera {
             width: sim.camera.width + 2 * margin as u32,
             height: sim.camera.height + 2 * margin as u32,
-            metres_per_pixel: sim.camera.meters_per_pixel,
+            metres_per_pixel: sim.camera.metres_per_pixel,
             optics: Some((
                 Lens {
                     cx: lens.cx + m,
@@ -996,7 +980,7 @@ mod tests {
                     let mut sim = sim(width, height, mpp, distortion, tilt);
                     sim.supersampling = n;
                     let real = sim
-                        .real_offsets(margin, sim.optics.unwrap(), mpp / 2.0)
+                        .real_offsets(margin, sim.camera.optics.unwrap(), mpp / 2.0)
                         .unwrap();
                     let distorted = distortion != [0.0; 5];
                     match (&real.map, distorted) {
@@ -1044,7 +1028,7 @@ mod tests {
         for distortion in [LENSES[0], LENSES[4]] {
             let sim = sim(404, 304, 0.27e-3, distortion, [1.5, -0.7]);
             let real = sim
-                .real_offsets(0, sim.optics.unwrap(), floor.texel_size())
+                .real_offsets(0, sim.camera.optics.unwrap(), floor.texel_size())
                 .unwrap();
             let exact = real_exact(&padded(&sim, 0), real.w, real.h, real.n).unwrap();
             let (a, ..) = sim.render_sharp_real(&floor, &pose, &real).unwrap();

@@ -247,7 +247,6 @@ pub fn render_captured_frames(
     sim.capture.validate()?;
     let meta = DatasetMeta {
         mount,
-        optics: sim.optics,
         ..DatasetMeta::new(sim.camera)
     };
     let mut writer = DatasetWriter::create(dir, meta)?;

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::Floor;
-use crate::{CameraModel, Error};
+use crate::{Camera, Error};
 
 /// A floor that is one grey image: pixel `(i, j)` (column, row from the top) is the texel
 /// whose centre lies at `((i + 0.5) t, (H - 1 - j + 0.5) t)` metres, so the photo's
@@ -19,14 +19,14 @@ pub struct PhotoFloor {
 }
 
 impl PhotoFloor {
-    /// Loads a photo (any format and depth the crate reads) with `meters_per_pixel` metres per
+    /// Loads a photo (any format and depth the crate reads) with `metres_per_pixel` metres per
     /// photo pixel.
     ///
     /// # Errors
     /// [`Error::Io`] or [`Error::Image`] for the file; [`Error::InvalidArgument`] for a bad scale.
-    pub fn open(path: &Path, meters_per_pixel: f64) -> Result<Self, Error> {
+    pub fn open(path: &Path, metres_per_pixel: f64) -> Result<Self, Error> {
         let img = crate::image::load_grey(path)?;
-        let mut floor = Self::from_image(&img, meters_per_pixel)?;
+        let mut floor = Self::from_image(&img, metres_per_pixel)?;
         floor.path = Some(path.to_owned());
         Ok(floor)
     }
@@ -35,8 +35,8 @@ impl PhotoFloor {
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] for a non-positive or non-finite scale or an empty image.
-    pub fn from_image(img: &image::GrayImage, meters_per_pixel: f64) -> Result<Self, Error> {
-        if !(meters_per_pixel.is_finite() && meters_per_pixel > 0.0) {
+    pub fn from_image(img: &image::GrayImage, metres_per_pixel: f64) -> Result<Self, Error> {
+        if !(metres_per_pixel.is_finite() && metres_per_pixel > 0.0) {
             return Err(Error::invalid(
                 "photo meters per pixel must be finite and > 0",
             ));
@@ -54,7 +54,7 @@ impl PhotoFloor {
         }
         Ok(Self {
             path: None,
-            texel: meters_per_pixel,
+            texel: metres_per_pixel,
             width: w,
             height: h,
             data,
@@ -76,9 +76,9 @@ impl PhotoFloor {
     ///
     /// # Errors
     /// [`Error::FloorTooSmall`] naming the photo, the region needed and the region it covers.
-    pub fn check_covers(&self, area: [f64; 4], camera: &CameraModel) -> Result<(), Error> {
+    pub fn check_covers(&self, area: [f64; 4], camera: &Camera) -> Result<(), Error> {
         let [fw, fh] = camera.footprint();
-        let reach = 0.5 * fw.hypot(fh) + 4.0 * camera.meters_per_pixel + 2.0 * self.texel;
+        let reach = 0.5 * fw.hypot(fh) + 4.0 * camera.metres_per_pixel + 2.0 * self.texel;
         let needed = [
             area[0] - reach,
             area[1] - reach,

@@ -3,10 +3,10 @@
 //! footprint overlap, and query frames.
 #![allow(dead_code)]
 
-use floor_db::{CameraInfo, MapBuilder};
+use floor_db::MapBuilder;
 pub use floor_fixture::{Floor, unit};
 use floor_graph::{Graph, ImageSize};
-use floor_io::{CameraModel, Pose2};
+use floor_io::{Camera, Pose2};
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -19,12 +19,7 @@ pub const IMAGE: ImageSize = ImageSize::new(WIDTH, HEIGHT);
 pub const MARGIN: f64 = 0.08;
 
 /// The maps' and the queries' camera, mounted at the robot's origin.
-pub const CAMERA: CameraInfo = CameraInfo {
-    width: WIDTH,
-    height: HEIGHT,
-    metres_per_pixel: MPP,
-    mount: [0.0; 3],
-};
+pub const CAMERA: Camera = Camera::ideal(WIDTH, HEIGHT, MPP);
 
 /// `count` features uniformly over `[-MARGIN, side + MARGIN]^2`.
 pub fn square_floor(rng: &mut Pcg64, side: f64, count: usize) -> Floor {
@@ -48,21 +43,19 @@ pub fn map_file<const M: usize>(
     rng: &mut Pcg64,
     configure: impl FnOnce(&mut MapBuilder),
 ) -> (Vec<u8>, Vec<[f64; 3]>) {
-    let camera = CameraInfo { mount, ..CAMERA };
-    let map = floor_fixture::map_file::<M>(floor, weights, camera, grid, spacing, rng, configure)
-        .unwrap();
+    let map = floor_fixture::map_file::<M>(floor, weights, CAMERA, grid, spacing, rng, |b| {
+        b.mount(Pose2::new(mount[0], mount[1], mount[2])).unwrap();
+        configure(b);
+    })
+    .unwrap();
     (map.bytes, map.poses)
 }
 
 /// The camera of [`IMAGE`] at [`MPP`], as floor-io models it.
-pub const CAMERA_MODEL: CameraModel = CameraModel {
-    width: WIDTH,
-    height: HEIGHT,
-    meters_per_pixel: MPP,
-};
+pub const CAMERA_MODEL: Camera = Camera::ideal(WIDTH, HEIGHT, MPP);
 
 /// Fraction of the query footprint (camera pose `q`) that a camera at pose `m` also sees:
-/// floor-io's exact [`CameraModel::overlap`], DESIGN.md's retrieval relevance.
+/// floor-io's exact [`Camera::overlap`], DESIGN.md's retrieval relevance.
 pub fn overlap(q: [f64; 3], m: [f64; 3]) -> f64 {
     CAMERA_MODEL.overlap(&Pose2::new(q[0], q[1], q[2]), &Pose2::new(m[0], m[1], m[2]))
 }

@@ -30,12 +30,8 @@ pub fn tiny_floor(dir: &std::path::Path, seed: u64) {
     use floor_io::synth::Area;
     use floor_io::synth::path::{random_poses, zigzag};
     use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind, render_dataset};
-    use floor_io::{CameraModel, Pose2};
-    let camera = CameraModel {
-        width: 96,
-        height: 72,
-        meters_per_pixel: 0.00027,
-    };
+    use floor_io::{Camera, Pose2};
+    let camera = Camera::ideal(96, 72, 0.00027);
     let floor = ProceduralFloor::new(TextureKind::Epoxy, seed, 0.000135).unwrap();
     let sim = CameraSim::new(camera);
     let area = Area::from_size(0.04, 0.03);

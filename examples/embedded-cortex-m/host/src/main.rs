@@ -11,9 +11,8 @@ use std::error::Error;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use floor_db::CameraInfo;
 use floor_embedded_app::{FrameRepr, FramesRepr, Inputs, N, Work, write_fix, write_truth};
-use floor_graph::ImageSize;
+use floor_graph::{Camera, ImageSize};
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -36,12 +35,7 @@ const OFFSET: f64 = 0.008;
 const NOISE_PX: f64 = 0.05;
 
 /// Where the camera sees the floor from: the map's and the frames' camera.
-const CAMERA: CameraInfo = CameraInfo {
-    width: WIDTH,
-    height: HEIGHT,
-    metres_per_pixel: MPP,
-    mount: [0.0; 3],
-};
+const CAMERA: Camera = Camera::ideal(WIDTH, HEIGHT, MPP);
 
 fn frames_file(floor: &Floor, rng: &mut Pcg64) -> Result<Vec<u8>, Box<dyn Error>> {
     let mut views = Vec::new();
