@@ -26,6 +26,17 @@ impl Definition {
         }
     }
 
+    /// The type's REP-2011 hash (`RIHS01_` and the hex SHA-256 of its type description), as
+    /// Iron and later put in a bag's `type_description_hash`; `None` for the types only used
+    /// inside others. The values are the ones Python `rosbags` computes for Humble's and
+    /// Jazzy's definitions (identical for these types); `scripts/check_bag.py` checks them.
+    pub fn type_hash(&self) -> Option<&'static str> {
+        TYPE_HASHES
+            .iter()
+            .find(|(name, _)| *name == self.name)
+            .map(|&(_, hash)| hash)
+    }
+
     /// The full schema text: this type, then each type it uses, once, depth first.
     pub fn full_text(&self) -> String {
         fn append(def: &Definition, seen: &mut Vec<&'static str>, out: &mut String) {
@@ -50,6 +61,25 @@ impl Definition {
         out
     }
 }
+
+const TYPE_HASHES: [(&str, &str); 4] = [
+    (
+        "geometry_msgs/PoseWithCovarianceStamped",
+        "RIHS01_26432f9803e43727d3c8f668d1fdb3c630f548af631e2f4e31382371bfea3b6e",
+    ),
+    (
+        "sensor_msgs/Image",
+        "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47",
+    ),
+    (
+        "tf2_msgs/TFMessage",
+        "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+    ),
+    (
+        "nav_msgs/Odometry",
+        "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
+    ),
+];
 
 /// `builtin_interfaces/Time`.
 pub static TIME: Definition = Definition {
