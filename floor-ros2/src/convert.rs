@@ -221,9 +221,49 @@ pub fn map_odom_tf(
     })
 }
 
+/// The odometry pose at `stamp_ns` between two odometry poses (`(stamp_ns, pose)`, `a` not
+/// after `b`): position linear in time, yaw along the shorter arc. For giving
+/// [`map_odom_tf`] the odometry at a fix's stamp when odometry runs at another rate.
+/// `None` if `stamp_ns` is outside `[a, b]` (no extrapolation) or the poses are not finite.
+pub fn interpolate_pose(a: (i64, &Pose2), b: (i64, &Pose2), stamp_ns: i64) -> Option<Pose2> {
+    let ((ta, pa), (tb, pb)) = (a, b);
+    if !(ta <= stamp_ns && stamp_ns <= tb && pa.is_finite() && pb.is_finite()) {
+        return None;
+    }
+    if ta == tb {
+        return Some(*pa);
+    }
+    // i128: the difference of two i64 stamps does not overflow.
+    let f =
+        (i128::from(stamp_ns) - i128::from(ta)) as f64 / (i128::from(tb) - i128::from(ta)) as f64;
+    let dyaw = floor_graph::wrap_angle(pb.yaw - pa.yaw);
+    Some(Pose2::new(
+        pa.x + f * (pb.x - pa.x),
+        pa.y + f * (pb.y - pa.y),
+        pa.yaw + f * dyaw,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interpolation_takes_the_short_way_round() {
+        let a = Pose2::new(0.0, 0.0, 3.0);
+        let b = Pose2::new(2.0, -4.0, -3.0); // 0.28 rad further, across the wrap
+        let m = interpolate_pose((10, &a), (20, &b), 15).unwrap();
+        assert!((m.x - 1.0).abs() < 1e-15 && (m.y + 2.0).abs() < 1e-15);
+        let expected = floor_graph::wrap_angle(3.0 + (2.0 * core::f64::consts::PI - 6.0) / 2.0);
+        assert!((m.yaw - expected).abs() < 1e-12, "{}", m.yaw);
+        assert_eq!(interpolate_pose((10, &a), (20, &b), 10), Some(a));
+        assert_eq!(interpolate_pose((10, &a), (20, &b), 21), None);
+        assert_eq!(interpolate_pose((10, &a), (10, &a), 10), Some(a));
+        assert_eq!(
+            interpolate_pose((i64::MIN, &a), (i64::MAX, &b), 0).map(|p| p.x),
+            Some(1.0)
+        );
+    }
 
     #[test]
     fn covariance_lands_at_x_y_yaw() {
