@@ -175,3 +175,23 @@ fn bad_writes_are_refused() {
     assert_eq!(info.message_count, 0);
     assert!(bag::read_bag(&empty).unwrap().is_empty());
 }
+
+#[test]
+fn two_writers_to_one_target_do_not_clobber_each_other() {
+    let dir = Scratch::new("twice");
+    let path = dir.0.join("run");
+    let mut a = BagWriter::create(&path).unwrap();
+    let mut b = BagWriter::create(&path).unwrap();
+    a.write_pose(T0, &Pose2::IDENTITY, &[[0.0; 3]; 3]).unwrap();
+    b.write_pose(T0, &Pose2::IDENTITY, &[[0.0; 3]; 3]).unwrap();
+    b.write_pose(T0 + 1, &Pose2::IDENTITY, &[[0.0; 3]; 3])
+        .unwrap();
+    assert_eq!(a.finish().unwrap().message_count, 1);
+    assert!(matches!(b.finish(), Err(BagError::Exists(_))));
+    assert_eq!(bag::read_bag(&path).unwrap().len(), 1);
+    assert_eq!(
+        std::fs::read_dir(&dir.0).unwrap().count(),
+        1,
+        "the loser's folder is gone"
+    );
+}

@@ -12,7 +12,7 @@
 //! The folder is written under a hidden temporary name beside the target and renamed on
 //! [`BagWriter::finish`]: an interrupted run leaves no half bag under the final name (a
 //! dropped writer removes its temporary folder; a killed process leaves it, named
-//! `.NAME.PID.tmp`).
+//! `.NAME.PID-N.tmp`).
 
 pub mod metadata;
 mod reader;
@@ -22,6 +22,7 @@ use std::fmt;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use floor_graph::Pose2;
 use image::GrayImage;
@@ -190,10 +191,10 @@ impl BagWriter {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "bag".to_owned());
-        let tmp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        if tmp.exists() {
-            fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
-        }
+        // Unique per process and per writer, so two writers never share a folder.
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let tmp = target.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
         fs::create_dir(&tmp).map_err(io_err(&tmp))?;
         let file_name = format!("{name}_0.mcap");
         let mcap_path = tmp.join(&file_name);
