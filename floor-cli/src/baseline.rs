@@ -498,7 +498,7 @@ pub fn evaluate(
         let answer = locate_cv(&query, &neighbours, &camera, args)?;
         let locate_s = t.elapsed().as_secs_f64();
         let mut fix = Fix {
-            status: Status::Failed,
+            status: Status::NoVerifiedCandidate,
             pose: Pose2::IDENTITY,
             camera_pose: Pose2::IDENTITY,
             covariance: [[0.0; 3]; 3],

@@ -18,6 +18,6 @@ mod stage;
 pub use error::LocalizeError;
 pub use localizer::{BaselineLocalizer, Localizer};
 pub use retrieval::{
-    BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Prior, Retrieval,
+    BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Nearest, Prior, Retrieval,
 };
 pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status, Strategy, base_pose};

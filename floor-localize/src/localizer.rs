@@ -6,7 +6,7 @@ use floor_graph::Graph;
 use rand_core::RngCore;
 
 use crate::LocalizeError;
-use crate::retrieval::{BaselineScan, EmbeddingKnn, Prior, Retrieval, missing};
+use crate::retrieval::{BaselineScan, EmbeddingKnn, Nearest, Prior, Retrieval, missing};
 use crate::stage::{
     Config, Fix, MAX_NEIGHBOURS, Scratch, Strategy, candidates, check_frame, fuse_candidates,
     rerank,
@@ -123,6 +123,26 @@ impl<'a> Localizer<'a> {
         self.locate_prior(graph, Some(prior), scratch, rng)
     }
 
+    /// Localizes one frame of a tracked sequence: the `k` map images nearest the prior's
+    /// position ([`Nearest`]: no embedding, no search) go straight to matching, fits and
+    /// fusion. The caller predicts the prior (the previous fix, a motion model) and falls
+    /// back to [`locate`](Self::locate) when this fails or disagrees with the prediction.
+    ///
+    /// # Errors
+    /// As [`locate`](Self::locate).
+    pub fn track<const N: usize, R: RngCore>(
+        &self,
+        graph: &Graph<N>,
+        prior: &Prior,
+        scratch: &mut Scratch<N>,
+        rng: &mut R,
+    ) -> Result<Fix, LocalizeError> {
+        check_frame(&self.map, graph, self.config.k)?;
+        let retrieved = Nearest::nearest(&self.map, prior, self.config.k);
+        let found = candidates(&self.map, graph, &retrieved, &self.config, scratch, rng)?;
+        fuse_candidates(&self.map, &found, retrieved, &self.config)
+    }
+
     fn locate_prior<const N: usize, R: RngCore>(
         &self,
         graph: &Graph<N>,
@@ -155,7 +175,7 @@ impl<'a> Localizer<'a> {
     ///
     /// # Errors
     /// Bad input only ([`LocalizeError::CameraMismatch`], encoder or pose-stage refusals); a
-    /// frame that cannot be placed is `Ok` with [`Status::Failed`](crate::Status::Failed).
+    /// frame that cannot be placed is `Ok` with a failed [`Status`](crate::Status) saying why.
     pub fn locate<const N: usize, R: RngCore>(
         &self,
         graph: &Graph<N>,

@@ -96,13 +96,40 @@ impl Default for Config {
     }
 }
 
-/// Whether a fix is usable.
+/// Whether a fix is usable and, if not, why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
     /// The pose is the fused estimate.
     Ok,
-    /// No neighbour gave a trustworthy fit, or fusion found no cluster; the pose is not set.
-    Failed,
+    /// No retrieved map image gave a verified fit (too few inlier matches to any of them): the
+    /// frame shows a part of the floor the map does not hold, or too little of it. The pose is
+    /// not set.
+    NoVerifiedCandidate,
+    /// Verified fits exist but disagree: no two candidate positions lie within the fusion
+    /// radius of each other, so no place is supported twice. The pose is not set.
+    Ambiguous,
+}
+
+impl Status {
+    /// Whether the pose is set.
+    pub const fn is_ok(self) -> bool {
+        matches!(self, Self::Ok)
+    }
+
+    /// A short lower-case name: `ok`, `no verified candidate`, `ambiguous candidates`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::NoVerifiedCandidate => "no verified candidate",
+            Self::Ambiguous => "ambiguous candidates",
+        }
+    }
+}
+
+impl core::fmt::Display for Status {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// One frame's answer.
@@ -144,10 +171,10 @@ impl Fix {
         self.covariance = covariance;
     }
 
-    fn failed(neighbours: HVec<u32, MAX_NEIGHBOURS>) -> Self {
+    fn failed(status: Status, neighbours: HVec<u32, MAX_NEIGHBOURS>) -> Self {
         let zero = Pose2::new(0.0, 0.0, 0.0);
         Self {
-            status: Status::Failed,
+            status,
             pose: zero,
             camera_pose: zero,
             covariance: [[0.0; 3]; 3],
@@ -453,7 +480,10 @@ pub(crate) fn fuse_candidates(
                 neighbours,
             })
         }
-        Err(e) if e.kind() == ErrorKind::Failed => Ok(Fix::failed(neighbours)),
+        Err(floor_pose::PoseError::NoCandidates) => {
+            Ok(Fix::failed(Status::NoVerifiedCandidate, neighbours))
+        }
+        Err(e) if e.kind() == ErrorKind::Failed => Ok(Fix::failed(Status::Ambiguous, neighbours)),
         Err(e) => Err(LocalizeError::Pose(e)),
     }
 }

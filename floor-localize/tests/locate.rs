@@ -210,7 +210,7 @@ fn bad_frames_and_maps_are_refused_or_failed() {
     let (kps, descs) = elsewhere.view(&CAMERA, [0.05, 0.05, 0.0], 0.0, N, &mut rng);
     let graph = Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap();
     let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
-    assert_eq!(fix.status, Status::Failed);
+    assert!(!fix.status.is_ok(), "{:?}", fix.status);
     // Re-ranking (on by default) keeps only images with a fit: here none, or a few spurious.
     assert!(fix.neighbours.len() <= 3);
 }

@@ -157,7 +157,7 @@ fn a_prior_far_away_fails_rather_than_guesses() {
         let fix = localizer
             .locate_near(&graph, &prior, &mut scratch, &mut rng)
             .unwrap();
-        assert_eq!(fix.status, Status::Failed);
+        assert_eq!(fix.status, Status::NoVerifiedCandidate);
         assert!(fix.neighbours.is_empty());
     }
 }
@@ -270,5 +270,52 @@ fn the_default_votes_where_the_map_has_an_index_and_embeds_elsewhere() {
             auto.retrieve(&graph, &mut scratch, None).unwrap(),
             same.retrieve(&graph, &mut scratch, None).unwrap()
         );
+    }
+}
+
+#[test]
+fn tracking_verifies_the_images_nearest_the_prior_with_or_without_cells() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    for bytes in [&s.plain, &s.indexed] {
+        let map = Map::parse(bytes).unwrap();
+        let localizer = Localizer::new(weights, map, Config::default()).unwrap();
+        let mut rng = Pcg64::seed_from_u64(11);
+        let (truth, graph) = query(&s.floor, &mut rng);
+        // A prediction a few millimetres off, as a motion model gives.
+        let prior = Prior {
+            x: truth[0] + 0.004,
+            y: truth[1] - 0.003,
+            radius: 0.05,
+        };
+        let fix = localizer
+            .track(&graph, &prior, &mut scratch, &mut rng)
+            .unwrap();
+        assert_eq!(fix.status, Status::Ok, "cells: {}", map.cells().is_some());
+        assert!(error(&fix, truth) < POSITION_TOL_M);
+        // The images verified are the nearest ones, nearest first, all within the radius.
+        let distance = |i: u32| {
+            let p = map.pose(i as usize).unwrap();
+            (p[0] - prior.x).hypot(p[1] - prior.y)
+        };
+        let got: Vec<u32> = fix.neighbours.iter().copied().collect();
+        let mut all: Vec<u32> = (0..map.len() as u32)
+            .filter(|&i| distance(i) <= prior.radius)
+            .collect();
+        all.sort_by(|&a, &b| distance(a).total_cmp(&distance(b)));
+        all.truncate(Config::default().k);
+        assert_eq!(got, all);
+        // A prior over unmapped floor finds nothing to verify and says so.
+        let away = Prior {
+            x: 4.0,
+            y: -4.0,
+            radius: 0.05,
+        };
+        let fix = localizer
+            .track(&graph, &away, &mut scratch, &mut rng)
+            .unwrap();
+        assert_eq!(fix.status, Status::NoVerifiedCandidate);
+        assert!(fix.neighbours.is_empty());
     }
 }
