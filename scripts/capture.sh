@@ -74,11 +74,10 @@ label, d = sys.argv[1], sys.argv[2]
 plain = len(sys.argv) > 3
 e = json.load(open(os.path.join(d, "eval.json")))
 kinds = collections.Counter()
-with open(os.path.join(d, "run", "frames.csv")) as f:
-    next(f)
-    for line in f:
-        k = line.rstrip("\n").split(",")[-1]
-        kinds[k or "failed"] += 1
+import csv
+with open(os.path.join(d, "run", "frames.csv"), newline="") as f:
+    for row in csv.DictReader(f):
+        kinds[row["estimator"] or "failed"] += 1
 picked = ", ".join(f"{k} {v}" for k, v in kinds.most_common())
 cells = [label, f"{100 * e['success_rate']:.1f} %", f"{e['median_position_mm']:.4f}",
          f"{e['p95_position_mm']:.4f}", f"{e['median_rotation_deg']:.4f}", picked]

@@ -518,11 +518,17 @@ pub fn evaluate(
             fix.pose = dataset.meta().base_pose(&camera_pose);
             (fix.used, fix.inliers) = (used, inliers);
         }
+        let placed = fix.status.is_ok();
         theirs.push(FrameResult {
             timestamp: r.timestamp,
             image: r.image.clone(),
             fix: Some(fix),
-            error: None,
+            failure: (!placed).then_some(floor_loc::Failure::NoVerifiedCandidate),
+            mode: if placed {
+                floor_loc::Mode::Global
+            } else {
+                floor_loc::Mode::Lost
+            },
             truth: r.truth,
             features_s,
             graph_s: 0.0,

@@ -2,7 +2,6 @@
 //! map building and localizing a dataset frame by frame with per-stage timings.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use clap::{Args, ValueEnum};
 use floor_db::{Map, MapBuilder, MapImage, Quantization};
@@ -10,14 +9,10 @@ use floor_features::{ImageView, Sift, SiftConfig};
 use floor_gcn::{Scratch as GcnScratch, Weights};
 use floor_graph::{Camera, Descriptor, Graph, ImageSize, Keypoint};
 use floor_io::{Dataset, GrayImage, Pose2};
-use floor_localize::{
-    BaselineLocalizer, Config, EstimatorKind, FeatureVoting, Fix, Localizer, Scratch, Status,
-    Strategy,
-};
+use floor_loc::{Failure, Frame, FrameLocalizer, Located, Mode, Options};
+use floor_localize::{Config, EstimatorKind, FeatureVoting, Fix, Status, Strategy};
 use floor_pose::PositionMode;
 use indicatif::{ProgressBar, ProgressStyle};
-use rand_core::SeedableRng;
-use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
 use crate::CliError;
@@ -674,8 +669,10 @@ pub struct FrameResult {
     pub image: String,
     /// The fix; `None` when the frame could not even be turned into a graph.
     pub fix: Option<Fix>,
-    /// Why the frame failed before the pose stage, if it did.
-    pub error: Option<String>,
+    /// Why the frame has no pose, if it has none.
+    pub failure: Option<Failure>,
+    /// How the answer was found (`floor run` tracks; every other command searches globally).
+    pub mode: Mode,
     /// Ground truth `base_link`, if the dataset has it.
     pub truth: Option<Pose2>,
     /// Seconds spent in SIFT.
@@ -689,6 +686,23 @@ pub struct FrameResult {
 }
 
 impl FrameResult {
+    /// The result of `located` for the frame `rec`.
+    pub fn new(rec: &floor_io::FrameRecord, located: Located, mode: Mode) -> Self {
+        let t = located.timings;
+        Self {
+            timestamp: rec.timestamp,
+            image: rec.image.clone(),
+            fix: located.fix,
+            failure: located.failure,
+            mode,
+            truth: rec.pose,
+            features_s: t.features_s,
+            graph_s: t.graph_s,
+            embed_s: t.embed_s,
+            locate_s: t.locate_s,
+        }
+    }
+
     /// Whether the fix is usable.
     pub fn ok(&self) -> bool {
         self.fix.as_ref().is_some_and(|f| f.status == Status::Ok)
@@ -700,31 +714,66 @@ impl FrameResult {
     }
 }
 
-/// Localizes every frame of `dataset` against `map_bytes`, one core, in order.
+impl LocateArgs {
+    /// floor-loc's options for these arguments (the embedding timed separately, for the
+    /// evaluation's table).
+    pub fn options(&self) -> Options {
+        Options {
+            config: self.config(),
+            fast: self.features.fast,
+            nodes: self.nodes,
+            baseline: self.baseline,
+            seed: self.seed,
+            time_embedding: true,
+            scale_tolerance: QUERY_SCALE_TOLERANCE,
+        }
+    }
+}
+
+/// The frame localizer for `dataset`'s camera and mount against `map_bytes`.
+///
+/// # Errors
+/// The map or model is refused, they do not belong together, or the camera differs.
+pub fn frame_localizer<'a>(
+    map_bytes: &'a [u8],
+    model: &'a Model,
+    dataset: &Dataset,
+    options: Options,
+) -> Result<FrameLocalizer<'a>, CliError> {
+    let meta = dataset.meta();
+    FrameLocalizer::new(map_bytes, &model.bytes, meta.camera, meta.mount, options).map_err(|e| {
+        match e {
+            floor_loc::Error::Localize(e) => {
+                format!("map: {e} (was the map built with {}?)", model.name).into()
+            }
+            e => e.into(),
+        }
+    })
+}
+
+/// An 8-bit grey image as a frame.
+///
+/// # Errors
+/// Never for an image the `image` crate made; kept fallible so no path can panic.
+pub fn grey_frame(image: &GrayImage) -> Result<Frame<'_>, CliError> {
+    let (w, h) = image.dimensions();
+    Ok(Frame::grey8(image.as_raw(), w, h)?)
+}
+
+/// Localizes every frame of `dataset` against `map_bytes`, one core, in order, each frame on
+/// its own (a kidnapped-robot solution).
 ///
 /// # Errors
 /// The map or model is refused, they do not belong together, the camera differs, or an
-/// image cannot be read. Frames with too few keypoints are `failed` results, not errors.
-pub fn localize_dataset<const N: usize>(
+/// image cannot be read. Frames that cannot be placed are results with a failure, not errors.
+pub fn localize_dataset(
     map_bytes: &[u8],
     model: &Model,
     dataset: &Dataset,
     args: &LocateArgs,
     show_progress: bool,
 ) -> Result<Vec<FrameResult>, CliError> {
-    let weights = model.weights()?;
-    let camera = dataset.meta().camera;
-    let map = Map::parse(map_bytes)?;
-    check_camera(&map, dataset.meta().camera, QUERY_SCALE_TOLERANCE)?;
-    let map_scale = map.camera().metres_per_pixel;
-    let config = args.config();
-    let localizer = Localizer::new(weights, map, config)
-        .map_err(|e| format!("{}: {e} (was the map built with {}?)", "map", model.name))?;
-    let baseline = BaselineLocalizer::new(map, config)?;
-    let mut sift = args.features.sift(N)?;
-    let mut scratch = Box::new(Scratch::<N>::new());
-    let mut gcn = Box::new(GcnScratch::<N>::new());
-    let mut rng = Pcg64::seed_from_u64(args.seed);
+    let mut localizer = frame_localizer(map_bytes, model, dataset, args.options())?;
     let bar = if show_progress {
         progress(dataset.len(), "locate")
     } else {
@@ -733,50 +782,16 @@ pub fn localize_dataset<const N: usize>(
     let mut out = Vec::with_capacity(dataset.len());
     for (i, rec) in dataset.frames().iter().enumerate() {
         let image = dataset.load_image(i)?;
-        let mut r = FrameResult {
-            timestamp: rec.timestamp,
-            image: rec.image.clone(),
-            fix: None,
-            error: None,
-            truth: rec.pose,
-            features_s: 0.0,
-            graph_s: 0.0,
-            embed_s: 0.0,
-            locate_s: 0.0,
+        let located = localizer.locate(&grey_frame(&image)?);
+        let mode = if located.ok_fix().is_some() {
+            Mode::Global
+        } else {
+            Mode::Lost
         };
-        let t = Instant::now();
-        let feats = features_at(&mut sift, &image, Some(&camera), Some(map_scale));
-        r.features_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let g = feats.and_then(|f| graph::<N>(image.dimensions(), &f));
-        r.graph_s = t.elapsed().as_secs_f64();
-        match g {
-            Err(e) => r.error = Some(e.to_string()),
-            Ok(g) => {
-                if !args.baseline {
-                    let t = Instant::now();
-                    floor_gcn::embed(&weights, &g, &mut gcn)?;
-                    r.embed_s = t.elapsed().as_secs_f64();
-                }
-                let t = Instant::now();
-                let fix = if args.baseline {
-                    baseline.locate(&g, &mut scratch, &mut rng)
-                } else {
-                    localizer.locate(&g, &mut scratch, &mut rng)
-                };
-                r.locate_s = t.elapsed().as_secs_f64();
-                match fix {
-                    Ok(mut f) => {
-                        // The query's own mount, not the map's: another robot's camera may sit
-                        // elsewhere on it.
-                        f.rebase(&dataset.meta().mount);
-                        r.fix = Some(f);
-                    }
-                    Err(e) => r.error = Some(e.to_string()),
-                }
-            }
+        if let Some(failure) = &located.failure {
+            log::debug!("{}: {failure}", rec.image);
         }
-        out.push(r);
+        out.push(FrameResult::new(rec, located, mode));
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -133,23 +133,17 @@ fn three_rows(
         let r = report(map, query_set, args.k, &results)?;
         Ok((results, r))
     };
-    let (ours, r_ours) = score(localize_dataset::<256>(
-        map, model, query_set, &locate, true,
-    )?)?;
+    let (ours, r_ours) = score(localize_dataset(map, model, query_set, &locate, true)?)?;
     let name_ours = format!("ours ({})", locate.describe());
     if let Some(dir) = run_dir {
         crate::locate::write_run(dir, &ours)?;
     }
     locate.retrieval = Some(RetrievalArg::Embedding);
     locate.rerank = Some(0);
-    let (_, r_knn) = score(localize_dataset::<256>(
-        map, model, query_set, &locate, true,
-    )?)?;
+    let (_, r_knn) = score(localize_dataset(map, model, query_set, &locate, true)?)?;
     let name_knn = format!("ours ({}, learned model alone)", locate.describe());
     locate.baseline = true;
-    let (_, r_base) = score(localize_dataset::<256>(
-        map, model, query_set, &locate, true,
-    )?)?;
+    let (_, r_base) = score(localize_dataset(map, model, query_set, &locate, true)?)?;
     Ok([
         (name_ours, r_ours),
         (name_knn, r_knn),

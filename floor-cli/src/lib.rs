@@ -16,6 +16,7 @@ pub mod index;
 pub mod locate;
 pub mod map;
 pub mod model;
+pub mod run;
 pub mod synth;
 pub mod train;
 
@@ -28,6 +29,10 @@ pub type CliError = Box<dyn std::error::Error + Send + Sync>;
 #[derive(Debug, Parser)]
 #[command(name = "floor", version, about)]
 pub struct Cli {
+    /// More diagnostics on stderr (`-v` info, `-vv` debug: why each frame failed, why a file
+    /// was refused); `RUST_LOG` overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
     /// The command to run.
     #[command(subcommand)]
     pub command: Command,
@@ -49,6 +54,8 @@ pub enum Command {
     Map(map::MapArgs),
     /// Localize a dataset's frames against a map; writes estimate.tum and frames.csv.
     Locate(locate::LocateCmd),
+    /// Localize a stream (dataset, images, video, camera) as it comes, tracking by default.
+    Run(run::RunArgs),
     /// Localize a query set with ground truth and report accuracy, recall and latency.
     Eval(eval::EvalArgs),
     /// SIFT keypoints and descriptors of one image, as JSON.
@@ -81,6 +88,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(args) => train::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Locate(args) => locate::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Features(args) => features::run(&args),
         Command::Embed(args) => embed::run(&args),

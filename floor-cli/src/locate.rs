@@ -8,9 +8,7 @@ use clap::Args;
 use floor_io::{Dataset, Pose2};
 
 use crate::CliError;
-use crate::common::{
-    FrameResult, LocateArgs, Model, localize_dataset, map_nodes, median, read_map, with_nodes,
-};
+use crate::common::{FrameResult, LocateArgs, Model, localize_dataset, median, read_map};
 
 /// Arguments of `floor locate`.
 #[derive(Debug, Args)]
@@ -44,16 +42,60 @@ pub fn localize(
 ) -> Result<(Vec<u8>, Vec<FrameResult>), CliError> {
     let map = read_map(map_path)?;
     let model = Model::load(args.model.as_deref())?;
-    let nodes = match args.nodes {
-        Some(n) => n,
-        None => map_nodes(&map).map_err(|e| format!("{}: {e}", map_path.display()))?,
-    };
-    let results = with_nodes!(
-        nodes,
-        localize_dataset(&map, &model, dataset, args, progress)
-    )
-    .map_err(|e| format!("{}: {e}", map_path.display()))?;
+    let results = localize_dataset(&map, &model, dataset, args, progress)
+        .map_err(|e| format!("{}: {e}", map_path.display()))?;
     Ok((map, results))
+}
+
+/// The columns of `frames.csv`: DESIGN.md's up to the variances of the `base_link` pose
+/// (`reason` is the failure in words, empty for `ok`), then the transform the pose stage fitted
+/// and how the answer was found (`global`, `tracked`, `relocalized`, `lost`).
+pub const FRAMES_HEADER: &str = "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,\
+                                 reason,var_x,var_y,var_yaw,estimator,mode";
+
+/// One row of `frames.csv` (no line end).
+pub fn frame_row(r: &FrameResult) -> String {
+    let quote = |s: &str| {
+        if s.contains([',', '"', '\n']) {
+            format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
+        } else {
+            s.to_owned()
+        }
+    };
+    let image = quote(&r.image);
+    let latency = 1e3 * r.total_s();
+    let mode = r.mode.as_str();
+    let (inliers, ids) = r.fix.as_ref().map_or((0, String::new()), |f| {
+        let ids: Vec<String> = f.neighbours.iter().map(u32::to_string).collect();
+        (f.inliers, ids.join(" "))
+    });
+    match (&r.fix, r.ok()) {
+        (Some(f), true) => {
+            let c = &f.covariance;
+            format!(
+                "{},{image},ok,{},{},{},{inliers},{ids},{latency:.3},,{:e},{:e},{:e},{},{mode}",
+                r.timestamp,
+                f.pose.x,
+                f.pose.y,
+                f.pose.yaw,
+                c[0][0],
+                c[1][1],
+                c[2][2],
+                f.model.name()
+            )
+        }
+        _ => {
+            let reason = r
+                .failure
+                .as_ref()
+                .map_or_else(|| "failed".to_owned(), ToString::to_string);
+            format!(
+                "{},{image},failed,,,,{inliers},{ids},{latency:.3},{},,,,,{mode}",
+                r.timestamp,
+                quote(&reason)
+            )
+        }
+    }
 }
 
 /// Writes `RUN/estimate.tum` (successful fixes, `base_link`) and `RUN/frames.csv` (every
@@ -70,44 +112,9 @@ pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
         .collect();
     floor_io::tum::write_tum(&dir.join("estimate.tum"), &poses)?;
     floor_io::write_atomic(&dir.join("frames.csv"), |w: &mut dyn Write| {
-        writeln!(
-            w,
-            "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,estimator"
-        )?;
+        writeln!(w, "{FRAMES_HEADER}")?;
         for r in results {
-            let image = if r.image.contains([',', '"']) {
-                format!("\"{}\"", r.image.replace('"', "\"\""))
-            } else {
-                r.image.clone()
-            };
-            let latency = 1e3 * r.total_s();
-            match (&r.fix, r.ok()) {
-                (Some(f), true) => {
-                    let ids: Vec<String> = f.neighbours.iter().map(u32::to_string).collect();
-                    writeln!(
-                        w,
-                        "{},{image},ok,{},{},{},{},{},{latency:.3},{}",
-                        r.timestamp,
-                        f.pose.x,
-                        f.pose.y,
-                        f.pose.yaw,
-                        f.inliers,
-                        ids.join(" "),
-                        f.model.name()
-                    )?;
-                }
-                (fix, _) => {
-                    let (inliers, ids) = fix.as_ref().map_or((0, String::new()), |f| {
-                        let ids: Vec<String> = f.neighbours.iter().map(u32::to_string).collect();
-                        (f.inliers, ids.join(" "))
-                    });
-                    writeln!(
-                        w,
-                        "{},{image},failed,,,,{inliers},{ids},{latency:.3},",
-                        r.timestamp
-                    )?;
-                }
-            }
+            writeln!(w, "{}", frame_row(r))?;
         }
         Ok(())
     })?;

@@ -8,6 +8,14 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = floor_cli::Cli::parse();
+    let level = match cli.verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level))
+        .format_timestamp_millis()
+        .init();
     match floor_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

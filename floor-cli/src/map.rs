@@ -356,10 +356,7 @@ fn localized_anchors(
         nodes: Some(nodes),
         ..LocateArgs::defaults(args.features)
     };
-    let results = with_nodes!(
-        nodes,
-        localize_dataset(bytes, model, dataset, &locate, !args.quiet)
-    )?;
+    let results = localize_dataset(bytes, model, dataset, &locate, !args.quiet)?;
     let anchors: Vec<(usize, Pose2)> = results
         .iter()
         .enumerate()

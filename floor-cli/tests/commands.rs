@@ -50,8 +50,26 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
     let mut lines = frames.lines();
     assert_eq!(
         lines.next(),
-        Some("timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,estimator")
+        Some(
+            "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,reason,var_x,var_y,\
+             var_yaw,estimator,mode"
+        )
     );
+    for line in lines.clone() {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), 15, "{line}");
+        if cells[2] == "ok" {
+            // No reason; positive variances of the base_link pose; a global search.
+            assert_eq!(cells[9], "");
+            for v in &cells[10..13] {
+                assert!(v.parse::<f64>().unwrap() > 0.0, "{line}");
+            }
+            assert_eq!(cells[14], "global");
+        } else {
+            assert!(!cells[9].is_empty(), "a failure says why: {line}");
+            assert_eq!(cells[14], "lost");
+        }
+    }
     assert_eq!(lines.count(), 6);
     let tum = std::fs::read_to_string(format!("{run}/estimate.tum")).unwrap();
     let oks = frames.lines().filter(|l| l.contains(",ok,")).count();

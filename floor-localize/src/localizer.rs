@@ -214,7 +214,37 @@ impl<'a> BaselineLocalizer<'a> {
         scratch: &mut Scratch<N>,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
-        locate_with(&BaselineScan, &self.map, &self.config, graph, scratch, rng)
+        locate_with(
+            &BaselineScan,
+            &self.map,
+            &self.config,
+            graph,
+            None,
+            scratch,
+            rng,
+        )
+    }
+
+    /// As [`locate`](Self::locate), among the map images within `prior.radius` of the prior.
+    ///
+    /// # Errors
+    /// As [`Localizer::locate`].
+    pub fn locate_near<const N: usize, R: RngCore>(
+        &self,
+        graph: &Graph<N>,
+        prior: &Prior,
+        scratch: &mut Scratch<N>,
+        rng: &mut R,
+    ) -> Result<Fix, LocalizeError> {
+        locate_with(
+            &BaselineScan,
+            &self.map,
+            &self.config,
+            graph,
+            Some(prior),
+            scratch,
+            rng,
+        )
     }
 }
 
@@ -235,11 +265,12 @@ fn locate_with<S: Retrieval, const N: usize, R: RngCore>(
     map: &Map<'_>,
     config: &Config,
     graph: &Graph<N>,
+    prior: Option<&Prior>,
     scratch: &mut Scratch<N>,
     rng: &mut R,
 ) -> Result<Fix, LocalizeError> {
     check_frame(map, graph, config.k)?;
-    let neighbours = retrieval.retrieve(map, graph, scratch, config.k, None)?;
+    let neighbours = retrieval.retrieve(map, graph, scratch, config.k, prior)?;
     let found = candidates(map, graph, &neighbours, config, scratch, rng)?;
     fuse_candidates(map, &found, neighbours, config)
 }

@@ -1,0 +1,405 @@
+//! `floor run`: a stream of frames (a dataset, a folder of images, a video or a camera)
+//! localized as they come, with tracking by default; the run files are written as it goes.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use floor_io::{DatasetMeta, FrameSource, Pose2};
+use floor_loc::{FrameLocalizer, Mode, Tracker, TrackingConfig};
+
+use crate::CliError;
+use crate::common::{FrameResult, LocateArgs, Model, grey_frame, median, quantile, read_map};
+use crate::locate::{FRAMES_HEADER, frame_row};
+
+/// Where the frames come from: exactly one.
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false)]
+pub struct SourceArgs {
+    /// A dataset folder (its `dataset.toml` gives the camera and the mount).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// A folder of images (PNG, JPEG, TIFF) in name order, at `--rate` frames per second.
+    #[arg(long)]
+    pub images: Option<PathBuf>,
+    /// A video file (OpenCV's VideoCapture; build with `--features opencv`).
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+    /// A camera device, `/dev/videoN` or its index (OpenCV's VideoCapture; `--features opencv`).
+    #[arg(long)]
+    pub device: Option<String>,
+}
+
+/// Arguments of `floor run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The map file.
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Output folder: `frames.csv` and `estimate.tum`, one line per frame as it is localized.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The frames.
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// A `dataset.toml` describing the camera (size, scale, lens, mount) of `--images`,
+    /// `--video` or `--device` frames; default: the map's camera at the robot's origin.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Frame rate of `--images`, Hz.
+    #[arg(long, default_value_t = 30.0)]
+    pub rate: f64,
+    /// Every frame a kidnapped-robot solution: no tracking.
+    #[arg(long)]
+    pub no_tracking: bool,
+    /// Tracking: map images within this distance of the predicted camera position are
+    /// verified, mm.
+    #[arg(long, default_value_t = 60.0)]
+    pub track_radius_mm: f64,
+    /// Tracking: a tracked fix farther than this from the prediction sends the frame to a
+    /// global search, mm.
+    #[arg(long, default_value_t = 5.0)]
+    pub gate_mm: f64,
+    /// Frames arrive at their timestamps (a camera's pace); frames that arrive while one is
+    /// being localized are dropped, counted and reported, instead of falling behind.
+    #[arg(long)]
+    pub realtime: bool,
+    /// One JSON object per frame on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the poses as a rosbag2 (MCAP) folder.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
+    /// Localizer options.
+    #[command(flatten)]
+    pub locate: LocateArgs,
+}
+
+/// A frame handed from the source to the localizer.
+struct Arrived {
+    frame: floor_io::Frame,
+    at: Instant,
+}
+
+/// The latest frame not yet taken, what the source dropped, and whether it is done.
+#[derive(Default)]
+struct Slot {
+    frame: Option<Arrived>,
+    dropped: usize,
+    done: bool,
+    error: Option<String>,
+}
+
+/// What a run measured.
+#[derive(Clone, Debug, Default)]
+pub struct RunSummary {
+    /// Frames localized (not counting those dropped).
+    pub frames: usize,
+    /// Frames with a pose.
+    pub placed: usize,
+    /// Frames per mode: tracked, relocalized, global, lost.
+    pub modes: [usize; 4],
+    /// Frames dropped in `--realtime` mode.
+    pub dropped: usize,
+    /// End-to-end latency, frame arrival to pose written, ms: median and p99.
+    pub latency_ms: (f64, f64),
+    /// Image -> pose on the localizing thread, ms: median and p99.
+    pub image_to_pose_ms: (f64, f64),
+}
+
+fn open_source(
+    args: &RunArgs,
+) -> Result<(Box<dyn FrameSource + Send>, Option<DatasetMeta>), CliError> {
+    let s = &args.source;
+    if let Some(dir) = &s.dataset {
+        let source = floor_io::DatasetSource::open(dir)?;
+        let meta = *source.dataset().meta();
+        return Ok((Box::new(source), Some(meta)));
+    }
+    if let Some(dir) = &s.images {
+        return Ok((
+            Box::new(floor_io::FolderSource::open(dir, args.rate)?),
+            None,
+        ));
+    }
+    #[cfg(feature = "opencv")]
+    {
+        if let Some(path) = &s.video {
+            return Ok((Box::new(floor_io::cv::VideoSource::open_file(path)?), None));
+        }
+        if let Some(device) = &s.device {
+            return Ok((Box::new(floor_io::cv::VideoSource::open(device)?), None));
+        }
+    }
+    Err("--video and --device read through OpenCV: build floor with `--features opencv`".into())
+}
+
+/// Runs `floor run`.
+///
+/// # Errors
+/// The map, model, camera or source is refused, or an output cannot be written.
+pub fn run(args: &RunArgs) -> Result<(), CliError> {
+    let summary = run_stream(args)?;
+    let [tracked, relocalized, global, lost] = summary.modes;
+    eprintln!(
+        "{}: {} of {} frames placed ({tracked} tracked, {relocalized} relocalized, {global} \
+         global, {lost} lost), {} dropped; image -> pose median {:.3} ms, p99 {:.3} ms; frame to \
+         pose written median {:.3} ms, p99 {:.3} ms",
+        args.out.display(),
+        summary.placed,
+        summary.frames,
+        summary.dropped,
+        summary.image_to_pose_ms.0,
+        summary.image_to_pose_ms.1,
+        summary.latency_ms.0,
+        summary.latency_ms.1
+    );
+    Ok(())
+}
+
+/// Localizes the stream and writes the run; returns what it measured.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
+    let map = read_map(&args.map)?;
+    let model = Model::load(args.locate.model.as_deref())?;
+    let (mut source, dataset_meta) = open_source(args)?;
+    let meta = match (&args.camera, dataset_meta) {
+        (Some(path), _) => floor_io::dataset::read_meta(path)?,
+        (None, Some(meta)) => meta,
+        (None, None) => DatasetMeta::new(floor_db::Map::parse(&map)?.camera()),
+    };
+    let options = floor_loc::Options {
+        time_embedding: false,
+        ..args.locate.options()
+    };
+    let mut localizer = FrameLocalizer::new(&map, &model.bytes, meta.camera, meta.mount, options)
+        .map_err(|e| format!("{}: {e}", args.map.display()))?;
+    let tracking = TrackingConfig {
+        radius_m: args.track_radius_mm * 1e-3,
+        gate_m: args.gate_mm * 1e-3,
+        ..TrackingConfig::default()
+    };
+    if !(tracking.radius_m > 0.0 && tracking.gate_m > 0.0) {
+        return Err("--track-radius-mm and --gate-mm must be positive".into());
+    }
+    let mut tracker = Tracker::new(tracking);
+    let mut out = RunWriter::create(&args.out, args.mcap.as_deref())?;
+
+    let slot = Arc::new((Mutex::new(Slot::default()), Condvar::new()));
+    let producer = {
+        let slot = Arc::clone(&slot);
+        let realtime = args.realtime;
+        std::thread::spawn(move || produce(&mut *source, &slot, realtime))
+    };
+    let mut summary = RunSummary::default();
+    let (mut latency, mut compute) = (Vec::new(), Vec::new());
+    loop {
+        let arrived = {
+            let (lock, ready) = &*slot;
+            let mut s = lock.lock().map_err(|_| "frame source thread panicked")?;
+            loop {
+                if let Some(a) = s.frame.take() {
+                    ready.notify_all();
+                    break Some(a);
+                }
+                if s.done {
+                    summary.dropped = s.dropped;
+                    if let Some(e) = s.error.take() {
+                        return Err(e.into());
+                    }
+                    break None;
+                }
+                s = ready.wait(s).map_err(|_| "frame source thread panicked")?;
+            }
+        };
+        let Some(Arrived { frame, at }) = arrived else {
+            break;
+        };
+        let image = grey_frame(&frame.image)?;
+        let tracked = if args.no_tracking {
+            let located = localizer.locate(&image);
+            let mode = if located.ok_fix().is_some() {
+                Mode::Global
+            } else {
+                Mode::Lost
+            };
+            floor_loc::Tracked {
+                located,
+                mode,
+                prediction: None,
+            }
+        } else {
+            tracker.step(&mut localizer, frame.timestamp, &image)
+        };
+        compute.push(1e3 * tracked.located.timings.total_s());
+        let rec = floor_io::FrameRecord {
+            timestamp: frame.timestamp,
+            image: frame.name.clone(),
+            pose: frame.camera_pose.map(|c| meta.base_pose(&c)),
+            line: 0,
+        };
+        let result = FrameResult::new(&rec, tracked.located, tracked.mode);
+        out.push(&result, args.json)?;
+        latency.push(1e3 * at.elapsed().as_secs_f64());
+        summary.frames += 1;
+        summary.placed += usize::from(result.ok());
+        summary.modes[match tracked.mode {
+            Mode::Tracked => 0,
+            Mode::Relocalized => 1,
+            Mode::Global => 2,
+            Mode::Lost => 3,
+        }] += 1;
+    }
+    producer
+        .join()
+        .map_err(|_| "frame source thread panicked")?;
+    out.finish()?;
+    summary.latency_ms = (median(&mut latency.clone()), quantile(&mut latency, 0.99));
+    summary.image_to_pose_ms = (median(&mut compute.clone()), quantile(&mut compute, 0.99));
+    if summary.dropped > 0 {
+        log::warn!("{} frames dropped to keep up", summary.dropped);
+    }
+    Ok(summary)
+}
+
+/// Reads the source into the slot. In real time, frame `i` becomes available at its
+/// timestamp's offset from the first and overwrites a frame not yet taken (a drop); otherwise
+/// the reader waits until the slot is free.
+fn produce(source: &mut dyn FrameSource, slot: &(Mutex<Slot>, Condvar), realtime: bool) {
+    let (lock, ready) = slot;
+    let start = Instant::now();
+    let mut first: Option<f64> = None;
+    let finish = |error: Option<String>| {
+        if let Ok(mut s) = lock.lock() {
+            s.done = true;
+            s.error = error;
+        }
+        ready.notify_all();
+    };
+    while let Some(next) = source.next_frame() {
+        let frame = match next {
+            Ok(f) => f,
+            Err(e) => {
+                log::warn!("frame skipped: {e}");
+                continue;
+            }
+        };
+        if realtime {
+            let t0 = *first.get_or_insert(frame.timestamp);
+            let due = Duration::from_secs_f64((frame.timestamp - t0).max(0.0));
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let Ok(mut s) = lock.lock() else {
+            return;
+        };
+        if !realtime {
+            while s.frame.is_some() {
+                s = match ready.wait(s) {
+                    Ok(s) => s,
+                    Err(_) => return,
+                };
+            }
+        }
+        if s.frame.is_some() {
+            s.dropped += 1;
+        }
+        s.frame = Some(Arrived {
+            frame,
+            at: Instant::now(),
+        });
+        drop(s);
+        ready.notify_all();
+    }
+    finish(None);
+}
+
+/// The run files, appended and flushed frame by frame so an interrupted run keeps every
+/// frame localized so far.
+struct RunWriter {
+    frames: std::io::BufWriter<std::fs::File>,
+    tum: std::io::BufWriter<std::fs::File>,
+    bag: Option<floor_ros2::BagWriter>,
+    dir: PathBuf,
+}
+
+impl RunWriter {
+    fn create(dir: &Path, mcap: Option<&Path>) -> Result<Self, CliError> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let open = |name: &str| -> Result<std::io::BufWriter<std::fs::File>, CliError> {
+            let path = dir.join(name);
+            let f = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            Ok(std::io::BufWriter::new(f))
+        };
+        let mut frames = open("frames.csv")?;
+        writeln!(frames, "{FRAMES_HEADER}")?;
+        let tum = open("estimate.tum")?;
+        let bag = mcap
+            .map(floor_ros2::BagWriter::create)
+            .transpose()
+            .map_err(|e| format!("--mcap: {e}"))?;
+        Ok(Self {
+            frames,
+            tum,
+            bag,
+            dir: dir.to_owned(),
+        })
+    }
+
+    fn push(&mut self, r: &FrameResult, json: bool) -> Result<(), CliError> {
+        let io = |e: std::io::Error| format!("{}: {e}", self.dir.display());
+        writeln!(self.frames, "{}", frame_row(r)).map_err(io)?;
+        self.frames.flush().map_err(io)?;
+        let placed = r.fix.as_ref().filter(|f| f.status.is_ok());
+        if let Some(f) = placed {
+            let p: Pose2 = f.pose;
+            let (s, c) = (0.5 * p.yaw).sin_cos();
+            writeln!(self.tum, "{} {} {} 0 0 0 {s} {c}", r.timestamp, p.x, p.y).map_err(io)?;
+            self.tum.flush().map_err(io)?;
+            if let Some(bag) = &mut self.bag {
+                let stamp_ns = (r.timestamp * 1e9).round() as i64;
+                bag.write_pose(stamp_ns, &p, &f.covariance)
+                    .map_err(|e| format!("--mcap: {e}"))?;
+            }
+        }
+        if json {
+            let value = match placed {
+                Some(f) => serde_json::json!({
+                    "timestamp": r.timestamp,
+                    "image": r.image,
+                    "status": "ok",
+                    "x": f.pose.x,
+                    "y": f.pose.y,
+                    "yaw": f.pose.yaw,
+                    "covariance": f.covariance,
+                    "mode": r.mode.as_str(),
+                    "latency_ms": 1e3 * r.total_s(),
+                }),
+                None => serde_json::json!({
+                    "timestamp": r.timestamp,
+                    "image": r.image,
+                    "status": "failed",
+                    "reason": r.failure.as_ref().map(ToString::to_string),
+                    "mode": r.mode.as_str(),
+                    "latency_ms": 1e3 * r.total_s(),
+                }),
+            };
+            let mut stdout = std::io::stdout().lock();
+            writeln!(stdout, "{value}")?;
+            stdout.flush()?;
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<(), CliError> {
+        if let Some(bag) = self.bag {
+            bag.finish().map_err(|e| format!("--mcap: {e}"))?;
+        }
+        Ok(())
+    }
+}
