@@ -37,9 +37,9 @@ pub enum Network {
     /// without the multicast those still use. The default: nothing leaves the machine
     /// unless asked for.
     ///
-    /// [`Participant::new`] refuses it on a Linux host whose loopback interface is
-    /// multicast-capable (`ip link set lo multicast on`), where RustDDS would join the SPDP
-    /// multicast group on it.
+    /// [`Participant::new`] refuses it where the interface holding `127.0.0.1` is
+    /// multicast-capable (`ip link set lo multicast on` on Linux; macOS's `lo0`), since
+    /// RustDDS would join the SPDP multicast group and send on it there.
     #[default]
     Loopback,
     /// Standard DDS discovery on every interface: SPDP multicast to `239.255.0.1`, unicast
@@ -385,24 +385,20 @@ fn create_error(e: impl fmt::Display) -> TransportError {
     TransportError::Create(e.to_string())
 }
 
-/// The name of a multicast-capable loopback interface, from Linux's sysfs (`IFF_LOOPBACK`
-/// and `IFF_MULTICAST` in `/sys/class/net/*/flags`); `None` elsewhere.
+/// The name of an interface RustDDS would join and send multicast on under
+/// `with_only_networks([127.0.0.1])`: multicast-capable and holding `127.0.0.1`. From the
+/// same interface list RustDDS reads (netdev), in this process's network namespace.
 fn multicast_loopback_interface() -> Option<String> {
-    const IFF_LOOPBACK: u32 = 0x8;
-    const IFF_MULTICAST: u32 = 0x1000;
-    let entries = std::fs::read_dir("/sys/class/net").ok()?;
-    for entry in entries.flatten() {
-        let Ok(text) = std::fs::read_to_string(entry.path().join("flags")) else {
-            continue;
-        };
-        let Ok(flags) = u32::from_str_radix(text.trim().trim_start_matches("0x"), 16) else {
-            continue;
-        };
-        if flags & IFF_LOOPBACK != 0 && flags & IFF_MULTICAST != 0 {
-            return Some(entry.file_name().to_string_lossy().into_owned());
-        }
-    }
-    None
+    netdev::get_interfaces()
+        .into_iter()
+        .find(|iface| {
+            iface.is_multicast()
+                && iface
+                    .ipv4
+                    .iter()
+                    .any(|net| net.addr() == Ipv4Addr::LOCALHOST)
+        })
+        .map(|iface| iface.name)
 }
 
 /// A writer of one topic.

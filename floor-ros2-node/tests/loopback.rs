@@ -56,6 +56,11 @@ fn can_isolate() -> bool {
 /// the node's loopback-only configuration still holds). `false`: the body ran, and passed,
 /// in a copy of this test in a private network namespace.
 fn isolated(test: &str) -> bool {
+    isolated_with(test, "ip link set lo up")
+}
+
+/// As [`isolated`], with `setup` run in the namespace before the test.
+fn isolated_with(test: &str, setup: &str) -> bool {
     if std::env::var_os(INSIDE).is_some() {
         return true;
     }
@@ -74,7 +79,7 @@ fn isolated(test: &str) -> bool {
             "--",
             "sh",
             "-c",
-            "ip link set lo up && exec \"$0\" \"$@\"",
+            &format!("{setup} && exec \"$0\" \"$@\""),
         ])
         .arg(exe)
         .args([test, "--exact", "--nocapture", "--test-threads=1"])
@@ -623,4 +628,28 @@ fn bad_topic_names_are_refused() {
     };
     let err = floor_ros2_node::Node::new(&config).unwrap_err();
     assert!(err.to_string().contains("/floor camera"), "{err}");
+}
+
+/// Where the loopback interface is multicast-capable, RustDDS would multicast on it: the
+/// loopback-only network is refused there (in a namespace made so; skipped where none can
+/// be made).
+#[test]
+fn loopback_refused_on_a_multicast_loopback() {
+    if std::env::var_os(INSIDE).is_none()
+        && (std::env::var_os(HOST_NET).is_some() || !can_isolate())
+    {
+        eprintln!("no private network namespace: loopback_refused_on_a_multicast_loopback skipped");
+        return;
+    }
+    if !isolated_with(
+        "loopback_refused_on_a_multicast_loopback",
+        "ip link set lo up && ip link set lo multicast on",
+    ) {
+        return;
+    }
+    let err = Participant::new(96, &Network::Loopback).unwrap_err();
+    assert!(
+        matches!(&err, floor_ros2_node::TransportError::LoopbackMulticast(iface) if iface == "lo"),
+        "{err}"
+    );
 }
