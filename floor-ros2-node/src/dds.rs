@@ -33,9 +33,8 @@ pub enum Network {
     /// Only `127.0.0.1`, and no multicast at all: peers on this host are found by unicast
     /// SPDP to the well-known discovery ports of participants 0 to 11 of the domain on
     /// `127.0.0.1`, and only `127.0.0.1` locators are announced. What `ROS_LOCALHOST_ONLY=1`
-    /// (Humble) and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy) ask of a ROS 2 node,
-    /// without the multicast those still use. The default: nothing leaves the machine
-    /// unless asked for.
+    /// (Humble) and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy) ask of a ROS 2 node.
+    /// The default: nothing leaves the machine unless asked for.
     ///
     /// [`Participant::new`] refuses it where the interface holding `127.0.0.1` is
     /// multicast-capable (`ip link set lo multicast on` on Linux; macOS's `lo0`), since
