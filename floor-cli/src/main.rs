@@ -13,9 +13,7 @@ fn main() -> ExitCode {
         1 => "info",
         _ => "debug",
     };
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level))
-        .format_timestamp_millis()
-        .init();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level)).init();
     match floor_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
