@@ -107,6 +107,9 @@ pub struct RunSummary {
     pub latency_ms: (f64, f64),
     /// Image -> pose on the localizing thread, ms: median and p99.
     pub image_to_pose_ms: (f64, f64),
+    /// What image -> pose costs beyond SIFT (graph, retrieval, verification, fusion), ms:
+    /// median and p99.
+    pub beyond_sift_ms: (f64, f64),
 }
 
 fn open_source(
@@ -145,14 +148,16 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let [tracked, relocalized, global, lost] = summary.modes;
     eprintln!(
         "{}: {} of {} frames placed ({tracked} tracked, {relocalized} relocalized, {global} \
-         global, {lost} lost), {} dropped; image -> pose median {:.3} ms, p99 {:.3} ms; frame to \
-         pose written median {:.3} ms, p99 {:.3} ms",
+         global, {lost} lost), {} dropped; image -> pose median {:.3} ms, p99 {:.3} ms (beyond \
+         SIFT median {:.3} ms, p99 {:.3} ms); frame to pose written median {:.3} ms, p99 {:.3} ms",
         args.out.display(),
         summary.placed,
         summary.frames,
         summary.dropped,
         summary.image_to_pose_ms.0,
         summary.image_to_pose_ms.1,
+        summary.beyond_sift_ms.0,
+        summary.beyond_sift_ms.1,
         summary.latency_ms.0,
         summary.latency_ms.1
     );
@@ -196,7 +201,7 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         std::thread::spawn(move || produce(&mut *source, &slot, realtime))
     };
     let mut summary = RunSummary::default();
-    let (mut latency, mut compute) = (Vec::new(), Vec::new());
+    let (mut latency, mut compute, mut beyond) = (Vec::new(), Vec::new(), Vec::new());
     loop {
         let arrived = {
             let (lock, ready) = &*slot;
@@ -235,7 +240,9 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         } else {
             tracker.step(&mut localizer, frame.timestamp, &image)
         };
-        compute.push(1e3 * tracked.located.timings.total_s());
+        let t = tracked.located.timings;
+        compute.push(1e3 * t.total_s());
+        beyond.push(1e3 * (t.graph_s + t.locate_s));
         let rec = floor_io::FrameRecord {
             timestamp: frame.timestamp,
             image: frame.name.clone(),
@@ -260,6 +267,7 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     out.finish()?;
     summary.latency_ms = (median(&mut latency.clone()), quantile(&mut latency, 0.99));
     summary.image_to_pose_ms = (median(&mut compute.clone()), quantile(&mut compute, 0.99));
+    summary.beyond_sift_ms = (median(&mut beyond.clone()), quantile(&mut beyond, 0.99));
     if summary.dropped > 0 {
         log::warn!("{} frames dropped to keep up", summary.dropped);
     }
