@@ -34,9 +34,9 @@ impl Default for TrackingConfig {
         Self {
             radius_m: 0.06,
             gate_m: 0.005,
-            gate_yaw_rad: 2f64.to_radians(),
+            gate_yaw_rad: 10f64.to_radians(),
             max_speed_mps: 2.0,
-            max_turn_rps: 3.0,
+            max_turn_rps: 20.0,
             max_gap_s: 0.5,
         }
     }
