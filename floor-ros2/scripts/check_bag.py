@@ -10,6 +10,11 @@
       /floor/image frames, and that rosbags serializes every message (with the Humble and the
       Jazzy type store) to the very bytes floor-ros2 wrote.
 
+  check_bag.py poses BAG_DIR POSES.tum
+      As `read`, for a bag of /floor/pose alone (what `floor run --mcap` writes without
+      odometry or images): topics, types, hashes, QoS, frame, covariance conventions, the
+      fixes against the TUM file and the byte-for-byte re-serialization.
+
   check_bag.py write BAG_DIR EXPECTED_DIR
       Writes a bag with rosbags (MCAP storage): /floor/pose and /initialpose fixes, /odom,
       /floor/image in mono8, mono16 (both byte orders), bgr8 and rgb8, and, in EXPECTED_DIR,
@@ -93,8 +98,9 @@ def wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def read_ours(bag: Path, tum: Path) -> None:
-    """Checks a bag written by floor-ros2."""
+def read_ours(bag: Path, tum: Path, poses_only: bool = False) -> None:
+    """Checks a bag written by floor-ros2 (`poses_only`: a bag of `/floor/pose` alone, as
+    `floor run --mcap` writes without odometry or images)."""
     expected = read_tum(tum)
     check((bag / 'metadata.yaml').is_file(), f'{bag}/metadata.yaml missing')
     poses, odoms, tfs, images = [], {}, {}, 0
@@ -105,7 +111,8 @@ def read_ours(bag: Path, tum: Path) -> None:
     with AnyReader([bag]) as reader:
         check(reader.message_count == info['message_count'], 'message_count')
         topics = {c.topic: c for c in reader.connections}
-        check(set(topics) == set(EXPECTED_TOPICS), f'topics {sorted(topics)}')
+        wanted = {'/floor/pose'} if poses_only else set(EXPECTED_TOPICS)
+        check(set(topics) == wanted, f'topics {sorted(topics)}')
         for topic, conn in topics.items():
             check(conn.msgtype == EXPECTED_TOPICS[topic], f'{topic} has type {conn.msgtype}')
             check(conn.ext.serialization_format == 'cdr', f'{topic} is not cdr')
@@ -152,6 +159,8 @@ def read_ours(bag: Path, tum: Path) -> None:
                 if r != c and (r in (2, 3, 4) or c in (2, 3, 4)):
                     check(cov[r * 6 + c] == 0.0, f'covariance[{r * 6 + c}] not 0')
                 check(cov[r * 6 + c] == cov[c * 6 + r], 'covariance not symmetric')
+        if poses_only:
+            continue
         # map -> odom composed with odom -> base_link is the fix.
         tf, odom = tfs[ns], odoms[ns]
         check(tf.header.frame_id == 'map' and tf.child_frame_id == 'odom', 'tf frames')
@@ -162,7 +171,7 @@ def read_ours(bag: Path, tum: Path) -> None:
         close(base[0], p.x, f'map->odom->base x at {ns}')
         close(base[1], p.y, f'map->odom->base y at {ns}')
         close(wrap(base[2] - yaw_of(q)), 0.0, f'map->odom->base yaw at {ns}')
-    check(images > 0, 'no /floor/image messages')
+    check(poses_only or images > 0, 'no /floor/image messages')
     print(
         f'{bag}: {len(poses)} fixes match {tum} within {TOL}; {len(tfs)} map->odom, '
         f'{images} images; every message re-serializes byte for byte (Humble and Jazzy types)'
@@ -273,12 +282,12 @@ def write_theirs(bag: Path, expected: Path) -> None:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 4 or argv[1] not in ('read', 'write'):
+    if len(argv) != 4 or argv[1] not in ('read', 'poses', 'write'):
         print(__doc__, file=sys.stderr)
         return 2
     try:
-        if argv[1] == 'read':
-            read_ours(Path(argv[2]), Path(argv[3]))
+        if argv[1] in ('read', 'poses'):
+            read_ours(Path(argv[2]), Path(argv[3]), poses_only=argv[1] == 'poses')
         else:
             write_theirs(Path(argv[2]), Path(argv[3]))
     except Mismatch as e:
