@@ -16,6 +16,7 @@ pub mod index;
 pub mod locate;
 pub mod map;
 pub mod model;
+pub mod node;
 pub mod run;
 pub mod synth;
 pub mod train;
@@ -56,6 +57,9 @@ pub enum Command {
     Locate(locate::LocateCmd),
     /// Localize a stream (dataset, images, video, camera) as it comes, tracking by default.
     Run(run::RunArgs),
+    /// The ROS 2 node: sensor_msgs/Image in, /floor/pose and map -> odom out (loopback only
+    /// unless --all-interfaces).
+    Node(node::NodeArgs),
     /// Localize a query set with ground truth and report accuracy, recall and latency.
     Eval(eval::EvalArgs),
     /// SIFT keypoints and descriptors of one image, as JSON.
@@ -89,6 +93,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Map(args) => map::run(&args),
         Command::Locate(args) => locate::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Node(args) => node::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Features(args) => features::run(&args),
         Command::Embed(args) => embed::run(&args),

@@ -8,10 +8,11 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = floor_cli::Cli::parse();
+    // RustDDS warns about every peer it cannot reach yet; its errors still show.
     let level = match cli.verbose {
-        0 => "warn",
-        1 => "info",
-        _ => "debug",
+        0 => "warn,rustdds=error",
+        1 => "info,rustdds=error",
+        _ => "debug,rustdds=warn",
     };
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level)).init();
     match floor_cli::run(cli) {
