@@ -143,26 +143,17 @@ pub fn features_at(
 }
 
 /// Keypoints moved to where the ideal camera of scale `metres_per_pixel` would see them
-/// ([`Camera::rectify_to`]), strongest first as before; those that leave the image or that
-/// the lens model cannot invert are dropped with their descriptors.
+/// (floor-loc's `rectify_in_place`), strongest first as before; those that leave the image or
+/// that the lens model cannot invert are dropped with their descriptors.
 pub fn rectify(
     camera: &Camera,
     metres_per_pixel: f64,
     keypoints: &[Keypoint],
     descriptors: &[Descriptor],
 ) -> Features {
-    keypoints
-        .iter()
-        .zip(descriptors)
-        .filter_map(|(k, d)| {
-            let uv = camera.rectify_to(metres_per_pixel, [f64::from(k.x), f64::from(k.y)])?;
-            camera.contains(uv).then(|| {
-                let mut k = *k;
-                (k.x, k.y) = (uv[0] as f32, uv[1] as f32);
-                (k, *d)
-            })
-        })
-        .unzip()
+    let (mut k, mut d) = (keypoints.to_vec(), descriptors.to_vec());
+    floor_loc::rectify_in_place(camera, metres_per_pixel, &mut k, &mut d);
+    (k, d)
 }
 
 /// The graph of the `N` strongest keypoints.
@@ -804,29 +795,12 @@ pub fn localize_dataset(
 pub const QUERY_SCALE_TOLERANCE: f64 = 0.05;
 
 /// Refuses a dataset whose camera is not the map's: another image size, or a scale that
-/// differs by more than `tolerance` (relative).
+/// differs by more than `tolerance` (relative); floor-loc's check, with the map's words.
 ///
 /// # Errors
 /// Size or scale differ.
 pub fn check_camera(map: &Map<'_>, camera: Camera, tolerance: f64) -> Result<(), CliError> {
-    let c = map.camera();
-    let scale_ok = (c.metres_per_pixel - camera.metres_per_pixel).abs()
-        <= tolerance.max(1e-9) * c.metres_per_pixel;
-    if c.width != camera.width || c.height != camera.height || !scale_ok {
-        return Err(format!(
-            "the map's camera is {}x{} px at {} m/px, the dataset's {}x{} px at {} m/px \
-             (the sizes must be equal, the scales within {:.1} %)",
-            c.width,
-            c.height,
-            c.metres_per_pixel,
-            camera.width,
-            camera.height,
-            camera.metres_per_pixel,
-            100.0 * tolerance.max(1e-9)
-        )
-        .into());
-    }
-    Ok(())
+    Ok(floor_loc::check_camera(map, &camera, tolerance)?)
 }
 
 /// The map's node count, for query graphs of the same size.
