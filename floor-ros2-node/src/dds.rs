@@ -268,6 +268,22 @@ impl Participant {
         self.dp.domain_id()
     }
 
+    /// The DDS topic of the ROS 2 topic `topic` carrying `M`.
+    fn topic<M: Message>(
+        &self,
+        topic: &str,
+        policies: &QosPolicies,
+    ) -> Result<rustdds::Topic, TransportError> {
+        self.dp
+            .create_topic(
+                dds_topic_name(topic)?,
+                dds_type_name::<M>(),
+                policies,
+                TopicKind::NoKey,
+            )
+            .map_err(create_error)
+    }
+
     /// A writer of `M` on the ROS 2 topic `topic`.
     ///
     /// # Errors
@@ -278,15 +294,7 @@ impl Participant {
         qos: Qos,
     ) -> Result<Publisher<M>, TransportError> {
         let policies = qos.policies();
-        let topic = self
-            .dp
-            .create_topic(
-                dds_topic_name(topic)?,
-                dds_type_name::<M>(),
-                &policies,
-                TopicKind::NoKey,
-            )
-            .map_err(create_error)?;
+        let topic = self.topic::<M>(topic, &policies)?;
         let writer = self
             .publisher
             .create_datawriter_no_key::<M, CdrAdapter<M>>(&topic, Some(policies))
@@ -307,15 +315,7 @@ impl Participant {
         qos: Qos,
     ) -> Result<Subscription<M>, TransportError> {
         let policies = qos.policies();
-        let topic = self
-            .dp
-            .create_topic(
-                dds_topic_name(topic)?,
-                dds_type_name::<M>(),
-                &policies,
-                TopicKind::NoKey,
-            )
-            .map_err(create_error)?;
+        let topic = self.topic::<M>(topic, &policies)?;
         let reader = self
             .subscriber
             .create_simple_datareader_no_key::<Decoded<M>, CdrAdapter<M>>(&topic, Some(policies))
