@@ -1,5 +1,6 @@
 //! Exhaustive search of the quantized embeddings.
 
+use floor_graph::cpu::{Isa, Kernel, dispatch};
 use heapless::Vec as HVec;
 
 use crate::{MapError, Quantization};
@@ -20,7 +21,9 @@ pub struct Hit {
 
 /// The `k` nearest of the embeddings `codes` (rows of `dim` bytes) to `query`, nearest first,
 /// ties to the lower index. Distances are computed between the `f32` query and the decoded
-/// codes, so quantization costs only the codes' own rounding.
+/// codes, so quantization costs only the codes' own rounding. The scan is compiled for the
+/// best instruction set the CPU has ([`floor_graph::cpu::dispatch`]); the same operations in
+/// the same order on every CPU, so the same results.
 ///
 /// # Errors
 /// [`MapError::BadQuery`] if `query.len() != dim` or a value is not finite;
@@ -35,20 +38,60 @@ pub fn search_exact(
 ) -> Result<HVec<Hit, MAX_K>, MapError> {
     check_query(dim, query, k)?;
     let mut best = TopK::<MAX_K>::new(k);
-    match (quantization, dim) {
-        (Quantization::SymmetricI8, 16) => {
-            scan::<16, MAX_K>(codes, query, scale, decode_i8, &mut best)
-        }
-        (Quantization::SymmetricI8, 32) => {
-            scan::<32, MAX_K>(codes, query, scale, decode_i8, &mut best)
-        }
-        (Quantization::SymmetricI8, _) => scan_dyn(codes, dim, query, scale, decode_i8, &mut best),
-        (Quantization::SqrtU8, 16) => {
-            scan::<16, MAX_K>(codes, query, scale, decode_sqrt, &mut best)
-        }
-        (_, _) => scan_dyn(codes, dim, query, scale, decode_sqrt, &mut best),
-    }
+    dispatch(Exact {
+        codes,
+        dim,
+        quantization,
+        scale,
+        query,
+        best: &mut best,
+    });
     Ok(best.hits)
+}
+
+/// The scan of [`search_exact`] as a [`Kernel`].
+struct Exact<'a> {
+    codes: &'a [u8],
+    dim: usize,
+    quantization: Quantization,
+    scale: f32,
+    query: &'a [f32],
+    best: &'a mut TopK<MAX_K>,
+}
+
+impl Kernel for Exact<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, _isa: I) {
+        let Self {
+            codes,
+            dim,
+            quantization,
+            scale,
+            query,
+            best,
+        } = self;
+        exact_scan(codes, dim, quantization, scale, query, best);
+    }
+}
+
+#[inline(always)]
+fn exact_scan(
+    codes: &[u8],
+    dim: usize,
+    quantization: Quantization,
+    scale: f32,
+    query: &[f32],
+    best: &mut TopK<MAX_K>,
+) {
+    match (quantization, dim) {
+        (Quantization::SymmetricI8, 16) => scan::<16, MAX_K>(codes, query, scale, decode_i8, best),
+        (Quantization::SymmetricI8, 32) => scan::<32, MAX_K>(codes, query, scale, decode_i8, best),
+        (Quantization::SymmetricI8, _) => scan_dyn(codes, dim, query, scale, decode_i8, best),
+        (Quantization::SqrtU8, 16) => scan::<16, MAX_K>(codes, query, scale, decode_sqrt, best),
+        (_, _) => scan_dyn(codes, dim, query, scale, decode_sqrt, best),
+    }
 }
 
 #[inline(always)]
@@ -148,6 +191,7 @@ pub(crate) fn tree_sum<const D: usize>(d: &mut [f32; D]) -> f32 {
     d[0]
 }
 
+#[inline(always)]
 fn scan_dyn<const C: usize>(
     codes: &[u8],
     dim: usize,

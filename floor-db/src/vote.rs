@@ -156,8 +156,25 @@ impl<'a> VoteIndex<'a> {
 
     /// The (at most) `m` nearest entries to `code` (its first `dims` bytes), nearest first,
     /// visiting at most `max_leaves` leaves best-bin-first. Exact when `max_leaves` covers
-    /// every leaf. A short `code`, `m = 0` or an empty index give no hits.
+    /// every leaf. A short `code`, `m = 0` or an empty index give no hits. Compiled for the
+    /// best instruction set the CPU has ([`floor_graph::cpu::dispatch`]), with the same
+    /// (integer) results on every CPU.
     pub fn nearest(
+        &self,
+        code: &[u8],
+        m: usize,
+        max_leaves: usize,
+    ) -> HVec<VoteHit, MAX_VOTE_NEIGHBOURS> {
+        floor_graph::cpu::dispatch(Nearest {
+            index: self,
+            code,
+            m,
+            max_leaves,
+        })
+    }
+
+    #[inline(always)]
+    fn nearest_body(
         &self,
         code: &[u8],
         m: usize,
@@ -219,6 +236,23 @@ impl<'a> VoteIndex<'a> {
             visited += 1;
         }
         best
+    }
+}
+
+/// [`VoteIndex::nearest`] as a [`floor_graph::cpu::Kernel`].
+struct Nearest<'i, 'a> {
+    index: &'i VoteIndex<'a>,
+    code: &'i [u8],
+    m: usize,
+    max_leaves: usize,
+}
+
+impl floor_graph::cpu::Kernel for Nearest<'_, '_> {
+    type Output = HVec<VoteHit, MAX_VOTE_NEIGHBOURS>;
+
+    #[inline(always)]
+    fn run<I: floor_graph::cpu::Isa>(self, _isa: I) -> Self::Output {
+        self.index.nearest_body(self.code, self.m, self.max_leaves)
     }
 }
 

@@ -2,6 +2,8 @@
 
 use alloc::vec::Vec;
 
+use floor_graph::cpu::{Isa, dispatch};
+
 /// One half of a symmetric Gaussian kernel: `half[0]` is the centre tap, `half[k]` the weight
 /// at offsets `+k` and `-k`.
 #[derive(Clone, Debug, Default)]
@@ -99,10 +101,11 @@ fn block<const L: usize>(
     out[x..x + L].copy_from_slice(&acc);
 }
 
-/// `out[x..x + L]` of [`symmetric_sum`] with fused multiply-adds where the build targets
-/// them (x86-64 with AVX and FMA, as the workspace's `x86-64-v3` does), else [`block`].
+/// `out[x..x + L]` of [`symmetric_sum`] with fused multiply-adds where `isa` has them
+/// (x86-64-v3, chosen at run time: [`floor_graph::cpu`]), else [`block`].
 #[inline(always)]
-fn fast_block<const L: usize>(
+fn fast_block<const L: usize, I: Isa>(
+    isa: I,
     out: &mut [f32],
     base: &[f32],
     centre: usize,
@@ -110,24 +113,26 @@ fn fast_block<const L: usize>(
     pairs: &[(usize, usize)],
     x: usize,
 ) {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
-    if L % 8 == 0 {
-        // SAFETY: this code is only compiled for targets with AVX and FMA (the `cfg`
-        // above), which is what `fma::block` requires of the CPU.
+    #[cfg(target_arch = "x86_64")]
+    if L % 8 == 0 && isa.x86_v3().is_some() {
+        // SAFETY: the `X86V3` token exists only on a CPU with AVX2 and FMA (it is made by
+        // asking the CPU), a superset of the AVX and FMA that `fma::block` requires.
         #[allow(unsafe_code)]
         unsafe {
             fma::block::<L>(out, base, centre, k, pairs, x);
         }
         return;
     }
+    let _ = isa;
     block::<L>(out, base, centre, k, pairs, x);
 }
 
 /// The AVX + FMA block: per tap one `vaddps` and one `vfmadd` per eight lanes instead of
 /// an add, a multiply and an add (a third fewer floating-point operations in the blur).
 /// Bit for bit [`block`] with every `acc += k * s` rounded once, as `libm::fmaf` rounds
-/// it (tested against that reference).
-#[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+/// it (tested against that reference). Compiled on every x86-64 build; run only where
+/// the CPU has AVX and FMA ([`fast_block`]).
+#[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod fma {
     use core::arch::x86_64::{
@@ -197,7 +202,8 @@ mod fma {
 /// same order wherever its block starts, so the overlap rewrites identical values, and no
 /// column runs in the slow scalar loop (only rows shorter than [`NARROW`] do).
 #[inline(always)]
-fn symmetric_sum(
+fn symmetric_sum<I: Isa>(
+    isa: I,
     out: &mut [f32],
     base: &[f32],
     centre: usize,
@@ -207,17 +213,17 @@ fn symmetric_sum(
     let w = out.len();
     if w >= LANES {
         for b in 0..w / LANES {
-            fast_block::<LANES>(out, base, centre, k, pairs, b * LANES);
+            fast_block::<LANES, I>(isa, out, base, centre, k, pairs, b * LANES);
         }
         if w % LANES != 0 {
-            fast_block::<LANES>(out, base, centre, k, pairs, w - LANES);
+            fast_block::<LANES, I>(isa, out, base, centre, k, pairs, w - LANES);
         }
     } else if w >= NARROW {
         for b in 0..w / NARROW {
-            fast_block::<NARROW>(out, base, centre, k, pairs, b * NARROW);
+            fast_block::<NARROW, I>(isa, out, base, centre, k, pairs, b * NARROW);
         }
         if w % NARROW != 0 {
-            fast_block::<NARROW>(out, base, centre, k, pairs, w - NARROW);
+            fast_block::<NARROW, I>(isa, out, base, centre, k, pairs, w - NARROW);
         }
     } else {
         for x in 0..w {
@@ -238,8 +244,69 @@ pub(crate) const ROWS: usize = 4;
 /// the borders), so that an image can be blurred a few rows at a time as soon as the rows
 /// it needs exist. Every output is computed by the same operations in the same order
 /// whatever `y0` and `n` are (bit-identical to one row at a time).
+///
+/// Compiled for the best instruction set this CPU has ([`floor_graph::cpu::dispatch`]): on an
+/// x86-64 CPU with FMA every `acc += k * s` of a block of at least 8 columns is rounded once,
+/// elsewhere twice, so the last bits of the result depend on the CPU.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn blur_rows(
+    src: &[f32],
+    out: &mut [f32],
+    y0: usize,
+    n: usize,
+    w: usize,
+    h: usize,
+    kernel: &Kernel,
+    scratch: &mut BlurScratch,
+) {
+    dispatch(BlurRows {
+        src,
+        out,
+        y0,
+        n,
+        w,
+        h,
+        kernel,
+        scratch,
+    });
+}
+
+/// [`blur_rows`] as a [`floor_graph::cpu::Kernel`].
+struct BlurRows<'a> {
+    src: &'a [f32],
+    out: &'a mut [f32],
+    y0: usize,
+    n: usize,
+    w: usize,
+    h: usize,
+    kernel: &'a Kernel,
+    scratch: &'a mut BlurScratch,
+}
+
+impl floor_graph::cpu::Kernel for BlurRows<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) {
+        let Self {
+            src,
+            out,
+            y0,
+            n,
+            w,
+            h,
+            kernel,
+            scratch,
+        } = self;
+        blur_rows_with(isa, src, out, y0, n, w, h, kernel, scratch);
+    }
+}
+
+/// [`blur_rows`] compiled for `isa`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn blur_rows_with<I: Isa>(
+    isa: I,
     src: &[f32],
     out: &mut [f32],
     y0: usize,
@@ -273,7 +340,7 @@ pub(crate) fn blur_rows(
             let x_at = x.min(last);
             for (j, row) in rows.chunks_exact_mut(ws).enumerate() {
                 let p = &pairs[j * r..(j + 1) * r];
-                fast_block::<LANES>(&mut row[r..r + w], src, (y0 + j) * w, k, p, x_at);
+                fast_block::<LANES, I>(isa, &mut row[r..r + w], src, (y0 + j) * w, k, p, x_at);
             }
             if x_at == last {
                 break;
@@ -283,7 +350,7 @@ pub(crate) fn blur_rows(
     } else {
         for (j, row) in rows.chunks_exact_mut(ws).enumerate() {
             let p = &pairs[j * r..(j + 1) * r];
-            symmetric_sum(&mut row[r..r + w], src, (y0 + j) * w, k, p);
+            symmetric_sum(isa, &mut row[r..r + w], src, (y0 + j) * w, k, p);
         }
     }
     pairs.clear();
@@ -293,7 +360,7 @@ pub(crate) fn blur_rows(
             row[r - t] = row[r + reflect101(-(t as isize), w)];
             row[r + w - 1 + t] = row[r + reflect101((w - 1 + t) as isize, w)];
         }
-        symmetric_sum(out, row, r, k, pairs);
+        symmetric_sum(isa, out, row, r, k, pairs);
     }
 }
 
@@ -382,9 +449,18 @@ mod tests {
         }
     }
     /// The blocked rows (full blocks, the overlapping last block, the narrow and scalar
-    /// paths) give exactly what one plain loop per pixel gives with the same operations.
+    /// paths) give exactly what one plain loop per pixel gives with the same operations,
+    /// with each instruction set this CPU has.
     #[test]
     fn blocked_rows_equal_a_plain_loop() {
+        blocked_rows_equal_a_plain_loop_with(floor_graph::cpu::Baseline);
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = floor_graph::cpu::X86V3::detect() {
+            blocked_rows_equal_a_plain_loop_with(v3);
+        }
+    }
+
+    fn blocked_rows_equal_a_plain_loop_with<I: Isa>(isa: I) {
         let kernel = Kernel::gaussian(2.3);
         let r = kernel.radius();
         let k = &kernel.half;
@@ -399,13 +475,12 @@ mod tests {
             let base: Vec<f32> = rows.concat();
             let pairs: Vec<(usize, usize)> = (1..=r).map(|t| ((r - t) * w, (r + t) * w)).collect();
             let mut out = vec![0.0; w];
-            symmetric_sum(&mut out, &base, r * w, k, &pairs);
+            symmetric_sum(isa, &mut out, &base, r * w, k, &pairs);
             // With AVX + FMA every lane of a block of at least 8 rounds `acc + k * s` once.
-            let fused = cfg!(all(
-                target_arch = "x86_64",
-                target_feature = "avx",
-                target_feature = "fma"
-            )) && w >= NARROW;
+            #[cfg(target_arch = "x86_64")]
+            let fused = isa.x86_v3().is_some() && w >= NARROW;
+            #[cfg(not(target_arch = "x86_64"))]
+            let fused = false;
             for x in 0..w {
                 let mut acc = k[0] * rows[r][x];
                 for t in 1..=r {

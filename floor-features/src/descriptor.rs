@@ -4,6 +4,7 @@
 use crate::fastmath::{atan2_deg, exp_neg, floor_small, small_int, sqrt};
 use crate::prefetch::prefetch_row;
 use alloc::vec::Vec;
+use floor_graph::cpu::{Isa, Kernel, dispatch};
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
 /// Spatial cells per side (`SIFT_DESCR_WIDTH`).
@@ -117,7 +118,52 @@ fn scatter(hist: &mut [[f32; N]; CELLS], cell: u32, mag: f32, rf: f32, cf: f32, 
 /// vectorises, then the trilinear scatter of the samples, eight orientation bins per cell
 /// at once, into two histograms in turn (consecutive samples mostly hit the same cells:
 /// two copies halve the chains of dependent additions), summed at the end.
+///
+/// Compiled for the best instruction set the CPU has ([`floor_graph::cpu::dispatch`]), with
+/// the same results on every CPU (no fused multiply-adds).
 pub(crate) fn describe(
+    img: &[f32],
+    w: usize,
+    h: usize,
+    site: Site,
+    scratch: &mut DescribeScratch,
+) -> Descriptor {
+    dispatch(Describe {
+        img,
+        w,
+        h,
+        site,
+        scratch,
+    })
+}
+
+/// [`describe`] as a [`Kernel`].
+struct Describe<'a> {
+    img: &'a [f32],
+    w: usize,
+    h: usize,
+    site: Site,
+    scratch: &'a mut DescribeScratch,
+}
+
+impl Kernel for Describe<'_> {
+    type Output = Descriptor;
+
+    #[inline(always)]
+    fn run<I: Isa>(self, _isa: I) -> Descriptor {
+        let Self {
+            img,
+            w,
+            h,
+            site,
+            scratch,
+        } = self;
+        describe_body(img, w, h, site, scratch)
+    }
+}
+
+#[inline(always)]
+fn describe_body(
     img: &[f32],
     w: usize,
     h: usize,
@@ -134,6 +180,7 @@ pub(crate) fn describe(
 }
 
 /// [`describe`] with the sampling stride `ST`, 1 or 2.
+#[inline(always)]
 fn describe_strided<const ST: usize>(
     img: &[f32],
     w: usize,
@@ -430,6 +477,7 @@ fn span(a: f32, base: f32, j_first: f32, step: usize, m: usize) -> (usize, usize
 
 /// Normalise, clip at `0.2 * norm`, renormalise to 512 and round to `u8` with saturation,
 /// as OpenCV does (its `saturate_cast<uchar>` rounds half to even).
+#[inline(always)]
 fn quantise(dst: &mut [f32; DESCRIPTOR_LEN]) -> Descriptor {
     let nrm2: f32 = dst.iter().map(|v| v * v).sum();
     let thr = libm::sqrtf(nrm2) * MAG_THR;

@@ -3,6 +3,8 @@
 
 use alloc::vec::Vec;
 
+use floor_graph::cpu::{Isa, Kernel, dispatch};
+
 /// Pixels this close to an octave's edge are never extrema (`SIFT_IMG_BORDER`).
 pub(crate) const IMG_BORDER: usize = 5;
 /// Refinement steps before a candidate is dropped (`SIFT_MAX_INTERP_STEPS`).
@@ -96,6 +98,7 @@ fn min(a: f32, b: f32) -> f32 {
 
 /// Maximum of each horizontal triple of `row_max` and minimum of each of `row_min`
 /// (`out[x]` covers `x-1..=x+1`; the ends are left alone).
+#[inline(always)]
 fn row_max_min(row_max: &[f32], row_min: &[f32], hmax: &mut [f32], hmin: &mut [f32]) {
     let w = row_max.len();
     for ((mx, &a), (&b, &c)) in hmax[1..w - 1]
@@ -186,8 +189,20 @@ impl<'a> Scan<'a> {
     }
 
     /// Row `y` is complete in every layer of `gauss` (`layers + 3` images of `w x h`, in
-    /// order); rows must be pushed in increasing order, every row once.
+    /// order); rows must be pushed in increasing order, every row once. Compiled for the
+    /// best instruction set the CPU has ([`floor_graph::cpu::dispatch`]), with the same
+    /// results on every CPU (subtractions and comparisons only).
     pub(crate) fn push_row(&mut self, gauss: &[f32], y: usize) {
+        dispatch(PushRow {
+            scan: self,
+            gauss,
+            y,
+        });
+    }
+
+    /// [`Scan::push_row`], to be inlined into each compilation of [`PushRow`].
+    #[inline(always)]
+    fn push_row_body(&mut self, gauss: &[f32], y: usize) {
         if !self.active() || y + 1 < IMG_BORDER || y > self.h - IMG_BORDER {
             return;
         }
@@ -294,6 +309,7 @@ impl<'a> Scan<'a> {
     }
 
     /// The 26-neighbour test of row `r` (rows `r - 1 ..= r + 1` are in the rings).
+    #[inline(always)]
     fn test_row(&mut self, r: usize) {
         let (w, threshold) = (self.w, self.threshold);
         let s = &mut *self.s;
@@ -348,6 +364,22 @@ impl<'a> Scan<'a> {
                 self.out.push(k);
             }
         }
+    }
+}
+
+/// [`Scan::push_row`] as a [`Kernel`].
+struct PushRow<'s, 'a, 'g> {
+    scan: &'s mut Scan<'a>,
+    gauss: &'g [f32],
+    y: usize,
+}
+
+impl Kernel for PushRow<'_, '_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, _isa: I) {
+        self.scan.push_row_body(self.gauss, self.y);
     }
 }
 

@@ -3,6 +3,7 @@
 
 use crate::fastmath::{atan2_deg, exp_neg, sqrt};
 use crate::prefetch::prefetch_row;
+use floor_graph::cpu::{Isa, Kernel, dispatch};
 
 /// Histogram bins (`SIFT_ORI_HIST_BINS`).
 pub(crate) const ORI_BINS: usize = 36;
@@ -18,8 +19,60 @@ const PREFETCH_ROWS: usize = 6;
 const MAX_RADIUS: usize = 255;
 
 /// The smoothed histogram of gradient directions around `(c, r)` of a `w x h` Gaussian image,
-/// weighted by magnitude and a Gaussian of `1.5 * scale`; returns its maximum.
+/// weighted by magnitude and a Gaussian of `1.5 * scale`; returns its maximum. Compiled for
+/// the best instruction set the CPU has ([`floor_graph::cpu::dispatch`]), with the same
+/// results on every CPU (no fused multiply-adds).
 pub(crate) fn orientation_histogram(
+    img: &[f32],
+    w: usize,
+    h: usize,
+    c: usize,
+    r: usize,
+    scale: f32,
+    hist: &mut [f32; ORI_BINS],
+) -> f32 {
+    dispatch(Histogram {
+        img,
+        w,
+        h,
+        c,
+        r,
+        scale,
+        hist,
+    })
+}
+
+/// [`orientation_histogram`] as a [`Kernel`].
+struct Histogram<'a> {
+    img: &'a [f32],
+    w: usize,
+    h: usize,
+    c: usize,
+    r: usize,
+    scale: f32,
+    hist: &'a mut [f32; ORI_BINS],
+}
+
+impl Kernel for Histogram<'_> {
+    type Output = f32;
+
+    #[inline(always)]
+    fn run<I: Isa>(self, _isa: I) -> f32 {
+        let Self {
+            img,
+            w,
+            h,
+            c,
+            r,
+            scale,
+            hist,
+        } = self;
+        histogram_body(img, w, h, c, r, scale, hist)
+    }
+}
+
+#[inline(always)]
+fn histogram_body(
     img: &[f32],
     w: usize,
     h: usize,

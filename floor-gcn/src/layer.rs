@@ -6,7 +6,12 @@
 //! [`ROWS`] nodes and the inner loops have constant trip counts that the compiler unrolls and
 //! vectorises. Columns past the last whole block and nodes past the last whole group take a
 //! plain loop.
+//!
+//! Both products are compiled for the best instruction set the CPU has
+//! ([`floor_graph::cpu::dispatch`]: 8-wide AVX on x86-64-v3); plain multiplies and adds, so
+//! the results are the same on every CPU.
 
+use floor_graph::cpu::{Isa, Kernel, dispatch};
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
 use crate::Layer;
@@ -18,6 +23,61 @@ const COLS: usize = 16;
 
 /// `out[n][..o] = sum_i (scale * desc[n][i]) * W[i][..o]` for every descriptor `n`.
 pub(crate) fn descriptor_product<const W: usize>(
+    descriptors: &[Descriptor],
+    layer: &Layer<'_>,
+    scale: f32,
+    out: &mut [[f32; W]],
+) {
+    dispatch(Product {
+        input: Input::Descriptors(descriptors, scale),
+        layer,
+        out,
+    });
+}
+
+/// `out[n][..o] = sum_i input[n][i] * W[i][..o]` for the first `len` rows.
+pub(crate) fn feature_product<const W: usize>(
+    input: &[[f32; W]],
+    len: usize,
+    layer: &Layer<'_>,
+    out: &mut [[f32; W]],
+) {
+    dispatch(Product {
+        input: Input::Features(input, len),
+        layer,
+        out,
+    });
+}
+
+/// What a [`Product`] multiplies by the layer's weights.
+enum Input<'a, const W: usize> {
+    /// Descriptors times a scale.
+    Descriptors(&'a [Descriptor], f32),
+    /// The first rows of a feature matrix.
+    Features(&'a [[f32; W]], usize),
+}
+
+/// [`descriptor_product`] or [`feature_product`] as a [`Kernel`].
+struct Product<'a, 'l, const W: usize> {
+    input: Input<'a, W>,
+    layer: &'a Layer<'l>,
+    out: &'a mut [[f32; W]],
+}
+
+impl<const W: usize> Kernel for Product<'_, '_, W> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, _isa: I) {
+        match self.input {
+            Input::Descriptors(d, scale) => descriptor_product_body(d, self.layer, scale, self.out),
+            Input::Features(x, len) => feature_product_body(x, len, self.layer, self.out),
+        }
+    }
+}
+
+#[inline(always)]
+fn descriptor_product_body<const W: usize>(
     descriptors: &[Descriptor],
     layer: &Layer<'_>,
     scale: f32,
@@ -43,8 +103,8 @@ pub(crate) fn descriptor_product<const W: usize>(
     }
 }
 
-/// `out[n][..o] = sum_i input[n][i] * W[i][..o]` for the first `len` rows.
-pub(crate) fn feature_product<const W: usize>(
+#[inline(always)]
+fn feature_product_body<const W: usize>(
     input: &[[f32; W]],
     len: usize,
     layer: &Layer<'_>,

@@ -1,5 +1,6 @@
 //! The GCN-normalised adjacency `D^-1/2 (A + I) D^-1/2` of a graph, applied without storing it.
 
+use crate::cpu::{Isa, Kernel, dispatch};
 use crate::{EdgeWeight, Graph, GraphError};
 
 /// The normalised adjacency `Â = D^-1/2 (A + I) D^-1/2` of a [`Graph`], as PyTorch Geometric's
@@ -35,6 +36,12 @@ impl<const N: usize> NormalizedAdjacency<N> {
     /// [`GraphError::BadEdgeWeight`] if `weight`'s parameters are out of range.
     pub fn new(graph: &Graph<N>, weight: EdgeWeight) -> Result<Self, GraphError> {
         weight.validate()?;
+        Ok(dispatch(New { graph, weight }))
+    }
+
+    /// [`new`](Self::new) with a valid `weight`, compiled for `isa`.
+    #[inline(always)]
+    fn new_valid<I: Isa>(graph: &Graph<N>, weight: EdgeWeight, _isa: I) -> Self {
         let len = graph.len();
         let scale = if weight.normalises_coordinates() {
             1.0 / graph.image().diagonal()
@@ -83,7 +90,7 @@ impl<const N: usize> NormalizedAdjacency<N> {
             // node inside AVX code cost more than the whole loop should.
             *s = 1.0 / crate::math::sqrt(d);
         }
-        Ok(adj)
+        adj
     }
 
     /// Number of nodes.
@@ -120,6 +127,7 @@ impl<const N: usize> NormalizedAdjacency<N> {
     }
 
     /// Squared distances from node `i` to every slot (padding gets +inf, `i` itself 0).
+    #[inline(always)]
     fn distances_sq(&self, i: usize, row: &mut [f32; N]) {
         let (xi, yi) = (self.xs[i], self.ys[i]);
         let len = self.len;
@@ -136,11 +144,13 @@ impl<const N: usize> NormalizedAdjacency<N> {
 
     /// The raw weights `w_ij` of row `i` of `A` for `j` in `start..len` (no self-loop:
     /// `row[i] = 0` if `i >= start`); the rest of `row` is left as it was.
+    #[inline(always)]
     fn weight_row_from(&self, i: usize, start: usize, row: &mut [f32; N]) {
         self.row_from::<false>(i, start, row);
     }
 
     /// Row `i` of `Â` (padding 0).
+    #[inline(always)]
     fn coefficient_row(&self, i: usize, row: &mut [f32; N]) {
         self.row_from::<true>(i, 0, row);
         row[self.len..].fill(0.0);
@@ -209,6 +219,27 @@ impl<const N: usize> NormalizedAdjacency<N> {
     ) -> Result<(), GraphError> {
         check_matrix::<N>(input.len(), cols, stride)?;
         check_matrix::<N>(output.len(), cols, stride)?;
+        dispatch(Apply {
+            adjacency: self,
+            dense: None,
+            input,
+            output,
+            cols,
+            stride,
+        });
+        Ok(())
+    }
+
+    /// [`apply`](Self::apply) on checked buffers, compiled for `isa`.
+    #[inline(always)]
+    fn apply_checked<I: Isa>(
+        &self,
+        input: &[f32],
+        output: &mut [f32],
+        cols: usize,
+        stride: usize,
+        isa: I,
+    ) {
         let mut row = [0.0f32; N];
         let mut block = [[0.0f32; N]; ROW_BLOCK];
         for (b, rows) in output
@@ -230,7 +261,7 @@ impl<const N: usize> NormalizedAdjacency<N> {
                     coefficients.fill(0.0);
                 }
             }
-            propagate_rows(rows, &block, self.len, input, cols, stride);
+            propagate_rows(rows, &block, self.len, input, cols, stride, isa);
         }
         // N not a multiple of ROW_BLOCK: the last rows one at a time.
         for i in (N / ROW_BLOCK) * ROW_BLOCK..N {
@@ -239,12 +270,11 @@ impl<const N: usize> NormalizedAdjacency<N> {
             };
             if i < self.len {
                 self.coefficient_row(i, &mut row);
-                accumulate_row(&mut out[..cols], &row[..self.len], input, stride);
+                accumulate_row(&mut out[..cols], &row[..self.len], input, stride, isa);
             } else {
                 out[..cols].fill(0.0);
             }
         }
-        Ok(())
     }
 
     /// Writes `Â` as a dense row-major `N x N` matrix (padding rows and columns zero).
@@ -280,6 +310,28 @@ impl<const N: usize> NormalizedAdjacency<N> {
         check_matrix::<N>(dense.len(), N, N)?;
         check_matrix::<N>(input.len(), cols, stride)?;
         check_matrix::<N>(output.len(), cols, stride)?;
+        dispatch(Apply {
+            adjacency: self,
+            dense: Some(dense),
+            input,
+            output,
+            cols,
+            stride,
+        });
+        Ok(())
+    }
+
+    /// [`apply_dense`](Self::apply_dense) on checked buffers, compiled for `isa`.
+    #[inline(always)]
+    fn apply_dense_checked<I: Isa>(
+        &self,
+        dense: &[f32],
+        input: &[f32],
+        output: &mut [f32],
+        cols: usize,
+        stride: usize,
+        isa: I,
+    ) {
         for (i, (out, row)) in output
             .chunks_exact_mut(stride)
             .zip(dense.chunks_exact(N))
@@ -287,12 +339,58 @@ impl<const N: usize> NormalizedAdjacency<N> {
         {
             let out = &mut out[..cols];
             if i < self.len {
-                accumulate_row(out, &row[..self.len], input, stride);
+                accumulate_row(out, &row[..self.len], input, stride, isa);
             } else {
                 out.fill(0.0);
             }
         }
-        Ok(())
+    }
+}
+
+/// [`NormalizedAdjacency::new`] as a [`Kernel`].
+struct New<'a, const N: usize> {
+    graph: &'a Graph<N>,
+    weight: EdgeWeight,
+}
+
+impl<const N: usize> Kernel for New<'_, N> {
+    type Output = NormalizedAdjacency<N>;
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) -> Self::Output {
+        NormalizedAdjacency::new_valid(self.graph, self.weight, isa)
+    }
+}
+
+/// [`NormalizedAdjacency::apply`] (or, with `dense`, `apply_dense`) as a [`Kernel`].
+struct Apply<'a, const N: usize> {
+    adjacency: &'a NormalizedAdjacency<N>,
+    dense: Option<&'a [f32]>,
+    input: &'a [f32],
+    output: &'a mut [f32],
+    cols: usize,
+    stride: usize,
+}
+
+impl<const N: usize> Kernel for Apply<'_, N> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) {
+        let Self {
+            adjacency,
+            dense,
+            input,
+            output,
+            cols,
+            stride,
+        } = self;
+        match dense {
+            Some(dense) => {
+                adjacency.apply_dense_checked(dense, input, output, cols, stride, isa);
+            }
+            None => adjacency.apply_checked(input, output, cols, stride, isa),
+        }
     }
 }
 
@@ -309,38 +407,41 @@ const COL_BLOCK: usize = 16;
 /// down the input rows: each loaded input segment is used by four output rows, so the input
 /// is streamed a quarter as often as row by row, and the eight independent accumulators keep
 /// both floating-point units busy. Each sum runs over `j` in order.
-fn propagate_rows<const N: usize>(
+#[inline(always)]
+fn propagate_rows<const N: usize, I: Isa>(
     rows: &mut [f32],
     block: &[[f32; N]; ROW_BLOCK],
     len: usize,
     input: &[f32],
     cols: usize,
     stride: usize,
+    isa: I,
 ) {
     let len = len.min(N);
     let mut c0 = 0;
     while c0 + COL_BLOCK <= cols {
-        propagate_block::<N, COL_BLOCK>(rows, block, len, input, stride, c0);
+        propagate_block::<N, COL_BLOCK, I>(rows, block, len, input, stride, c0, isa);
         c0 += COL_BLOCK;
     }
     while c0 + 8 <= cols {
-        propagate_block::<N, 8>(rows, block, len, input, stride, c0);
+        propagate_block::<N, 8, I>(rows, block, len, input, stride, c0, isa);
         c0 += 8;
     }
     while c0 < cols {
-        propagate_block::<N, 1>(rows, block, len, input, stride, c0);
+        propagate_block::<N, 1, I>(rows, block, len, input, stride, c0, isa);
         c0 += 1;
     }
 }
 
 #[inline(always)]
-fn propagate_block<const N: usize, const C: usize>(
+fn propagate_block<const N: usize, const C: usize, I: Isa>(
     rows: &mut [f32],
     block: &[[f32; N]; ROW_BLOCK],
     len: usize,
     input: &[f32],
     stride: usize,
     c0: usize,
+    isa: I,
 ) {
     let mut acc = [[0.0f32; C]; ROW_BLOCK];
     let [b0, b1, b2, b3] = block;
@@ -359,7 +460,7 @@ fn propagate_block<const N: usize, const C: usize>(
         };
         for (acc, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
             for (a, &v) in acc.iter_mut().zip(x) {
-                *a = crate::math::mul_add(w, v, *a);
+                *a = isa.mul_add(w, v, *a);
             }
         }
     }
@@ -376,24 +477,24 @@ fn propagate_block<const N: usize, const C: usize>(
 /// coefficients are taken at a time into separate accumulators, so that the multiply-adds of
 /// one block do not wait on each other: enough independent chains to keep both FMA units of
 /// an x86-64-v3 core busy even at 8 columns.
-#[inline]
-fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
+#[inline(always)]
+fn accumulate_row<I: Isa>(out: &mut [f32], row: &[f32], input: &[f32], stride: usize, isa: I) {
     let cols = out.len();
     let mut c0 = 0;
     while c0 + 32 <= cols {
-        accumulate_block::<32>(out, row, input, stride, c0);
+        accumulate_block::<32, I>(out, row, input, stride, c0, isa);
         c0 += 32;
     }
     while c0 + 16 <= cols {
-        accumulate_block::<16>(out, row, input, stride, c0);
+        accumulate_block::<16, I>(out, row, input, stride, c0, isa);
         c0 += 16;
     }
     while c0 + 8 <= cols {
-        accumulate_block::<8>(out, row, input, stride, c0);
+        accumulate_block::<8, I>(out, row, input, stride, c0, isa);
         c0 += 8;
     }
     while c0 < cols {
-        accumulate_block::<1>(out, row, input, stride, c0);
+        accumulate_block::<1, I>(out, row, input, stride, c0, isa);
         c0 += 1;
     }
 }
@@ -402,14 +503,16 @@ fn accumulate_row(out: &mut [f32], row: &[f32], input: &[f32], stride: usize) {
 const UNROLL: usize = 4;
 
 #[inline(always)]
-fn accumulate_block<const C: usize>(
+fn accumulate_block<const C: usize, I: Isa>(
     out: &mut [f32],
     row: &[f32],
     input: &[f32],
     stride: usize,
     c0: usize,
+    isa: I,
 ) {
     // Always `Some` where called: `c0 + C <= cols <= stride` and `input` holds `N` rows.
+    #[inline(always)]
     fn block<const C: usize>(x: &[f32], at: usize) -> Option<&[f32; C]> {
         x.get(at..at + C)
             .and_then(|x| <&[f32; C]>::try_from(x).ok())
@@ -423,7 +526,7 @@ fn accumulate_block<const C: usize>(
                 continue;
             };
             for (a, &v) in acc.iter_mut().zip(x) {
-                *a = crate::math::mul_add(w, v, *a);
+                *a = isa.mul_add(w, v, *a);
             }
         }
     }
@@ -438,7 +541,7 @@ fn accumulate_block<const C: usize>(
             continue;
         };
         for (a, &v) in acc[0].iter_mut().zip(x) {
-            *a = crate::math::mul_add(w, v, *a);
+            *a = isa.mul_add(w, v, *a);
         }
     }
     let [a0, a1, a2, a3] = acc;

@@ -1,6 +1,7 @@
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![doc = include_str!("../README.md")]
-#![forbid(unsafe_code)]
+// Only `cpu` (run-time instruction-set dispatch) has `unsafe`.
+#![deny(unsafe_code)]
 #![warn(
     clippy::std_instead_of_core,
     clippy::alloc_instead_of_core,
@@ -13,6 +14,7 @@
 mod adjacency;
 mod camera;
 pub mod container;
+pub mod cpu;
 mod edge;
 mod error;
 mod graph;

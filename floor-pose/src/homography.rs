@@ -29,7 +29,7 @@ fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 // No square roots in the per-sample code: libm's `sqrt` is an inline-assembly legacy-SSE
-// `sqrtsd`, which in an AVX build (x86-64-v3) costs a state transition each time; the
+// `sqrtsd`, which in AVX code (an x86-64-v3 build then) costs a state transition each time; the
 // 4-point fit ran at less than half speed because of it.
 
 /// Sign of the triangle's orientation, or `None` if it is (nearly) degenerate.

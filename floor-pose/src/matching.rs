@@ -163,6 +163,7 @@ fn scan_for_target<const N: usize>() -> Scan<N> {
     target_arch = "aarch64"
 ))]
 mod tiled {
+    use floor_graph::cpu::{Isa, Kernel, dispatch};
     use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
     use super::{Nearest, norm_squared};
@@ -190,7 +191,7 @@ mod tiled {
     }
 
     /// `acc[k] += a[2k] b[2k] + a[2k+1] b[2k+1]` over one 16-lane chunk: exactly the
-    /// operation of `vpmaddwd` (x86-64-v3) followed by a 32-bit add, and written in its shape
+    /// operation of `vpmaddwd` (AVX2, in the x86-64-v3 compilation) followed by a 32-bit add, and written in its shape
     /// so that the compiler emits it. Wrapping adds: no overflow check in the hot loop (none
     /// can happen, the sums are bounded by the assertion on `DESCRIPTOR_LEN`).
     #[inline(always)]
@@ -207,12 +208,33 @@ mod tiled {
     /// A register block: per 16-lane chunk, six loads feed eight multiply-adds into eight
     /// accumulators, so each loaded chunk is used two or four times (14 of the 16 vector
     /// registers). Out of line, so that the kernel is compiled on its own (inlined into the
-    /// scan, the compiler's register allocation and instruction choice were worse).
-    #[inline(never)]
+    /// scan, the compiler's register allocation and instruction choice were worse): the scan
+    /// calls it through [`Isa::call`], compiled for the scan's instruction set.
+    #[cfg(test)]
     pub(super) fn dots_4x2(
         q: &[Wide; KERNEL_QUERIES],
         t: &[Wide; 2],
     ) -> [[i32; 2]; KERNEL_QUERIES] {
+        floor_graph::cpu::Baseline.call(Dots4x2 { q, t })
+    }
+
+    /// [`dots_4x2`] as a [`Kernel`].
+    struct Dots4x2<'a> {
+        q: &'a [Wide; KERNEL_QUERIES],
+        t: &'a [Wide; 2],
+    }
+
+    impl Kernel for Dots4x2<'_> {
+        type Output = [[i32; 2]; KERNEL_QUERIES];
+
+        #[inline(always)]
+        fn run<I: Isa>(self, _isa: I) -> Self::Output {
+            dots_4x2_body(self.q, self.t)
+        }
+    }
+
+    #[inline(always)]
+    fn dots_4x2_body(q: &[Wide; KERNEL_QUERIES], t: &[Wide; 2]) -> [[i32; 2]; KERNEL_QUERIES] {
         let mut acc = [[[0i32; 8]; 2]; KERNEL_QUERIES];
         for c in 0..CHUNKS {
             let at = c * LANES_I16;
@@ -227,8 +249,54 @@ mod tiled {
         acc.map(|r| r.map(|lanes| lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))))
     }
 
-    /// See [`Scan`](super::Scan).
+    /// See [`Scan`](super::Scan). Compiled for the best instruction set this CPU has
+    /// ([`floor_graph::cpu::dispatch`]: AVX2's 16-lane `vpmaddwd` on x86-64-v3); the
+    /// results are the same exact integers on every CPU.
     pub(super) fn scan<const N: usize>(
+        query: &[Descriptor],
+        train: &[Descriptor],
+        train_norms: &[i32],
+        row_best: &mut [Nearest; N],
+        col_query: &mut [u32; N],
+    ) {
+        dispatch(ScanKernel {
+            query,
+            train,
+            train_norms,
+            row_best,
+            col_query,
+        });
+    }
+
+    /// [`scan`] as a [`Kernel`].
+    struct ScanKernel<'a, const N: usize> {
+        query: &'a [Descriptor],
+        train: &'a [Descriptor],
+        train_norms: &'a [i32],
+        row_best: &'a mut [Nearest; N],
+        col_query: &'a mut [u32; N],
+    }
+
+    impl<const N: usize> Kernel for ScanKernel<'_, N> {
+        type Output = ();
+
+        #[inline(always)]
+        fn run<I: Isa>(self, isa: I) {
+            scan_with(
+                isa,
+                self.query,
+                self.train,
+                self.train_norms,
+                self.row_best,
+                self.col_query,
+            );
+        }
+    }
+
+    /// [`scan`] compiled for `isa`.
+    #[inline(always)]
+    fn scan_with<const N: usize, I: Isa>(
+        isa: I,
         query: &[Descriptor],
         train: &[Descriptor],
         train_norms: &[i32],
@@ -263,7 +331,10 @@ mod tiled {
                     None => wide_train[1].fill(0),
                 }
                 for (half, wq) in wide_query.iter().enumerate() {
-                    let dots = dots_4x2(wq, &wide_train);
+                    let dots = isa.call(Dots4x2 {
+                        q: wq,
+                        t: &wide_train,
+                    });
                     let rows = &mut tile[half * KERNEL_QUERIES..(half + 1) * KERNEL_QUERIES];
                     for (row, d) in rows.iter_mut().zip(dots) {
                         for (slot, v) in row[ti..].iter_mut().zip(d).take(pair.len()) {

@@ -148,7 +148,31 @@ impl Residuals {
     }
 }
 
+/// Inliers and truncated cost of `model` over `pairs`, compiled for the best instruction set
+/// the CPU has ([`floor_graph::cpu::dispatch`]; no fused multiply-adds, so the same result
+/// on every CPU).
 fn score<M: Transform2>(model: &M, pairs: &[Correspondence], t2: f64) -> Score {
+    floor_graph::cpu::dispatch(ScoreKernel { model, pairs, t2 })
+}
+
+/// [`score`] as a [`floor_graph::cpu::Kernel`].
+struct ScoreKernel<'a, M> {
+    model: &'a M,
+    pairs: &'a [Correspondence],
+    t2: f64,
+}
+
+impl<M: Transform2> floor_graph::cpu::Kernel for ScoreKernel<'_, M> {
+    type Output = Score;
+
+    #[inline(always)]
+    fn run<I: floor_graph::cpu::Isa>(self, _isa: I) -> Score {
+        score_body(self.model, self.pairs, self.t2)
+    }
+}
+
+#[inline(always)]
+fn score_body<M: Transform2>(model: &M, pairs: &[Correspondence], t2: f64) -> Score {
     let model = Residuals::new(model);
     let (mut inliers, mut cost) = (0usize, 0.0f64);
     for p in pairs {
