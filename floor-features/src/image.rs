@@ -17,6 +17,7 @@ pub trait Pixel: Copy + sealed::Sealed {
 }
 
 impl Pixel for u8 {
+    #[inline(always)]
     fn load_row(src: &[Self], dst: &mut [f32]) -> Option<usize> {
         for (d, &s) in dst.iter_mut().zip(src) {
             *d = f32::from(s);
@@ -26,6 +27,7 @@ impl Pixel for u8 {
 }
 
 impl Pixel for f32 {
+    #[inline(always)]
     fn load_row(src: &[Self], dst: &mut [f32]) -> Option<usize> {
         dst.copy_from_slice(&src[..dst.len()]);
         src[..dst.len()].iter().position(|v| !v.is_finite())
@@ -112,7 +114,14 @@ impl<'a, P: Pixel> ImageView<'a, P> {
     }
 
     /// Converts the image to a packed `f32` buffer.
+    /// Compiled for the best instruction set the CPU has ([`floor_graph::cpu::dispatch`]);
+    /// conversions only, so the same result on every CPU.
     pub(crate) fn to_f32(self, dst: &mut alloc::vec::Vec<f32>) -> Result<(), SiftError> {
+        floor_graph::cpu::dispatch(ToF32 { view: self, dst })
+    }
+
+    #[inline(always)]
+    fn to_f32_body(self, dst: &mut alloc::vec::Vec<f32>) -> Result<(), SiftError> {
         let w = self.width as usize;
         let n = w * self.height as usize;
         if dst.len() < n {
@@ -129,5 +138,20 @@ impl<'a, P: Pixel> ImageView<'a, P> {
             }
         }
         Ok(())
+    }
+}
+
+/// [`ImageView::to_f32`] as a [`floor_graph::cpu::Kernel`].
+struct ToF32<'a, 'd, P: Pixel> {
+    view: ImageView<'a, P>,
+    dst: &'d mut alloc::vec::Vec<f32>,
+}
+
+impl<P: Pixel> floor_graph::cpu::Kernel for ToF32<'_, '_, P> {
+    type Output = Result<(), SiftError>;
+
+    #[inline(always)]
+    fn run<I: floor_graph::cpu::Isa>(self, _isa: I) -> Self::Output {
+        self.view.to_f32_body(self.dst)
     }
 }

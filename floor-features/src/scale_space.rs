@@ -17,8 +17,45 @@ pub(crate) const UPSAMPLE_OFFSET: f32 = -0.25;
 /// 1/4 (edges repeated), so every sample is blurred alike. OpenCV then reports keypoints at
 /// `x_up / 2`, a quarter pixel off in x and y; we report `x_up / 2 - 0.25`
 /// ([`UPSAMPLE_OFFSET`]), which is exact. For `u8` input every value is a multiple of 1/16
-/// and exact in `f32`.
+/// and exact in `f32`. Compiled for the best instruction set the CPU has
+/// ([`floor_graph::cpu::dispatch`]), with the same result on every CPU.
 pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
+    floor_graph::cpu::dispatch(Resample {
+        src,
+        w,
+        h,
+        dst: ResampleTo::Up(dst),
+    });
+}
+
+/// [`upsample2`] or [`decimate2`] as a [`floor_graph::cpu::Kernel`].
+struct Resample<'a> {
+    src: &'a [f32],
+    w: usize,
+    h: usize,
+    dst: ResampleTo<'a>,
+}
+
+/// Where a [`Resample`] writes, and so which of the two it is.
+enum ResampleTo<'a> {
+    Up(&'a mut Vec<f32>),
+    Down(&'a mut [f32]),
+}
+
+impl floor_graph::cpu::Kernel for Resample<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: floor_graph::cpu::Isa>(self, _isa: I) {
+        match self.dst {
+            ResampleTo::Up(dst) => upsample2_body(self.src, self.w, self.h, dst),
+            ResampleTo::Down(dst) => decimate2_body(self.src, self.w, self.h, dst),
+        }
+    }
+}
+
+#[inline(always)]
+fn upsample2_body(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
     let w2 = 2 * w;
     let dst = ensure(dst, w2 * 2 * h);
     let row_up = |y: usize, out: &mut [f32]| {
@@ -54,8 +91,18 @@ pub(crate) fn upsample2(src: &[f32], w: usize, h: usize, dst: &mut Vec<f32>) {
 }
 
 /// Every second pixel of every second row (OpenCV's `INTER_NEAREST` halving), so that pixel
-/// `x` of the result is pixel `2 x` of the source.
+/// `x` of the result is pixel `2 x` of the source. Dispatched as [`upsample2`].
 pub(crate) fn decimate2(src: &[f32], w: usize, h: usize, dst: &mut [f32]) {
+    floor_graph::cpu::dispatch(Resample {
+        src,
+        w,
+        h,
+        dst: ResampleTo::Down(dst),
+    });
+}
+
+#[inline(always)]
+fn decimate2_body(src: &[f32], w: usize, h: usize, dst: &mut [f32]) {
     let (w2, h2) = (w / 2, h / 2);
     for (y, out) in dst.chunks_exact_mut(w2).take(h2).enumerate() {
         let s = &src[2 * y * w..2 * y * w + w];
