@@ -145,15 +145,15 @@ impl SurveyArgs {
 /// The folder is missing.
 pub fn check_parent(path: &Path) -> Result<(), CliError> {
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(dir) = parent {
-        if !dir.is_dir() {
-            return Err(format!(
-                "{}: folder {} does not exist",
-                path.display(),
-                dir.display()
-            )
-            .into());
-        }
+    if let Some(dir) = parent
+        && !dir.is_dir()
+    {
+        return Err(format!(
+            "{}: folder {} does not exist",
+            path.display(),
+            dir.display()
+        )
+        .into());
     }
     Ok(())
 }

@@ -114,7 +114,7 @@ fn fast_block<const L: usize, I: Isa>(
     x: usize,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if L % 8 == 0 && isa.x86_v3().is_some() {
+    if L.is_multiple_of(8) && isa.x86_v3().is_some() {
         // SAFETY: the `X86V3` token exists only on a CPU with AVX2 and FMA (it is made by
         // asking the CPU), a superset of the AVX and FMA that `fma::block` requires.
         #[allow(unsafe_code)]
@@ -215,14 +215,14 @@ fn symmetric_sum<I: Isa>(
         for b in 0..w / LANES {
             fast_block::<LANES, I>(isa, out, base, centre, k, pairs, b * LANES);
         }
-        if w % LANES != 0 {
+        if !w.is_multiple_of(LANES) {
             fast_block::<LANES, I>(isa, out, base, centre, k, pairs, w - LANES);
         }
     } else if w >= NARROW {
         for b in 0..w / NARROW {
             fast_block::<NARROW, I>(isa, out, base, centre, k, pairs, b * NARROW);
         }
-        if w % NARROW != 0 {
+        if !w.is_multiple_of(NARROW) {
             fast_block::<NARROW, I>(isa, out, base, centre, k, pairs, w - NARROW);
         }
     } else {

@@ -37,6 +37,12 @@ mod x86 {
     #[inline]
     #[target_feature(enable = "sse")]
     fn prefetch_sse(v: &f32) {
-        _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast());
+        // SAFETY: a prefetch never faults, whatever the address (here a live reference).
+        // `_mm_prefetch` is an unsafe function in Rust 1.89 (the workspace's minimum) and a
+        // safe one in 1.95: the block keeps both building.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast());
+        }
     }
 }

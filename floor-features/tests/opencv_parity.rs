@@ -131,10 +131,10 @@ fn exact_mode_removes_the_quarter_pixel() {
             let da = (a.x - e.x).powi(2) + (a.y - e.y).powi(2);
             let db = (b.x - e.x).powi(2) + (b.y - e.y).powi(2);
             da.total_cmp(&db)
-        }) {
-            if (n.x - e.x).abs() < 0.6 && (n.y - e.y).abs() < 0.6 {
-                offsets.push((e.x - n.x, e.y - n.y));
-            }
+        }) && (n.x - e.x).abs() < 0.6
+            && (n.y - e.y).abs() < 0.6
+        {
+            offsets.push((e.x - n.x, e.y - n.y));
         }
     }
     assert!(offsets.len() > 50, "{} pairs", offsets.len());

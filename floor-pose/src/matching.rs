@@ -179,7 +179,7 @@ mod tiled {
     /// whole tile.
     pub(super) const TILE_QUERIES: usize = 2 * KERNEL_QUERIES;
 
-    const _: () = assert!(DESCRIPTOR_LEN % LANES_I16 == 0);
+    const _: () = assert!(DESCRIPTOR_LEN.is_multiple_of(LANES_I16));
 
     /// A descriptor widened to `i16`, the operand type of the 16-bit multiply-add.
     pub(super) type Wide = [i16; DESCRIPTOR_LEN];

@@ -154,10 +154,10 @@ pub fn mosaic(
     });
     let centre = |p: &Pose2| to_px([p.x, p.y]);
     for link in &survey.links {
-        if link.kind != LinkKind::Sequential {
-            if let (Some(a), Some(b)) = (survey.poses[link.from], survey.poses[link.to]) {
-                line_alpha(&mut out, centre(&a), centre(&b), 0, LOOP, 0.15);
-            }
+        if link.kind != LinkKind::Sequential
+            && let (Some(a), Some(b)) = (survey.poses[link.from], survey.poses[link.to])
+        {
+            line_alpha(&mut out, centre(&a), centre(&b), 0, LOOP, 0.15);
         }
     }
     // The drive, where it was not interrupted by dropped frames.

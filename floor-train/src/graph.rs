@@ -91,10 +91,10 @@ pub fn augment(
                 continue;
             }
         }
-        if let Some((x0, y0, x1, y1)) = crop {
-            if k.x < x0 || k.x > x1 || k.y < y0 || k.y > y1 {
-                continue;
-            }
+        if let Some((x0, y0, x1, y1)) = crop
+            && (k.x < x0 || k.x > x1 || k.y < y0 || k.y > y1)
+        {
+            continue;
         }
         out.keypoints.push(k);
         out.descriptors.push(*d);

@@ -137,12 +137,12 @@ impl Capture {
             (0.0..0.9).contains(&d),
             "a fraction in [0, 0.9)",
         )?;
-        if let Some((lo, hi)) = self.jpeg {
-            if !(1 <= lo && lo <= hi && hi <= 100) {
-                return Err(Error::invalid(format!(
-                    "capture jpeg={lo}-{hi}: expected qualities LO-HI with 1 <= LO <= HI <= 100"
-                )));
-            }
+        if let Some((lo, hi)) = self.jpeg
+            && !(1 <= lo && lo <= hi && hi <= 100)
+        {
+            return Err(Error::invalid(format!(
+                "capture jpeg={lo}-{hi}: expected qualities LO-HI with 1 <= LO <= HI <= 100"
+            )));
         }
         Ok(())
     }
