@@ -13,8 +13,8 @@ use crate::CliError;
 /// Arguments of `floor calibrate`.
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
-    /// Chessboard frames: a folder (every PNG, JPEG, TIFF or BMP in it, in name order) or a
-    /// pattern whose file name has `*` and `?` wildcards (`frames/cal_*.png`).
+    /// Chessboard frames: a folder (every PNG, JPEG or TIFF in it, in name order) or a glob
+    /// pattern (`frames/cal_*.png`; quote it so that the shell leaves it to floor).
     #[arg(long, conflicts_with = "check_scale")]
     pub images: Option<String>,
     /// Inner corners per row and per column, `COLSxROWS` (a board of 10 x 7 squares is 9x6).
@@ -101,7 +101,7 @@ fn chessboard(args: &CalibrateArgs, images: &str) -> Result<(), CliError> {
         return Err("--board-thickness-mm must be a finite number >= 0".into());
     }
     let board = Board::new([args.board.0, args.board.1], square_mm * 1e-3)?;
-    let paths = list_images(images)?;
+    let paths = floor_io::list_images(images)?;
     if let Some(path) = &args.write {
         // Refuse a dataset.toml that cannot be read before the work.
         floor_io::dataset::read_meta(path)?;
@@ -307,82 +307,6 @@ fn write_camera(
     Ok(meta)
 }
 
-/// The frames `spec` names: a folder's image files in name order, or the files matching a
-/// pattern with `*` and `?` in its file name.
-///
-/// # Errors
-/// The folder cannot be listed, or nothing matches.
-pub fn list_images(spec: &str) -> Result<Vec<PathBuf>, CliError> {
-    let path = Path::new(spec);
-    let is_image = |p: &Path| {
-        p.is_file()
-            && p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                ["png", "jpg", "jpeg", "tif", "tiff", "bmp"]
-                    .contains(&e.to_ascii_lowercase().as_str())
-            })
-    };
-    let (dir, pattern) = if path.is_dir() {
-        (path.to_path_buf(), None)
-    } else {
-        let name = path
-            .file_name()
-            .and_then(|n| n.to_str())
-            .filter(|n| n.contains(['*', '?']))
-            .ok_or_else(|| {
-                format!("{spec}: not a folder, and its file name has no * or ? wildcard")
-            })?;
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        (dir.to_path_buf(), Some(name.to_owned()))
-    };
-    let entries = std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut paths = Vec::new();
-    for entry in entries {
-        let p = entry.map_err(|e| format!("{}: {e}", dir.display()))?.path();
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        let matches = match &pattern {
-            Some(pat) => p.is_file() && wildcard(pat.as_bytes(), name.as_bytes()),
-            None => is_image(&p),
-        };
-        if matches {
-            paths.push(p);
-        }
-    }
-    paths.sort();
-    if paths.is_empty() {
-        return Err(match pattern {
-            Some(_) => format!("{spec}: no file matches"),
-            None => format!("{spec}: no image files (PNG, JPEG, TIFF, BMP) in the folder"),
-        }
-        .into());
-    }
-    Ok(paths)
-}
-
-/// Whether `name` matches `pattern` (`*` any run, `?` one byte).
-fn wildcard(pattern: &[u8], name: &[u8]) -> bool {
-    let (mut p, mut n) = (0, 0);
-    let mut star: Option<(usize, usize)> = None;
-    while n < name.len() {
-        if p < pattern.len() && (pattern[p] == b'?' || pattern[p] == name[n]) {
-            p += 1;
-            n += 1;
-        } else if p < pattern.len() && pattern[p] == b'*' {
-            star = Some((p, n));
-            p += 1;
-        } else if let Some((sp, sn)) = star {
-            p = sp + 1;
-            n = sn + 1;
-            star = Some((sp, sn + 1));
-        } else {
-            return false;
-        }
-    }
-    pattern[p..].iter().all(|&c| c == b'*')
-}
-
 /// What the scale check measured.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScaleCheck {
@@ -474,13 +398,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn wildcards_match_as_a_shell_would() {
-        assert!(wildcard(b"cal_*.png", b"cal_001.png"));
-        assert!(wildcard(b"cal_*.png", b"cal_.png"));
-        assert!(!wildcard(b"cal_*.png", b"cal_001.jpg"));
-        assert!(wildcard(b"?a*b*c", b"xaYYbZZc"));
-        assert!(!wildcard(b"?a*b*c", b"aYYbZZc"));
-        assert!(wildcard(b"*", b""));
+    fn boards_parse() {
         assert_eq!(parse_board("9x6"), Ok((9, 6)));
         assert!(parse_board("9").is_err());
         assert!(parse_board("2x6").is_err());

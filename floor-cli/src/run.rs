@@ -21,7 +21,8 @@ pub struct SourceArgs {
     /// A dataset folder (its `dataset.toml` gives the camera and the mount).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
-    /// A folder of images (PNG, JPEG, TIFF) in name order, at `--rate` frames per second.
+    /// Images at `--rate` frames per second, in name order: a folder (its PNG, JPEG and TIFF
+    /// files) or a glob pattern (`'cam/frame_*.png'`, quoted so that the shell leaves it).
     #[arg(long)]
     pub images: Option<PathBuf>,
     /// A video file (OpenCV's VideoCapture; build with `--features opencv`).
@@ -62,6 +63,10 @@ pub struct RunArgs {
     /// global search, mm.
     #[arg(long, default_value_t = 5.0)]
     pub gate_mm: f64,
+    /// Tracking: guided matching, once the velocity is known, allows for a prediction this
+    /// far off (and 2 degrees), mm; 0 matches every keypoint against every map keypoint.
+    #[arg(long, default_value_t = 2.0)]
+    pub guide_mm: f64,
     /// Frames arrive at their timestamps (a camera's pace); frames that arrive while one is
     /// being localized are dropped, counted and reported, instead of falling behind.
     #[arg(long)]
@@ -183,14 +188,23 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     };
     let mut localizer = FrameLocalizer::new(&map, &model.bytes, meta.camera, meta.mount, options)
         .map_err(|e| format!("{}: {e}", args.map.display()))?;
+    for (flag, value) in [
+        ("--track-radius-mm", args.track_radius_mm),
+        ("--gate-mm", args.gate_mm),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(format!("{flag} {value}: must be a finite number > 0").into());
+        }
+    }
+    if !(args.guide_mm.is_finite() && args.guide_mm >= 0.0) {
+        return Err(format!("--guide-mm {}: must be a finite number >= 0", args.guide_mm).into());
+    }
     let tracking = TrackingConfig {
         radius_m: args.track_radius_mm * 1e-3,
         gate_m: args.gate_mm * 1e-3,
+        guide_m: (args.guide_mm > 0.0).then_some(args.guide_mm * 1e-3),
         ..TrackingConfig::default()
     };
-    if !(tracking.radius_m > 0.0 && tracking.gate_m > 0.0) {
-        return Err("--track-radius-mm and --gate-mm must be positive".into());
-    }
     let mut tracker = Tracker::new(tracking);
     let mut out = RunWriter::create(&args.out, args.mcap.as_deref())?;
 

@@ -19,7 +19,7 @@ pub use atomic::{write_atomic, write_bytes_atomic};
 pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FrameRecord};
 pub use error::Error;
 pub use pose::{Camera, Pose2, wrap_angle};
-pub use source::{DatasetSource, FolderSource, Frame, FrameSource};
+pub use source::{DatasetSource, FolderSource, Frame, FrameSource, list_images};
 
 /// Re-exported so callers need not depend on `image` for the frame type.
 pub use ::image::GrayImage;

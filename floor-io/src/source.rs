@@ -79,11 +79,68 @@ impl FrameSource for DatasetSource {
     }
 }
 
-/// File extensions [`FolderSource`] picks up (case-insensitive).
+/// File extensions [`FolderSource`] and [`list_images`] pick up in a folder (case-insensitive).
 pub const IMAGE_EXTENSIONS: [&str; 5] = ["png", "jpg", "jpeg", "tif", "tiff"];
 
-/// The images of a plain folder in name order; frame `i` gets timestamp `i / rate`.
-/// Every image must have the size of the first.
+/// The frames `spec` names, in name order: a folder's image files ([`IMAGE_EXTENSIONS`], not
+/// recursively), or the files matching a glob pattern (`frames/cam0_*.png`,
+/// `run/**/[0-9]*.tif`: `*`, `?`, `[...]` and `**` as a shell with `globstar` reads them).
+///
+/// # Errors
+/// [`Error::Io`] if the folder cannot be listed or a match cannot be read;
+/// [`Error::InvalidArgument`] for a path that is neither a folder nor a valid pattern, or
+/// that names no image.
+pub fn list_images(spec: impl AsRef<Path>) -> Result<Vec<PathBuf>, Error> {
+    let spec = spec.as_ref();
+    let mut files = Vec::new();
+    if spec.is_dir() {
+        for entry in std::fs::read_dir(spec).map_err(|e| Error::io(spec, e))? {
+            let path = entry.map_err(|e| Error::io(spec, e))?.path();
+            let ext = path
+                .extension()
+                .map(|e| e.to_string_lossy().to_ascii_lowercase());
+            if path.is_file() && ext.is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.as_str())) {
+                files.push(path);
+            }
+        }
+        if files.is_empty() {
+            return Err(Error::invalid(format!(
+                "{}: no image files ({}) in the folder",
+                spec.display(),
+                IMAGE_EXTENSIONS.join(", ")
+            )));
+        }
+    } else {
+        let pattern = spec.to_str().ok_or_else(|| {
+            Error::invalid(format!("{}: a pattern must be UTF-8", spec.display()))
+        })?;
+        if !pattern.contains(['*', '?', '[']) {
+            return Err(Error::invalid(format!(
+                "{pattern}: neither a folder nor a pattern with *, ? or [...]"
+            )));
+        }
+        let matches = glob::glob(pattern).map_err(|e| {
+            Error::invalid(format!(
+                "{pattern}: bad pattern at character {}: {}",
+                e.pos, e.msg
+            ))
+        })?;
+        for m in matches {
+            let path = m.map_err(|e| Error::io(e.path().to_path_buf(), e.into()))?;
+            if path.is_file() {
+                files.push(path);
+            }
+        }
+        if files.is_empty() {
+            return Err(Error::invalid(format!("{pattern}: no file matches")));
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+/// Images in name order; frame `i` gets timestamp `i / rate`. Every image must have the size
+/// of the first.
 #[derive(Debug)]
 pub struct FolderSource {
     files: Vec<PathBuf>,
@@ -93,27 +150,25 @@ pub struct FolderSource {
 }
 
 impl FolderSource {
-    /// Lists `dir` (not recursively).
+    /// The images [`list_images`] finds for `spec` (a folder or a glob pattern).
     ///
     /// # Errors
-    /// [`Error::Io`] if it cannot be listed; [`Error::InvalidArgument`] for a rate that is not
-    /// finite and positive.
-    pub fn open(dir: impl AsRef<Path>, rate_hz: f64) -> Result<Self, Error> {
+    /// As [`list_images`]; [`Error::InvalidArgument`] for a rate that is not finite and
+    /// positive.
+    pub fn open(spec: impl AsRef<Path>, rate_hz: f64) -> Result<Self, Error> {
+        Self::from_files(list_images(spec)?, rate_hz)
+    }
+
+    /// These files, in this order.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a rate that is not finite and positive.
+    pub fn from_files(files: Vec<PathBuf>, rate_hz: f64) -> Result<Self, Error> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(Error::invalid("frame rate must be finite and > 0 Hz"));
+            return Err(Error::invalid(format!(
+                "frame rate {rate_hz} Hz: must be finite and > 0"
+            )));
         }
-        let dir = dir.as_ref();
-        let mut files = Vec::new();
-        for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-            let path = entry.map_err(|e| Error::io(dir, e))?.path();
-            let ext = path
-                .extension()
-                .map(|e| e.to_string_lossy().to_ascii_lowercase());
-            if path.is_file() && ext.is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.as_str())) {
-                files.push(path);
-            }
-        }
-        files.sort();
         Ok(Self {
             files,
             rate_hz,

@@ -12,4 +12,4 @@ pub use localizer::{
 pub use tracker::{Mode, Tracked, Tracker, TrackingConfig};
 
 pub use floor_graph::{Camera, Lens, Mount, Pose2};
-pub use floor_localize::{Config, EstimatorKind, Fix, Prior, Status, Strategy};
+pub use floor_localize::{Config, EstimatorKind, Fix, Prediction, Prior, Status, Strategy};

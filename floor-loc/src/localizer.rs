@@ -9,7 +9,7 @@ use floor_features::{ImageView, Sift, SiftConfig, SiftError};
 use floor_gcn::{FormatError, Scratch as GcnScratch, Weights};
 use floor_graph::{Camera, Descriptor, Graph, GraphError, ImageSize, Keypoint, Pose2};
 use floor_localize::{
-    BaselineLocalizer, Config, Fix, LocalizeError, Localizer, Prior, Scratch, Status,
+    BaselineLocalizer, Config, Fix, LocalizeError, Localizer, Prediction, Prior, Scratch, Status,
 };
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
@@ -338,29 +338,33 @@ impl<'a> FrameLocalizer<'a> {
 
     /// Localizes one frame against the whole map: every frame a kidnapped-robot solution.
     pub fn locate(&mut self, frame: &Frame<'_>) -> Located {
-        self.run(frame, |_| None, None)
+        self.run(frame, |_| None, None, None)
     }
 
     /// Localizes one frame among the map images within `prior.radius` of the prior's camera
     /// position, ranked by the retrieval strategy.
     pub fn locate_near(&mut self, frame: &Frame<'_>, prior: &Prior) -> Located {
-        self.run(frame, |_| None, Some((Search::Near, *prior)))
+        self.run(frame, |_| None, Some((Search::Near, *prior)), None)
     }
 
-    /// Tracking: the map images nearest `prior` verified directly (no embedding, no search);
-    /// if that places the frame and `accept` agrees with the fix (for example: it is close to
-    /// the prediction), that is the answer, else the same frame's graph is localized against
-    /// the whole map. `Located::search` says which answered.
+    /// Tracking: the map images nearest `prior` verified directly (no embedding, no search),
+    /// with matching guided by `prediction` when there is one (each keypoint compared only
+    /// with the map keypoints near where the predicted pose puts it); if that places the frame
+    /// and `accept` agrees with the fix (for example: it is close to the prediction), that is
+    /// the answer, else the same frame's graph is localized against the whole map.
+    /// `Located::search` says which answered.
     pub fn track(
         &mut self,
         frame: &Frame<'_>,
         prior: &Prior,
+        prediction: Option<&Prediction>,
         accept: impl Fn(&Fix) -> bool,
     ) -> Located {
         self.run(
             frame,
             |fix| Some(accept(fix)),
             Some((Search::Tracked, *prior)),
+            prediction,
         )
     }
 
@@ -369,6 +373,7 @@ impl<'a> FrameLocalizer<'a> {
         frame: &Frame<'_>,
         accept: impl Fn(&Fix) -> Option<bool>,
         first: Option<(Search, Prior)>,
+        prediction: Option<&Prediction>,
     ) -> Located {
         let mut timings = Timings::default();
         let t = Instant::now();
@@ -404,9 +409,13 @@ impl<'a> FrameLocalizer<'a> {
         let t = Instant::now();
         let mut answer = None;
         for (search, prior) in searches.into_iter().flatten() {
-            let fix = self
-                .engine
-                .solve(search, &prior, self.options.baseline, &mut self.rng);
+            let fix = self.engine.solve(
+                search,
+                &prior,
+                prediction,
+                self.options.baseline,
+                &mut self.rng,
+            );
             let done = match &fix {
                 Ok(f) if search == Search::Tracked => {
                     let kept = f.status.is_ok() && accept(f).unwrap_or(true);
@@ -601,12 +610,13 @@ impl<'a, const N: usize> Sized<'a, N> {
         &mut self,
         search: Search,
         prior: &Prior,
+        prediction: Option<&Prediction>,
         baseline: bool,
         rng: &mut Pcg64,
     ) -> Result<Fix, LocalizeError> {
         let (graph, scratch) = (&*self.graph, &mut *self.scratch);
         match (search, baseline) {
-            (Search::Tracked, _) => self.localizer.track(graph, prior, scratch, rng),
+            (Search::Tracked, _) => self.localizer.track(graph, prior, prediction, scratch, rng),
             (Search::Near, false) => self.localizer.locate_near(graph, prior, scratch, rng),
             (Search::Near, true) => self.baseline.locate_near(graph, prior, scratch, rng),
             (Search::Global, false) => self.localizer.locate(graph, scratch, rng),
@@ -684,9 +694,10 @@ impl<'a> Engine<'a> {
         &mut self,
         search: Search,
         prior: &Prior,
+        prediction: Option<&Prediction>,
         baseline: bool,
         rng: &mut Pcg64,
     ) -> Result<Fix, LocalizeError> {
-        dispatch!(self, e => e.solve(search, prior, baseline, rng))
+        dispatch!(self, e => e.solve(search, prior, prediction, baseline, rng))
     }
 }

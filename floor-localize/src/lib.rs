@@ -20,4 +20,6 @@ pub use localizer::{BaselineLocalizer, Localizer};
 pub use retrieval::{
     BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Nearest, Prior, Retrieval,
 };
-pub use stage::{Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Scratch, Status, Strategy, base_pose};
+pub use stage::{
+    Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Prediction, Scratch, Status, Strategy, base_pose,
+};

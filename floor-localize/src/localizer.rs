@@ -8,8 +8,8 @@ use rand_core::RngCore;
 use crate::LocalizeError;
 use crate::retrieval::{BaselineScan, EmbeddingKnn, Nearest, Prior, Retrieval, missing};
 use crate::stage::{
-    Config, Fix, MAX_NEIGHBOURS, Scratch, Strategy, candidates, check_frame, fuse_candidates,
-    rerank,
+    Config, Fix, MAX_NEIGHBOURS, Prediction, Scratch, Strategy, candidates, check_frame,
+    fuse_candidates, rerank,
 };
 use floor_db::tag;
 use heapless::Vec as HVec;
@@ -125,7 +125,9 @@ impl<'a> Localizer<'a> {
 
     /// Localizes one frame of a tracked sequence: the `k` map images nearest the prior's
     /// position ([`Nearest`]: no embedding, no search) go straight to matching, fits and
-    /// fusion. The caller predicts the prior (the previous fix, a motion model) and falls
+    /// fusion. With a `prediction` of the camera pose the matching is guided: each keypoint
+    /// meets only the map keypoints near where the prediction puts it, a small fraction of
+    /// the exhaustive work. The caller predicts (the previous fix, a motion model) and falls
     /// back to [`locate`](Self::locate) when this fails or disagrees with the prediction.
     ///
     /// # Errors
@@ -134,12 +136,21 @@ impl<'a> Localizer<'a> {
         &self,
         graph: &Graph<N>,
         prior: &Prior,
+        prediction: Option<&Prediction>,
         scratch: &mut Scratch<N>,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         check_frame(&self.map, graph, self.config.k)?;
         let retrieved = Nearest::nearest(&self.map, prior, self.config.k);
-        let found = candidates(&self.map, graph, &retrieved, &self.config, scratch, rng)?;
+        let found = candidates(
+            &self.map,
+            graph,
+            &retrieved,
+            prediction,
+            &self.config,
+            scratch,
+            rng,
+        )?;
         fuse_candidates(&self.map, &found, retrieved, &self.config)
     }
 
@@ -151,7 +162,15 @@ impl<'a> Localizer<'a> {
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         let retrieved = self.retrieve(graph, scratch, prior)?;
-        let mut found = candidates(&self.map, graph, &retrieved, &self.config, scratch, rng)?;
+        let mut found = candidates(
+            &self.map,
+            graph,
+            &retrieved,
+            None,
+            &self.config,
+            scratch,
+            rng,
+        )?;
         let neighbours = if self.config.rerank.is_some() {
             rerank(&mut found, self.config.k);
             found.iter().map(|&(image, _)| image).collect()
@@ -271,6 +290,6 @@ fn locate_with<S: Retrieval, const N: usize, R: RngCore>(
 ) -> Result<Fix, LocalizeError> {
     check_frame(map, graph, config.k)?;
     let neighbours = retrieval.retrieve(map, graph, scratch, config.k, prior)?;
-    let found = candidates(map, graph, &neighbours, config, scratch, rng)?;
+    let found = candidates(map, graph, &neighbours, None, config, scratch, rng)?;
     fuse_candidates(map, &found, neighbours, config)
 }

@@ -4,7 +4,7 @@
 use floor_db::Map;
 use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
-    AutoConfig, Camera, Candidate, ErrorKind, Features, FusionConfig, HomographyEstimator,
+    AutoConfig, Camera, Candidate, ErrorKind, Features, FusionConfig, Guide, HomographyEstimator,
     MatchConfig, ModelKind, Pose2, RansacConfig, RigidEstimator, SimilarityEstimator, candidate,
     fit_neighbour, fit_neighbour_auto, fuse,
 };
@@ -35,6 +35,28 @@ pub enum EstimatorKind {
     Similarity,
     /// A full homography (8 DoF), the paper's choice.
     Homography,
+}
+
+/// A tracker's prediction of the frame's camera pose, for guided matching: each keypoint is
+/// compared only with the map image's keypoints near where the prediction puts it, instead of
+/// with all of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prediction {
+    /// The predicted camera pose in the map frame.
+    pub camera_pose: Pose2,
+    /// The largest position error of the prediction the matching allows for, metres.
+    pub position_m: f64,
+    /// The largest yaw error it allows for, radians.
+    pub yaw_rad: f64,
+}
+
+impl Prediction {
+    /// How far, pixels of `camera`, a keypoint may lie from where the prediction puts it: the
+    /// position error over the scale plus the yaw error times the image's half diagonal.
+    pub fn radius_px(&self, camera: &Camera) -> f64 {
+        let half_diagonal = 0.5 * f64::from(camera.width).hypot(f64::from(camera.height));
+        self.position_m / camera.metres_per_pixel + self.yaw_rad.abs() * half_diagonal
+    }
 }
 
 /// The first retrieval stage of the [`Localizer`](crate::Localizer).
@@ -315,6 +337,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
     map: &Map<'_>,
     graph: &Graph<N>,
     images: &[u32],
+    prediction: Option<&Prediction>,
     config: &Config,
     scratch: &mut Scratch<N>,
     rng: &mut R,
@@ -371,6 +394,9 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let neighbour =
             Features::new(&keypoints[..n], &descriptors[..n]).map_err(LocalizeError::Pose)?;
         let pose = Pose2::new(p[0], p[1], p[2]);
+        let guide =
+            prediction.and_then(|q| guide(&camera, &q.camera_pose, &pose, q.radius_px(&camera)));
+        let guide = guide.as_ref();
         let with_kind = |kind: ModelKind| move |c: Candidate| Candidate { model: kind, ..c };
         let fit = match config.estimator {
             EstimatorKind::Auto => {
@@ -379,6 +405,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
                     &query,
                     &neighbour,
                     &config.matching,
+                    guide,
                     &config.auto,
                     &config.ransac,
                     side,
@@ -389,20 +416,25 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
                 })
             }
             EstimatorKind::Rigid => {
-                fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, config, rng)
+                fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, guide, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
             }
             EstimatorKind::Similarity => {
                 let estimator = SimilarityEstimator::new(0.9, 1.1).map_err(LocalizeError::Pose)?;
-                fit_candidate::<_, _, N>(&estimator, &query, &neighbour, config, rng)
+                fit_candidate::<_, _, N>(&estimator, &query, &neighbour, guide, config, rng)
                     .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
                     .map(with_kind(ModelKind::Similarity))
             }
-            EstimatorKind::Homography => {
-                fit_candidate::<_, _, N>(&HomographyEstimator, &query, &neighbour, config, rng)
-                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
-                    .map(with_kind(ModelKind::Homography))
-            }
+            EstimatorKind::Homography => fit_candidate::<_, _, N>(
+                &HomographyEstimator,
+                &query,
+                &neighbour,
+                guide,
+                config,
+                rng,
+            )
+            .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
+            .map(with_kind(ModelKind::Homography)),
         };
         match fit {
             // Capacity is MAX_NEIGHBOURS, the most images retrieved.
@@ -510,6 +542,7 @@ fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
     estimator: &E,
     query: &Features<'_>,
     neighbour: &Features<'_>,
+    guide: Option<&Guide>,
     config: &Config,
     rng: &mut R,
 ) -> Result<floor_pose::Fit<E::Model>, floor_pose::PoseError> {
@@ -518,7 +551,28 @@ fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
         query,
         neighbour,
         &config.matching,
+        guide,
         &config.ransac,
         rng,
     )
+}
+
+/// The guide from the frame's pixels to those of the map image at `image_pose`, when the
+/// frame is predicted at `predicted`: both are the map's ideal camera, so the map is a rigid
+/// motion of the pixel plane, read off at three pixels. `None` if the camera cannot place them.
+fn guide(camera: &Camera, predicted: &Pose2, image_pose: &Pose2, radius_px: f64) -> Option<Guide> {
+    let to_image = |uv: [f64; 2]| {
+        let w = camera.pixel_to_world(predicted, uv)?;
+        camera.world_to_pixel(image_pose, w)
+    };
+    let o = to_image([0.0, 0.0])?;
+    let u = to_image([1.0, 0.0])?;
+    let v = to_image([0.0, 1.0])?;
+    Some(Guide {
+        affine: [
+            [u[0] - o[0], v[0] - o[0], o[0]],
+            [u[1] - o[1], v[1] - o[1], o[1]],
+        ],
+        radius_px,
+    })
 }

@@ -8,8 +8,9 @@ use floor_db::{CompressOptions, Map, VoteOptions};
 use floor_gcn::Weights;
 use floor_graph::Graph;
 use floor_localize::{
-    Config, FeatureVoting, LocalizeError, Localizer, Prior, Scratch, Status, Strategy,
+    Config, FeatureVoting, LocalizeError, Localizer, Prediction, Prior, Scratch, Status, Strategy,
 };
+use floor_pose::Pose2;
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -290,7 +291,7 @@ fn tracking_verifies_the_images_nearest_the_prior_with_or_without_cells() {
             radius: 0.05,
         };
         let fix = localizer
-            .track(&graph, &prior, &mut scratch, &mut rng)
+            .track(&graph, &prior, None, &mut scratch, &mut rng)
             .unwrap();
         assert_eq!(fix.status, Status::Ok, "cells: {}", map.cells().is_some());
         assert!(error(&fix, truth) < POSITION_TOL_M);
@@ -313,9 +314,70 @@ fn tracking_verifies_the_images_nearest_the_prior_with_or_without_cells() {
             radius: 0.05,
         };
         let fix = localizer
-            .track(&graph, &away, &mut scratch, &mut rng)
+            .track(&graph, &away, None, &mut scratch, &mut rng)
             .unwrap();
         assert_eq!(fix.status, Status::NoVerifiedCandidate);
         assert!(fix.neighbours.is_empty());
+    }
+}
+
+#[test]
+fn guided_tracking_agrees_with_exhaustive_matching_and_refuses_a_wrong_prediction() {
+    let s = setup();
+    let weights = Weights::parse(&s.weights).unwrap();
+    let map = Map::parse(&s.indexed).unwrap();
+    let localizer = Localizer::new(weights, map, Config::default()).unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(23);
+    for _ in 0..8 {
+        let (truth, graph) = query(&s.floor, &mut rng);
+        let prior = Prior {
+            x: truth[0] + 0.001,
+            y: truth[1],
+            radius: 0.05,
+        };
+        // A motion model's prediction: a millimetre and a degree off, within its tolerance.
+        let near = Prediction {
+            camera_pose: Pose2::new(truth[0] + 0.001, truth[1] - 0.0005, truth[2] + 0.017),
+            position_m: 0.002,
+            yaw_rad: 0.035,
+        };
+        let exhaustive = localizer
+            .track(&graph, &prior, None, &mut scratch, &mut rng)
+            .unwrap();
+        let guided = localizer
+            .track(&graph, &prior, Some(&near), &mut scratch, &mut rng)
+            .unwrap();
+        assert_eq!(exhaustive.status, Status::Ok);
+        assert_eq!(guided.status, Status::Ok);
+        assert!(
+            error(&guided, truth) < POSITION_TOL_M,
+            "{}",
+            error(&guided, truth)
+        );
+        assert_eq!(guided.neighbours, exhaustive.neighbours);
+        // Nearly all the exhaustive inliers are found in the windows too.
+        assert!(
+            guided.inliers * 10 >= exhaustive.inliers * 9,
+            "guided {} of exhaustive {} inliers",
+            guided.inliers,
+            exhaustive.inliers
+        );
+
+        // A prediction 20 mm off that claims to be good to 1 mm: the windows hold no true
+        // match, and the frame is not placed (rather than placed wrong).
+        let wrong = Prediction {
+            camera_pose: Pose2::new(truth[0] + 0.02, truth[1], truth[2]),
+            position_m: 0.001,
+            yaw_rad: 0.0,
+        };
+        let fix = localizer
+            .track(&graph, &prior, Some(&wrong), &mut scratch, &mut rng)
+            .unwrap();
+        assert!(
+            fix.status != Status::Ok || error(&fix, truth) < POSITION_TOL_M,
+            "a wrong prediction gave a wrong fix ({} m off)",
+            error(&fix, truth)
+        );
     }
 }

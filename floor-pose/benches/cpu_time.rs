@@ -36,6 +36,7 @@ fn neighbour<E: Estimator>(name: &str, estimator: &E) {
                 black_box(&q),
                 black_box(&n),
                 &MatchConfig::default(),
+                None,
                 &cfg,
                 &mut rng,
             )

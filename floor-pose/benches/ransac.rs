@@ -37,6 +37,7 @@ fn one<E: Estimator>(c: &mut Criterion, name: &str, estimator: &E) {
                 black_box(&q),
                 black_box(&n),
                 &MatchConfig::default(),
+                None,
                 &cfg,
                 &mut rng,
             )

@@ -7,7 +7,7 @@ use rand_core::RngCore;
 
 use crate::auto::{AutoConfig, ModelKind, fit_auto};
 use crate::estimator::{Estimator, MIN_SPREAD_PX2};
-use crate::matching::{Match, MatchConfig, match_descriptors_into};
+use crate::matching::{Guide, Match, MatchConfig, match_descriptors_into, match_guided_into};
 use crate::pose::{Camera, Pose2, wrap_angle};
 use crate::ransac::{Fit, RansacConfig, ransac};
 use crate::transform::{Correspondence, Homography, Transform2};
@@ -179,11 +179,13 @@ impl<'a> Features<'a> {
 }
 
 /// Matches the query against one neighbour and fits `estimator`'s model robustly: the
-/// per-neighbour half of stage 3. `N` bounds the keypoints on each side.
+/// per-neighbour half of stage 3. `N` bounds the keypoints on each side. With a `guide` (a
+/// tracker's prediction) the matching is [`match_guided_into`]'s, else exhaustive.
 ///
 /// # Errors
 ///
-/// Everything [`match_descriptors`], [`correspondences`] and [`ransac`] return, plus
+/// Everything [`match_descriptors`] (or [`match_guided_into`]), [`correspondences`] and
+/// [`ransac`] return, plus
 /// [`PoseError::LengthMismatch`] if a [`Features`] was built by hand with unequal slices.
 ///
 /// Its matches and correspondences (`44 N` bytes) live in its own frame; out of line, so that
@@ -194,11 +196,12 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
     query: &Features<'_>,
     neighbour: &Features<'_>,
     matching: &MatchConfig,
+    guide: Option<&Guide>,
     config: &RansacConfig,
     rng: &mut R,
 ) -> Result<Fit<E::Model>, PoseError> {
     let mut pairs = Vec::<Correspondence, N>::new();
-    neighbour_pairs(query, neighbour, matching, &mut pairs)?;
+    neighbour_pairs(query, neighbour, matching, guide, &mut pairs)?;
     ransac(estimator, &pairs, config, rng)
 }
 
@@ -209,37 +212,51 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
 /// # Errors
 /// As [`fit_neighbour`], and [`fit_auto`]'s.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)] // the stage's inputs, each its own value
 pub fn fit_neighbour_auto<R: RngCore, const N: usize>(
     query: &Features<'_>,
     neighbour: &Features<'_>,
     matching: &MatchConfig,
+    guide: Option<&Guide>,
     auto: &AutoConfig,
     config: &RansacConfig,
     image_side: f64,
     rng: &mut R,
 ) -> Result<(Fit<Homography>, ModelKind), PoseError> {
     let mut pairs = Vec::<Correspondence, N>::new();
-    neighbour_pairs(query, neighbour, matching, &mut pairs)?;
+    neighbour_pairs(query, neighbour, matching, guide, &mut pairs)?;
     fit_auto(&pairs, auto, config, image_side, rng)
 }
 
-/// The matched pixel pairs of `query` and `neighbour` into `pairs`; the matches live in this
-/// frame only.
+/// The matched pixel pairs of `query` and `neighbour` into `pairs` (guided, when a guide is
+/// given); the matches live in this frame only.
 fn neighbour_pairs<const N: usize>(
     query: &Features<'_>,
     neighbour: &Features<'_>,
     matching: &MatchConfig,
+    guide: Option<&Guide>,
     pairs: &mut Vec<Correspondence, N>,
 ) -> Result<(), PoseError> {
     for f in [query, neighbour] {
         Features::new(f.keypoints, f.descriptors)?;
     }
     let mut matches = Vec::<Match, N>::new();
-    match_descriptors_into(
-        query.descriptors,
-        neighbour.descriptors,
-        matching,
-        &mut matches,
-    )?;
+    match guide {
+        Some(guide) => match_guided_into(
+            query.keypoints,
+            query.descriptors,
+            neighbour.keypoints,
+            neighbour.descriptors,
+            guide,
+            matching,
+            &mut matches,
+        )?,
+        None => match_descriptors_into(
+            query.descriptors,
+            neighbour.descriptors,
+            matching,
+            &mut matches,
+        )?,
+    }
     correspondences_into(query.keypoints, neighbour.keypoints, &matches, pairs)
 }

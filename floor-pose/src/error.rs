@@ -30,6 +30,8 @@ pub enum Parameter {
     AutoLimits,
     /// A camera's lens or mount (see floor-graph's `CameraError`).
     Camera,
+    /// A matching `Guide`: finite coefficients and a finite, positive radius.
+    Guide,
 }
 
 impl fmt::Display for Parameter {
@@ -46,6 +48,7 @@ impl fmt::Display for Parameter {
             Self::Eps => "eps (must be finite and non-negative, metres)",
             Self::MinPoints => "min_points (must be at least 1)",
             Self::Camera => "camera lens or mount (floor-graph's Camera::validate refuses it)",
+            Self::Guide => "matching guide (finite coefficients, a finite radius > 0 px)",
             Self::AutoLimits => {
                 "automatic estimator limits (spread and perspective finite and non-negative)"
             }

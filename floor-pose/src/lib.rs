@@ -42,7 +42,9 @@ pub use error::{ErrorKind, Parameter, PoseError};
 pub use estimator::{Estimator, RigidEstimator, SimilarityEstimator};
 pub use fusion::{Estimate, FusionConfig, PositionMode, fuse};
 pub use homography::HomographyEstimator;
-pub use matching::{Match, MatchConfig, match_descriptors, match_descriptors_into};
+pub use matching::{
+    Guide, Match, MatchConfig, match_descriptors, match_descriptors_into, match_guided_into,
+};
 pub use pose::{Camera, Pose2, wrap_angle};
 pub use ransac::{Fit, RansacConfig, inlier_mask, ransac};
 pub use rotation::{angle_distance, circular_median};

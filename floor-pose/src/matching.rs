@@ -1,7 +1,8 @@
 //! Brute-force L2 matching of `u8` descriptors: exact integer distances, Lowe's ratio test and
-//! mutual nearest neighbours.
+//! mutual nearest neighbours; and guided matching, where a predicted transform limits each
+//! query to the train keypoints near where it should appear.
 
-use floor_graph::{DESCRIPTOR_LEN, Descriptor};
+use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use heapless::Vec;
 
 use crate::PoseError;
@@ -597,6 +598,175 @@ fn match_with<const N: usize>(
     Ok(())
 }
 
+/// Where the query's keypoints should appear in the train image, for guided matching: the
+/// affine map `[u', v'] = [a u + b v + c, d u + e v + f]` (rows `[a, b, c]`, `[d, e, f]`) from
+/// query pixels to train pixels, and how far from that prediction a true match may lie.
+///
+/// A tracker knows the map image's pose and predicts the frame's: for two ideal cameras the map
+/// between their pixels is a rotation and a translation, so the guide is exact up to the
+/// prediction's error, which `radius_px` must cover.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guide {
+    /// Query pixel to train pixel.
+    pub affine: [[f64; 3]; 2],
+    /// The largest distance, train pixels, between the predicted and the true position.
+    pub radius_px: f64,
+}
+
+impl Guide {
+    /// Where query pixel `(u, v)` is predicted in the train image.
+    #[inline]
+    pub fn predict(&self, u: f64, v: f64) -> [f64; 2] {
+        let [[a, b, c], [d, e, f]] = self.affine;
+        [a * u + b * v + c, d * u + e * v + f]
+    }
+
+    fn check(&self) -> Result<(), PoseError> {
+        let finite = self.affine.iter().flatten().all(|x| x.is_finite());
+        if finite && self.radius_px.is_finite() && self.radius_px > 0.0 {
+            Ok(())
+        } else {
+            Err(PoseError::BadParameter(crate::Parameter::Guide))
+        }
+    }
+}
+
+/// Guided matching: as [`match_descriptors_into`], but query keypoint `i` is compared only
+/// with the train keypoints within `guide.radius_px` of its predicted position
+/// ([`Guide::predict`]), so the work is that of the candidates in each window instead of the
+/// whole train set. The ratio test compares the two nearest descriptors within the window (a
+/// window with one candidate passes it, as a train set of one does), and the mutual check
+/// asks the train descriptor's nearest among the queries whose windows hold it: the same
+/// tests, restricted to the geometrically possible pairs.
+///
+/// Exact integer distances; ties to the lower index. Stack: about `8 N` bytes plus the output.
+///
+/// # Errors
+/// [`PoseError::LengthMismatch`] if keypoints and descriptors differ in length on either side;
+/// [`PoseError::CapacityExceeded`] if a side holds more than `N` (or than `u16` indexes);
+/// [`PoseError::BadParameter`] for a ratio outside `(0, 1]` or a guide that is not finite
+/// with a positive radius; [`PoseError::NonFinite`] for a train keypoint off the plane. `out`
+/// is then empty.
+#[allow(clippy::too_many_arguments)]
+pub fn match_guided_into<const N: usize>(
+    query: &[Keypoint],
+    query_descriptors: &[Descriptor],
+    train: &[Keypoint],
+    train_descriptors: &[Descriptor],
+    guide: &Guide,
+    config: &MatchConfig,
+    out: &mut Vec<Match, N>,
+) -> Result<(), PoseError> {
+    out.clear();
+    let ratio = config.ratio;
+    if !(ratio > 0.0 && ratio <= 1.0) {
+        return Err(PoseError::BadParameter(crate::Parameter::Ratio));
+    }
+    guide.check()?;
+    for (k, d) in [(query, query_descriptors), (train, train_descriptors)] {
+        if k.len() != d.len() {
+            return Err(PoseError::LengthMismatch {
+                left: k.len(),
+                right: d.len(),
+            });
+        }
+        if k.len() > N || k.len() > usize::from(u16::MAX) {
+            return Err(PoseError::CapacityExceeded {
+                found: k.len(),
+                capacity: N.min(usize::from(u16::MAX)),
+            });
+        }
+    }
+    if let Some(index) = train
+        .iter()
+        .position(|k| !(k.x.is_finite() && k.y.is_finite()))
+    {
+        return Err(PoseError::NonFinite { index });
+    }
+    let m = train.len();
+    if query.is_empty() || m == 0 {
+        return Ok(());
+    }
+    // The train keypoints by column, so that each window is a contiguous run of the order.
+    let mut order = [0u16; N];
+    for (i, o) in order.iter_mut().enumerate().take(m) {
+        *o = i as u16;
+    }
+    let order = &mut order[..m];
+    order.sort_unstable_by(|&a, &b| train[usize::from(a)].x.total_cmp(&train[usize::from(b)].x));
+    // Per train descriptor: the nearest query among those whose windows hold it.
+    let mut col = [(u32::MAX, u32::MAX); N];
+    let mut rows = [Nearest::NONE; N];
+    let r = guide.radius_px;
+    let r2 = r * r;
+    for (qi, (k, qd)) in query.iter().zip(query_descriptors).enumerate() {
+        let [pu, pv] = guide.predict(f64::from(k.x), f64::from(k.y));
+        if !(pu.is_finite() && pv.is_finite()) {
+            continue;
+        }
+        let start = order.partition_point(|&t| f64::from(train[usize::from(t)].x) < pu - r);
+        let mut best = Nearest::NONE;
+        for &t in &order[start..] {
+            let tk = &train[usize::from(t)];
+            let du = f64::from(tk.x) - pu;
+            if du > r {
+                break;
+            }
+            let dv = f64::from(tk.y) - pv;
+            if du * du + dv * dv > r2 {
+                continue;
+            }
+            let d = distance_squared(qd, &train_descriptors[usize::from(t)]);
+            let di = d as i32;
+            // The window is visited by column, not by index: ties go to the lower index, and
+            // a tie at the nearest distance makes it the second nearest too.
+            let t32 = u32::from(t);
+            if di < best.d1 {
+                best = Nearest {
+                    d1: di,
+                    d2: best.d1,
+                    best: t32,
+                };
+            } else if di == best.d1 {
+                best.d2 = di;
+                best.best = best.best.min(t32);
+            } else if di < best.d2 {
+                best.d2 = di;
+            }
+            let c = &mut col[usize::from(t)];
+            if d < c.0 || (d == c.0 && (qi as u32) < c.1) {
+                *c = (d, qi as u32);
+            }
+        }
+        rows[qi] = best;
+    }
+    let ratio2 = f64::from(ratio) * f64::from(ratio);
+    for (qi, &Nearest { d1, d2, best }) in rows.iter().take(query.len()).enumerate() {
+        if d1 == i32::MAX {
+            continue;
+        }
+        let (d1, d2) = (d1.unsigned_abs(), d2.unsigned_abs());
+        if d1 > config.max_distance_squared {
+            continue;
+        }
+        // A window of one candidate has no second neighbour.
+        let single = d2 == i32::MAX.unsigned_abs();
+        if ratio < 1.0 && !single && f64::from(d1) >= ratio2 * f64::from(d2) {
+            continue;
+        }
+        if config.mutual && col[best as usize].1 != qi as u32 {
+            continue;
+        }
+        // At most one match per query and query.len() <= N: the push cannot fail.
+        let _ = out.push(Match {
+            query: qi as u32,
+            train: best,
+            distance_squared: d1,
+        });
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -882,5 +1052,93 @@ mod tests {
             let ours = match_descriptors::<19>(&query, &train, &config).unwrap();
             proptest::prop_assert_eq!(ours.as_slice(), want.as_slice());
         }
+
+        /// Guided matching equals the tests applied by brute force to the pairs within the
+        /// windows, and with windows covering the whole image equals exhaustive matching.
+        #[test]
+        fn guided_matching_is_windowed_exhaustive_matching(
+            query in proptest::collection::vec((descriptor(), 0f32..100.0, 0f32..100.0), 1..=19),
+            train in proptest::collection::vec((descriptor(), 0f32..100.0, 0f32..100.0), 1..=19),
+            ratio in proptest::prop_oneof![proptest::strategy::Just(1.0f32), 0.01f32..1.0],
+            mutual in proptest::prelude::any::<bool>(),
+            shift in -20f64..20.0,
+            radius in 1f64..60.0,
+        ) {
+            let config = MatchConfig { ratio, mutual, max_distance_squared: u32::MAX };
+            let kp = |&(_, x, y): &(Descriptor, f32, f32)| Keypoint::at(x, y, 0.0);
+            let (qk, qd): (std::vec::Vec<_>, std::vec::Vec<_>) =
+                query.iter().map(|q| (kp(q), q.0)).unzip();
+            let (tk, td): (std::vec::Vec<_>, std::vec::Vec<_>) =
+                train.iter().map(|t| (kp(t), t.0)).unzip();
+            let guide = Guide { affine: [[1.0, 0.0, shift], [0.0, 1.0, -shift]], radius_px: radius };
+            let inside = |q: usize, t: usize| {
+                let [u, v] = guide.predict(f64::from(qk[q].x), f64::from(qk[q].y));
+                (f64::from(tk[t].x) - u).powi(2) + (f64::from(tk[t].y) - v).powi(2) <= radius * radius
+            };
+            let mut want = std::vec::Vec::new();
+            for q in 0..qk.len() {
+                let mut ds: std::vec::Vec<(u32, usize)> = (0..tk.len())
+                    .filter(|&t| inside(q, t))
+                    .map(|t| (distance_squared(&qd[q], &td[t]), t))
+                    .collect();
+                ds.sort();
+                let Some(&(d1, best)) = ds.first() else { continue };
+                if ds.len() > 1 && ratio < 1.0
+                    && f64::from(d1) >= f64::from(ratio).powi(2) * f64::from(ds[1].0)
+                {
+                    continue;
+                }
+                if mutual {
+                    let back = (0..qk.len())
+                        .filter(|&x| inside(x, best))
+                        .min_by_key(|&x| (distance_squared(&qd[x], &td[best]), x));
+                    if back != Some(q) {
+                        continue;
+                    }
+                }
+                want.push(Match { query: q as u32, train: best as u32, distance_squared: d1 });
+            }
+            let mut ours = Vec::<Match, 19>::new();
+            match_guided_into::<19>(&qk, &qd, &tk, &td, &guide, &config, &mut ours).unwrap();
+            proptest::prop_assert_eq!(ours.as_slice(), want.as_slice());
+
+            let everywhere = Guide { affine: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], radius_px: 1e3 };
+            match_guided_into::<19>(&qk, &qd, &tk, &td, &everywhere, &config, &mut ours).unwrap();
+            let exhaustive = match_descriptors::<19>(&qd, &td, &config).unwrap();
+            proptest::prop_assert_eq!(ours.as_slice(), exhaustive.as_slice());
+        }
+    }
+
+    #[test]
+    fn guided_matching_refuses_bad_guides_and_mismatched_slices() {
+        let k = [Keypoint::at(1.0, 1.0, 0.0)];
+        let d = [Descriptor::ZERO];
+        let mut out = Vec::<Match, 4>::new();
+        let config = MatchConfig::default();
+        let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        for radius in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let g = Guide {
+                affine: identity,
+                radius_px: radius,
+            };
+            let e = match_guided_into(&k, &d, &k, &d, &g, &config, &mut out);
+            assert_eq!(e, Err(PoseError::BadParameter(crate::Parameter::Guide)));
+        }
+        let g = Guide {
+            affine: [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            radius_px: 5.0,
+        };
+        assert!(match_guided_into(&k, &d, &k, &d, &g, &config, &mut out).is_err());
+        let g = Guide {
+            affine: identity,
+            radius_px: 5.0,
+        };
+        let e = match_guided_into(&k, &[], &k, &d, &g, &config, &mut out);
+        assert_eq!(e, Err(PoseError::LengthMismatch { left: 1, right: 0 }));
+        let off = [Keypoint::at(f32::NAN, 1.0, 0.0)];
+        let e = match_guided_into(&k, &d, &off, &d, &g, &config, &mut out);
+        assert_eq!(e, Err(PoseError::NonFinite { index: 0 }));
+        match_guided_into(&k, &d, &k, &d, &g, &config, &mut out).unwrap();
+        assert_eq!(out.len(), 1);
     }
 }

@@ -110,6 +110,7 @@ fn full_stage(noise_px: f64, seed: u64) -> (Pose2, Estimate, Estimate) {
             &q,
             &n,
             &MatchConfig::default(),
+            None,
             &RansacConfig::default(),
             &mut r,
         ) {
