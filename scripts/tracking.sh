@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Tracking on a trajectory, with kidnaps: `floor run` (tracking, the default) against
-# `floor run --no-tracking` on the same frames, and the wrong fixes accepted.
+# Tracking on a trajectory, with kidnaps: `floor run` (tracking with guided matching, the
+# default) against tracking with exhaustive matching (`--guide-mm 0`) and `floor run
+# --no-tracking` on the same frames, and the wrong fixes accepted.
 #
 #   FLOOR=target/release/floor bash scripts/tracking.sh [OUT] [SEGMENTS] [FRAMES_PER_SEGMENT]
 #
@@ -36,18 +37,27 @@ for f in os.listdir(seq):
     os.remove(os.path.join(seq, f))
 rng = random.Random(1)
 n = 0
+starts = []
 with open(os.path.join(out, "kidnapped-truth.tum"), "w") as t:
     for s in range(segments):
+        starts.append(n)
         start = rng.randrange(0, len(rows) - per) if len(rows) > per else 0
         for i in range(start, start + min(per, len(rows))):
             ts, image = float(rows[i][0]), rows[i][1]
             os.symlink(os.path.abspath(os.path.join(q, image)), os.path.join(seq, f"{n:06d}.png"))
             t.write(f"{n / 60.0} " + " ".join(truth[round(ts, 6)]) + "\n")
             n += 1
-print(f"{n} frames in {segments} segments", file=sys.stderr)
+with open(os.path.join(out, "kidnaps.txt"), "w") as k:
+    k.write(" ".join(map(str, starts[1:])) + "\n")
+print(f"{n} frames in {segments} segments ({segments - 1} kidnaps)", file=sys.stderr)
 PY
-for mode in tracking no-tracking; do
-    flag=$([ $mode = no-tracking ] && echo --no-tracking || true)
+for mode in tracking tracking-exhaustive no-tracking; do
+    case $mode in
+        tracking) flag= ;;
+        tracking-exhaustive) flag="--guide-mm 0" ;;
+        no-tracking) flag=--no-tracking ;;
+    esac
+    # shellcheck disable=SC2086
     "$FLOOR" run --map "$OUT/m.fmap" --images "$OUT/kidnapped" --rate 60 \
         --camera "$OUT/set/query/dataset.toml" --fast $flag --out "$OUT/run-$mode" 2> "$OUT/run-$mode.log"
     tail -n 1 "$OUT/run-$mode.log"
@@ -59,9 +69,12 @@ truth = [l.split() for l in open(os.path.join(out, "kidnapped-truth.tum"))]
 def q(n, p):
     v = sorted(n)
     return v[min(len(v) - 1, max(0, math.ceil(p * len(v)) - 1))] if v else float("nan")
-print("| run | frames | placed | tracked | relocalized | global | lost | wrong (> 1 mm) | median error mm | image -> pose median ms (tracked frames) | p99 ms |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-for mode in ("tracking", "no-tracking"):
+kidnaps = [int(i) for i in open(os.path.join(out, "kidnaps.txt")).read().split()]
+print("| run | frames | placed | tracked | relocalized | global | lost | wrong (> 1 mm) | median error mm | kidnaps placed in their own frame | image -> pose median ms (tracked frames) | p99 ms | beyond SIFT median ms (all frames) |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+for mode in ("tracking", "tracking-exhaustive", "no-tracking"):
+    summary = open(os.path.join(out, f"run-{mode}.log")).read().splitlines()[-1]
+    beyond = summary.split("beyond SIFT median ")[1].split(" ms")[0]
     rows = list(csv.DictReader(open(os.path.join(out, f"run-{mode}", "frames.csv"), newline="")))
     modes = {m: sum(r["mode"] == m for r in rows) for m in ("tracked", "relocalized", "global", "lost")}
     errs, wrong, lat, lat_t = [], 0, [], []
@@ -75,6 +88,10 @@ for mode in ("tracking", "no-tracking"):
         errs.append(e)
         wrong += e > 1.0
     ok = sum(r["status"] == "ok" for r in rows)
+    def placed(i):
+        r, t = rows[i], truth[i]
+        return r["status"] == "ok" and math.hypot(float(r["x"]) - float(t[1]), float(r["y"]) - float(t[2])) * 1e3 <= 1.0
+    caught = sum(placed(i) for i in kidnaps)
     sel = lat_t if lat_t else lat
-    print(f"| {mode} | {len(rows)} | {ok} | {modes['tracked']} | {modes['relocalized']} | {modes['global']} | {modes['lost']} | {wrong} | {statistics.median(errs):.4f} | {statistics.median(sel):.3f} | {q(sel, 0.99):.3f} |")
+    print(f"| {mode} | {len(rows)} | {ok} | {modes['tracked']} | {modes['relocalized']} | {modes['global']} | {modes['lost']} | {wrong} | {statistics.median(errs):.4f} | {caught} of {len(kidnaps)} | {statistics.median(sel):.3f} | {q(sel, 0.99):.3f} | {beyond} |")
 PY

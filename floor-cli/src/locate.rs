@@ -22,6 +22,10 @@ pub struct LocateCmd {
     /// Output folder for `estimate.tum` and `frames.csv`.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write the fixes as a rosbag2 (MCAP) folder: `/floor/pose`, CDR-encoded
+    /// `geometry_msgs/PoseWithCovarianceStamped` in `map`, stamped with the frame timestamps.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
     /// Localizer options.
     #[command(flatten)]
     pub locate: LocateArgs,
@@ -121,14 +125,43 @@ pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Writes the placed frames' fixes as a rosbag2 (MCAP) folder at `path`, in one go: the
+/// folder appears complete or not at all (floor-ros2's `BagWriter`).
+///
+/// # Errors
+/// The bag cannot be written, or `path` exists.
+pub fn write_bag(path: &Path, results: &[FrameResult]) -> Result<(), CliError> {
+    let err = |e: floor_ros2::BagError| format!("--mcap {}: {e}", path.display());
+    let mut bag = floor_ros2::BagWriter::create(path).map_err(err)?;
+    for r in results {
+        if let Some(f) = r.fix.as_ref().filter(|f| f.status.is_ok()) {
+            let stamp_ns = (r.timestamp * 1e9).round() as i64;
+            bag.write_pose(stamp_ns, &f.pose, &f.covariance)
+                .map_err(err)?;
+        }
+    }
+    bag.finish().map_err(err)?;
+    Ok(())
+}
+
 /// Runs `floor locate`.
 ///
 /// # Errors
 /// As [`localize`] and [`write_run`].
 pub fn run(args: &LocateCmd) -> Result<(), CliError> {
+    if let Some(path) = args.mcap.as_ref().filter(|p| p.exists()) {
+        return Err(format!(
+            "--mcap {}: already exists; choose a new folder",
+            path.display()
+        )
+        .into());
+    }
     let dataset = Dataset::open(&args.dataset)?;
     let (_, results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
     write_run(&args.out, &results)?;
+    if let Some(path) = &args.mcap {
+        write_bag(path, &results)?;
+    }
     let ok = results.iter().filter(|r| r.ok()).count();
     let mut latency: Vec<f64> = results.iter().map(|r| 1e3 * r.locate_s).collect();
     eprintln!(
