@@ -77,6 +77,10 @@ pub struct RunArgs {
     /// Also write the poses as a rosbag2 (MCAP) folder.
     #[arg(long)]
     pub mcap: Option<PathBuf>,
+    /// With `--mcap`: also every frame, as localized (8-bit grey), on `/floor/image`
+    /// (`sensor_msgs/Image`, mono8, frame `floor_camera`); about 0.5 MB per 808x608 frame.
+    #[arg(long, requires = "mcap")]
+    pub mcap_images: bool,
     /// Localizer options.
     #[command(flatten)]
     pub locate: LocateArgs,
@@ -238,6 +242,9 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         let Some(Arrived { frame, at }) = arrived else {
             break;
         };
+        if args.mcap_images {
+            out.image(frame.timestamp, &frame.image)?;
+        }
         let image = grey_frame(&frame.image)?;
         let tracked = if args.no_tracking {
             let located = localizer.locate(&image);
@@ -371,6 +378,16 @@ impl RunWriter {
             bag,
             dir: dir.to_owned(),
         })
+    }
+
+    /// Writes a frame into the bag, if there is one.
+    fn image(&mut self, timestamp: f64, image: &floor_io::GrayImage) -> Result<(), CliError> {
+        if let Some(bag) = &mut self.bag {
+            let stamp_ns = (timestamp * 1e9).round() as i64;
+            bag.write_grey(stamp_ns, "floor_camera", image)
+                .map_err(|e| format!("--mcap: {e}"))?;
+        }
+        Ok(())
     }
 
     fn push(&mut self, r: &FrameResult, json: bool) -> Result<(), CliError> {

@@ -574,28 +574,44 @@ fn match_with<const N: usize>(
         &mut row_best,
         &mut col_query,
     );
+    accept(&row_best[..n], |t| col_query[t as usize], config, out);
+    Ok(())
+}
+
+/// Applies the tests of `config` to each query's nearest train descriptor (`rows`, in query
+/// order; `d1 == i32::MAX` for a query that met none, `d2 == i32::MAX` for one that met only
+/// one, which passes the ratio test), `nearest_query(t)` being train `t`'s nearest query for
+/// the mutual check, and pushes the matches that pass.
+fn accept<const N: usize>(
+    rows: &[Nearest],
+    nearest_query: impl Fn(u32) -> u32,
+    config: &MatchConfig,
+    out: &mut Vec<Match, N>,
+) {
+    let ratio = config.ratio;
     let ratio2 = f64::from(ratio) * f64::from(ratio);
-    for (qi, &Nearest { d1, d2, best }) in row_best.iter().take(n).enumerate() {
+    for (qi, &Nearest { d1, d2, best }) in rows.iter().enumerate() {
+        if d1 == i32::MAX {
+            continue;
+        }
         // Distances are never negative (exact arithmetic), so the casts keep their values.
-        let (d1, d2) = (d1.unsigned_abs(), d2.unsigned_abs());
+        let (d1, single) = (d1.unsigned_abs(), d2 == i32::MAX);
         if d1 > config.max_distance_squared {
             continue;
         }
-        // A single train descriptor has no second neighbour.
-        if ratio < 1.0 && m > 1 && f64::from(d1) >= ratio2 * f64::from(d2) {
+        if ratio < 1.0 && !single && f64::from(d1) >= ratio2 * f64::from(d2) {
             continue;
         }
-        if config.mutual && col_query[best as usize] != qi as u32 {
+        if config.mutual && nearest_query(best) != qi as u32 {
             continue;
         }
-        // At most one match per query and query.len() <= N: the push cannot fail.
+        // At most one match per query and rows.len() <= N: the push cannot fail.
         let _ = out.push(Match {
             query: qi as u32,
             train: best,
             distance_squared: d1,
         });
     }
-    Ok(())
 }
 
 /// Where the query's keypoints should appear in the train image, for guided matching: the
@@ -740,30 +756,7 @@ pub fn match_guided_into<const N: usize>(
         }
         rows[qi] = best;
     }
-    let ratio2 = f64::from(ratio) * f64::from(ratio);
-    for (qi, &Nearest { d1, d2, best }) in rows.iter().take(query.len()).enumerate() {
-        if d1 == i32::MAX {
-            continue;
-        }
-        let (d1, d2) = (d1.unsigned_abs(), d2.unsigned_abs());
-        if d1 > config.max_distance_squared {
-            continue;
-        }
-        // A window of one candidate has no second neighbour.
-        let single = d2 == i32::MAX.unsigned_abs();
-        if ratio < 1.0 && !single && f64::from(d1) >= ratio2 * f64::from(d2) {
-            continue;
-        }
-        if config.mutual && col[best as usize].1 != qi as u32 {
-            continue;
-        }
-        // At most one match per query and query.len() <= N: the push cannot fail.
-        let _ = out.push(Match {
-            query: qi as u32,
-            train: best,
-            distance_squared: d1,
-        });
-    }
+    accept(&rows[..query.len()], |t| col[t as usize].1, config, out);
     Ok(())
 }
 

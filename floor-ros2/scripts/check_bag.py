@@ -11,9 +11,10 @@
       Jazzy type store) to the very bytes floor-ros2 wrote.
 
   check_bag.py poses BAG_DIR POSES.tum
-      As `read`, for a bag of /floor/pose alone (what `floor run --mcap` writes without
-      odometry or images): topics, types, hashes, QoS, frame, covariance conventions, the
-      fixes against the TUM file and the byte-for-byte re-serialization.
+      As `read`, for a bag of /floor/pose and optionally /floor/image (what `floor run
+      --mcap [--mcap-images]` and `floor locate --mcap` write): topics, types, hashes, QoS,
+      frame, covariance conventions, the fixes against the TUM file and the byte-for-byte
+      re-serialization.
 
   check_bag.py write BAG_DIR EXPECTED_DIR
       Writes a bag with rosbags (MCAP storage): /floor/pose and /initialpose fixes, /odom,
@@ -111,8 +112,12 @@ def read_ours(bag: Path, tum: Path, poses_only: bool = False) -> None:
     with AnyReader([bag]) as reader:
         check(reader.message_count == info['message_count'], 'message_count')
         topics = {c.topic: c for c in reader.connections}
-        wanted = {'/floor/pose'} if poses_only else set(EXPECTED_TOPICS)
-        check(set(topics) == wanted, f'topics {sorted(topics)}')
+        if poses_only:
+            # Poses, and the frames when `floor run --mcap-images` asked for them.
+            check(set(topics) in ({'/floor/pose'}, {'/floor/pose', '/floor/image'}),
+                  f'topics {sorted(topics)}')
+        else:
+            check(set(topics) == set(EXPECTED_TOPICS), f'topics {sorted(topics)}')
         for topic, conn in topics.items():
             check(conn.msgtype == EXPECTED_TOPICS[topic], f'{topic} has type {conn.msgtype}')
             check(conn.ext.serialization_format == 'cdr', f'{topic} is not cdr')
