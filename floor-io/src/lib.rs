@@ -1,7 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
-mod atomic;
+pub mod atomic;
 #[cfg(feature = "opencv")]
 pub mod calib;
 #[cfg(feature = "opencv")]
@@ -15,7 +15,7 @@ pub mod source;
 pub mod synth;
 pub mod tum;
 
-pub use atomic::{write_atomic, write_bytes_atomic};
+pub use atomic::{StagedDir, write_atomic, write_bytes_atomic};
 pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FrameRecord};
 pub use error::Error;
 pub use pose::{Camera, Pose2, wrap_angle};
