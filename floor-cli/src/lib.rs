@@ -13,6 +13,7 @@ pub mod eval;
 pub mod features;
 pub mod import;
 pub mod index;
+pub mod interrupt;
 pub mod locate;
 pub mod map;
 pub mod model;

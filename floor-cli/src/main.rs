@@ -15,7 +15,14 @@ fn main() -> ExitCode {
         _ => "debug,rustdds=warn",
     };
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level)).init();
-    match floor_cli::run(cli) {
+    if let Err(e) = floor_cli::interrupt::install() {
+        log::warn!(
+            "no Ctrl-C handler ({e}): an interrupted write may leave a hidden temporary file"
+        );
+    }
+    let result = floor_cli::run(cli);
+    floor_cli::interrupt::exit_if_interrupted();
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let mut shown = e.to_string();
