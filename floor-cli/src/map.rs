@@ -387,6 +387,8 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     check_parent(&args.out)?;
     args.survey.check_outputs()?;
     let dataset = Dataset::open(&args.dataset)?;
+    // Before any work: a folder mixed from two writes, or an image of another size.
+    dataset.verify_folder()?;
     let model = Model::load(args.model.as_deref())?;
     let t = Instant::now();
     let old_bytes = match &args.extend {

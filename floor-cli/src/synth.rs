@@ -394,10 +394,11 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         capture: args.query_capture.unwrap_or(args.capture),
         ..sim
     };
+    let mut outputs = Vec::new();
     if args.survey {
-        render_survey(args, &map_sim, floor.as_ref(), &area)?;
+        outputs.push(render_survey(args, &map_sim, floor.as_ref(), &area)?);
     } else {
-        render_map(args, &map_sim, floor.as_ref(), &area, spacing)?;
+        outputs.push(render_map(args, &map_sim, floor.as_ref(), &area, spacing)?);
     }
     if args.queries > 0 {
         if args.floor_change > 0.0 {
@@ -416,10 +417,89 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
                 share.dust * 100.0,
                 share.missing * 100.0
             );
-            render_queries(args, &query_sim, &altered, &area)?;
+            outputs.push(render_queries(args, &query_sim, &altered, &area)?);
         } else {
-            render_queries(args, &query_sim, floor.as_ref(), &area)?;
+            outputs.push(render_queries(args, &query_sim, floor.as_ref(), &area)?);
         }
+    }
+    commit_all(outputs)
+}
+
+/// Memory `floor synth` holds per frame while rendering a set: the path, its motion, the
+/// truths, the writer's index rows, the reopened dataset (625 B measured, see the README).
+pub const MEMORY_PER_FRAME: u64 = 700;
+/// Memory it holds whatever the size: the procedural floor's tile cache and the render
+/// buffers.
+pub const MEMORY_FIXED: u64 = floor_io::synth::DEFAULT_CACHE_BYTES as u64 + (256 << 20);
+/// PNG bytes per pixel of a rendered frame (synthetic floors hardly compress: 0.41 to 0.65
+/// measured), with a margin.
+pub const PNG_BYTES_PER_PIXEL: f64 = 0.7;
+
+fn human(bytes: f64) -> String {
+    const UNITS: [&str; 5] = ["B", "KB", "MB", "GB", "TB"];
+    let mut v = bytes;
+    let mut unit = 0;
+    while v >= 1000.0 && unit + 1 < UNITS.len() {
+        v /= 1000.0;
+        unit += 1;
+    }
+    format!("{v:.1} {}", UNITS[unit])
+}
+
+/// Refuses a set of `frames` frames that cannot fit in the memory or on the disk left,
+/// before anything is rendered.
+fn check_size(args: &SynthArgs, camera: Camera, frames: usize) -> Result<(), CliError> {
+    let pixels = f64::from(camera.width) * f64::from(camera.height);
+    let disk = frames as f64 * (pixels * PNG_BYTES_PER_PIXEL + 64.0);
+    let memory = (frames as u64)
+        .saturating_mul(MEMORY_PER_FRAME)
+        .saturating_add(MEMORY_FIXED);
+    let free_disk = floor_io::space::available_disk(&args.out);
+    let free_memory = floor_io::space::available_memory();
+    let too_big_for_disk = free_disk.is_some_and(|free| disk > free as f64);
+    let too_big_for_memory = free_memory.is_some_and(|free| memory > free);
+    if too_big_for_disk || too_big_for_memory {
+        let show = |free: Option<u64>| free.map_or("unknown".to_owned(), |f| human(f as f64));
+        return Err(format!(
+            "{frames} frames of {}x{} px need about {} on disk ({} free under {}) and {} of \
+             memory ({} available): choose a smaller --area or a lower --density (or a larger \
+             --spacing, fewer --queries)",
+            camera.width,
+            camera.height,
+            human(disk),
+            show(free_disk),
+            args.out.display(),
+            human(memory as f64),
+            show(free_memory),
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// A rendered set, complete in its hidden folder, with what to write beside it and say.
+struct Rendered {
+    set: floor_io::dataset::FinishedDataset,
+    /// A file beside the set (the survey's truth), written right after the set is in place.
+    beside: Option<(PathBuf, Vec<(f64, Pose2)>)>,
+    summary: String,
+}
+
+/// Puts every rendered set in place, one after the other, with Ctrl-C held off until the
+/// last is in (so an interrupted `floor synth` leaves the earlier sets or all the new ones),
+/// then prints their summaries.
+fn commit_all(outputs: Vec<Rendered>) -> Result<(), CliError> {
+    let _all_or_none = crate::interrupt::cooperate();
+    let mut summaries = Vec::new();
+    for out in outputs {
+        out.set.commit()?;
+        if let Some((path, poses)) = &out.beside {
+            floor_io::tum::write_tum(path, poses)?;
+        }
+        summaries.push(out.summary);
+    }
+    for line in summaries {
+        println!("{line}");
     }
     Ok(())
 }
@@ -429,7 +509,7 @@ fn render_survey(
     sim: &CameraSim,
     floor: &dyn Floor,
     area: &Area,
-) -> Result<(), CliError> {
+) -> Result<Rendered, CliError> {
     if !(args.speed.is_finite() && args.speed > 0.0) {
         return Err("--speed must be a positive number of m/s".into());
     }
@@ -443,8 +523,9 @@ fn render_survey(
         .into_iter()
         .map(|(travelled, p)| (travelled / args.speed, p))
         .collect();
+    check_size(args, sim.camera, frames.len())?;
     let dir = args.out.join("survey");
-    let (secs, truths) = render_set(
+    let (set, secs, truths) = render_set(
         args,
         (sim, floor),
         &dir,
@@ -458,7 +539,6 @@ fn render_survey(
         .zip(&truths)
         .map(|(&(t, _), &p)| (t, p))
         .collect();
-    floor_io::tum::write_tum(&truth, &truth_frames)?;
     if args.odometry {
         let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x0d0_4e7e_12ab);
         let odometry = path::wheel_odometry(
@@ -466,9 +546,9 @@ fn render_survey(
             &floor_io::synth::OdometryNoise::default(),
             &mut rng,
         );
-        floor_io::tum::write_tum(&dir.join(floor_survey::ODOMETRY_FILE), &odometry)?;
+        floor_io::tum::write_tum(&set.path().join(floor_survey::ODOMETRY_FILE), &odometry)?;
     }
-    println!(
+    let summary = format!(
         "survey: {} frames (lanes {:.1} mm apart, a frame every {:.1} mm, {:.2} m/s, capture {}) in {:.1} s, {:.1} MiB -> {} (truth in {})",
         frames.len(),
         args.lane * 1e3,
@@ -476,16 +556,21 @@ fn render_survey(
         args.speed,
         sim.capture,
         secs,
-        crate::disk_usage(&dir)? as f64 / (1 << 20) as f64,
+        crate::disk_usage(set.path())? as f64 / (1 << 20) as f64,
         dir.display(),
         truth.display()
     );
-    Ok(())
+    Ok(Rendered {
+        set,
+        beside: Some((truth, truth_frames)),
+        summary,
+    })
 }
 
-/// Renders `frames` with their motion blur and `sim`'s capture effects into the dataset
-/// folder `dir` (with or without `groundtruth.tum`), with a progress bar; returns the seconds
-/// it took and every frame's ground-truth camera pose.
+/// Renders `frames` with their motion blur and `sim`'s capture effects as the dataset folder
+/// `dir` (with or without `groundtruth.tum`), with a progress bar, left in its hidden folder
+/// until committed; returns it, the seconds it took and every frame's ground-truth camera
+/// pose.
 fn render_set(
     args: &SynthArgs,
     (sim, floor): (&CameraSim, &dyn Floor),
@@ -493,12 +578,12 @@ fn render_set(
     frames: &[(f64, Pose2)],
     (exposure, seed): (f64, u64),
     with_truth: bool,
-) -> Result<(f64, Vec<Pose2>), CliError> {
+) -> Result<(floor_io::dataset::FinishedDataset, f64, Vec<Pose2>), CliError> {
     let t0 = Instant::now();
     let what = dir.file_name().and_then(|n| n.to_str()).unwrap_or("frames");
     let bar = progress(args.quiet, frames.len(), what);
     let moving = with_motion(frames, exposure);
-    let (dataset, truths) = floor_io::synth::render_captured_frames(
+    let (set, truths) = floor_io::synth::render_captured_frames_uncommitted(
         dir,
         sim,
         floor,
@@ -510,14 +595,15 @@ fn render_set(
     )?;
     bar.finish_and_clear();
     if args.hide_lens {
-        let mut meta = *dataset.meta();
+        let meta_path = set.path().join(floor_io::dataset::META_FILE);
+        let mut meta = floor_io::dataset::read_meta(&meta_path)?;
         meta.camera.optics = None;
         floor_io::write_bytes_atomic(
-            &dir.join(floor_io::dataset::META_FILE),
+            &meta_path,
             floor_io::dataset::meta_to_string(&meta).as_bytes(),
         )?;
     }
-    Ok((t0.elapsed().as_secs_f64(), truths))
+    Ok((set, t0.elapsed().as_secs_f64(), truths))
 }
 
 fn render_map(
@@ -526,8 +612,9 @@ fn render_map(
     floor: &dyn Floor,
     area: &Area,
     spacing: f64,
-) -> Result<(), CliError> {
+) -> Result<Rendered, CliError> {
     let camera = sim.camera;
+    check_size(args, camera, path::zigzag_len(area, spacing)?)?;
     let map_poses = path::zigzag(area, spacing)?;
     let map_frames: Vec<(f64, Pose2)> = map_poses
         .iter()
@@ -541,7 +628,7 @@ fn render_map(
     );
     let used_spacing = [args.area.0 / cells.0, args.area.1 / cells.1];
     let map_dir = args.out.join("map");
-    let (map_secs, _) = render_set(
+    let (set, map_secs, _) = render_set(
         args,
         (sim, floor),
         &map_dir,
@@ -549,8 +636,8 @@ fn render_map(
         (args.exposure, args.seed),
         true,
     )?;
-    let map_bytes = crate::disk_usage(&map_dir)?;
-    println!(
+    let map_bytes = crate::disk_usage(set.path())?;
+    let summary = format!(
         "map:   {} frames ({} x {} px, {:.3} mm/px, spacing {:.2} x {:.2} mm, capture {}) in {map_secs:.1} s, {:.1} MiB -> {}",
         map_frames.len(),
         camera.width,
@@ -562,8 +649,11 @@ fn render_map(
         map_bytes as f64 / (1 << 20) as f64,
         map_dir.display()
     );
-
-    Ok(())
+    Ok(Rendered {
+        set,
+        beside: None,
+        summary,
+    })
 }
 
 fn render_queries(
@@ -571,7 +661,8 @@ fn render_queries(
     sim: &CameraSim,
     floor: &dyn Floor,
     area: &Area,
-) -> Result<(), CliError> {
+) -> Result<Rendered, CliError> {
+    check_size(args, sim.camera, args.queries)?;
     {
         let mut rng = rand_pcg::Pcg64::new(u128::from(args.seed) << 1 | 1, 0x5851_f42d_4c95_7f2d);
         let query_frames: Vec<(f64, Pose2)> = match args.query_path {
@@ -600,7 +691,7 @@ fn render_queries(
         } else {
             0.0
         };
-        let (secs, _) = render_set(
+        let (set, secs, _) = render_set(
             args,
             (sim, floor),
             &query_dir,
@@ -608,14 +699,18 @@ fn render_queries(
             (exposure, query_seed),
             true,
         )?;
-        println!(
+        let summary = format!(
             "query: {} frames (capture {}) in {:.1} s, {:.1} MiB -> {}",
             query_frames.len(),
             sim.capture,
             secs,
-            crate::disk_usage(&query_dir)? as f64 / (1 << 20) as f64,
+            crate::disk_usage(set.path())? as f64 / (1 << 20) as f64,
             query_dir.display()
         );
+        Ok(Rendered {
+            set,
+            beside: None,
+            summary,
+        })
     }
-    Ok(())
 }

@@ -3,6 +3,7 @@
 
 mod common;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
@@ -53,10 +54,53 @@ fn count_files(dir: &Path) -> usize {
     std::fs::read_dir(dir).map_or(0, |d| d.count())
 }
 
+/// Every file under `dir` with its bytes, by relative path.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_dir() {
+                walk(root, &e.path(), out);
+            } else {
+                let rel = e.path().strip_prefix(root).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(e.path()).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// The images written so far into the hidden folder that will become `out/map`.
+fn staged_map_images(out: &Path) -> usize {
+    std::fs::read_dir(out).map_or(0, |d| {
+        d.flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(".map."))
+            .map(|e| count_files(&e.path().join("images")))
+            .sum()
+    })
+}
+
 #[test]
-fn ctrl_c_during_synth_exits_130_and_leaves_no_temporary() {
+fn ctrl_c_during_synth_over_an_earlier_output_keeps_it_whole() {
     let dir = TempDir::new("interrupt-synth");
     let out = dir.path("site");
+    let out_arg = out.to_string_lossy().into_owned();
+    common::ok(&[
+        "synth",
+        "--half",
+        "--area",
+        "0.02",
+        "--queries",
+        "3",
+        "--quiet",
+        "--out",
+        &out_arg,
+    ]);
+    let before = snapshot(&out);
+    assert!(before.contains_key("map/images.csv") && before.contains_key("query/images.csv"));
+
     let mut child = Command::new(env!("CARGO_BIN_EXE_floor"))
         .args([
             "synth",
@@ -64,17 +108,16 @@ fn ctrl_c_during_synth_exits_130_and_leaves_no_temporary() {
             "--area",
             "0.3",
             "--queries",
-            "0",
-            "--quiet",
-            "--out",
+            "20",
+            "--seed",
+            "7",
         ])
-        .arg(&out)
+        .args(["--quiet", "--out", &out_arg])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let images = out.join("map/images");
     assert!(
-        wait_until(&mut child, || count_files(&images) >= 3),
+        wait_until(&mut child, || staged_map_images(&out) >= 3),
         "synth ended before it was interrupted"
     );
     let status = interrupt(&mut child);
@@ -82,5 +125,9 @@ fn ctrl_c_during_synth_exits_130_and_leaves_no_temporary() {
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
     assert_eq!(status.code(), Some(130), "stderr: {stderr}");
     assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(
+        snapshot(&out) == before,
+        "the earlier map and query sets are byte-identical"
+    );
     assert_eq!(hidden_under(&dir.0), Vec::<String>::new());
 }

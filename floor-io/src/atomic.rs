@@ -185,17 +185,13 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
-/// Writes `bytes` to a new file `path` and syncs it, without a temporary file: for files
-/// inside a [`StagedDir`], which is put in place whole.
+/// Writes `bytes` to `path` (created or truncated) and syncs it, without a temporary file:
+/// for files inside a [`StagedDir`], which is put in place whole.
 ///
 /// # Errors
-/// [`Error::Io`] naming `path` (also when it exists already).
-pub fn write_new_synced(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let mut file = fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .map_err(|e| Error::io(path, e))?;
+/// [`Error::Io`] naming `path`.
+pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let mut file = fs::File::create(path).map_err(|e| Error::io(path, e))?;
     file.write_all(bytes).map_err(|e| Error::io(path, e))?;
     file.sync_all().map_err(|e| Error::io(path, e))
 }
@@ -301,7 +297,7 @@ impl Drop for StagedDir {
     }
 }
 
-/// Syncs every folder under `dir` (files written with [`write_new_synced`] or
+/// Syncs every folder under `dir` (files written with [`write_synced`] or
 /// [`write_atomic`] are synced already).
 fn sync_tree(dir: &Path) -> Result<(), Error> {
     for entry in fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
@@ -467,10 +463,10 @@ mod tests {
 
         let staged = StagedDir::create(&target).unwrap();
         fs::create_dir(staged.path().join("images")).unwrap();
-        write_new_synced(&staged.path().join("images/a.png"), b"new a").unwrap();
+        write_synced(&staged.path().join("images/a.png"), b"new a").unwrap();
         // Not committed yet: the old folder is whole.
         assert_eq!(fs::read(target.join("images/a.png")).unwrap(), b"old a");
-        write_new_synced(&staged.path().join("index"), b"new").unwrap();
+        write_synced(&staged.path().join("index"), b"new").unwrap();
         staged.commit().unwrap();
 
         assert_eq!(fs::read(target.join("images/a.png")).unwrap(), b"new a");
@@ -487,7 +483,7 @@ mod tests {
         fs::write(target.join("index"), b"old").unwrap();
         {
             let staged = StagedDir::create(&target).unwrap();
-            write_new_synced(&staged.path().join("index"), b"half").unwrap();
+            write_synced(&staged.path().join("index"), b"half").unwrap();
             assert_eq!(hidden(&dir).len(), 1);
             // Dropped: an error or an interruption before the commit.
         }

@@ -7,6 +7,7 @@ use std::path::{Component, Path, PathBuf};
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
+use crate::atomic::StagedDir;
 use crate::tum::{TumPose, read_tum, write_tum};
 use crate::{Camera, Error, Pose2};
 use floor_graph::{Lens, Mount};
@@ -596,6 +597,65 @@ impl Dataset {
         crate::image::load_grey_sized(&path, (self.meta.camera.width, self.meta.camera.height))
     }
 
+    /// Checks that the folder is one write, cheaply (headers, a listing and modification
+    /// times, no decoding): every image's size matches the camera
+    /// ([`verify_images`](Self::verify_images)), and the folder is not what an interrupted
+    /// older writer left (it wrote straight into the folder, images first): `images/` holding
+    /// writer-named images (`NNNNNN.png`) that `images.csv` does not list while some listed
+    /// image is newer than `images.csv`. A hand-made index over a subset of the images (written
+    /// after them) passes.
+    ///
+    /// # Errors
+    /// [`Error::UnlistedImages`]; as [`verify_images`](Self::verify_images).
+    pub fn verify_folder(&self) -> Result<(), Error> {
+        let dir = self.root.join(IMAGES_DIR);
+        if let Ok(entries) = fs::read_dir(&dir) {
+            let listed: std::collections::HashSet<&str> = self
+                .frames
+                .iter()
+                .filter_map(|f| f.image.strip_prefix("images/"))
+                .collect();
+            let mut found = 0;
+            let mut example = None;
+            for entry in entries {
+                let name = entry.map_err(|e| Error::io(&dir, e))?.file_name();
+                let name = name.to_string_lossy();
+                let writer_named = name.len() == 10
+                    && name.ends_with(".png")
+                    && name[..6].bytes().all(|b| b.is_ascii_digit());
+                if writer_named {
+                    found += 1;
+                    if example.is_none() && !listed.contains(name.as_ref()) {
+                        example = Some(format!("{IMAGES_DIR}/{name}"));
+                    }
+                }
+            }
+            if let Some(example) = example
+                && self.an_image_is_newer_than_the_index()
+            {
+                return Err(Error::UnlistedImages {
+                    path: dir,
+                    listed: listed.len(),
+                    found,
+                    example,
+                });
+            }
+        }
+        self.verify_images()
+    }
+
+    /// Whether a listed image was modified after `images.csv` (the writer writes it last but
+    /// for `dataset.toml`); `false` where times cannot be read.
+    fn an_image_is_newer_than_the_index(&self) -> bool {
+        let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+        let Some(index) = modified(&self.root.join(IMAGES_FILE)) else {
+            return false;
+        };
+        self.frames
+            .iter()
+            .any(|f| modified(&self.root.join(&f.image)).is_some_and(|t| t > index))
+    }
+
     /// Reads every image's header and checks its size (cheaper than decoding them all).
     ///
     /// # Errors
@@ -617,32 +677,75 @@ impl Dataset {
     }
 }
 
-/// Writes a dataset folder: images as they come (from any thread), then the text files.
+/// Writes a dataset folder: images as they come (from any thread), then the text files,
+/// all into a hidden sibling folder that replaces the target only when it is complete.
 ///
-/// `dataset.toml` is written last, so a folder without it is an unfinished write; every file
-/// is written atomically.
+/// Until [`finish`](Self::finish) (or [`FinishedDataset::commit`]) the target is untouched:
+/// an existing dataset there stays whole whatever happens to the write (an error, a panic,
+/// Ctrl-C), and is then replaced whole, so the folder is never a mix of two writes. The
+/// target may be missing, empty, or a dataset folder (only `dataset.toml`, `images.csv`,
+/// `groundtruth.tum`, `odometry.tum` and `images/`); anything else in it is refused, as the
+/// replacement deletes the old folder with everything in it.
 #[derive(Debug)]
 pub struct DatasetWriter {
-    root: PathBuf,
+    staged: StagedDir,
     meta: DatasetMeta,
     records: Vec<FrameRecord>,
 }
 
+/// The entries a dataset folder may hold (the writer replaces such a folder whole).
+pub const DATASET_ENTRIES: [&str; 5] = [
+    META_FILE,
+    IMAGES_FILE,
+    GROUNDTRUTH_FILE,
+    ODOMETRY_FILE,
+    IMAGES_DIR,
+];
+
+/// Wheel odometry beside `images.csv` (optional; floor-survey reads it).
+pub const ODOMETRY_FILE: &str = "odometry.tum";
+
+/// Refuses an existing `root` that holds anything a dataset folder does not.
+fn check_replaceable(root: &Path) -> Result<(), Error> {
+    let entries = match fs::read_dir(root) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        // Not a folder (or unreadable): StagedDir names it.
+        Err(_) => return Ok(()),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(root, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !DATASET_ENTRIES.contains(&name.as_str()) {
+            return Err(Error::NotADatasetFolder {
+                path: root.to_owned(),
+                entry: name,
+            });
+        }
+    }
+    Ok(())
+}
+
 impl DatasetWriter {
-    /// Creates `root` and `root/images` (they may exist already).
+    /// Starts writing the dataset folder `root`: creates its hidden temporary sibling (and
+    /// `root`'s parent folders). `root` itself is not touched until the commit.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a bad camera; [`Error::Io`] if a folder cannot be made.
+    /// [`Error::InvalidArgument`] for a bad camera or a `root` that is a file;
+    /// [`Error::NotADatasetFolder`] for a `root` holding other files; [`Error::Io`] if a
+    /// folder cannot be made.
     pub fn create(root: impl AsRef<Path>, meta: DatasetMeta) -> Result<Self, Error> {
         meta.camera.validate()?;
         if !meta.mount.is_finite() {
             return Err(Error::invalid("camera mount must be finite"));
         }
-        let root = root.as_ref().to_owned();
-        let images = root.join(IMAGES_DIR);
+        let root = root.as_ref();
+        check_replaceable(root)?;
+        let staged = StagedDir::create(root)?;
+        let images = staged.path().join(IMAGES_DIR);
         fs::create_dir_all(&images).map_err(|e| Error::io(&images, e))?;
         Ok(Self {
-            root,
+            staged,
             meta,
             records: Vec::new(),
         })
@@ -653,18 +756,23 @@ impl DatasetWriter {
         format!("{IMAGES_DIR}/{index:06}.png")
     }
 
-    /// The dataset folder.
+    /// The dataset folder (where the dataset goes at the commit).
     pub fn root(&self) -> &Path {
-        &self.root
+        self.staged.target()
     }
 
-    /// Saves an image under `rel` (relative to the folder) atomically; callable from many
-    /// threads at once.
+    /// The hidden folder being written, to add files of one's own before the commit.
+    pub fn staging_path(&self) -> &Path {
+        self.staged.path()
+    }
+
+    /// Saves an image under `rel` (relative to the folder) into the temporary folder, synced
+    /// to disk; callable from many threads at once.
     ///
     /// # Errors
     /// [`Error::ImageSize`] if the image does not match the camera; [`Error::Io`].
     pub fn save_image(&self, rel: &str, img: &GrayImage) -> Result<(), Error> {
-        let path = self.root.join(rel);
+        let path = self.root().join(rel);
         let expected = (self.meta.camera.width, self.meta.camera.height);
         if img.dimensions() != expected {
             return Err(Error::ImageSize {
@@ -678,7 +786,12 @@ impl DatasetWriter {
                 "image path {rel:?} must be relative to the dataset folder"
             )));
         }
-        crate::image::save_png(&path, img)
+        let staged = self.staged.path().join(rel);
+        if let Some(dir) = staged.parent() {
+            fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        let bytes = crate::image::encode_png(&path, img)?;
+        crate::atomic::write_synced(&staged, &bytes)
     }
 
     /// Records a frame whose image is (or will be) at `rel`. `pose` is `base_link` in `map`.
@@ -716,15 +829,26 @@ impl DatasetWriter {
     }
 
     /// Writes `images.csv`, `groundtruth.tum` (if any frame has a pose) and `dataset.toml`,
-    /// then reopens the folder.
+    /// puts the folder in place (replacing an existing one) and reopens it.
+    ///
+    /// # Errors
+    /// As [`finish_uncommitted`](Self::finish_uncommitted) and
+    /// [`FinishedDataset::commit`].
+    pub fn finish(self) -> Result<Dataset, Error> {
+        self.finish_uncommitted()?.commit()
+    }
+
+    /// Writes the text files and checks the folder, but leaves it hidden: for a caller that
+    /// puts several outputs in place together, or adds files first.
     ///
     /// # Errors
     /// [`Error::DuplicateTimestamp`] (naming `images.csv` and 1-based frame numbers) if two
     /// frames share a timestamp; [`Error::Io`]; anything [`Dataset::open`] finds.
-    pub fn finish(self) -> Result<Dataset, Error> {
-        let csv_path = self.root.join(IMAGES_FILE);
+    pub fn finish_uncommitted(self) -> Result<FinishedDataset, Error> {
+        let dir = self.staged.path();
+        let csv_path = dir.join(IMAGES_FILE);
         check_unique(
-            &csv_path,
+            &self.root().join(IMAGES_FILE),
             self.records
                 .iter()
                 .enumerate()
@@ -741,14 +865,43 @@ impl DatasetWriter {
             .iter()
             .filter_map(|r| r.pose.map(|p| (r.timestamp, p)))
             .collect();
-        let gt_path = self.root.join(GROUNDTRUTH_FILE);
         if !poses.is_empty() {
-            write_tum(&gt_path, &poses)?;
-        } else if gt_path.exists() {
-            fs::remove_file(&gt_path).map_err(|e| Error::io(&gt_path, e))?;
+            write_tum(&dir.join(GROUNDTRUTH_FILE), &poses)?;
         }
-        let meta_path = self.root.join(META_FILE);
+        let meta_path = dir.join(META_FILE);
         crate::atomic::write_bytes_atomic(&meta_path, meta_to_string(&self.meta).as_bytes())?;
-        Dataset::open(&self.root)
+        Dataset::open(dir)?;
+        Ok(FinishedDataset {
+            staged: self.staged,
+        })
+    }
+}
+
+/// A dataset folder written completely but not yet in place (see
+/// [`DatasetWriter::finish_uncommitted`]); dropped uncommitted, it is deleted.
+#[derive(Debug)]
+pub struct FinishedDataset {
+    staged: StagedDir,
+}
+
+impl FinishedDataset {
+    /// The hidden folder, to add or change files before the commit.
+    pub fn path(&self) -> &Path {
+        self.staged.path()
+    }
+
+    /// Where the folder goes.
+    pub fn target(&self) -> &Path {
+        self.staged.target()
+    }
+
+    /// Puts the folder in place, replacing an existing one whole, and opens it there.
+    ///
+    /// # Errors
+    /// [`Error::Io`] (the target is then as it was); anything [`Dataset::open`] finds.
+    pub fn commit(self) -> Result<Dataset, Error> {
+        let target = self.staged.target().to_owned();
+        self.staged.commit()?;
+        Dataset::open(target)
     }
 }

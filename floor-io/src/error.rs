@@ -91,6 +91,38 @@ pub enum Error {
         /// `(width, height)` of the file.
         found: (u32, u32),
     },
+    /// An image would decode to more pixels than allowed (the dataset's camera size, or
+    /// [`MAX_IMAGE_PIXELS`](crate::image::MAX_IMAGE_PIXELS) without one): refused before
+    /// decoding.
+    ImageTooLarge {
+        /// The image file.
+        path: PathBuf,
+        /// `(width, height)` its header claims.
+        found: (u32, u32),
+        /// The largest `(width, height)` accepted.
+        limit: (u32, u32),
+    },
+    /// A dataset folder's `images/` holds writer-named images that `images.csv` does not
+    /// list, and listed images newer than it: the remains of another write (an interrupted
+    /// older `floor synth` or `floor import`) mixed with this index.
+    UnlistedImages {
+        /// The `images/` folder.
+        path: PathBuf,
+        /// Images `images.csv` lists in that folder.
+        listed: usize,
+        /// Writer-named images found in it.
+        found: usize,
+        /// One image that is not listed.
+        example: String,
+    },
+    /// An output folder holds files that are not part of a dataset folder, so writing a
+    /// dataset there (which replaces the folder whole) would delete them.
+    NotADatasetFolder {
+        /// The output folder.
+        path: PathBuf,
+        /// The first entry that does not belong to a dataset folder.
+        entry: String,
+    },
     /// A floor (photo or mosaic) does not cover the region that was asked for.
     FloorTooSmall {
         /// The photo, if the floor came from a file.
@@ -135,7 +167,10 @@ impl Error {
             | Self::MissingImage { path, .. }
             | Self::UnknownFormat { path, .. }
             | Self::Image { path, .. }
-            | Self::ImageSize { path, .. } => Some(path),
+            | Self::ImageSize { path, .. }
+            | Self::ImageTooLarge { path, .. }
+            | Self::UnlistedImages { path, .. }
+            | Self::NotADatasetFolder { path, .. } => Some(path),
             Self::FloorTooSmall { path, .. } | Self::Calibration { path, .. } => path.as_deref(),
             Self::InvalidArgument { .. } | Self::OpenCv { .. } => None,
         }
@@ -260,6 +295,35 @@ impl fmt::Display for Error {
                 found.1,
                 expected.0,
                 expected.1
+            ),
+            Self::ImageTooLarge { path, found, limit } => write!(
+                f,
+                "{}: image header says {}x{} px, more than the {}x{} px accepted; not decoded \
+                 (is it the right file?)",
+                path.display(),
+                found.0,
+                found.1,
+                limit.0,
+                limit.1
+            ),
+            Self::UnlistedImages {
+                path,
+                listed,
+                found,
+                example,
+            } => write!(
+                f,
+                "{}: holds {found} images but images.csv lists {listed} of them ({example} is \
+                 not listed): the folder mixes two writes, e.g. an interrupted older `floor \
+                 synth` or `floor import`; write the dataset again into an empty folder",
+                path.display()
+            ),
+            Self::NotADatasetFolder { path, entry } => write!(
+                f,
+                "{}: holds {entry:?}, which is not part of a dataset folder; a dataset is \
+                 written by replacing its folder whole, so choose a new or empty folder (or \
+                 move {entry:?} out)",
+                path.display()
             ),
             Self::FloorTooSmall {
                 path,

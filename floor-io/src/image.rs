@@ -33,25 +33,66 @@ pub fn to_grey8(img: DynamicImage) -> GrayImage {
     }
 }
 
-/// Loads an image file (PNG, JPEG or TIFF; 8/16-bit grey or colour) as 8-bit grey.
+/// The largest width and height [`load_grey`] accepts when the expected size is not known
+/// (a floor photo, a single frame): 16384 px each, 256 MiB as 8-bit grey.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+/// Loads an image file (PNG, JPEG or TIFF; 8/16-bit grey or colour) as 8-bit grey, refusing
+/// one wider or higher than [`MAX_IMAGE_SIDE`] before decoding it.
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be opened, [`Error::Image`] when it cannot be decoded.
+/// [`Error::Io`] when the file cannot be opened, [`Error::ImageTooLarge`] for a header past
+/// the limit, [`Error::Image`] when it cannot be decoded.
 pub fn load_grey(path: &Path) -> Result<GrayImage, Error> {
-    let reader = ImageReader::open(path)
+    load_grey_within(path, (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))
+}
+
+/// Loads an image as 8-bit grey, refusing one wider or higher than `limit` `(width,
+/// height)` from its header, before any pixel is decoded (the decoder is also given the
+/// limit and an allocation bound to match).
+///
+/// # Errors
+/// As [`load_grey`], with `limit` as the bound.
+pub fn load_grey_within(path: &Path, limit: (u32, u32)) -> Result<GrayImage, Error> {
+    let found = image_size(path)?;
+    if found.0 > limit.0 || found.1 > limit.1 {
+        return Err(Error::ImageTooLarge {
+            path: path.into(),
+            found,
+            limit,
+        });
+    }
+    let mut reader = ImageReader::open(path)
         .map_err(|e| Error::io(path, e))?
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(limit.0);
+    limits.max_image_height = Some(limit.1);
+    // 16-bit RGBA output plus the grey copy, with room for the decoder's own buffers.
+    let pixels = u64::from(limit.0) * u64::from(limit.1);
+    limits.max_alloc = Some(pixels.saturating_mul(10).max(1 << 24));
+    reader.limits(limits);
     let img = reader.decode().map_err(|e| image_error(path, e))?;
     Ok(to_grey8(img))
 }
 
-/// Loads an image and checks that it is `expected` `(width, height)`.
+/// Loads an image and checks that it is `expected` `(width, height)`, from its header before
+/// decoding (so a file that would decode to a huge image costs nothing).
 ///
 /// # Errors
 /// As [`load_grey`], and [`Error::ImageSize`] for another size.
 pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, Error> {
-    let img = load_grey(path)?;
+    let found = image_size(path)?;
+    if found != expected {
+        return Err(Error::ImageSize {
+            path: path.into(),
+            expected,
+            found,
+        });
+    }
+    let img = load_grey_within(path, expected)?;
+    // The header said so, but a decoder could still disagree.
     if img.dimensions() != expected {
         return Err(Error::ImageSize {
             path: path.into(),

@@ -12,11 +12,12 @@ pub mod image;
 pub mod import;
 mod pose;
 pub mod source;
+pub mod space;
 pub mod synth;
 pub mod tum;
 
 pub use atomic::{StagedDir, write_atomic, write_bytes_atomic};
-pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FrameRecord};
+pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FinishedDataset, FrameRecord};
 pub use error::Error;
 pub use pose::{Camera, Pose2, wrap_angle};
 pub use source::{DatasetSource, FolderSource, Frame, FrameSource, list_images};

@@ -7,7 +7,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
-use floor_io::atomic::{StagedDir, abandon_unfinished, write_atomic, write_new_synced};
+use floor_io::atomic::{StagedDir, abandon_unfinished, write_atomic, write_synced};
 
 fn hidden(dir: &Path) -> Vec<String> {
     fs::read_dir(dir)
@@ -39,7 +39,7 @@ fn an_interrupted_write_leaves_the_earlier_outputs_intact() {
     let (file_path, dir_path) = (file.clone(), set.clone());
     let writer = std::thread::spawn(move || {
         let staged = StagedDir::create(&dir_path).unwrap();
-        write_new_synced(&staged.path().join("images.csv"), b"half of a new index").unwrap();
+        write_synced(&staged.path().join("images.csv"), b"half of a new index").unwrap();
         let file_result = write_atomic(&file_path, |w| {
             w.write_all(b"half of a new map")?;
             started_tx.send(()).unwrap();

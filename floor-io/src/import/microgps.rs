@@ -222,7 +222,16 @@ pub fn import_microgps(
     let Some(first) = entries.first() else {
         return Err(Error::parse(database, 1, "at least one reliable entry", ""));
     };
-    let (w, h) = crate::image::image_size(&base.join(&first.image))?;
+    let first_path = base.join(&first.image);
+    let (w, h) = crate::image::image_size(&first_path)?;
+    let side = crate::image::MAX_IMAGE_SIDE;
+    if w > side || h > side {
+        return Err(Error::ImageTooLarge {
+            path: first_path,
+            found: (w, h),
+            limit: (side, side),
+        });
+    }
     let mut poses = Vec::with_capacity(entries.len());
     for e in &entries {
         let (pose, scale) = e.pose(w, h, opts.origin, opts.mm_per_px).ok_or_else(|| {

@@ -31,6 +31,7 @@ pub use path::{Area, OdometryNoise, PAPER_DENSITY, SurveyDrive};
 pub use photo::PhotoFloor;
 pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
 
+use crate::dataset::FinishedDataset;
 use crate::{Dataset, DatasetMeta, DatasetWriter, Error, Pose2};
 
 /// A floor as a raster of square texels.
@@ -244,33 +245,54 @@ pub fn render_captured_frames(
     with_truth: bool,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Dataset, Vec<Pose2>), Error> {
+    let (finished, truths) = render_captured_frames_uncommitted(
+        dir, sim, floor, frames, mount, seed, with_truth, progress,
+    )?;
+    Ok((finished.commit()?, truths))
+}
+
+/// As [`render_captured_frames`], but the dataset is left in its hidden temporary folder
+/// ([`FinishedDataset`]) for the caller to add files and commit, with other outputs.
+///
+/// # Errors
+/// As [`render_dataset`].
+#[allow(clippy::too_many_arguments)]
+pub fn render_captured_frames_uncommitted(
+    dir: &Path,
+    sim: &CameraSim,
+    floor: &dyn Floor,
+    frames: &[(f64, Pose2, Option<Motion>)],
+    mount: Pose2,
+    seed: u64,
+    with_truth: bool,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(FinishedDataset, Vec<Pose2>), Error> {
     sim.capture.validate()?;
     let meta = DatasetMeta {
         mount,
         ..DatasetMeta::new(sim.camera)
     };
     let mut writer = DatasetWriter::create(dir, meta)?;
-    let names: Vec<String> = (0..frames.len()).map(DatasetWriter::image_name).collect();
     let (width, height) = (sim.camera.width, sim.camera.height);
     let truths = frames
         .par_iter()
-        .zip(&names)
         .enumerate()
-        .map(|(i, ((_, pose, motion), name))| {
+        .map(|(i, (_, pose, motion))| {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(frame_seed(seed, i));
             let mut sim = *sim;
             sim.effects.motion = *motion;
             let capture = sim.capture.draw(seed, i, width, height);
             let (img, truth) = sim.render_captured(floor, pose, &capture, &mut rng)?;
-            writer.save_image(name, &img)?;
+            writer.save_image(&DatasetWriter::image_name(i), &img)?;
             progress();
             Ok::<Pose2, Error>(truth)
         })
         .collect::<Result<Vec<Pose2>, Error>>()?;
-    for ((t, _, _), (name, truth)) in frames.iter().zip(names.iter().zip(&truths)) {
-        writer.push(*t, name, with_truth.then(|| meta.base_pose(truth)))?;
+    for (i, ((t, _, _), truth)) in frames.iter().zip(&truths).enumerate() {
+        let name = DatasetWriter::image_name(i);
+        writer.push(*t, &name, with_truth.then(|| meta.base_pose(truth)))?;
     }
-    Ok((writer.finish()?, truths))
+    Ok((writer.finish_uncommitted()?, truths))
 }
 
 /// The motion of each frame of a timed path for an exposure of `exposure` seconds, from its

@@ -72,16 +72,8 @@ pub fn spacing_for_density(density: f64) -> f64 {
 /// # Errors
 /// [`Error::InvalidArgument`] for a bad area or spacing, or more than 10^8 poses.
 pub fn zigzag(area: &Area, spacing: f64) -> Result<Vec<Pose2>, Error> {
-    area.validate()?;
-    if !(spacing.is_finite() && spacing > 0.0) {
-        return Err(Error::invalid("spacing must be finite and > 0"));
-    }
+    let (nx, ny) = zigzag_grid(area, spacing)?;
     let [w, h] = area.size();
-    let nx = ((w / spacing).round() as usize).max(1);
-    let ny = ((h / spacing).round() as usize).max(1);
-    if nx.saturating_mul(ny) > 100_000_000 {
-        return Err(Error::invalid("more than 10^8 mapping poses"));
-    }
     let (dx, dy) = (w / nx as f64, h / ny as f64);
     let mut poses = Vec::with_capacity(nx * ny);
     for j in 0..ny {
@@ -96,6 +88,28 @@ pub fn zigzag(area: &Area, spacing: f64) -> Result<Vec<Pose2>, Error> {
         }
     }
     Ok(poses)
+}
+
+/// The number of poses [`zigzag`] gives, without making them.
+///
+/// # Errors
+/// As [`zigzag`].
+pub fn zigzag_len(area: &Area, spacing: f64) -> Result<usize, Error> {
+    zigzag_grid(area, spacing).map(|(nx, ny)| nx * ny)
+}
+
+fn zigzag_grid(area: &Area, spacing: f64) -> Result<(usize, usize), Error> {
+    area.validate()?;
+    if !(spacing.is_finite() && spacing > 0.0) {
+        return Err(Error::invalid("spacing must be finite and > 0"));
+    }
+    let [w, h] = area.size();
+    let nx = ((w / spacing).round() as usize).max(1);
+    let ny = ((h / spacing).round() as usize).max(1);
+    if nx.saturating_mul(ny) > 100_000_000 {
+        return Err(Error::invalid("more than 10^8 mapping poses"));
+    }
+    Ok((nx, ny))
 }
 
 fn unit(rng: &mut dyn RngCore) -> f64 {
