@@ -787,8 +787,22 @@ impl DatasetWriter {
             )));
         }
         let staged = self.staged.path().join(rel);
-        if let Some(dir) = staged.parent() {
-            fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        // Subfolders one by one below the temporary folder, never the folder itself: once
+        // it has been removed (an interruption), writing must fail, not make it again.
+        let mut dir = self.staged.path().to_owned();
+        let parents: Vec<_> = Path::new(rel)
+            .parent()
+            .into_iter()
+            .flat_map(Path::components)
+            .collect();
+        for part in parents {
+            dir.push(part);
+            match fs::create_dir(&dir) {
+                Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+                    return Err(Error::io(&dir, e));
+                }
+                _ => {}
+            }
         }
         let bytes = crate::image::encode_png(&path, img)?;
         crate::atomic::write_synced(&staged, &bytes)

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
 use floor_io::atomic::{StagedDir, abandon_unfinished, write_atomic, write_synced};
+use floor_io::{Camera, DatasetMeta, DatasetWriter, GrayImage};
 
 fn hidden(dir: &Path) -> Vec<String> {
     fs::read_dir(dir)
@@ -55,14 +56,32 @@ fn an_interrupted_write_leaves_the_earlier_outputs_intact() {
         "a temporary file and a temporary folder"
     );
 
+    // A dataset being written by other threads, as `floor synth` renders.
+    let dataset = dir.join("query");
+    let camera = Camera::ideal(4, 3, 0.001);
+    let mut set_writer = DatasetWriter::create(&dataset, DatasetMeta::new(camera)).unwrap();
+    set_writer
+        .add_frame(0.0, &GrayImage::new(4, 3), None)
+        .unwrap();
+    assert_eq!(hidden(&dir).len(), 3);
+
     let abandoned = abandon_unfinished();
-    assert_eq!(abandoned.removed().len(), 2);
+    assert_eq!(abandoned.removed().len(), 3);
+    assert_eq!(hidden(&dir), Vec::<String>::new());
+    // A worker that goes on must not make the removed temporary folder again.
+    assert!(
+        set_writer
+            .add_frame(1.0, &GrayImage::new(4, 3), None)
+            .is_err()
+    );
     assert_eq!(hidden(&dir), Vec::<String>::new());
     // The writer goes on while the handler would be exiting; its commit must not land.
     go_tx.send(()).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(50));
     assert_eq!(fs::read(&file).unwrap(), b"the earlier map");
     drop(abandoned);
+    // Dropped only now: a guard's drop waits for the registry, as in a process that exits.
+    drop(set_writer);
     let (file_result, dir_result) = writer.join().unwrap();
     assert!(file_result.is_err(), "the file's temporary was removed");
     assert!(dir_result.is_err(), "the folder's temporary was removed");
