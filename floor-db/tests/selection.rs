@@ -8,7 +8,8 @@ use floor_graph::{Descriptor, Keypoint};
 
 const CAMERA: Camera = Camera::ideal(404, 304, 0.000_27);
 
-/// Pixel of world point `p` in the image at `pose` (DESIGN.md's frame convention).
+/// Pixel of world point `p` in the image at `pose` (docs/ARCHITECTURE.md, "Pixels and the
+/// ideal camera").
 fn pixel(pose: [f64; 3], p: [f64; 2]) -> [f32; 2] {
     let (s, c) = pose[2].sin_cos();
     let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);

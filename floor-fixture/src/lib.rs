@@ -65,7 +65,8 @@ impl Floor {
     }
 
     /// The `strongest` features that `camera` at `pose` (x, y, yaw) sees at least
-    /// [`BORDER_PX`] inside the image, strongest first, by DESIGN.md's pixel convention
+    /// [`BORDER_PX`] inside the image, strongest first, by the pixel convention of
+    /// docs/ARCHITECTURE.md ("Pixels and the ideal camera")
     /// `[u - cu, -(v - cv)] = R(-yaw) (p - t) / s`. Each coordinate is offset by up to
     /// `noise_px` (two draws per feature, seen or not, also when `noise_px` is 0).
     pub fn view(

@@ -1,11 +1,11 @@
 //! The camera: which floor point each pixel sees.
 //!
-//! The **ideal** camera of DESIGN.md looks straight down with no lens distortion: pixel
-//! `(u, v)` sees the floor offset `s [u - c_u, -(v - c_v)]` from the image centre `c`, with
-//! `s` metres per pixel. A **real** camera adds pinhole intrinsics (`fx, fy, cx, cy`),
-//! OpenCV's lens distortion (`k1, k2, p1, p2, k3`) and its mount: the height of the centre of
-//! projection above the floor and the roll and pitch of the optical axis away from the floor
-//! normal.
+//! The **ideal** camera (docs/ARCHITECTURE.md, "Pixels and the ideal camera") looks straight
+//! down with no lens distortion: pixel `(u, v)` sees the floor offset `s [u - c_u, -(v - c_v)]`
+//! from the image centre `c`, with `s` metres per pixel. A **real** camera adds pinhole
+//! intrinsics (`fx, fy, cx, cy`), OpenCV's lens distortion (`k1, k2, p1, p2, k3`) and its
+//! mount: the height of the centre of projection above the floor and the roll and pitch of the
+//! optical axis away from the floor normal.
 //!
 //! Offsets are in the camera's floor frame: `+x` along the image's `+u` axis, `+y` against
 //! its `+v` axis, metres, from the **nadir**, the floor point straight below the centre of
@@ -360,8 +360,8 @@ impl Camera {
 
     /// The fraction of the footprint at `a` that the footprint at `b` also covers, in
     /// `[0, 1]`, exact (the two rectangles of [`footprint_corners`](Self::footprint_corners)
-    /// clipped against each other). DESIGN.md's retrieval relevance is
-    /// `overlap(query, map image) >= 0.5`.
+    /// clipped against each other). The retrieval relevance of docs/ARCHITECTURE.md
+    /// ("Retrieval") is `overlap(query, map image) >= 0.5`.
     pub fn overlap(&self, a: &Pose2, b: &Pose2) -> f64 {
         let [fw, fh] = self.footprint();
         let (dx, dy) = (a.x - b.x, a.y - b.y);

@@ -1,4 +1,5 @@
-//! The dataset folder of DESIGN.md: `dataset.toml`, `images.csv`, `groundtruth.tum`, `images/`.
+//! The dataset folder (docs/formats.md, "The dataset folder"): `dataset.toml`, `images.csv`,
+//! `groundtruth.tum`, `images/`.
 
 use std::fs;
 use std::io::Write;

@@ -1,6 +1,7 @@
 //! Every retrieval strategy on one synthetic keypoint floor, side by side: recall@k
-//! (DESIGN.md: a retrieved map image overlaps the query footprint by at least half),
-//! latency, accuracy; with full and with compressed keypoint storage. Prints markdown.
+//! (docs/ARCHITECTURE.md, "Retrieval": a retrieved map image overlaps the query footprint by at
+//! least half), latency, accuracy; with full and with compressed keypoint storage. Prints
+//! markdown.
 //!
 //! ```sh
 //! cargo run --release -p floor-localize --example strategies -- [--queries 200] [--baseline 20]

@@ -1,4 +1,5 @@
-//! Poses on the floor plane and the pixel <-> world mapping of DESIGN.md's frame convention.
+//! Poses on the floor plane and the pixel <-> world mapping of the project's frame convention
+//! (docs/ARCHITECTURE.md, "Pixels and the ideal camera").
 //!
 //! The camera is floor-graph's [`Camera`]: one type for the whole workspace. The pose stage
 //! works in the ideal camera (keypoints are rectified before they reach it), so its cameras

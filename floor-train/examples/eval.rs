@@ -2,7 +2,7 @@
 //! descriptor, on the query sets of `floor synth` folders, as a markdown table.
 //!
 //! ```sh
-//! cargo run --release -p floor-train --example eval -- --data /work/data-train/asphalt \
+//! cargo run --release -p floor-train --example eval -- --data /tmp/data-train/asphalt \
 //!     --queries 0..600 --model models/default.fgcn --untrained --mean-sift
 //! ```
 #![allow(missing_docs)]

@@ -2,7 +2,8 @@
 //!
 //! Footprint overlap is floor-io's exact one, [`Camera::overlap`] (the two footprint
 //! rectangles clipped against each other): the fraction of an anchor's footprint a map image
-//! covers. DESIGN.md's retrieval relevance is `camera.overlap(query, map image) >= 0.5`.
+//! covers. The retrieval relevance (docs/ARCHITECTURE.md, "Retrieval") is
+//! `camera.overlap(query, map image) >= 0.5`.
 
 use std::ops::Range;
 use std::path::Path;

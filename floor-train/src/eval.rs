@@ -1,5 +1,6 @@
-//! Retrieval recall@k on query sets: DESIGN.md's measure (a query is found at `k` if one of
-//! its `k` nearest map embeddings covers at least half of its footprint).
+//! Retrieval recall@k on query sets, the measure of docs/ARCHITECTURE.md, "Retrieval" (a query
+//! is found at `k` if one of its `k` nearest map embeddings covers at least half of its
+//! footprint).
 
 use std::ops::Range;
 

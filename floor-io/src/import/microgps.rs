@@ -2,10 +2,10 @@
 //! row-major 3x3 transform from image pixels to stitched-map pixels. HD Ground marks
 //! unreliable entries with a leading `* `; they are skipped and counted.
 //!
-//! The pose of DESIGN.md is the floor position of the image centre and the direction of the
-//! image's `+u` axis. Both come from pushing the centre, and the centre plus one pixel along
-//! `+u`, through the transform; map pixels become metres with `--mm-per-px`, and the map's
-//! `v` axis (down) becomes `-y`.
+//! The camera pose (docs/ARCHITECTURE.md, "Frames and units") is the floor position of the
+//! image centre and the direction of the image's `+u` axis. Both come from pushing the centre,
+//! and the centre plus one pixel along `+u`, through the transform; map pixels become metres
+//! with `--mm-per-px`, and the map's `v` axis (down) becomes `-y`.
 
 use std::path::{Path, PathBuf};
 
@@ -78,8 +78,8 @@ impl MicroGpsEntry {
         })
     }
 
-    /// The camera pose (DESIGN.md convention) and the local scale (map pixels per image pixel)
-    /// for a `w x h` image, given map pixel size `mm_per_px`.
+    /// The camera pose (docs/ARCHITECTURE.md, "Frames and units") and the local scale (map
+    /// pixels per image pixel) for a `w x h` image, given map pixel size `mm_per_px`.
     pub fn pose(
         &self,
         w: u32,

@@ -1,4 +1,5 @@
-//! The camera simulator: renders the floor as the downward camera of DESIGN.md sees it.
+//! The camera simulator: renders the floor as the downward camera sees it
+//! (docs/ARCHITECTURE.md, "Frames and units").
 //!
 //! Each pixel integrates the floor over its square footprint (`n x n` samples of the
 //! bilinearly interpolated, already low-passed texel raster), so the image does not alias at

@@ -55,7 +55,8 @@ pub fn map_file<const M: usize>(
 pub const CAMERA_MODEL: Camera = Camera::ideal(WIDTH, HEIGHT, MPP);
 
 /// Fraction of the query footprint (camera pose `q`) that a camera at pose `m` also sees:
-/// floor-io's exact [`Camera::overlap`], DESIGN.md's retrieval relevance.
+/// floor-io's exact [`Camera::overlap`], the retrieval relevance of docs/ARCHITECTURE.md,
+/// "Retrieval".
 pub fn overlap(q: [f64; 3], m: [f64; 3]) -> f64 {
     CAMERA_MODEL.overlap(&Pose2::new(q[0], q[1], q[2]), &Pose2::new(m[0], m[1], m[2]))
 }
