@@ -8,6 +8,7 @@ pub mod calib;
 pub mod cv;
 pub mod dataset;
 mod error;
+pub mod flags;
 pub mod image;
 pub mod import;
 mod pose;

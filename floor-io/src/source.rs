@@ -32,6 +32,13 @@ pub trait FrameSource {
     fn remaining(&self) -> Option<usize> {
         None
     }
+
+    /// The timestamp (seconds) and name of the frame the last [`next_frame`](Self::next_frame)
+    /// returned or could not read, if the source knows them: what a failed frame's record
+    /// names.
+    fn last_frame(&self) -> Option<(f64, String)> {
+        None
+    }
 }
 
 /// The frames of a dataset folder in `images.csv` order, with camera poses where known.
@@ -76,6 +83,11 @@ impl FrameSource for DatasetSource {
 
     fn remaining(&self) -> Option<usize> {
         Some(self.dataset.len() - self.next)
+    }
+
+    fn last_frame(&self) -> Option<(f64, String)> {
+        let rec = self.dataset.frames().get(self.next.checked_sub(1)?)?;
+        Some((rec.timestamp, rec.image.clone()))
     }
 }
 
@@ -202,5 +214,11 @@ impl FrameSource for FolderSource {
 
     fn remaining(&self) -> Option<usize> {
         Some(self.files.len() - self.next)
+    }
+
+    fn last_frame(&self) -> Option<(f64, String)> {
+        let i = self.next.checked_sub(1)?;
+        let path = self.files.get(i)?;
+        Some((i as f64 / self.rate_hz, path.display().to_string()))
     }
 }

@@ -121,6 +121,29 @@ fn bad_lines_are_named() {
 }
 
 #[test]
+fn mirrored_transforms_are_refused() {
+    let p = Path::new("database.txt");
+    // x flipped: determinant -1.
+    let e = parse_database(p, "a.png\n1 0 0 0 1 0 0 0 1\nb.png\n-1 0 5 0 1 0 0 0 1\n").unwrap_err();
+    assert_eq!(e.line(), Some(4), "{e}");
+    assert!(e.to_string().contains("mirrors"), "{e}");
+    // The same rotation scaled by -1 is the same map, not a mirror.
+    let (ok, _) = parse_database(
+        p,
+        "a.png\n0 1 3 -1 0 4 0 0 1\nb.png\n0 -1 -3 1 0 -4 0 0 -1\n",
+    )
+    .unwrap();
+    assert_eq!(ok.len(), 2);
+    // An unreliable mirrored entry is skipped, not refused.
+    let (_, skipped) = parse_database(
+        p,
+        "a.png\n1 0 0 0 1 0 0 0 1\n* b.png\n* -1 0 0 0 1 0 0 0 1\n",
+    )
+    .unwrap();
+    assert_eq!(skipped, 1);
+}
+
+#[test]
 fn imports_into_a_dataset_folder() {
     let dir = common::TempDir::new("microgps");
     let src = dir.path().join("src");

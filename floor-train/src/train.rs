@@ -133,7 +133,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value_t = EdgeKind::Gaussian)]
     pub edge: EdgeKind,
     /// Gaussian kernel width, image diagonals (gaussian, knn).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
     pub sigma: f32,
     /// Neighbours per node (knn).
     #[arg(long, default_value_t = 8)]
@@ -148,16 +148,16 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value_t = ActivationKind::Relu)]
     pub activation: ActivationKind,
     /// Contrastive margin (embedding distance beyond which negatives cost nothing).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = floor_io::flags::positive::<f32>)]
     pub margin: f32,
     /// Loss.
     #[arg(long, value_enum, default_value_t = LossKind::Contrastive)]
     pub loss: LossKind,
     /// Triplet margin on squared distances.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
     pub triplet_margin: f32,
     /// InfoNCE temperature (on squared distances).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
     pub temperature: f32,
     /// Hard-negative mining: at the start of every hard (or, without curriculum, every)
     /// epoch, embed every map image and anchor with the current model; each anchor then
@@ -170,10 +170,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub best_positive: bool,
     /// Adam step size.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = floor_io::flags::positive::<f32>)]
     pub lr: f32,
     /// Decoupled weight decay.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = 1e-4, value_parser = floor_io::flags::non_negative::<f32>)]
     pub weight_decay: f32,
     /// Anchors per mini-batch (each gives one positive and one negative pair).
     #[arg(long, default_value_t = 32)]
@@ -194,19 +194,19 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 3)]
     pub stop_k: usize,
     /// A positive covers at least this fraction of the anchor's footprint.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = floor_io::flags::fraction::<f32>)]
     pub positive_overlap: f32,
     /// A negative covers at most this fraction of the anchor's footprint.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::fraction::<f32>)]
     pub negative_overlap: f32,
     /// Augmentation: probability of dropping each keypoint.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f32>)]
     pub dropout: f32,
     /// Augmentation: probability of rotating a view (keypoints leaving the frame are lost).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f32>)]
     pub rotate: f32,
     /// Augmentation: smallest side fraction of a random crop (1: none).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_crop)]
     pub crop_min: f32,
     /// Keep every bias at zero (no learned offset of the embedding; an offset learned on the
     /// training floors can crowd out the differences between images of another floor kind
@@ -214,7 +214,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub freeze_bias: bool,
     /// Stop starting epochs after this many seconds (the best model so far is kept).
-    #[arg(long, default_value_t = 840.0)]
+    #[arg(long, default_value_t = 840.0, value_parser = floor_io::flags::positive::<f64>)]
     pub time_limit: f64,
     /// Seed of initialisation, shuffling, pair choice and augmentation.
     #[arg(long, default_value_t = 1)]
@@ -225,6 +225,16 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `--crop-min`: a side fraction in `(0, 1]`.
+fn parse_crop(s: &str) -> Result<f32, String> {
+    let v = floor_io::flags::fraction::<f32>(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err("must be greater than 0 and at most 1".into())
+    }
 }
 
 fn parse_range(s: &str) -> Result<Range<usize>, String> {

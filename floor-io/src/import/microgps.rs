@@ -98,11 +98,20 @@ impl MicroGpsEntry {
     }
 }
 
+/// Whether the row-major 3x3 transform `m` mirrors the image: its determinant, taken with the
+/// sign of `m[8]` (a homography and its negation are the same map), is negative.
+fn mirrored(m: &[f64; 9]) -> bool {
+    let det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
+        + m[2] * (m[3] * m[7] - m[4] * m[6]);
+    det * m[8].signum() < 0.0
+}
+
 /// Parses `database.txt`. Returns the reliable entries and the number of skipped (`* `)
 /// entries. Blank lines are ignored; numbers may be separated by spaces, tabs or commas.
 ///
 /// # Errors
-/// [`Error::Parse`] naming the line for a missing or malformed transform line;
+/// [`Error::Parse`] naming the line for a missing or malformed transform line, or a
+/// transform that mirrors the image;
 /// [`Error::NonFinite`] for NaN or infinite numbers.
 pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, usize), Error> {
     let mut lines = text
@@ -163,6 +172,16 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
         if unreliable {
             skipped += 1;
             continue;
+        }
+        if mirrored(&m) {
+            return Err(Error::parse(
+                path,
+                mline,
+                "a transform that turns and moves the image, not one that mirrors it (its \
+                 determinant is negative: a flipped image has no floor pose; check the axes of \
+                 the tool that wrote it)",
+                mtext,
+            ));
         }
         entries.push(MicroGpsEntry {
             image: image.to_owned(),
