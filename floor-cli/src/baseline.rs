@@ -395,9 +395,19 @@ fn check_inputs(args: &BaselineArgs, dataset: &Dataset) -> Result<(), CliError> 
         )
         .into());
     }
-    for path in [&args.json, &args.frames_csv].into_iter().flatten() {
-        crate::map::check_parent(path)?;
-    }
+    let outs: Vec<crate::outputs::Output<'_>> =
+        [("--json", &args.json), ("--frames-csv", &args.frames_csv)]
+            .into_iter()
+            .filter_map(|(flag, p)| p.as_deref().map(|p| crate::outputs::Output::File(flag, p)))
+            .collect();
+    crate::outputs::check(
+        &[
+            crate::outputs::Input::File("--map", &args.map),
+            crate::outputs::Input::Folder("--map-dataset", &args.map_dataset),
+            crate::outputs::Input::Folder("--dataset", &args.dataset),
+        ],
+        &outs,
+    )?;
     Ok(())
 }
 
@@ -427,7 +437,7 @@ pub fn evaluate(
         seed: args.seed,
         ..LocateArgs::defaults(FeatureArgs { fast: args.fast })
     };
-    let (_, ours) = localize(&args.map, &dataset, &locate, !args.quiet)?;
+    let (_, ours) = localize(&args.map, &dataset, &locate, !args.quiet, &mut |_| Ok(()))?;
 
     // OpenCV, on one thread like ours.
     cv::single_thread()?;

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use clap::Args;
 use floor_io::Dataset;
 
-use crate::CliError;
 use crate::common::{FeatureArgs, LocateArgs};
 use crate::eval::report;
 use crate::locate::localize;
+use crate::{CliError, Outcome};
 
 /// Arguments of `floor bench`.
 #[derive(Debug, Args)]
@@ -29,8 +29,8 @@ pub struct BenchArgs {
     /// Weights file the map was built with (default: the built-in model).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Neighbours.
-    #[arg(long, default_value_t = 3)]
+    /// Neighbours (1 to floor-localize's `MAX_NEIGHBOURS`).
+    #[arg(long, default_value_t = 3, value_parser = crate::common::parse_k)]
     pub k: usize,
     /// Skip the baseline (it is slow on large maps).
     #[arg(long)]
@@ -41,9 +41,10 @@ pub struct BenchArgs {
 ///
 /// # Errors
 /// As `floor eval`.
-pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
     let dataset = Dataset::open(&args.dataset)?;
     let mut rows = Vec::new();
+    let mut outcome = Outcome::Done;
     for (fast, baseline) in [(true, false), (false, false), (true, true)] {
         if baseline && args.no_baseline {
             continue;
@@ -58,7 +59,11 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             (Some(m), true) => m,
             _ => &args.map,
         };
-        let (map, results) = localize(map_path, &dataset, &locate, true)?;
+        let (map, results) = localize(map_path, &dataset, &locate, true, &mut |_| Ok(()))?;
+        crate::interrupt::check()?;
+        if Outcome::of(&results) != Outcome::Done {
+            outcome = Outcome::of(&results);
+        }
         let rep = report(&map, &dataset, args.k, &results)?;
         let name = match (fast, baseline) {
             (_, true) => "baseline (paper), SIFT fast",
@@ -110,5 +115,12 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms
         );
     }
-    Ok(())
+    let unreadable = rows.first().map_or(0, |r| r.2.unreadable);
+    if unreadable > 0 {
+        eprintln!(
+            "warning: {unreadable} frames could not be read: they count as failed and are left \
+             out of the timings (`floor locate` lists each file and why in frames.csv)"
+        );
+    }
+    Ok(outcome)
 }

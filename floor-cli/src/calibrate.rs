@@ -9,6 +9,7 @@ use floor_io::Dataset;
 use floor_survey::{Priors, SurveyConfig};
 
 use crate::CliError;
+use crate::outputs::{self, Input, Output};
 
 /// Arguments of `floor calibrate`.
 #[derive(Debug, Args)]
@@ -21,7 +22,7 @@ pub struct CalibrateArgs {
     #[arg(long, default_value = "9x6", value_parser = parse_board)]
     pub board: (u32, u32),
     /// Side of a square, millimetres.
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub square_mm: Option<f64>,
     /// Hold k3 at 0 (the 4-term model), for frames that do not reach the image corners.
     #[arg(long)]
@@ -32,7 +33,7 @@ pub struct CalibrateArgs {
     pub floor_frame: Option<PathBuf>,
     /// Thickness of the board in the floor frame, millimetres (its top is this far above the
     /// floor).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::non_negative::<f64>)]
     pub board_thickness_mm: f64,
     /// Update this dataset.toml's camera block in place (size, scale, `[camera.lens]`, the
     /// mount's height, roll and pitch; its x, y, yaw and other keys are kept).
@@ -44,7 +45,7 @@ pub struct CalibrateArgs {
     #[arg(long, requires = "length")]
     pub check_scale: Option<PathBuf>,
     /// The distance between the marks, metres (with `--check-scale`).
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub length: Option<f64>,
     /// Keypoints per frame for the scale check's registration (at most 1024).
     #[arg(long, default_value_t = 1000)]
@@ -71,6 +72,27 @@ fn parse_board(s: &str) -> Result<(u32, u32), String> {
 /// Bad arguments, unreadable frames or datasets, a board not found, a calibration or a
 /// survey that fails, an unwritable dataset.toml.
 pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
+    if let Some(path) = &args.write {
+        if !path.is_file() {
+            return Err(format!(
+                "--write {}: no such file; --write updates an existing dataset.toml in place",
+                path.display()
+            )
+            .into());
+        }
+        let mut inputs = Vec::new();
+        if let Some(f) = &args.floor_frame {
+            inputs.push(Input::File("--floor-frame", f));
+        }
+        if let Some(d) = &args.check_scale {
+            inputs.push(Input::Folder("--check-scale", d));
+        }
+        let images = args.images.as_deref().map(Path::new);
+        if let Some(i) = images.filter(|i| i.is_dir()) {
+            inputs.push(Input::Folder("--images", i));
+        }
+        outputs::check(&inputs, &[Output::File("--write", path)])?;
+    }
     match (&args.check_scale, &args.images) {
         (Some(dataset), _) => {
             let length = args.length.ok_or("--check-scale needs --length METRES")?;

@@ -224,10 +224,10 @@ pub struct MapOptions {
     pub selection: SelectionArg,
     /// With `--selection repeatable`: pixels between a keypoint's predicted position in an
     /// overlapping map image and the keypoint detected there.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = floor_io::flags::positive::<f32>)]
     pub repeat_radius: f32,
     /// Spatial cells of this side, metres, for the pose prior (tracking mode).
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub cells: Option<f64>,
     /// Inverted-file index with this many lists (large maps; `--probes` at query time).
     #[arg(long)]
@@ -404,7 +404,12 @@ pub fn build_map_corrected<const N: usize>(
             .into());
         }
         if old.model_identity() != weights.identity() {
-            return Err("the map to extend was built with another model".into());
+            return Err(format!(
+                "--extend: the map was built with another model than {}; pass the one it was \
+                 built with as --model",
+                model.name
+            )
+            .into());
         }
         let mut scratch = Box::new(GcnScratch::<N>::new());
         for i in 0..old.len() {
@@ -510,6 +515,18 @@ pub enum EstimatorArg {
     Homography,
 }
 
+/// `--k`: 1 to floor-localize's `MAX_NEIGHBOURS`.
+///
+/// # Errors
+/// Not a whole number in that range.
+pub fn parse_k(s: &str) -> Result<usize, String> {
+    let max = floor_localize::MAX_NEIGHBOURS;
+    match s.trim().parse::<usize>() {
+        Ok(k) if (1..=max).contains(&k) => Ok(k),
+        _ => Err(format!("must be a whole number from 1 to {max}")),
+    }
+}
+
 /// Retrieval strategies on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum RetrievalArg {
@@ -529,8 +546,8 @@ pub struct LocateArgs {
     /// Graph nodes per query frame (the map's own count by default).
     #[arg(long)]
     pub nodes: Option<usize>,
-    /// Neighbours retrieved and matched.
-    #[arg(long, default_value_t = 3)]
+    /// Neighbours retrieved and matched (1 to floor-localize's `MAX_NEIGHBOURS`).
+    #[arg(long, default_value_t = 3, value_parser = parse_k)]
     pub k: usize,
     /// Where positions come from.
     #[arg(long, value_enum, default_value_t = PositionArg::Projected)]
@@ -694,6 +711,28 @@ impl FrameResult {
         }
     }
 
+    /// A frame that could not be read: failed, with `bad input: ` and `why` (which names the
+    /// file) as its reason.
+    pub fn bad_input(rec: &floor_io::FrameRecord, why: &dyn std::fmt::Display) -> Self {
+        Self {
+            timestamp: rec.timestamp,
+            image: rec.image.clone(),
+            fix: None,
+            failure: Some(Failure::BadInput(why.to_string())),
+            mode: Mode::Lost,
+            truth: rec.pose,
+            features_s: 0.0,
+            graph_s: 0.0,
+            embed_s: 0.0,
+            locate_s: 0.0,
+        }
+    }
+
+    /// Whether the frame could not be read at all.
+    pub fn bad_input_failure(&self) -> bool {
+        matches!(self.failure, Some(Failure::BadInput(_)))
+    }
+
     /// Whether the fix is usable.
     pub fn ok(&self) -> bool {
         self.fix.as_ref().is_some_and(|f| f.status == Status::Ok)
@@ -733,10 +772,20 @@ pub fn frame_localizer<'a>(
 ) -> Result<FrameLocalizer<'a>, CliError> {
     let meta = dataset.meta();
     FrameLocalizer::new(map_bytes, &model.bytes, meta.camera, meta.mount, options).map_err(|e| {
+        use floor_localize::LocalizeError as L;
         match e {
-            floor_loc::Error::Localize(e) => {
-                format!("map: {e} (was the map built with {}?)", model.name).into()
-            }
+            floor_loc::Error::Localize(L::BadK { k }) => format!(
+                "--k {k}: out of range; use 1 to {}",
+                floor_localize::MAX_NEIGHBOURS
+            )
+            .into(),
+            floor_loc::Error::Localize(
+                e @ (L::Weights(_) | L::Map(_) | L::DimensionMismatch { .. }),
+            ) => format!(
+                "{e} (was the map built with {}? pass that model with --model)",
+                model.name
+            )
+            .into(),
             e => e.into(),
         }
     })
@@ -755,8 +804,8 @@ pub fn grey_frame(image: &GrayImage) -> Result<Frame<'_>, CliError> {
 /// its own (a kidnapped-robot solution).
 ///
 /// # Errors
-/// The map or model is refused, they do not belong together, the camera differs, or an
-/// image cannot be read. Frames that cannot be placed are results with a failure, not errors.
+/// The map or model is refused, they do not belong together, or the camera differs. Frames
+/// that cannot be read or placed are results with a failure, not errors.
 pub fn localize_dataset(
     map_bytes: &[u8],
     model: &Model,
@@ -765,6 +814,23 @@ pub fn localize_dataset(
     show_progress: bool,
 ) -> Result<Vec<FrameResult>, CliError> {
     let mut localizer = frame_localizer(map_bytes, model, dataset, args.options())?;
+    localize_frames(&mut localizer, dataset, show_progress, &mut |_| Ok(()))
+}
+
+/// Localizes every frame of `dataset` with `localizer`, in order, handing each result to
+/// `on_frame` as soon as it is known. A frame that cannot be read (a missing, unreadable,
+/// truncated or foreign file, another size than the camera's) is a failed result whose
+/// reason is `bad input: ` and the file's error, and the run goes on. After Ctrl-C (under
+/// [`crate::interrupt::cooperate`]) it stops and returns the frames done.
+///
+/// # Errors
+/// What `on_frame` returns.
+pub fn localize_frames(
+    localizer: &mut FrameLocalizer<'_>,
+    dataset: &Dataset,
+    show_progress: bool,
+    on_frame: &mut dyn FnMut(&FrameResult) -> Result<(), CliError>,
+) -> Result<Vec<FrameResult>, CliError> {
     let bar = if show_progress {
         progress(dataset.len(), "locate")
     } else {
@@ -772,17 +838,29 @@ pub fn localize_dataset(
     };
     let mut out = Vec::with_capacity(dataset.len());
     for (i, rec) in dataset.frames().iter().enumerate() {
-        let image = dataset.load_image(i)?;
-        let located = localizer.locate(&grey_frame(&image)?);
-        let mode = if located.ok_fix().is_some() {
-            Mode::Global
-        } else {
-            Mode::Lost
-        };
-        if let Some(failure) = &located.failure {
-            log::debug!("{}: {failure}", rec.image);
+        if crate::interrupt::interrupted() {
+            break;
         }
-        out.push(FrameResult::new(rec, located, mode));
+        let result = match dataset.load_image(i) {
+            Ok(image) => {
+                let located = localizer.locate(&grey_frame(&image)?);
+                let mode = if located.ok_fix().is_some() {
+                    Mode::Global
+                } else {
+                    Mode::Lost
+                };
+                if let Some(failure) = &located.failure {
+                    log::debug!("{}: {failure}", rec.image);
+                }
+                FrameResult::new(rec, located, mode)
+            }
+            Err(e) => {
+                bar.suspend(|| log::warn!("frame {} skipped: {e}", rec.image));
+                FrameResult::bad_input(rec, &e)
+            }
+        };
+        on_frame(&result)?;
+        out.push(result);
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -27,7 +27,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Side of the mapped square, metres.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = 0.25, value_parser = floor_io::flags::positive::<f64>)]
     pub area: f64,
     /// Query frames (random poses, any yaw).
     #[arg(long, default_value_t = 100)]
@@ -161,6 +161,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         Some(p) => p.clone(),
         None => std::env::temp_dir().join(format!("floor-demo-{}", std::process::id())),
     };
+    crate::outputs::check(&[], &[crate::outputs::Output::Folder("--out", &root)])?;
     let texture = format!("{:?}", args.texture).to_lowercase();
     eprintln!(
         "1/4 rendering a survey drive and {} query frames over a {texture} floor of {} m x {} m (capture {}) in {}",

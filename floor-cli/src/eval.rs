@@ -10,10 +10,11 @@ use floor_db::Map;
 use floor_io::{Camera, Dataset, Pose2};
 use serde::Serialize;
 
-use crate::CliError;
 use crate::common::{FrameResult, LocateArgs, median, quantile};
 use crate::index::{IndexRecall, index_recall};
-use crate::locate::{localize, write_run};
+use crate::locate::{RUN_FILES, check_sift_mode, localize, write_run};
+use crate::outputs::{self, Input, Output};
+use crate::{CliError, Outcome};
 
 /// Arguments of `floor eval`.
 #[derive(Debug, Args)]
@@ -134,8 +135,10 @@ pub struct Report {
     pub p95_position_mm: f64,
     /// Median rotation error, degrees.
     pub median_rotation_deg: f64,
-    /// Fraction of frames without a usable fix.
+    /// Fraction of frames without a usable fix (unreadable frames included).
     pub failure_rate: f64,
+    /// Frames that could not be read (`bad input`); the latencies leave them out.
+    pub unreadable: usize,
     /// Fraction of frames with a fix within 5 mm.
     pub success_rate: f64,
     /// `(j, recall@j)` for j = 1, 3, ... up to k: at least one of the first j neighbours
@@ -224,7 +227,15 @@ pub fn report(
         })
         .collect();
     recall.dedup_by_key(|r| r.0);
-    let lat = |f: fn(&FrameResult) -> f64| Latency::of(results.iter().map(f).collect());
+    let lat = |f: fn(&FrameResult) -> f64| {
+        Latency::of(
+            results
+                .iter()
+                .filter(|r| !r.bad_input_failure())
+                .map(f)
+                .collect(),
+        )
+    };
     Ok(Report {
         frames: n,
         map_images: map.len(),
@@ -233,6 +244,7 @@ pub fn report(
         p95_position_mm: quantile(&mut pos, 0.95),
         median_rotation_deg: median(&mut rot),
         failure_rate: failed as f64 / n.max(1) as f64,
+        unreadable: results.iter().filter(|r| r.bad_input_failure()).count(),
         success_rate: under_5mm as f64 / n.max(1) as f64,
         recall,
         features: lat(|r| r.features_s),
@@ -370,10 +382,36 @@ pub fn write_plots(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> 
 ///
 /// # Errors
 /// As [`localize`], [`report`], [`write_run`] and [`write_plots`].
-pub fn run(args: &EvalArgs) -> Result<(), CliError> {
+pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
+    let mut inputs = vec![
+        Input::File("--map", &args.map),
+        Input::Folder("--dataset", &args.dataset),
+    ];
+    for (flag, path) in [
+        ("--model", &args.locate.model),
+        ("--align-poses", &args.align_poses),
+        ("--align-truth", &args.align_truth),
+    ] {
+        if let Some(p) = path {
+            inputs.push(Input::File(flag, p));
+        }
+    }
+    let mut outs = Vec::new();
+    if let Some(dir) = &args.run {
+        outs.push(Output::Replaced("--run", dir, RUN_FILES));
+    }
+    if let Some(dir) = &args.plots {
+        outs.push(Output::Folder("--plots", dir));
+    }
+    outputs::check(&inputs, &outs)?;
     let dataset = Dataset::open(&args.dataset)?;
     if !dataset.has_groundtruth() {
-        return Err(format!("{}: eval needs groundtruth.tum", args.dataset.display()).into());
+        return Err(format!(
+            "--dataset {}: has no groundtruth.tum; eval scores fixes against the ground truth \
+             (`floor locate` localizes frames without it)",
+            args.dataset.display()
+        )
+        .into());
     }
     let alignment = match (&args.align_poses, &args.align_truth) {
         (Some(poses), Some(truth)) => {
@@ -389,7 +427,12 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
         }
         _ => None,
     };
-    let (map, mut results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
+    let (map, mut results) = localize(&args.map, &dataset, &args.locate, !args.quiet, &mut |_| {
+        Ok(())
+    })?;
+    crate::interrupt::check()?;
+    let model = crate::common::Model::load(args.locate.model.as_deref())?;
+    check_sift_mode(&map, &model, &dataset, &args.locate, &results)?;
     if let Some(t) = alignment {
         align_results(&mut results, &t);
     }
@@ -441,5 +484,12 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
             println!("\n{}", index.table());
         }
     }
-    Ok(())
+    if rep.unreadable > 0 {
+        eprintln!(
+            "warning: {} of {} frames could not be read: they count as failed (`--run RUN` \
+             lists each file and why in frames.csv)",
+            rep.unreadable, rep.frames
+        );
+    }
+    Ok(Outcome::of(&results))
 }

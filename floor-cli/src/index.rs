@@ -65,7 +65,12 @@ pub fn index_recall<const N: usize>(
     let weights = model.weights()?;
     let map = Map::parse(map_bytes)?;
     if map.model_identity() != weights.identity() {
-        return Err(format!("the map was not built with {}", model.name).into());
+        return Err(format!(
+            "--index-recall: the map was not built with {}; pass the model it was built with \
+             as --model",
+            model.name
+        )
+        .into());
     }
     let camera = dataset.meta().camera;
     let floor_camera = dataset.meta().camera;

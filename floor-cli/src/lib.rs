@@ -18,6 +18,7 @@ pub mod locate;
 pub mod map;
 pub mod model;
 pub mod node;
+pub mod outputs;
 pub mod run;
 pub mod synth;
 pub mod train;
@@ -81,29 +82,63 @@ pub enum Command {
     Baseline(baseline::BaselineArgs),
 }
 
+/// How a command that ran ended (an error is the `Err` of [`run`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Done: exit code 0.
+    Done,
+    /// Done, but some frames could not be read (`bad input` rows in `frames.csv`): exit
+    /// code [`Outcome::SOME_FRAMES_UNREADABLE`].
+    SomeFramesUnreadable,
+}
+
+impl Outcome {
+    /// The exit code of [`Outcome::SomeFramesUnreadable`] (1 is an error, 2 a usage error,
+    /// 130 Ctrl-C).
+    pub const SOME_FRAMES_UNREADABLE: u8 = 3;
+
+    /// [`Outcome::SomeFramesUnreadable`] if any frame could not be read.
+    pub fn of(results: &[common::FrameResult]) -> Self {
+        if results.iter().any(common::FrameResult::bad_input_failure) {
+            Self::SomeFramesUnreadable
+        } else {
+            Self::Done
+        }
+    }
+
+    /// The process exit code.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Self::Done => 0,
+            Self::SomeFramesUnreadable => Self::SOME_FRAMES_UNREADABLE,
+        }
+    }
+}
+
 /// Runs a parsed command line.
 ///
 /// # Errors
 /// Whatever the command reports; `main` prints it.
-pub fn run(cli: Cli) -> Result<(), CliError> {
+pub fn run(cli: Cli) -> Result<Outcome, CliError> {
+    let done = |r: Result<(), CliError>| r.map(|()| Outcome::Done);
     match cli.command {
-        Command::Synth(args) => synth::run(&args),
-        Command::Import(args) => import::run(&args),
-        Command::Demo(args) => demo::run(&args),
-        Command::Train(args) => train::run(&args),
-        Command::Map(args) => map::run(&args),
+        Command::Synth(args) => done(synth::run(&args)),
+        Command::Import(args) => done(import::run(&args)),
+        Command::Demo(args) => done(demo::run(&args)),
+        Command::Train(args) => done(train::run(&args)),
+        Command::Map(args) => done(map::run(&args)),
         Command::Locate(args) => locate::run(&args),
         Command::Run(args) => run::run(&args),
-        Command::Node(args) => node::run(&args),
+        Command::Node(args) => done(node::run(&args)),
         Command::Eval(args) => eval::run(&args),
-        Command::Features(args) => features::run(&args),
-        Command::Embed(args) => embed::run(&args),
-        Command::Model(args) => model::run(&args),
+        Command::Features(args) => done(features::run(&args)),
+        Command::Embed(args) => done(embed::run(&args)),
+        Command::Model(args) => done(model::run(&args)),
         Command::Bench(args) => bench::run(&args),
-        Command::Align(args) => align::run(&args),
-        Command::Calibrate(args) => calibrate::run(&args),
+        Command::Align(args) => done(align::run(&args)),
+        Command::Calibrate(args) => done(calibrate::run(&args)),
         #[cfg(feature = "opencv")]
-        Command::Baseline(args) => baseline::run(&args),
+        Command::Baseline(args) => done(baseline::run(&args)),
     }
 }
 

@@ -6,9 +6,14 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use floor_io::{Dataset, Pose2};
+use floor_loc::Failure;
 
-use crate::CliError;
-use crate::common::{FrameResult, LocateArgs, Model, localize_dataset, median, read_map};
+use crate::common::{
+    FeatureArgs, FrameResult, LocateArgs, Model, frame_localizer, grey_frame, localize_frames,
+    median, read_map,
+};
+use crate::outputs::{self, Input, Output};
+use crate::{CliError, Outcome};
 
 /// Arguments of `floor locate`.
 #[derive(Debug, Args)]
@@ -34,94 +39,299 @@ pub struct LocateCmd {
     pub quiet: bool,
 }
 
-/// Localizes `dataset` against the map file at `map_path` with the options in `args`.
+/// Localizes `dataset` against the map file at `map_path` with the options in `args`; each
+/// result goes to `on_frame` as soon as it is known. Stops early after Ctrl-C (see
+/// [`crate::interrupt`]); the results so far are returned.
 ///
 /// # Errors
-/// As [`localize_dataset`].
+/// The map or model is refused, or they do not belong together, or the camera differs (the
+/// message names the map); what `on_frame` returns. An unreadable frame is a failed result,
+/// not an error.
 pub fn localize(
     map_path: &Path,
     dataset: &Dataset,
     args: &LocateArgs,
     progress: bool,
+    on_frame: &mut dyn FnMut(&FrameResult) -> Result<(), CliError>,
 ) -> Result<(Vec<u8>, Vec<FrameResult>), CliError> {
     let map = read_map(map_path)?;
     let model = Model::load(args.model.as_deref())?;
-    let results = localize_dataset(&map, &model, dataset, args, progress)
-        .map_err(|e| format!("{}: {e}", map_path.display()))?;
+    let mut localizer = frame_localizer(&map, &model, dataset, args.options())
+        .map_err(|e| format!("--map {}: {e}", map_path.display()))?;
+    let results = localize_frames(&mut localizer, dataset, progress, on_frame)?;
     Ok((map, results))
+}
+
+/// Frames tried in the other SIFT mode when no frame localized at all.
+const MODE_PROBE_FRAMES: usize = 3;
+
+/// Refuses a run in which no frame localized because the map was built in the other SIFT
+/// mode (`floor map --fast` for `locate --fast`): the map file does not record the mode, so
+/// when every readable frame failed for want of a verified candidate, a few frames are
+/// tried in the other mode; if any of them localizes, the modes are told apart and the run
+/// is refused with what to do.
+///
+/// # Errors
+/// The modes differ, as above.
+pub fn check_sift_mode(
+    map: &[u8],
+    model: &Model,
+    dataset: &Dataset,
+    args: &LocateArgs,
+    results: &[FrameResult],
+) -> Result<(), CliError> {
+    let no_candidate = |r: &FrameResult| matches!(r.failure, Some(Failure::NoVerifiedCandidate));
+    let readable: Vec<usize> = results
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| !matches!(r.failure, Some(Failure::BadInput(_))))
+        .map(|(i, _)| i)
+        .collect();
+    if readable.is_empty()
+        || results.iter().any(FrameResult::ok)
+        || !readable.iter().all(|&i| no_candidate(&results[i]))
+        || crate::interrupt::interrupted()
+    {
+        return Ok(());
+    }
+    let other = LocateArgs {
+        features: FeatureArgs {
+            fast: !args.features.fast,
+        },
+        ..args.clone()
+    };
+    let mut localizer = frame_localizer(map, model, dataset, other.options())?;
+    let mut placed = 0;
+    let tried = readable.len().min(MODE_PROBE_FRAMES);
+    for &i in readable.iter().take(tried) {
+        let Ok(image) = dataset.load_image(i) else {
+            continue;
+        };
+        placed += usize::from(localizer.locate(&grey_frame(&image)?).ok_fix().is_some());
+    }
+    if placed == 0 {
+        return Ok(());
+    }
+    let (used, map_mode, rebuild) = if args.features.fast {
+        ("with --fast", "without --fast", "`floor map --fast`")
+    } else {
+        (
+            "without --fast",
+            "with --fast",
+            "`floor map` without --fast",
+        )
+    };
+    Err(format!(
+        "no frame localized {used}, but {placed} of {tried} tried localize {map_mode}: the map \
+         was most likely built {map_mode}; localize {map_mode}, or rebuild the map with \
+         {rebuild} (map and query frames must use the same SIFT mode)"
+    )
+    .into())
 }
 
 /// The columns of `frames.csv`: DESIGN.md's up to the variances of the `base_link` pose
 /// (`reason` is the failure in words, empty for `ok`), then the transform the pose stage fitted
 /// and how the answer was found (`global`, `tracked`, `relocalized`, `lost`).
-pub const FRAMES_HEADER: &str = "timestamp,image,status,x,y,yaw,inliers,neighbours,latency_ms,\
-                                 reason,var_x,var_y,var_yaw,estimator,mode";
+pub const FRAMES_HEADER: [&str; 15] = [
+    "timestamp",
+    "image",
+    "status",
+    "x",
+    "y",
+    "yaw",
+    "inliers",
+    "neighbours",
+    "latency_ms",
+    "reason",
+    "var_x",
+    "var_y",
+    "var_yaw",
+    "estimator",
+    "mode",
+];
 
-/// One row of `frames.csv` (no line end).
-pub fn frame_row(r: &FrameResult) -> String {
-    let quote = |s: &str| {
-        if s.contains([',', '"', '\n']) {
-            format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
-        } else {
-            s.to_owned()
-        }
-    };
-    let image = quote(&r.image);
-    let latency = 1e3 * r.total_s();
-    let mode = r.mode.as_str();
+/// The fields of one row of `frames.csv`, in [`FRAMES_HEADER`] order (written with the
+/// `csv` crate, which quotes a field holding a comma, a quote or a line break).
+pub fn frame_row(r: &FrameResult) -> [String; 15] {
+    let latency = format!("{:.3}", 1e3 * r.total_s());
+    let mode = r.mode.as_str().to_owned();
     let (inliers, ids) = r.fix.as_ref().map_or((0, String::new()), |f| {
         let ids: Vec<String> = f.neighbours.iter().map(u32::to_string).collect();
         (f.inliers, ids.join(" "))
     });
+    let (t, image, inliers) = (
+        r.timestamp.to_string(),
+        r.image.clone(),
+        inliers.to_string(),
+    );
     match (&r.fix, r.ok()) {
         (Some(f), true) => {
             let c = &f.covariance;
-            format!(
-                "{},{image},ok,{},{},{},{inliers},{ids},{latency:.3},,{:e},{:e},{:e},{},{mode}",
-                r.timestamp,
-                f.pose.x,
-                f.pose.y,
-                f.pose.yaw,
-                c[0][0],
-                c[1][1],
-                c[2][2],
-                f.model.name()
-            )
+            [
+                t,
+                image,
+                "ok".into(),
+                f.pose.x.to_string(),
+                f.pose.y.to_string(),
+                f.pose.yaw.to_string(),
+                inliers,
+                ids,
+                latency,
+                String::new(),
+                format!("{:e}", c[0][0]),
+                format!("{:e}", c[1][1]),
+                format!("{:e}", c[2][2]),
+                f.model.name().to_owned(),
+                mode,
+            ]
         }
         _ => {
             let reason = r
                 .failure
                 .as_ref()
                 .map_or_else(|| "failed".to_owned(), ToString::to_string);
-            format!(
-                "{},{image},failed,,,,{inliers},{ids},{latency:.3},{},,,,,{mode}",
-                r.timestamp,
-                quote(&reason)
-            )
+            let e = String::new;
+            [
+                t,
+                image,
+                "failed".into(),
+                e(),
+                e(),
+                e(),
+                inliers,
+                ids,
+                latency,
+                reason,
+                e(),
+                e(),
+                e(),
+                e(),
+                mode,
+            ]
         }
     }
 }
 
+/// A run's `frames.csv` and `estimate.tum`, written frame by frame into a hidden folder
+/// beside the run folder and flushed after every frame; [`commit`](Self::commit) puts the
+/// folder in place of the run folder whole (an earlier run there stays as it was until
+/// then), [`commit_partial`](Self::commit_partial) beside it as `RUN.partial` (an
+/// interrupted run). Dropped without either, the hidden folder is removed.
+#[derive(Debug)]
+pub struct RunFiles {
+    staged: floor_io::StagedDir,
+    frames: csv::Writer<std::fs::File>,
+    tum: std::io::BufWriter<std::fs::File>,
+}
+
+/// The names a run folder holds (an existing folder with anything else is refused).
+pub const RUN_FILES: &[&str] = &["frames.csv", "estimate.tum"];
+
+impl RunFiles {
+    /// Starts a run whose files go to `dir` when committed.
+    ///
+    /// # Errors
+    /// The hidden folder or its files cannot be created.
+    pub fn create(dir: &Path) -> Result<Self, CliError> {
+        let staged = floor_io::StagedDir::create(dir)?;
+        let open = |name: &str| -> Result<std::fs::File, CliError> {
+            let path = staged.path().join(name);
+            Ok(std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?)
+        };
+        let mut frames = csv::Writer::from_writer(open("frames.csv")?);
+        frames.write_record(FRAMES_HEADER)?;
+        frames.flush()?;
+        let tum = std::io::BufWriter::new(open("estimate.tum")?);
+        Ok(Self {
+            staged,
+            frames,
+            tum,
+        })
+    }
+
+    /// Where the files are being written until the commit.
+    pub fn staging(&self) -> &Path {
+        self.staged.path()
+    }
+
+    /// Appends a frame's row (and its pose line, if placed) and flushes both files.
+    ///
+    /// # Errors
+    /// A file cannot be written.
+    pub fn push(&mut self, r: &FrameResult) -> Result<(), CliError> {
+        let dir = self.staged.path().to_owned();
+        let io = |e: std::io::Error| format!("{}: {e}", dir.display());
+        self.frames
+            .write_record(frame_row(r))
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+        self.frames.flush().map_err(io)?;
+        if let Some(f) = r.fix.as_ref().filter(|_| r.ok()) {
+            let p: Pose2 = f.pose;
+            let (s, c) = (0.5 * p.yaw).sin_cos();
+            writeln!(self.tum, "{} {} {} 0 0 0 {s} {c}", r.timestamp, p.x, p.y).map_err(io)?;
+            self.tum.flush().map_err(io)?;
+        }
+        Ok(())
+    }
+
+    fn sync(&mut self) -> Result<(), CliError> {
+        let dir = self.staged.path().to_owned();
+        let io = |e: std::io::Error| format!("{}: {e}", dir.display());
+        self.frames.flush().map_err(io)?;
+        self.frames.get_ref().sync_all().map_err(io)?;
+        self.tum.flush().map_err(io)?;
+        self.tum.get_ref().sync_all().map_err(io)?;
+        Ok(())
+    }
+
+    /// Puts the run in place: the run folder now holds exactly this run's two files.
+    ///
+    /// # Errors
+    /// A file cannot be synced or the folder cannot be moved; the run folder is then as it
+    /// was.
+    pub fn commit(mut self) -> Result<PathBuf, CliError> {
+        self.sync()?;
+        let target = self.staged.target().to_owned();
+        self.staged.commit()?;
+        Ok(target)
+    }
+
+    /// Puts the frames done so far in `RUN.partial` beside the run folder (replacing an
+    /// earlier one); the run folder stays as it was.
+    ///
+    /// # Errors
+    /// As [`commit`](Self::commit).
+    pub fn commit_partial(mut self) -> Result<PathBuf, CliError> {
+        self.sync()?;
+        let target = partial_path(self.staged.target());
+        let partial = floor_io::StagedDir::create(&target)?;
+        for name in RUN_FILES {
+            let (from, to) = (self.staged.path().join(name), partial.path().join(name));
+            std::fs::rename(&from, &to).map_err(|e| format!("{}: {e}", to.display()))?;
+        }
+        partial.commit()?;
+        Ok(target)
+    }
+}
+
+/// `RUN.partial`: where an interrupted run's frames go.
+pub fn partial_path(run: &Path) -> PathBuf {
+    let mut name = run.file_name().unwrap_or_default().to_owned();
+    name.push(".partial");
+    run.with_file_name(name)
+}
+
 /// Writes `RUN/estimate.tum` (successful fixes, `base_link`) and `RUN/frames.csv` (every
-/// frame), atomically.
+/// frame), both replaced together.
 ///
 /// # Errors
 /// The folder or a file cannot be written.
 pub fn write_run(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let poses: Vec<(f64, Pose2)> = results
-        .iter()
-        .filter(|r| r.ok())
-        .filter_map(|r| r.fix.as_ref().map(|f| (r.timestamp, f.pose)))
-        .collect();
-    floor_io::tum::write_tum(&dir.join("estimate.tum"), &poses)?;
-    floor_io::write_atomic(&dir.join("frames.csv"), |w: &mut dyn Write| {
-        writeln!(w, "{FRAMES_HEADER}")?;
-        for r in results {
-            writeln!(w, "{}", frame_row(r))?;
-        }
-        Ok(())
-    })?;
+    let mut files = RunFiles::create(dir)?;
+    for r in results {
+        files.push(r)?;
+    }
+    files.commit()?;
     Ok(())
 }
 
@@ -144,11 +354,24 @@ pub fn write_bag(path: &Path, results: &[FrameResult]) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Runs `floor locate`.
+/// Runs `floor locate`: every output checked first, the run files written as the frames are
+/// localized and put in place at the end (after Ctrl-C: `RUN.partial`).
 ///
 /// # Errors
-/// As [`localize`] and [`write_run`].
-pub fn run(args: &LocateCmd) -> Result<(), CliError> {
+/// As [`localize`] and [`RunFiles`].
+pub fn run(args: &LocateCmd) -> Result<Outcome, CliError> {
+    let mut inputs = vec![
+        Input::File("--map", &args.map),
+        Input::Folder("--dataset", &args.dataset),
+    ];
+    if let Some(m) = &args.locate.model {
+        inputs.push(Input::File("--model", m));
+    }
+    let mut outs = vec![Output::Replaced("--out", &args.out, RUN_FILES)];
+    if let Some(path) = &args.mcap {
+        outs.push(Output::Folder("--mcap", path));
+    }
+    outputs::check(&inputs, &outs)?;
     if let Some(path) = args.mcap.as_ref().filter(|p| p.exists()) {
         return Err(format!(
             "--mcap {}: already exists; choose a new folder",
@@ -157,12 +380,34 @@ pub fn run(args: &LocateCmd) -> Result<(), CliError> {
         .into());
     }
     let dataset = Dataset::open(&args.dataset)?;
-    let (_, results) = localize(&args.map, &dataset, &args.locate, !args.quiet)?;
-    write_run(&args.out, &results)?;
+    let mut files = RunFiles::create(&args.out)?;
+    let _stop_by_myself = crate::interrupt::cooperate();
+    let (map, results) = localize(&args.map, &dataset, &args.locate, !args.quiet, &mut |r| {
+        files.push(r)
+    })?;
+    let ok = results.iter().filter(|r| r.ok()).count();
+    if crate::interrupt::interrupted() {
+        let partial = files.commit_partial()?;
+        eprintln!(
+            "floor: interrupted after {} of {} frames ({ok} localized); they are in {}, {} is \
+             as it was",
+            results.len(),
+            dataset.len(),
+            partial.display(),
+            args.out.display()
+        );
+        return Ok(Outcome::Done);
+    }
+    let model = Model::load(args.locate.model.as_deref())?;
+    if let Err(e) = check_sift_mode(&map, &model, &dataset, &args.locate, &results) {
+        // The run is kept: its rows say what happened to each frame.
+        files.commit()?;
+        return Err(format!("{e} ({} written)", args.out.display()).into());
+    }
+    files.commit()?;
     if let Some(path) = &args.mcap {
         write_bag(path, &results)?;
     }
-    let ok = results.iter().filter(|r| r.ok()).count();
     let mut latency: Vec<f64> = results.iter().map(|r| 1e3 * r.locate_s).collect();
     eprintln!(
         "{}: {ok} of {} frames localized, graph -> pose median {:.3} ms",
@@ -170,5 +415,5 @@ pub fn run(args: &LocateCmd) -> Result<(), CliError> {
         results.len(),
         median(&mut latency)
     );
-    Ok(())
+    Ok(Outcome::of(&results))
 }

@@ -23,7 +23,7 @@ fn main() -> ExitCode {
     let result = floor_cli::run(cli);
     floor_cli::interrupt::exit_if_interrupted();
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(outcome) => ExitCode::from(outcome.exit_code()),
         Err(e) => {
             let mut shown = e.to_string();
             eprintln!("floor: {shown}");

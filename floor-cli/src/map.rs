@@ -1,7 +1,7 @@
 //! `floor map`: features, graphs and embeddings of a mapping dataset, written as a map file.
 //! A dataset without a pose for every frame (a survey drive) is posed first by floor-survey.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
@@ -9,6 +9,7 @@ use floor_io::{Dataset, Pose2};
 use floor_survey::{CameraFreedom, Survey, SurveyConfig};
 
 use crate::CliError;
+use crate::outputs::{self, Input, Output};
 
 use crate::common::{
     FeatureArgs, Features, LocateArgs, MapOptions, Model, build_map_corrected, build_map_onto,
@@ -73,7 +74,7 @@ pub struct SurveyArgs {
     /// Keyframes: keep a new map image when its footprint overlaps the last kept one by less
     /// than this fraction (a survey at camera rate holds far more frames than a map needs).
     /// Default: 0.6 for a survey; every frame of a ground-truth map set. 1 keeps every frame.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_overlap)]
     pub keyframe_overlap: Option<f64>,
     /// Estimate the poses from the images even when the ground truth has every frame (the
     /// ground truth then only anchors the map frame).
@@ -92,11 +93,21 @@ pub struct SurveyArgs {
     #[arg(long, default_value = "tilt", value_parser = parse_freedom)]
     pub survey_camera: CameraFreedom,
     /// Prior standard deviation of each frame's camera tilt (roll and pitch), degrees.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = floor_io::flags::positive::<f64>)]
     pub tilt_sigma_deg: f64,
     /// Prior standard deviation of each frame's relative camera height change.
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, value_parser = floor_io::flags::positive::<f64>)]
     pub height_sigma: f64,
+}
+
+/// `--keyframe-overlap`: a fraction in `(0, 1]`.
+fn parse_overlap(s: &str) -> Result<f64, String> {
+    let v = floor_io::flags::fraction::<f64>(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err("must be greater than 0 and at most 1".into())
+    }
 }
 
 fn parse_freedom(s: &str) -> Result<CameraFreedom, String> {
@@ -124,38 +135,35 @@ impl SurveyArgs {
         }
     }
 
-    /// Checks that the output files can be written, before any work.
-    ///
-    /// # Errors
-    /// An output's folder does not exist.
-    pub fn check_outputs(&self) -> Result<(), CliError> {
-        for path in [&self.poses_out, &self.report, &self.mosaic]
-            .into_iter()
-            .flatten()
-        {
-            check_parent(path)?;
-        }
-        Ok(())
+    /// The survey's output files, for [`outputs::check`].
+    pub fn outputs(&self) -> Vec<Output<'_>> {
+        [
+            ("--poses-out", &self.poses_out),
+            ("--report", &self.report),
+            ("--mosaic", &self.mosaic),
+        ]
+        .into_iter()
+        .filter_map(|(flag, p)| p.as_deref().map(|p| Output::File(flag, p)))
+        .collect()
     }
 }
 
-/// Refuses an output path whose folder does not exist.
+/// Checks every output path of `floor map` before any work: files in existing folders, and
+/// none of them an input (the dataset's files, the model, the map to extend).
 ///
 /// # Errors
-/// The folder is missing.
-pub fn check_parent(path: &Path) -> Result<(), CliError> {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(dir) = parent
-        && !dir.is_dir()
-    {
-        return Err(format!(
-            "{}: folder {} does not exist",
-            path.display(),
-            dir.display()
-        )
-        .into());
+/// The first mistake, naming the flag.
+pub fn check_paths(args: &MapArgs) -> Result<(), CliError> {
+    let mut inputs = vec![Input::Folder("--dataset", &args.dataset)];
+    if let Some(m) = &args.model {
+        inputs.push(Input::File("--model", m));
     }
-    Ok(())
+    if let Some(m) = &args.extend {
+        inputs.push(Input::File("--extend", m));
+    }
+    let mut outs = vec![Output::File("--out", &args.out)];
+    outs.extend(args.survey.outputs());
+    outputs::check(&inputs, &outs)
 }
 
 /// The frames of a map, `(frame index, camera pose)`, and the survey that posed them.
@@ -384,8 +392,7 @@ fn localized_anchors(
 /// The dataset or model cannot be read, the survey fails, an image has too few keypoints,
 /// writing fails.
 pub fn run(args: &MapArgs) -> Result<(), CliError> {
-    check_parent(&args.out)?;
-    args.survey.check_outputs()?;
+    check_paths(args)?;
     let dataset = Dataset::open(&args.dataset)?;
     // Before any work: a folder mixed from two writes, or an image of another size.
     dataset.verify_folder()?;

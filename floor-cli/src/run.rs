@@ -7,12 +7,15 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use floor_io::{DatasetMeta, FrameSource, Pose2};
+use floor_io::{DatasetMeta, FrameSource};
 use floor_loc::{FrameLocalizer, Mode, Tracker, TrackingConfig};
 
-use crate::CliError;
+use floor_io::flags::show;
+
 use crate::common::{FrameResult, LocateArgs, Model, grey_frame, median, quantile, read_map};
-use crate::locate::{FRAMES_HEADER, frame_row};
+use crate::locate::{RUN_FILES, RunFiles};
+use crate::outputs::{self, Input, Output};
+use crate::{CliError, Outcome};
 
 /// Where the frames come from: exactly one.
 #[derive(Debug, Args)]
@@ -50,22 +53,22 @@ pub struct RunArgs {
     #[arg(long)]
     pub camera: Option<PathBuf>,
     /// Frame rate of `--images`, Hz.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = floor_io::flags::positive::<f64>)]
     pub rate: f64,
     /// Every frame a kidnapped-robot solution: no tracking.
     #[arg(long)]
     pub no_tracking: bool,
     /// Tracking: map images within this distance of the predicted camera position are
     /// verified, mm.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = floor_io::flags::positive::<f64>)]
     pub track_radius_mm: f64,
     /// Tracking: a tracked fix farther than this from the prediction sends the frame to a
     /// global search, mm.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = floor_io::flags::positive::<f64>)]
     pub gate_mm: f64,
     /// Tracking: guided matching, once the velocity is known, allows for a prediction this
     /// far off (and 2 degrees), mm; 0 matches every keypoint against every map keypoint.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = floor_io::flags::non_negative::<f64>)]
     pub guide_mm: f64,
     /// Frames arrive at their timestamps (a camera's pace); frames that arrive while one is
     /// being localized are dropped, counted and reported, instead of falling behind.
@@ -86,9 +89,17 @@ pub struct RunArgs {
     pub locate: LocateArgs,
 }
 
+/// A frame that could not be read: its timestamp and name (as far as the source knows
+/// them) and why.
+struct Unreadable {
+    timestamp: f64,
+    name: String,
+    why: String,
+}
+
 /// A frame handed from the source to the localizer.
 struct Arrived {
-    frame: floor_io::Frame,
+    frame: Result<floor_io::Frame, Unreadable>,
     at: Instant,
 }
 
@@ -99,6 +110,8 @@ struct Slot {
     dropped: usize,
     done: bool,
     error: Option<String>,
+    /// Set by the localizing thread after Ctrl-C: the source stops reading.
+    stop: bool,
 }
 
 /// What a run measured.
@@ -112,6 +125,8 @@ pub struct RunSummary {
     pub modes: [usize; 4],
     /// Frames dropped in `--realtime` mode.
     pub dropped: usize,
+    /// Frames that could not be read (failed rows with `bad input`).
+    pub unreadable: usize,
     /// End-to-end latency, frame arrival to pose written, ms: median and p99.
     pub latency_ms: (f64, f64),
     /// Image -> pose on the localizing thread, ms: median and p99.
@@ -152,7 +167,7 @@ fn open_source(
 ///
 /// # Errors
 /// The map, model, camera or source is refused, or an output cannot be written.
-pub fn run(args: &RunArgs) -> Result<(), CliError> {
+pub fn run(args: &RunArgs) -> Result<Outcome, CliError> {
     let summary = run_stream(args)?;
     let [tracked, relocalized, global, lost] = summary.modes;
     eprintln!(
@@ -170,7 +185,14 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         summary.latency_ms.0,
         summary.latency_ms.1
     );
-    Ok(())
+    if summary.unreadable > 0 {
+        eprintln!(
+            "warning: {} frames could not be read; frames.csv names each file and why",
+            summary.unreadable
+        );
+        return Ok(Outcome::SomeFramesUnreadable);
+    }
+    Ok(Outcome::Done)
 }
 
 /// Localizes the stream and writes the run; returns what it measured.
@@ -178,6 +200,23 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
 /// # Errors
 /// As [`run`].
 pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
+    let mut inputs = vec![Input::File("--map", &args.map)];
+    for (flag, path) in [("--model", &args.locate.model), ("--camera", &args.camera)] {
+        if let Some(p) = path {
+            inputs.push(Input::File(flag, p));
+        }
+    }
+    if let Some(d) = &args.source.dataset {
+        inputs.push(Input::Folder("--dataset", d));
+    }
+    if let Some(d) = args.source.images.as_ref().filter(|d| d.is_dir()) {
+        inputs.push(Input::Folder("--images", d));
+    }
+    let mut outs = vec![Output::Replaced("--out", &args.out, RUN_FILES)];
+    if let Some(path) = &args.mcap {
+        outs.push(Output::Folder("--mcap", path));
+    }
+    outputs::check(&inputs, &outs)?;
     let map = read_map(&args.map)?;
     let model = Model::load(args.locate.model.as_deref())?;
     let (mut source, dataset_meta) = open_source(args)?;
@@ -191,17 +230,21 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         ..args.locate.options()
     };
     let mut localizer = FrameLocalizer::new(&map, &model.bytes, meta.camera, meta.mount, options)
-        .map_err(|e| format!("{}: {e}", args.map.display()))?;
+        .map_err(|e| format!("--map {}: {e}", args.map.display()))?;
     for (flag, value) in [
         ("--track-radius-mm", args.track_radius_mm),
         ("--gate-mm", args.gate_mm),
     ] {
         if !(value.is_finite() && value > 0.0) {
-            return Err(format!("{flag} {value}: must be a finite number > 0").into());
+            return Err(format!("{flag} {}: must be a finite number > 0", show(value)).into());
         }
     }
     if !(args.guide_mm.is_finite() && args.guide_mm >= 0.0) {
-        return Err(format!("--guide-mm {}: must be a finite number >= 0", args.guide_mm).into());
+        return Err(format!(
+            "--guide-mm {}: must be a finite number >= 0",
+            show(args.guide_mm)
+        )
+        .into());
     }
     let tracking = TrackingConfig {
         radius_m: args.track_radius_mm * 1e-3,
@@ -211,6 +254,8 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     };
     let mut tracker = Tracker::new(tracking);
     let mut out = RunWriter::create(&args.out, args.mcap.as_deref())?;
+    // Ctrl-C ends the stream: the frames so far are the run, put in place as one.
+    let _stop_by_myself = crate::interrupt::cooperate();
 
     let slot = Arc::new((Mutex::new(Slot::default()), Condvar::new()));
     let producer = {
@@ -221,6 +266,9 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     let mut summary = RunSummary::default();
     let (mut latency, mut compute, mut beyond) = (Vec::new(), Vec::new(), Vec::new());
     loop {
+        if crate::interrupt::interrupted() {
+            break;
+        }
         let arrived = {
             let (lock, ready) = &*slot;
             let mut s = lock.lock().map_err(|_| "frame source thread panicked")?;
@@ -241,6 +289,22 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         };
         let Some(Arrived { frame, at }) = arrived else {
             break;
+        };
+        let frame = match frame {
+            Ok(f) => f,
+            Err(bad) => {
+                let rec = floor_io::FrameRecord {
+                    timestamp: bad.timestamp,
+                    image: bad.name,
+                    pose: None,
+                    line: 0,
+                };
+                out.push(&FrameResult::bad_input(&rec, &bad.why), args.json)?;
+                summary.frames += 1;
+                summary.unreadable += 1;
+                summary.modes[3] += 1;
+                continue;
+            }
         };
         if args.mcap_images {
             out.image(frame.timestamp, &frame.image)?;
@@ -282,6 +346,14 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
             Mode::Lost => 3,
         }] += 1;
     }
+    if crate::interrupt::interrupted() {
+        // The source thread may be waiting for a slot: let it see the end.
+        let (lock, ready) = &*slot;
+        if let Ok(mut s) = lock.lock() {
+            s.stop = true;
+        }
+        ready.notify_all();
+    }
     producer
         .join()
         .map_err(|_| "frame source thread panicked")?;
@@ -310,16 +382,24 @@ fn produce(source: &mut dyn FrameSource, slot: &(Mutex<Slot>, Condvar), realtime
         ready.notify_all();
     };
     while let Some(next) = source.next_frame() {
-        let frame = match next {
-            Ok(f) => f,
-            Err(e) => {
-                log::warn!("frame skipped: {e}");
-                continue;
+        let frame = next.map_err(|e| {
+            log::warn!("frame skipped: {e}");
+            let (timestamp, name) = source
+                .last_frame()
+                .unwrap_or_else(|| (f64::NAN, "(unnamed frame)".to_owned()));
+            Unreadable {
+                timestamp,
+                name,
+                why: e.to_string(),
             }
+        });
+        let timestamp = match &frame {
+            Ok(f) => f.timestamp,
+            Err(bad) => bad.timestamp,
         };
-        if realtime {
-            let t0 = *first.get_or_insert(frame.timestamp);
-            let due = Duration::from_secs_f64((frame.timestamp - t0).max(0.0));
+        if realtime && timestamp.is_finite() {
+            let t0 = *first.get_or_insert(timestamp);
+            let due = Duration::from_secs_f64((timestamp - t0).max(0.0));
             if let Some(wait) = due.checked_sub(start.elapsed()) {
                 std::thread::sleep(wait);
             }
@@ -328,12 +408,16 @@ fn produce(source: &mut dyn FrameSource, slot: &(Mutex<Slot>, Condvar), realtime
             return;
         };
         if !realtime {
-            while s.frame.is_some() {
+            while s.frame.is_some() && !s.stop {
                 s = match ready.wait(s) {
                     Ok(s) => s,
                     Err(_) => return,
                 };
             }
+        }
+        if s.stop {
+            drop(s);
+            break;
         }
         if s.frame.is_some() {
             s.dropped += 1;
@@ -348,36 +432,22 @@ fn produce(source: &mut dyn FrameSource, slot: &(Mutex<Slot>, Condvar), realtime
     finish(None);
 }
 
-/// The run files, appended and flushed frame by frame so an interrupted run keeps every
-/// frame localized so far.
+/// The run files ([`RunFiles`]: written frame by frame, flushed, put in place of the run
+/// folder whole at the end) and the optional bag.
 struct RunWriter {
-    frames: std::io::BufWriter<std::fs::File>,
-    tum: std::io::BufWriter<std::fs::File>,
+    files: RunFiles,
     bag: Option<floor_ros2::BagWriter>,
-    dir: PathBuf,
 }
 
 impl RunWriter {
     fn create(dir: &Path, mcap: Option<&Path>) -> Result<Self, CliError> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let open = |name: &str| -> Result<std::io::BufWriter<std::fs::File>, CliError> {
-            let path = dir.join(name);
-            let f = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            Ok(std::io::BufWriter::new(f))
-        };
-        let mut frames = open("frames.csv")?;
-        writeln!(frames, "{FRAMES_HEADER}")?;
-        let tum = open("estimate.tum")?;
+        let files = RunFiles::create(dir)?;
         let bag = mcap
-            .map(floor_ros2::BagWriter::create)
-            .transpose()
-            .map_err(|e| format!("--mcap: {e}"))?;
-        Ok(Self {
-            frames,
-            tum,
-            bag,
-            dir: dir.to_owned(),
-        })
+            .map(|p| {
+                floor_ros2::BagWriter::create(p).map_err(|e| format!("--mcap {}: {e}", p.display()))
+            })
+            .transpose()?;
+        Ok(Self { files, bag })
     }
 
     /// Writes a frame into the bag, if there is one.
@@ -391,20 +461,14 @@ impl RunWriter {
     }
 
     fn push(&mut self, r: &FrameResult, json: bool) -> Result<(), CliError> {
-        let io = |e: std::io::Error| format!("{}: {e}", self.dir.display());
-        writeln!(self.frames, "{}", frame_row(r)).map_err(io)?;
-        self.frames.flush().map_err(io)?;
+        self.files.push(r)?;
         let placed = r.fix.as_ref().filter(|f| f.status.is_ok());
-        if let Some(f) = placed {
-            let p: Pose2 = f.pose;
-            let (s, c) = (0.5 * p.yaw).sin_cos();
-            writeln!(self.tum, "{} {} {} 0 0 0 {s} {c}", r.timestamp, p.x, p.y).map_err(io)?;
-            self.tum.flush().map_err(io)?;
-            if let Some(bag) = &mut self.bag {
-                let stamp_ns = (r.timestamp * 1e9).round() as i64;
-                bag.write_pose(stamp_ns, &p, &f.covariance)
-                    .map_err(|e| format!("--mcap: {e}"))?;
-            }
+        if let Some(f) = placed
+            && let Some(bag) = &mut self.bag
+        {
+            let stamp_ns = (r.timestamp * 1e9).round() as i64;
+            bag.write_pose(stamp_ns, &f.pose, &f.covariance)
+                .map_err(|e| format!("--mcap: {e}"))?;
         }
         if json {
             let value = match placed {
@@ -436,6 +500,7 @@ impl RunWriter {
     }
 
     fn finish(self) -> Result<(), CliError> {
+        self.files.commit()?;
         if let Some(bag) = self.bag {
             bag.finish().map_err(|e| format!("--mcap: {e}"))?;
         }

@@ -20,7 +20,7 @@ fn synth(out: &std::path::Path, extra: &[&str]) -> Result<(), floor_cli::CliErro
         "--quiet",
     ];
     argv.extend_from_slice(extra);
-    floor_cli::run(floor_cli::Cli::try_parse_from(argv)?)
+    floor_cli::run(floor_cli::Cli::try_parse_from(argv)?).map(|_| ())
 }
 
 #[test]
