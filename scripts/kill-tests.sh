@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Kill tests: `floor map`, `floor synth` and `floor import` killed with SIGINT or SIGKILL at a
+# Kill tests: `floor map`, `floor synth`, `floor import` and `floor locate` killed with SIGINT or SIGKILL at a
 # random moment, RUNS times each; after every kill the output must be absent (only when there
 # was none before), the earlier good output byte for byte, or the complete new output byte
 # for byte: never a damaged or mixed one. After SIGINT no hidden temporary may be left; after
@@ -8,7 +8,7 @@
 #   FLOOR=target/release/floor bash scripts/kill-tests.sh [OUT] [RUNS] [COMMANDS]
 #
 # OUT (default /tmp/floor-kill) holds the inputs and the runs; RUNS defaults to 50; COMMANDS
-# to "map synth import". Odd runs start with an earlier output in place, even runs without.
+# to "map synth import locate". Odd runs start with an earlier output in place, even runs without.
 # The kill moment is uniform in [0, 1.2 x the command's uninterrupted time], so some runs
 # finish before the signal. Not part of CI: it is a long campaign.
 #
@@ -19,7 +19,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/floor-kill}
 RUNS=${2:-50}
-COMMANDS=${3:-"map synth import"}
+COMMANDS=${3:-"map synth import locate"}
 FLOOR=${FLOOR:-target/release/floor}
 [ -x "$FLOOR" ] || cargo build --release -p floor-cli
 FLOOR=$(realpath "$FLOOR")
@@ -97,6 +97,35 @@ prepare_import() {
 
 total_bad=0
 report=()
+# `floor locate`: the run folder (frames.csv and estimate.tum) must be both old or both new.
+# Its identity leaves out frames.csv's latency_ms column, the one field that differs between
+# two complete runs.
+prepare_locate() {
+    prepare_sets
+    [ -f "$OUT/sets/old-fast.fmap" ] ||
+        "$FLOOR" map --dataset "$OUT/sets/old/map" --fast --quiet --out "$OUT/sets/old-fast.fmap" >/dev/null 2>&1
+    OLD_ARGS=(locate --map "$OUT/sets/old-fast.fmap" --dataset "$OUT/sets/old/query" --fast --k 2 --quiet --out "$WORK/run")
+    NEW_ARGS=(locate --map "$OUT/sets/old-fast.fmap" --dataset "$OUT/sets/old/query" --fast --k 3 --quiet --out "$WORK/run")
+    OUTPUT=$WORK/run
+}
+
+digest_locate() {
+    local p=$1
+    if [ -f "$p/frames.csv" ] && [ -f "$p/estimate.tum" ]; then
+        { python3 -c 'import csv, sys
+for row in csv.reader(open(sys.argv[1], newline="")):
+    del row[8]
+    print(row)' "$p/frames.csv"; cat "$p/estimate.tum"; } | sha256sum | cut -d' ' -f1
+    else
+        digest "$p"
+    fi
+}
+
+# The identity of the output of the command being tested.
+out_digest() {
+    if declare -F "digest_$cmd" >/dev/null; then "digest_$cmd" "$1"; else digest "$1"; fi
+}
+
 for cmd in $COMMANDS; do
     WORK=$OUT/$cmd
     rm -rf "$WORK" "$OUT/pristine-$cmd"
@@ -105,17 +134,17 @@ for cmd in $COMMANDS; do
     # The earlier good output, kept aside, and the complete new output's identity and time.
     "$FLOOR" "${OLD_ARGS[@]}" >/dev/null 2>&1
     cp -a "$OUTPUT" "$OUT/pristine-$cmd"
-    old=$(digest "$OUTPUT")
+    old=$(out_digest "$OUTPUT")
     rm -rf "$OUTPUT"
     t0=$(date +%s.%N)
     "$FLOOR" "${NEW_ARGS[@]}" >/dev/null 2>&1
     t1=$(date +%s.%N)
-    new=$(digest "$OUTPUT")
+    new=$(out_digest "$OUTPUT")
     [ "$old" != "$new" ] || { echo "$cmd: old and new outputs are identical" >&2; exit 1; }
     # Run again: the complete output must be the same bytes each time.
     rm -rf "$OUTPUT"
     "$FLOOR" "${NEW_ARGS[@]}" >/dev/null 2>&1
-    [ "$(digest "$OUTPUT")" = "$new" ] || { echo "$cmd: output not reproducible" >&2; exit 1; }
+    [ "$(out_digest "$OUTPUT")" = "$new" ] || { echo "$cmd: output not reproducible" >&2; exit 1; }
     secs=$(python3 -c "print($t1 - $t0)")
     declare -A seen=([old]=0 [new]=0 [absent]=0 [bad]=0)
     int_runs=0 kill_runs=0 int_left=0 kill_left=0
@@ -130,7 +159,7 @@ for cmd in $COMMANDS; do
         sleep "$delay"
         kill -s "$sig" "$pid" 2>/dev/null || true
         wait "$pid" 2>/dev/null || true
-        got=$(digest "$OUTPUT")
+        got=$(out_digest "$OUTPUT")
         if [ "$got" = "$new" ]; then
             outcome=new
         elif [ "$got" = "$old" ] && [ "$had_old" = 1 ]; then
