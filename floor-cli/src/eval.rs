@@ -1,6 +1,7 @@
-//! `floor eval`: localize a query set with ground truth and report DESIGN.md's figures:
-//! unaligned position and rotation errors, failure and success rates, retrieval recall@k
-//! and per-stage latency; optionally as JSON and SVG plots.
+//! `floor eval`: localize a query set with ground truth and report the figures of
+//! docs/ARCHITECTURE.md, "How the project measures": unaligned position and rotation errors,
+//! failure and success rates, retrieval recall@k and per-stage latency; optionally as JSON and
+//! SVG plots.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -1,5 +1,5 @@
 //! `floor locate`: localize every frame of a dataset against a map; writes `estimate.tum`
-//! and `frames.csv` (DESIGN.md).
+//! and `frames.csv` (docs/formats.md, "Run files").
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -129,8 +129,8 @@ pub fn check_sift_mode(
     .into())
 }
 
-/// The columns of `frames.csv`: DESIGN.md's up to the variances of the `base_link` pose
-/// (`reason` is the failure in words, empty for `ok`), then the transform the pose stage fitted
+/// The columns of `frames.csv` (docs/formats.md, "Run files"): up to the variances of the
+/// `base_link` pose (`reason` is the failure in words, empty for `ok`), then the transform the pose stage fitted
 /// and how the answer was found (`global`, `tracked`, `relocalized`, `lost`).
 pub const FRAMES_HEADER: [&str; 15] = [
     "timestamp",

@@ -284,7 +284,12 @@ fn the_scale_check_finds_a_wrong_scale_on_a_straight_drive() {
         &dir.join("drive"),
         "--length=-1",
     ]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--length must be"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("'--length <LENGTH>'") && stderr.contains("greater than 0"),
+        "{stderr}"
+    );
+    assert_eq!(out.status.code(), Some(2), "a bad value is a usage error");
     let out = floor(&[
         "calibrate",
         "--check-scale",
