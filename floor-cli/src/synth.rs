@@ -74,7 +74,7 @@ pub struct SynthArgs {
     #[arg(long)]
     pub photo: Option<PathBuf>,
     /// Metres per photo pixel (required with `--photo`).
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub photo_mpp: Option<f64>,
     /// Image width, pixels.
     #[arg(long, default_value_t = Camera::PAPER.width)]
@@ -83,19 +83,19 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = Camera::PAPER.height)]
     pub height: u32,
     /// Metres on the floor per pixel.
-    #[arg(long, default_value_t = Camera::PAPER.metres_per_pixel)]
+    #[arg(long, default_value_t = Camera::PAPER.metres_per_pixel, value_parser = floor_io::flags::positive::<f64>)]
     pub mpp: f64,
     /// The half-resolution preset: 404x304 px at 0.27 mm per pixel (overrides the three above).
     #[arg(long)]
     pub half: bool,
     /// Procedural texel size, metres (default: half a pixel).
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub texel: Option<f64>,
     /// Mapping density, images per square metre (the paper's 2232 by default).
-    #[arg(long, default_value_t = PAPER_DENSITY)]
+    #[arg(long, default_value_t = PAPER_DENSITY, value_parser = floor_io::flags::positive::<f64>)]
     pub density: f64,
     /// Mapping grid spacing, metres (overrides `--density`).
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub spacing: Option<f64>,
     /// Number of query frames (0: no query set).
     #[arg(long, default_value_t = 200)]
@@ -104,48 +104,48 @@ pub struct SynthArgs {
     #[arg(long, value_enum, default_value_t = QueryPath::Random)]
     pub query_path: QueryPath,
     /// Camera rate, Hz (timestamps of both sets).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = |s: &str| floor_io::flags::in_range::<f64>(s, 1e-3, 1e4))]
     pub rate: f64,
     /// Trajectory speed, m/s.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = |s: &str| floor_io::flags::in_range::<f64>(s, 1e-6, 20.0))]
     pub speed: f64,
     /// Seed of the floor, the query poses and the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Defocus blur, Gaussian sigma in pixels.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::non_negative::<f64>)]
     pub defocus_px: f64,
     /// Read noise, standard deviation as a fraction of full scale.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f64>)]
     pub read_noise: f64,
     /// Shot noise, variance per unit signal (1e-4 for a 10000 e- full well).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::non_negative::<f64>)]
     pub shot_noise: f64,
     /// Vignetting: relative darkening at the corners.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f64>)]
     pub vignetting: f64,
     /// Gain applied to the irradiance.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = floor_io::flags::positive::<f64>)]
     pub gain: f64,
     /// Offset added after the gain, fraction of full scale.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub offset: f64,
     /// Exposure time, s: motion blur from the path's speed (map and trajectory frames; random
     /// queries stand still). 0 = none.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::non_negative::<f64>)]
     pub exposure: f64,
     /// Render a survey drive instead of the map set: a lawn-mower drive over the area, written
     /// to `survey/` without `groundtruth.tum`, its truth kept beside it in `survey-truth.tum`.
     #[arg(long)]
     pub survey: bool,
     /// Survey lane spacing, metres.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, value_parser = floor_io::flags::positive::<f64>)]
     pub lane: f64,
     /// Survey distance between frames, metres.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = floor_io::flags::positive::<f64>)]
     pub step: f64,
     /// Survey yaw wobble about the lane direction, degrees.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = |s: &str| floor_io::flags::in_range::<f64>(s, 0.0, 90.0))]
     pub wobble_deg: f64,
     /// Also write the survey's wheel odometry (`survey/odometry.tum`): the true steps with 1 %
     /// distance, 0.1 mm sideways and 0.1 degree yaw noise per step, chained.
@@ -158,28 +158,28 @@ pub struct SynthArgs {
     /// A real camera: focal length in pixels (fx = fy, principal point at the image centre,
     /// the height above the floor `focal x --mpp`); with `--k1`, `--k2`, `--roll-deg`,
     /// `--pitch-deg`. Written to `dataset.toml` as `[camera.lens]` unless `--hide-lens`.
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub focal_px: Option<f64>,
     /// Radial distortion k1 (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub k1: f64,
     /// Radial distortion k2 (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub k2: f64,
     /// Tangential distortion p1 (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub p1: f64,
     /// Tangential distortion p2 (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub p2: f64,
     /// Radial distortion k3 (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::finite::<f64>)]
     pub k3: f64,
     /// Camera roll away from the floor normal, degrees (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = |s: &str| floor_io::flags::in_range::<f64>(s, -45.0, 45.0))]
     pub roll_deg: f64,
     /// Camera pitch away from the floor normal, degrees (needs `--focal-px`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = |s: &str| floor_io::flags::in_range::<f64>(s, -45.0, 45.0))]
     pub pitch_deg: f64,
     /// Render through the lens but write the ideal camera to `dataset.toml` (an uncalibrated
     /// camera, to measure what ignoring the lens costs).

@@ -487,7 +487,13 @@ fn outputs_are_checked_before_any_work() {
 
 #[test]
 fn nonsense_flags_are_refused_naming_the_flag() {
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 14] = [
+        (&["synth", "--out", "s", "--speed", "1e300"], "--speed"),
+        (&["synth", "--out", "s", "--rate", "nan"], "--rate"),
+        (
+            &["synth", "--out", "s", "--read-noise=-0.1"],
+            "--read-noise",
+        ),
         (
             &["train", "--data", "d", "--out", "m.fgcn", "--lr", "nan"],
             "--lr",
