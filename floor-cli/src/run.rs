@@ -136,8 +136,12 @@ pub struct RunSummary {
     pub beyond_sift_ms: (f64, f64),
 }
 
+/// The source, and the dataset's description when it is a dataset. `camera` is the frames'
+/// camera when known before the source (`--camera`, or the map's): a folder's frames must
+/// have its size.
 fn open_source(
     args: &RunArgs,
+    camera: floor_io::Camera,
 ) -> Result<(Box<dyn FrameSource + Send>, Option<DatasetMeta>), CliError> {
     let s = &args.source;
     if let Some(dir) = &s.dataset {
@@ -146,8 +150,9 @@ fn open_source(
         return Ok((Box::new(source), Some(meta)));
     }
     if let Some(dir) = &s.images {
+        let source = floor_io::FolderSource::open(dir, args.rate)?;
         return Ok((
-            Box::new(floor_io::FolderSource::open(dir, args.rate)?),
+            Box::new(source.with_size(camera.width, camera.height)),
             None,
         ));
     }
@@ -219,11 +224,15 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     outputs::check(&inputs, &outs)?;
     let map = read_map(&args.map)?;
     let model = Model::load(args.locate.model.as_deref())?;
-    let (mut source, dataset_meta) = open_source(args)?;
-    let meta = match (&args.camera, dataset_meta) {
-        (Some(path), _) => floor_io::dataset::read_meta(path)?,
-        (None, Some(meta)) => meta,
-        (None, None) => DatasetMeta::new(floor_db::Map::parse(&map)?.camera()),
+    let given = match &args.camera {
+        Some(path) => Some(floor_io::dataset::read_meta(path)?),
+        None => None,
+    };
+    let map_camera = floor_db::Map::parse(&map)?.camera();
+    let (mut source, dataset_meta) = open_source(args, given.map_or(map_camera, |m| m.camera))?;
+    let meta = match (given, dataset_meta) {
+        (Some(meta), _) | (None, Some(meta)) => meta,
+        (None, None) => DatasetMeta::new(map_camera),
     };
     let options = floor_loc::Options {
         time_embedding: false,

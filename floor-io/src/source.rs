@@ -189,6 +189,15 @@ impl FolderSource {
         })
     }
 
+    /// Every frame must be `width x height` px (the camera's size): a frame of another size
+    /// is an error of that frame, whichever comes first. Without it the first frame read
+    /// sets the size.
+    #[must_use]
+    pub fn with_size(mut self, width: u32, height: u32) -> Self {
+        self.size = Some((width, height));
+        self
+    }
+
     /// The image files, in the order they are streamed.
     pub fn files(&self) -> &[PathBuf] {
         &self.files

@@ -105,3 +105,29 @@ fn nothing_to_play_is_refused_with_the_spec_named() {
         assert!(e.contains("frame rate"), "{e}");
     }
 }
+
+#[test]
+fn a_known_size_blames_the_wrong_frame_even_when_it_comes_first() {
+    let dir = Scratch::new("sized");
+    GrayImage::from_pixel(1, 1, image::Luma([9]))
+        .save(dir.0.join("0.png"))
+        .unwrap();
+    png(&dir.0.join("1.png"), 1);
+    png(&dir.0.join("2.png"), 2);
+    // Without the size the 1x1 frame sets it and the good frames are refused.
+    let mut guess = FolderSource::open(&dir.0, 10.0).unwrap();
+    assert!(guess.next_frame().unwrap().is_ok());
+    assert!(guess.next_frame().unwrap().is_err());
+    // With the camera's size only the 1x1 frame is.
+    let mut sized = FolderSource::open(&dir.0, 10.0).unwrap().with_size(8, 6);
+    let first = sized.next_frame().unwrap().unwrap_err().to_string();
+    assert!(first.contains("0.png"), "{first}");
+    assert_eq!(
+        sized.next_frame().unwrap().unwrap().image.dimensions(),
+        (8, 6)
+    );
+    assert_eq!(
+        sized.next_frame().unwrap().unwrap().image.dimensions(),
+        (8, 6)
+    );
+}
