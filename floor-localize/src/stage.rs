@@ -54,7 +54,7 @@ impl Prediction {
     /// How far, pixels of `camera`, a keypoint may lie from where the prediction puts it: the
     /// position error over the scale plus the yaw error times the image's half diagonal.
     pub fn radius_px(&self, camera: &Camera) -> f64 {
-        let half_diagonal = 0.5 * f64::from(camera.width).hypot(f64::from(camera.height));
+        let half_diagonal = 0.5 * libm::hypot(f64::from(camera.width), f64::from(camera.height));
         self.position_m / camera.metres_per_pixel + self.yaw_rad.abs() * half_diagonal
     }
 }
