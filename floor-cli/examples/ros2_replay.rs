@@ -16,6 +16,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use floor_cli::common::quantile;
 use floor_ros2::msg::{Header, Image, PoseWithCovarianceStamped, Time};
 use floor_ros2_node::{Network, NodeConfig, Qos, dds::Participant};
 
@@ -57,10 +58,6 @@ fn parse() -> Result<Args, String> {
         return Err(format!("--rate {}: must be finite and > 0", a.rate));
     }
     Ok(a)
-}
-
-fn quantile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() as f64 * p).ceil() as usize).clamp(1, sorted.len()) - 1]
 }
 
 fn main() -> ExitCode {
@@ -154,8 +151,8 @@ fn run() -> Result<(), String> {
     if !latency_ms.is_empty() {
         println!(
             "frame published -> fix received: median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
-            quantile(&latency_ms, 0.5),
-            quantile(&latency_ms, 0.99),
+            quantile(&mut latency_ms, 0.5),
+            quantile(&mut latency_ms, 0.99),
             latency_ms[latency_ms.len() - 1]
         );
     }
