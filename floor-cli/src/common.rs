@@ -20,8 +20,18 @@ use crate::CliError;
 /// The default model, `models/default.fgcn`, built into the binary.
 pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.fgcn");
 
+/// The paper's model, `models/paper.fgcn` (three GCN layers on pixel-distance edges,
+/// attention pooling, softmax output, contrastive loss with the curriculum on map-image
+/// pairs), built into the binary for `--paper`.
+pub const PAPER_MODEL: &[u8] = include_bytes!("../../models/paper.fgcn");
+
+/// The paper pipeline's DBSCAN radius over the neighbours' own positions, millimetres: one
+/// and a half map spacings at the paper's density (21.4 mm), so that the neighbours around
+/// the query form one cluster and a stray neighbour another (the paper gives no value).
+pub const PAPER_CLUSTER_MM: f64 = 32.0;
+
 /// Node counts the commands are compiled for (`Graph<N>` is sized at compile time).
-pub const NODE_COUNTS: [usize; 6] = [16, 32, 64, 128, 256, 512];
+pub use floor_loc::NODE_COUNTS;
 
 /// Calls `$f::<N>($args)` for the runtime node count `$n`, or returns an error naming the
 /// supported counts.
@@ -32,7 +42,9 @@ macro_rules! with_nodes {
             32 => $f::<32>($($arg),*),
             64 => $f::<64>($($arg),*),
             128 => $f::<128>($($arg),*),
+            192 => $f::<192>($($arg),*),
             256 => $f::<256>($($arg),*),
+            320 => $f::<320>($($arg),*),
             512 => $f::<512>($($arg),*),
             n => Err(format!(
                 "--nodes {n} is not supported; use one of {:?}",
@@ -59,10 +71,22 @@ impl Model {
     /// # Errors
     /// The file cannot be read, or floor-gcn refuses it (the message names the problem).
     pub fn load(path: Option<&Path>) -> Result<Self, CliError> {
+        Self::load_or_builtin(path, false)
+    }
+
+    /// Reads `path`, or the built-in model: the paper's with `paper`, else the default.
+    ///
+    /// # Errors
+    /// As [`Model::load`].
+    pub fn load_or_builtin(path: Option<&Path>, paper: bool) -> Result<Self, CliError> {
         let (bytes, name) = match path {
             Some(p) => (
                 std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
                 p.display().to_string(),
+            ),
+            None if paper => (
+                PAPER_MODEL.to_vec(),
+                "models/paper.fgcn (built in)".to_owned(),
             ),
             None => (
                 DEFAULT_MODEL.to_vec(),
@@ -571,8 +595,19 @@ pub struct LocateArgs {
     pub rerank: Option<usize>,
     /// The paper's baseline (descriptor distances to every map image) instead of the
     /// embedding search.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "paper")]
     pub baseline: bool,
+    /// The paper's pipeline: its model (the built-in `models/paper.fgcn` unless `--model`),
+    /// the embedding's k nearest map images, a homography per neighbour, the median of their
+    /// rotations, and the mean of the largest DBSCAN cluster of the neighbours' own positions
+    /// (radius `--cluster-mm`). The map must be built with the same model (`floor map
+    /// --paper`).
+    #[arg(long, conflicts_with_all = ["retrieval", "rerank", "voters", "estimator", "position"])]
+    pub paper: bool,
+    /// DBSCAN radius over the candidate positions, millimetres (default: 5 for ours, 32 with
+    /// `--paper`).
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
+    pub cluster_mm: Option<f64>,
     /// RANSAC seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -595,14 +630,38 @@ impl LocateArgs {
             rerank: None,
             voters: None,
             baseline: false,
+            paper: false,
+            cluster_mm: None,
             seed: 1,
             features,
         }
     }
 
+    /// The weights these options name: `--model`, else the built-in model of the pipeline.
+    ///
+    /// # Errors
+    /// As [`Model::load`].
+    pub fn load_model(&self) -> Result<Model, CliError> {
+        Model::load_or_builtin(self.model.as_deref(), self.paper)
+    }
+
     /// The Localizer configuration these options select.
     pub fn config(&self) -> Config {
         let defaults = Config::default();
+        if self.paper {
+            let mut config = Config {
+                k: self.k,
+                strategy: Strategy::Embedding {
+                    probes: self.probes,
+                },
+                rerank: None,
+                estimator: EstimatorKind::Homography,
+                ..defaults
+            };
+            config.fusion.mode = PositionMode::Neighbour;
+            config.fusion.eps_m = self.cluster_mm.unwrap_or(PAPER_CLUSTER_MM) * 1e-3;
+            return config;
+        }
         let strategy = match (self.retrieval, defaults.strategy) {
             (Some(RetrievalArg::Voting), _) => Strategy::Voting(FeatureVoting::default()),
             (Some(RetrievalArg::Embedding), _) => Strategy::Embedding {
@@ -638,6 +697,9 @@ impl LocateArgs {
             PositionArg::Projected => PositionMode::Projected,
             PositionArg::Paper => PositionMode::Neighbour,
         };
+        if let Some(mm) = self.cluster_mm {
+            config.fusion.eps_m = mm * 1e-3;
+        }
         config
     }
 }
@@ -649,6 +711,12 @@ impl LocateArgs {
             return "baseline (paper)".to_owned();
         }
         let c = self.config();
+        if self.paper {
+            return format!(
+                "paper's pipeline (embedding kNN, homography, neighbour positions clustered within {} mm)",
+                c.fusion.eps_m * 1e3
+            );
+        }
         let mut s = match c.strategy {
             Strategy::Embedding { probes: None } => "embedding kNN".to_owned(),
             Strategy::Embedding { probes: Some(p) } => format!("embedding IVF, {p} probes"),
@@ -663,6 +731,9 @@ impl LocateArgs {
         }
         if self.estimator != EstimatorArg::Auto {
             s += &format!(", {:?}", self.estimator).to_lowercase();
+        }
+        if let Some(mm) = self.cluster_mm {
+            s += &format!(", clustered within {mm} mm");
         }
         s
     }
@@ -781,14 +852,29 @@ pub fn frame_localizer<'a>(
             .into(),
             floor_loc::Error::Localize(
                 e @ (L::Weights(_) | L::Map(_) | L::DimensionMismatch { .. }),
-            ) => format!(
-                "{e} (was the map built with {}? pass that model with --model)",
-                model.name
-            )
-            .into(),
+            ) => format!("{e} ({})", model_hint(map_bytes, model)).into(),
             e => e.into(),
         }
     })
+}
+
+/// What to do when the map was not built with `model`: name the built-in model it was built
+/// with, if it was, else ask for the right `--model`.
+fn model_hint(map_bytes: &[u8], model: &Model) -> String {
+    let built_with = floor_db::Map::parse(map_bytes).map(|m| m.model_identity());
+    match built_with {
+        Ok(id) if id == floor_gcn::identity(PAPER_MODEL) => {
+            "the map was built with the built-in paper model: pass --paper".to_owned()
+        }
+        Ok(id) if id == floor_gcn::identity(DEFAULT_MODEL) => format!(
+            "the map was built with the built-in default model, not {}: leave out --model and --paper",
+            model.name
+        ),
+        _ => format!(
+            "was the map built with {}? pass the model it was built with as --model",
+            model.name
+        ),
+    }
 }
 
 /// An 8-bit grey image as a frame.

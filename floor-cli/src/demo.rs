@@ -48,6 +48,11 @@ pub struct DemoArgs {
     /// its rows (the survey map stays the default).
     #[arg(long)]
     pub ground_truth_map: bool,
+    /// Also run the paper's pipeline (`floor locate --paper`: its model, embedding kNN,
+    /// homographies, neighbour positions clustered by DBSCAN) against a map built with the
+    /// paper's model from the same frames, and add its row.
+    #[arg(long)]
+    pub paper: bool,
     /// Capture effects of every frame rendered (the survey, the queries and the map set), as
     /// `floor synth --capture` takes them; `none` renders ideal frames.
     #[arg(long, default_value = "moderate", value_parser = parse_capture)]
@@ -151,6 +156,29 @@ fn three_rows(
     ])
 }
 
+/// The paper's pipeline against `paper_map` (built with the paper's model from the same
+/// frames as the other rows' map).
+fn paper_row(
+    paper_map: &[u8],
+    query_set: &Dataset,
+    args: &DemoArgs,
+    alignment: Option<floor_io::Pose2>,
+) -> Result<(String, Report), CliError> {
+    let locate = LocateArgs {
+        nodes: Some(256),
+        k: args.k,
+        paper: true,
+        ..LocateArgs::defaults(args.features)
+    };
+    let model = locate.load_model()?;
+    let mut results = localize_dataset(paper_map, &model, query_set, &locate, true)?;
+    if let Some(t) = alignment {
+        align_results(&mut results, &t);
+    }
+    let r = report(paper_map, query_set, args.k, &results)?;
+    Ok((locate.describe(), r))
+}
+
 /// Runs `floor demo`.
 ///
 /// # Errors
@@ -210,6 +238,29 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     )?;
     let map_s = t.elapsed().as_secs_f64();
     floor_io::write_bytes_atomic(&root.join("floor.fmap"), &map)?;
+    let paper_model = if args.paper {
+        Some(Model::load_or_builtin(None, true)?)
+    } else {
+        None
+    };
+    let paper_map = match &paper_model {
+        Some(paper_model) => {
+            eprintln!("    and a map of the same frames with the paper's model");
+            let bytes = build_survey_map::<256>(
+                None,
+                &survey_set,
+                &frames,
+                survey.as_ref(),
+                paper_model,
+                &args.features,
+                &MapOptions::default(),
+                true,
+            )?;
+            floor_io::write_bytes_atomic(&root.join("floor-paper.fmap"), &bytes)?;
+            Some(bytes)
+        }
+        None => None,
+    };
 
     eprintln!("3/4 scoring the map against the survey's truth, kept aside until now");
     let truth = root.join(crate::synth::SURVEY_TRUTH);
@@ -219,14 +270,18 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         "4/4 localizing {} query frames: ours, the learned embedding alone, the paper's baseline",
         query_set.len()
     );
-    let rows = three_rows(
+    let mut rows = three_rows(
         &map,
         &model,
         &query_set,
         args,
         Some(alignment),
         Some(&root.join("run")),
-    )?;
+    )?
+    .to_vec();
+    if let Some(paper_map) = &paper_map {
+        rows.push(paper_row(paper_map, &query_set, args, Some(alignment))?);
+    }
     let gt_rows = if args.ground_truth_map {
         let map_set = Dataset::open_map(root.join("map"))?;
         eprintln!(
@@ -242,10 +297,20 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
             true,
         )?;
         floor_io::write_bytes_atomic(&root.join("floor-groundtruth.fmap"), &gt_map)?;
-        Some((
-            map_set.len(),
-            three_rows(&gt_map, &model, &query_set, args, None, None)?,
-        ))
+        let mut gt_rows = three_rows(&gt_map, &model, &query_set, args, None, None)?.to_vec();
+        if let Some(paper_model) = &paper_model {
+            let gt_paper = build_map::<256>(
+                &map_set,
+                &ground_truth_frames(&map_set)?,
+                paper_model,
+                &args.features,
+                &MapOptions::default(),
+                true,
+            )?;
+            floor_io::write_bytes_atomic(&root.join("floor-groundtruth-paper.fmap"), &gt_paper)?;
+            gt_rows.push(paper_row(&gt_paper, &query_set, args, None)?);
+        }
+        Some((map_set.len(), gt_rows))
     } else {
         None
     };

@@ -432,7 +432,7 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
         Ok(())
     })?;
     crate::interrupt::check()?;
-    let model = crate::common::Model::load(args.locate.model.as_deref())?;
+    let model = args.locate.load_model()?;
     check_sift_mode(&map, &model, &dataset, &args.locate, &results)?;
     if let Some(t) = alignment {
         align_results(&mut results, &t);
@@ -446,7 +446,7 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
         write_plots(dir, &results)?;
     }
     let index = if args.index_recall {
-        let model = crate::common::Model::load(args.locate.model.as_deref())?;
+        let model = args.locate.load_model()?;
         let nodes = match args.locate.nodes {
             Some(n) => n,
             None => crate::common::map_nodes(&map)?,

@@ -55,7 +55,7 @@ pub fn localize(
     on_frame: &mut dyn FnMut(&FrameResult) -> Result<(), CliError>,
 ) -> Result<(Vec<u8>, Vec<FrameResult>), CliError> {
     let map = read_map(map_path)?;
-    let model = Model::load(args.model.as_deref())?;
+    let model = args.load_model()?;
     let mut localizer = frame_localizer(&map, &model, dataset, args.options())
         .map_err(|e| format!("--map {}: {e}", map_path.display()))?;
     let results = localize_frames(&mut localizer, dataset, progress, on_frame)?;
@@ -398,7 +398,7 @@ pub fn run(args: &LocateCmd) -> Result<Outcome, CliError> {
         );
         return Ok(Outcome::Done);
     }
-    let model = Model::load(args.locate.model.as_deref())?;
+    let model = args.locate.load_model()?;
     if let Err(e) = check_sift_mode(&map, &model, &dataset, &args.locate, &results) {
         // The run is kept: its rows say what happened to each frame.
         files.commit()?;

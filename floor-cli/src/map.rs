@@ -24,9 +24,14 @@ pub struct MapArgs {
     /// frames that have a pose as anchors and an `odometry.tum` as priors.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Weights file (default: the built-in `models/default.fgcn`).
+    /// Weights file (default: the built-in `models/default.fgcn`, or `models/paper.fgcn`
+    /// with `--paper`).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// A map for the paper's pipeline (`floor locate --paper`): embeddings from the built-in
+    /// `models/paper.fgcn` unless `--model` names another.
+    #[arg(long)]
+    pub paper: bool,
     /// Graph nodes (and stored keypoints) per map image.
     #[arg(long, default_value_t = 256)]
     pub nodes: usize,
@@ -396,7 +401,7 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     let dataset = Dataset::open(&args.dataset)?;
     // Before any work: a folder mixed from two writes, or an image of another size.
     dataset.verify_folder()?;
-    let model = Model::load(args.model.as_deref())?;
+    let model = Model::load_or_builtin(args.model.as_deref(), args.paper)?;
     let t = Instant::now();
     let old_bytes = match &args.extend {
         Some(path) => Some(crate::common::read_map(path)?),

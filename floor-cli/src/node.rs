@@ -11,7 +11,7 @@ use floor_ros2::image::GreyImage;
 use floor_ros2_node::{Fix, Localize, Network, NodeConfig, Prior};
 
 use crate::CliError;
-use crate::common::{LocateArgs, Model, read_map};
+use crate::common::{LocateArgs, read_map};
 
 /// Arguments of `floor node`.
 #[derive(Debug, Args)]
@@ -91,7 +91,7 @@ impl Localize for Tracked<'_> {
 /// The map, model or camera is refused, or the DDS participant cannot be made.
 pub fn run(args: &NodeArgs) -> Result<(), CliError> {
     let map = read_map(&args.map)?;
-    let model = Model::load(args.locate.model.as_deref())?;
+    let model = args.locate.load_model()?;
     let meta = match &args.camera {
         Some(path) => floor_io::dataset::read_meta(path)?,
         None => DatasetMeta::new(floor_db::Map::parse(&map)?.camera()),

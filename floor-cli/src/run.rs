@@ -12,7 +12,7 @@ use floor_loc::{FrameLocalizer, Mode, Tracker, TrackingConfig};
 
 use floor_io::flags::show;
 
-use crate::common::{FrameResult, LocateArgs, Model, grey_frame, median, quantile, read_map};
+use crate::common::{FrameResult, LocateArgs, grey_frame, median, quantile, read_map};
 use crate::locate::{RUN_FILES, RunFiles};
 use crate::outputs::{self, Input, Output};
 use crate::{CliError, Outcome};
@@ -223,7 +223,7 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
     }
     outputs::check(&inputs, &outs)?;
     let map = read_map(&args.map)?;
-    let model = Model::load(args.locate.model.as_deref())?;
+    let model = args.locate.load_model()?;
     let given = match &args.camera {
         Some(path) => Some(floor_io::dataset::read_meta(path)?),
         None => None,

@@ -49,6 +49,9 @@ impl From<Texture> for TextureKind {
     }
 }
 
+/// Lanes of each half of the paper's test drive (`--query-path zigzag`).
+const PAPER_TEST_LANES: usize = 5;
+
 /// How query poses are chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum QueryPath {
@@ -56,6 +59,9 @@ pub enum QueryPath {
     Random,
     /// A smooth random drive at `--speed`, one frame per `1 / --rate` s.
     Trajectory,
+    /// The paper's test drive: a horizontal zig-zag of five lanes, then a vertical one, the
+    /// frames evenly spaced along it, yaw along the drive.
+    Zigzag,
 }
 
 /// Arguments of `floor synth`.
@@ -683,6 +689,11 @@ fn render_queries(
                 t.truncate(args.queries);
                 t
             }
+            QueryPath::Zigzag => path::paper_test_drive(area, PAPER_TEST_LANES, args.queries)?
+                .into_iter()
+                .enumerate()
+                .map(|(i, p)| (i as f64 / args.rate, p))
+                .collect(),
         };
         let query_dir = args.out.join("query");
         let query_seed = args.seed ^ 0x9e37_79b9_7f4a_7c15;

@@ -534,3 +534,99 @@ fn a_query_camera_a_few_per_cent_off_the_map_still_localizes() {
         "{err}"
     );
 }
+
+#[test]
+fn the_papers_pipeline_runs_against_a_map_of_its_own_model() {
+    let dir = TempDir::new("paper");
+    let root = dir.join("floor");
+    ok(&[
+        "synth",
+        "--out",
+        &root,
+        "--half",
+        "--area",
+        "0.08",
+        "--texture",
+        "epoxy",
+        "--queries",
+        "8",
+        "--query-path",
+        "zigzag",
+        "--quiet",
+    ]);
+    let map = dir.join("paper.fmap");
+    let query = format!("{root}/query");
+    ok(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--paper",
+        "--fast",
+        "--out",
+        &map,
+        "--quiet",
+    ]);
+    let run = dir.join("run");
+    let json = ok(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &query,
+        "--paper",
+        "--fast",
+        "--json",
+        "--run",
+        &run,
+        "--quiet",
+    ]);
+    let rep: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(rep["frames"], 8);
+    // Every fix is fused from homographies, and positions are the neighbours' own: never
+    // farther from the truth than the map's extent.
+    let frames = std::fs::read_to_string(format!("{run}/frames.csv")).unwrap();
+    let ok_rows: Vec<&str> = frames.lines().filter(|l| l.contains(",ok,")).collect();
+    assert!(!ok_rows.is_empty(), "{frames}");
+    for row in &ok_rows {
+        assert!(row.contains(",homography,"), "{row}");
+    }
+    if let Some(median) = rep["median_position_mm"].as_f64() {
+        assert!(median < 80.0, "{rep}");
+    }
+
+    // The same map without --paper: refused, saying which flag it needs.
+    let err = fails(&[
+        "locate",
+        "--map",
+        &map,
+        "--dataset",
+        &query,
+        "--out",
+        &dir.join("x"),
+    ]);
+    assert!(err.contains("pass --paper"), "{err}");
+    // --paper fixes the pipeline; a flag that would change it is a usage error.
+    let out = floor(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &query,
+        "--paper",
+        "--retrieval",
+        "voting",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    // The DBSCAN radius is checked.
+    let out = floor(&[
+        "eval",
+        "--map",
+        &map,
+        "--dataset",
+        &query,
+        "--paper",
+        "--cluster-mm",
+        "-1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -386,3 +386,32 @@ fn path_motion_follows_rows_and_skips_turns() {
             .all(Option::is_none)
     );
 }
+
+#[test]
+fn the_papers_test_drive_crosses_the_area_both_ways() {
+    let area = Area::from_size(1.0, 0.5);
+    let poses = path::paper_test_drive(&area, 5, 1001).unwrap();
+    assert_eq!(poses.len(), 1001);
+    // Inside the area, evenly spaced (the corners cut a step short, never longer).
+    let steps: Vec<f64> = poses
+        .windows(2)
+        .map(|p| (p[1].x - p[0].x).hypot(p[1].y - p[0].y))
+        .collect();
+    let longest = steps.iter().copied().fold(0.0, f64::max);
+    let total = 5.0 * 1.0 + 4.0 * 0.1 + 0.94f64.hypot(0.43) + 5.0 * 0.5 + 4.0 * 0.2;
+    assert!((longest - total / 1000.0).abs() < 1e-9, "{longest}");
+    for p in &poses {
+        assert!(
+            (0.0..=1.0).contains(&p.x) && (0.0..=0.5).contains(&p.y),
+            "{p:?}"
+        );
+    }
+    // The first half runs along x (yaw 0 or pi), the last frames along y.
+    assert!(poses[1].yaw.abs() < 1e-12);
+    let last = poses[1000].yaw.abs();
+    assert!((last - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{last}");
+    // No lane on a mapping grid row: lanes at 0.3/5, 1.3/5, ... of the side.
+    assert!((poses[0].y - 0.03).abs() < 1e-12);
+    assert!(path::paper_test_drive(&area, 0, 10).is_err());
+    assert!(path::paper_test_drive(&area, 5, 0).is_err());
+}

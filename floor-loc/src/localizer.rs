@@ -18,7 +18,7 @@ use crate::frame::Frame;
 
 /// Node counts a [`FrameLocalizer`] is compiled for (a graph's size is a compile-time
 /// constant); a map built with another count is refused.
-pub const NODE_COUNTS: [usize; 6] = [16, 32, 64, 128, 256, 512];
+pub const NODE_COUNTS: [usize; 8] = [16, 32, 64, 128, 192, 256, 320, 512];
 
 /// How far a query camera's scale may differ from the map's by default (relative): within
 /// it, keypoints are rectified into the map's scale, so a recalibrated camera needs no new map;
@@ -631,7 +631,9 @@ enum Engine<'a> {
     N32(Box<Sized<'a, 32>>),
     N64(Box<Sized<'a, 64>>),
     N128(Box<Sized<'a, 128>>),
+    N192(Box<Sized<'a, 192>>),
     N256(Box<Sized<'a, 256>>),
+    N320(Box<Sized<'a, 320>>),
     N512(Box<Sized<'a, 512>>),
 }
 
@@ -643,7 +645,9 @@ macro_rules! dispatch {
             Engine::N32($e) => $body,
             Engine::N64($e) => $body,
             Engine::N128($e) => $body,
+            Engine::N192($e) => $body,
             Engine::N256($e) => $body,
+            Engine::N320($e) => $body,
             Engine::N512($e) => $body,
         }
     };
@@ -660,7 +664,9 @@ impl<'a> Engine<'a> {
             32 => Self::N32(Sized::new(localizer, baseline)),
             64 => Self::N64(Sized::new(localizer, baseline)),
             128 => Self::N128(Sized::new(localizer, baseline)),
+            192 => Self::N192(Sized::new(localizer, baseline)),
             256 => Self::N256(Sized::new(localizer, baseline)),
+            320 => Self::N320(Sized::new(localizer, baseline)),
             512 => Self::N512(Sized::new(localizer, baseline)),
             n => return Err(Error::Nodes(n)),
         })
@@ -672,7 +678,9 @@ impl<'a> Engine<'a> {
             Self::N32(_) => 32,
             Self::N64(_) => 64,
             Self::N128(_) => 128,
+            Self::N192(_) => 192,
             Self::N256(_) => 256,
+            Self::N320(_) => 320,
             Self::N512(_) => 512,
         }
     }

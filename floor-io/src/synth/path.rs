@@ -131,6 +131,70 @@ pub fn random_poses(area: &Area, n: usize, rng: &mut dyn RngCore) -> Result<Vec<
         .collect())
 }
 
+/// The paper's test drive: the area crossed in a horizontal zig-zag of `lanes` lanes, then in
+/// a vertical one, `n` frames evenly spaced along the whole polyline, yaw along the direction
+/// of travel. Lanes sit at `(j + 0.3) / lanes` of the area's side, off the mapping grid's rows
+/// and columns, so no frame is a map image.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a bad area, `lanes == 0` or `n == 0`.
+pub fn paper_test_drive(area: &Area, lanes: usize, n: usize) -> Result<Vec<Pose2>, Error> {
+    area.validate()?;
+    if lanes == 0 || n == 0 {
+        return Err(Error::invalid(
+            "the test drive needs at least one lane and one frame",
+        ));
+    }
+    let [w, h] = area.size();
+    let lane = |j: usize| (j as f64 + 0.3) / lanes as f64;
+    // Corner points of the polyline: horizontal lanes along x, then vertical lanes along y.
+    let mut corners = Vec::with_capacity(4 * lanes);
+    for j in 0..lanes {
+        let y = area.y0 + lane(j) * h;
+        let (a, b) = if j % 2 == 0 {
+            (area.x0, area.x1)
+        } else {
+            (area.x1, area.x0)
+        };
+        corners.push([a, y]);
+        corners.push([b, y]);
+    }
+    for j in 0..lanes {
+        let x = area.x0 + lane(j) * w;
+        let (a, b) = if j % 2 == 0 {
+            (area.y0, area.y1)
+        } else {
+            (area.y1, area.y0)
+        };
+        corners.push([x, a]);
+        corners.push([x, b]);
+    }
+    let segments: Vec<([f64; 2], [f64; 2], f64)> = corners
+        .windows(2)
+        .map(|c| (c[0], c[1], (c[1][0] - c[0][0]).hypot(c[1][1] - c[0][1])))
+        .filter(|&(_, _, len)| len > 0.0)
+        .collect();
+    let total: f64 = segments.iter().map(|s| s.2).sum();
+    let mut poses = Vec::with_capacity(n);
+    let (mut seg, mut start) = (0usize, 0.0f64);
+    for i in 0..n {
+        let s = if n == 1 {
+            0.0
+        } else {
+            total * i as f64 / (n - 1) as f64
+        };
+        while seg + 1 < segments.len() && s > start + segments[seg].2 {
+            start += segments[seg].2;
+            seg += 1;
+        }
+        let (a, b, len) = segments[seg];
+        let t = ((s - start) / len).clamp(0.0, 1.0);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        poses.push(Pose2::new(a[0] + t * dx, a[1] + t * dy, dy.atan2(dx)));
+    }
+    Ok(poses)
+}
+
 /// Timestamps `start + i / rate` for `n` frames.
 pub fn timestamps(n: usize, rate_hz: f64, start: f64) -> Vec<f64> {
     (0..n).map(|i| start + i as f64 / rate_hz).collect()
