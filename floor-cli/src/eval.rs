@@ -1,7 +1,7 @@
 //! `floor eval`: localize a query set with ground truth and report the figures of
 //! docs/ARCHITECTURE.md, "How the project measures": unaligned position and rotation errors,
 //! failure and success rates, retrieval recall@k and per-stage latency; optionally as JSON and
-//! SVG plots.
+//! SVG plots ([`crate::plots`]).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -307,75 +307,47 @@ impl Report {
     }
 }
 
-/// Writes the two SVG plots.
+/// Writes `trajectory.svg` and `errors.svg` ([`crate::plots`]) into `dir`: the queries'
+/// true positions coloured by error over the map's image footprints, and the errors'
+/// histogram and CDF.
 ///
 /// # Errors
-/// The folder or a file cannot be written.
-pub fn write_plots(dir: &Path, results: &[FrameResult]) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+/// The map is refused, or the folder or a file cannot be written.
+pub fn write_plots(dir: &Path, map_bytes: &[u8], results: &[FrameResult]) -> Result<(), CliError> {
+    use crate::plots;
+    let map = Map::parse(map_bytes)?;
+    let camera = map.camera();
+    let footprint = plots::MapFootprint {
+        outlines: (0..map.len())
+            .filter_map(|i| map.pose(i))
+            .map(|p| camera.footprint_corners(&Pose2::new(p[0], p[1], p[2])))
+            .collect(),
+        camera: camera.footprint(),
+    };
     let errs = errors(results);
-    let truths: Vec<Pose2> = results.iter().filter_map(|r| r.truth).collect();
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for t in &truths {
-        (x0, y0, x1, y1) = (x0.min(t.x), y0.min(t.y), x1.max(t.x), y1.max(t.y));
-    }
-    let span = (x1 - x0).max(y1 - y0).max(1e-6);
-    let worst = errs.iter().flatten().map(|e| e.0).fold(1e-6, f64::max);
-    let mut svg = String::from(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"680\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"640\" height=\"680\" fill=\"white\"/>\n",
-    );
-    for (r, e) in results.iter().zip(&errs) {
-        let Some(t) = r.truth else { continue };
-        let (px, py) = (
-            20.0 + 600.0 * (t.x - x0) / span,
-            620.0 - 600.0 * (t.y - y0) / span,
-        );
-        let colour = match e {
-            Some((mm, _)) => {
-                let f = (mm / worst).clamp(0.0, 1.0);
-                format!(
-                    "rgb({},{},60)",
-                    (255.0 * f) as u8,
-                    (200.0 * (1.0 - f)) as u8
-                )
-            }
-            None => "black".to_owned(),
-        };
-        let _ = writeln!(
-            svg,
-            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"{colour}\"/>"
-        );
-    }
-    let _ = writeln!(
-        svg,
-        "<text x=\"20\" y=\"650\">query poses (truth), green 0 mm to red {worst:.4} mm position error, black failed; {:.3} m across</text>\n</svg>",
-        span
-    );
-    floor_io::write_bytes_atomic(&dir.join("trajectory.svg"), svg.as_bytes())?;
-
-    let bins = 20;
-    let mut counts = vec![0usize; bins];
-    for (mm, _) in errs.iter().flatten() {
-        counts[((mm / worst * bins as f64) as usize).min(bins - 1)] += 1;
-    }
-    let top = counts.iter().copied().max().unwrap_or(1).max(1);
-    let mut svg = String::from(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"360\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"640\" height=\"360\" fill=\"white\"/>\n",
-    );
-    for (i, &c) in counts.iter().enumerate() {
-        let h = 280.0 * c as f64 / top as f64;
-        let _ = writeln!(
-            svg,
-            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"28\" height=\"{h:.1}\" fill=\"steelblue\"><title>{c}</title></rect>",
-            20.0 + 30.0 * i as f64,
-            300.0 - h
-        );
-    }
-    let _ = writeln!(
-        svg,
-        "<text x=\"20\" y=\"320\">position error, 0 to {worst:.4} mm in {bins} bins; tallest bin {top} frames</text>\n</svg>"
-    );
-    floor_io::write_bytes_atomic(&dir.join("errors.svg"), svg.as_bytes())?;
+    let queries: Vec<plots::Query> = results
+        .iter()
+        .zip(&errs)
+        .filter_map(|(r, e)| {
+            let t = r.truth?;
+            let fix = match (&r.fix, e) {
+                (Some(f), Some((mm, _))) => Some(([f.pose.x, f.pose.y], *mm)),
+                _ => None,
+            };
+            Some(plots::Query {
+                timestamp: r.timestamp,
+                truth: [t.x, t.y],
+                fix,
+            })
+        })
+        .collect();
+    let position: Vec<f64> = errs.iter().flatten().map(|e| e.0).collect();
+    let failed = results.iter().filter(|r| !r.ok()).count();
+    let trajectory = plots::trajectory_svg(&queries, &footprint)?;
+    let histogram = plots::errors_svg(&position, failed)?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    floor_io::write_bytes_atomic(&dir.join("trajectory.svg"), trajectory.as_bytes())?;
+    floor_io::write_bytes_atomic(&dir.join("errors.svg"), histogram.as_bytes())?;
     Ok(())
 }
 
@@ -443,7 +415,7 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
         write_run(dir, &results)?;
     }
     if let Some(dir) = &args.plots {
-        write_plots(dir, &results)?;
+        write_plots(dir, &map, &results)?;
     }
     let index = if args.index_recall {
         let model = args.locate.load_model()?;

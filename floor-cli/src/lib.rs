@@ -19,6 +19,7 @@ pub mod map;
 pub mod model;
 pub mod node;
 pub mod outputs;
+pub mod plots;
 pub mod run;
 pub mod synth;
 pub mod train;

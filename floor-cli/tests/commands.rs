@@ -98,16 +98,31 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
     // Every query overlaps the 2 x 2 map: the pose stage decides, and it is exact here.
     assert!(rep["failure_rate"].as_f64().unwrap() <= 1.0 / 6.0, "{rep}");
     assert!(rep["median_position_mm"].as_f64().unwrap() < 0.5, "{rep}");
-    assert!(
-        std::fs::read_to_string(format!("{plots}/trajectory.svg"))
-            .unwrap()
-            .starts_with("<svg")
-    );
-    assert!(
-        std::fs::read_to_string(format!("{plots}/errors.svg"))
-            .unwrap()
-            .starts_with("<svg")
-    );
+    // Axes in mm with ticks, the map's footprint, the colour bar; one marker per localized
+    // frame (a filled and an outlined circle each).
+    let trajectory = std::fs::read_to_string(format!("{plots}/trajectory.svg")).unwrap();
+    assert!(trajectory.starts_with("<svg"));
+    for text in [
+        "\nx (mm, map frame)\n",
+        "\ny (mm, map frame)\n",
+        "position error (mm",
+        "\nmap image footprints (4)\n",
+        "6 query frames: ",
+    ] {
+        assert!(trajectory.contains(text), "{text} in trajectory.svg");
+    }
+    let localized = 6 - (rep["failure_rate"].as_f64().unwrap() * 6.0).round() as usize;
+    assert_eq!(trajectory.matches("<circle").count(), 2 * localized);
+    let errors = std::fs::read_to_string(format!("{plots}/errors.svg")).unwrap();
+    assert!(errors.starts_with("<svg"));
+    for text in [
+        "position error (mm",
+        "\nframes per bin\n",
+        "median ",
+        "p95 ",
+    ] {
+        assert!(errors.contains(text), "{text} in errors.svg");
+    }
 
     // The quantized embedding search against exact f32 search on the same queries: over the
     // whole 4-image map both rank every image, so recall at the deepest rank agrees.
