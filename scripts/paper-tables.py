@@ -60,9 +60,13 @@ def num(v, digits):
     return "-" if v is None else f"{v:.{digits}f}"
 
 
+MISSING = []
+
+
 def cell(r):
     """position mm / rotation deg / failed %, of one eval run."""
     if r is None:
+        MISSING.append(1)
         return "not run"
     if r["failure_rate"] >= 1.0:
         return "every frame failed"
@@ -282,3 +286,7 @@ for name, what in [
     print(row([what, cell(r), recall(r), num(r and r["graph_to_pose"]["median_ms"], 3),
                num(r and r["total"]["median_ms"], 2)]))
 print()
+
+if MISSING:
+    print(f"{len(MISSING)} cells have no run", file=sys.stderr)
+    sys.exit(1)

@@ -43,10 +43,15 @@ fi
 
 # The binaries are copied into OUT/bin on the first run, so that a resumed run uses the same
 # ones (and OUT/commit names the commit they were built from); delete OUT/bin to rebuild.
+# FLOOR_BIN_DIR=DIR takes them from a build already made (CI: the test step's target/debug)
+# instead of a release build; its timings are then not the release figures.
 if [ ! -x "$OUT/bin/floor" ]; then
-    cargo build --release -q -p floor-cli --bin floor --example plot_sweep
-    cargo build --release -q -p floor-train --example train
-    built=${CARGO_TARGET_DIR:-target}/release
+    built=${FLOOR_BIN_DIR:-}
+    if [ -z "$built" ]; then
+        cargo build --release -q -p floor-cli --bin floor --example plot_sweep
+        cargo build --release -q -p floor-train --example train
+        built=${CARGO_TARGET_DIR:-target}/release
+    fi
     mkdir -p "$OUT/bin/examples"
     cp "$built/examples/train" "$built/examples/plot_sweep" "$OUT/bin/examples/"
     cp "$built/floor" "$OUT/bin/floor"
@@ -200,6 +205,7 @@ ev "cl-ours-n256" "ours-n256" --model "$OUT/models/ours-n256.fgcn" --k 3 \
     --retrieval embedding --rerank 0
 
 log "tables"
+# Exits non-zero when a table has a cell without its run.
 python3 scripts/paper-tables.py "$OUT" >"$OUT/tables/README.md"
 
 # Plots: each sweep as the paper draws it (errors on a log axis: ours and the paper's differ
