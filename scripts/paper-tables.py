@@ -287,6 +287,20 @@ for name, what in [
                num(r and r["total"]["median_ms"], 2)]))
 print()
 
+# Table 7.
+print("## Our encoder's choices against the paper's (retrieval recall, held-out queries)\n")
+print("One change from our default training command per model (`ours-n256-*`); `paper-n256` is "
+      "the paper's configuration; the committed models last. Recall@1 / @3 / @5 / @15, a "
+      "retrieved map image relevant when it covers half the query's footprint; asphalt is a "
+      "floor kind no model was trained on.\n")
+rp = os.path.join(OUT, "runs", "recall.md")
+if os.path.exists(rp):
+    with open(rp) as f:
+        print(f.read().replace(OUT + "/", ""))
+else:
+    MISSING.append(1)
+    print("not run\n")
+
 if MISSING:
     print(f"{len(MISSING)} cells have no run", file=sys.stderr)
     sys.exit(1)

@@ -45,15 +45,15 @@ fi
 # ones (and OUT/commit names the commit they were built from); delete OUT/bin to rebuild.
 # FLOOR_BIN_DIR=DIR takes them from a build already made (CI: the test step's target/debug)
 # instead of a release build; its timings are then not the release figures.
-if [ ! -x "$OUT/bin/floor" ]; then
+if [ ! -x "$OUT/bin/floor" ] || [ ! -x "$OUT/bin/examples/eval" ]; then
     built=${FLOOR_BIN_DIR:-}
     if [ -z "$built" ]; then
         cargo build --release -q -p floor-cli --bin floor --example plot_sweep
-        cargo build --release -q -p floor-train --example train
+        cargo build --release -q -p floor-train --example train --example eval
         built=${CARGO_TARGET_DIR:-target}/release
     fi
     mkdir -p "$OUT/bin/examples"
-    cp "$built/examples/train" "$built/examples/plot_sweep" "$OUT/bin/examples/"
+    cp "$built/examples/train" "$built/examples/eval" "$built/examples/plot_sweep" "$OUT/bin/examples/"
     cp "$built/floor" "$OUT/bin/floor"
     echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!scripts' || echo ' (with local changes)')" \
         >"$OUT/commit"
@@ -70,9 +70,10 @@ log() { printf '[%4ds] %s\n' $(($(date +%s) - started)) "$*" >&2; }
 # recall improves (patience 60 epochs).
 PAPER_TRAIN=(--edge distance --pooling attention --output softmax --widths 64,32,16
     --activation relu --loss contrastive --margin 0.3 --lr 3e-3 --train-queries 0..0)
-# Our default model's command (models/default.json).
-OURS_TRAIN=(--activation identity --widths 64 --rotate 0.5 --lr 3e-4 --loss triplet --mine 4
-    --best-positive --negative-overlap 0.25 --train-queries "$TRAIN_ANCHORS")
+# Our default model's command (models/default.json), in parts for Table 7's variants.
+OURS_COMMON=(--activation identity --rotate 0.5 --lr 3e-4 --train-queries "$TRAIN_ANCHORS")
+OURS_LOSS=(--loss triplet --mine 4 --best-positive --negative-overlap 0.25)
+OURS_TRAIN=("${OURS_COMMON[@]}" --widths 64 "${OURS_LOSS[@]}")
 
 log "floors"
 D=$OUT/data
@@ -80,6 +81,8 @@ D=$OUT/data
     --texture epoxy --seed 1 --queries "$TRAIN_QUERIES" --quiet
 [ -f "$D/concrete/query/dataset.toml" ] || "$FLOOR" synth --out "$D/concrete" --half --area "$TRAIN_AREA" \
     --texture concrete --seed 2 --queries "$TRAIN_QUERIES" --quiet
+[ -f "$D/asphalt/query/dataset.toml" ] || "$FLOOR" synth --out "$D/asphalt" --half --area "$TRAIN_AREA" \
+    --texture asphalt --seed 3 --queries "$TRAIN_QUERIES" --quiet
 [ -f "$D/eval/query/dataset.toml" ] || "$FLOOR" synth --out "$D/eval" --half --area "$EVAL_AREA" \
     --texture epoxy --seed 101 --queries "$EVAL_QUERIES" --query-path zigzag \
     --read-noise 0.004 --defocus-px 0.3 --quiet
@@ -203,6 +206,30 @@ ev "cl-ours-n256-nocl" "ours-n256-nocl" --model "$OUT/models/ours-n256-nocl.fgcn
     --retrieval embedding --rerank 0
 ev "cl-ours-n256" "ours-n256" --model "$OUT/models/ours-n256.fgcn" --k 3 \
     --retrieval embedding --rerank 0
+
+# Table 7: our encoder's choices against the paper's, one change from our default command per
+# row, as retrieval recall on held-out queries of the training floors and of a floor kind never
+# trained on (asphalt), with floor-train's `eval` (the same relevance as `floor eval`).
+HELD_OUT=$([ -n "$SMALL" ] && echo 150..200 || echo 400..600)
+train "ours-n256-edge-distance" "${OURS_TRAIN[@]}" --nodes 256 "${OURS_EPOCHS[@]}" --edge distance
+train "ours-n256-edge-knn" "${OURS_TRAIN[@]}" --nodes 256 "${OURS_EPOCHS[@]}" --edge knn
+train "ours-n256-softmax" "${OURS_TRAIN[@]}" --nodes 256 "${OURS_EPOCHS[@]}" --output softmax
+train "ours-n256-attention" "${OURS_TRAIN[@]}" --nodes 256 "${OURS_EPOCHS[@]}" --pooling attention
+train "ours-n256-three-layers" "${OURS_COMMON[@]}" "${OURS_LOSS[@]}" --widths 64,64,64 --nodes 256 \
+    "${OURS_EPOCHS[@]}"
+train "ours-n256-contrastive" "${OURS_COMMON[@]}" --widths 64 --loss contrastive --nodes 256 \
+    "${OURS_EPOCHS[@]}"
+if [ ! -f "$OUT/runs/recall.md" ]; then
+    log "retrieval recall of the encoder variants"
+    models=("$OUT/models/ours-n256.fgcn")
+    for v in edge-distance edge-knn softmax attention three-layers contrastive; do
+        models+=("$OUT/models/ours-n256-$v.fgcn")
+    done
+    models+=("$OUT/models/paper-n256.fgcn" models/default.fgcn models/paper.fgcn)
+    "$BIN/examples/eval" --data "$D/epoxy" "$D/concrete" "$D/asphalt" --queries "$HELD_OUT" \
+        --cache "$D/cache" --mean-sift --model "${models[@]}" >"$OUT/runs/recall.md.partial"
+    mv "$OUT/runs/recall.md.partial" "$OUT/runs/recall.md"
+fi
 
 log "tables"
 # Exits non-zero when a table has a cell without its run.
