@@ -225,20 +225,48 @@ fn shorten(s: &str) -> String {
     }
 }
 
+/// A timestamp for a message: microseconds at most (the datasets' tolerance), no trailing
+/// zeros, so `0.1 + 0.2` shows as `0.3` and a Unix time keeps its digits.
+fn seconds(t: f64) -> String {
+    let s = format!("{t:.6}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Io { path, source } => {
+                write!(f, "{}: {source}", path.display())?;
+                // A dataset folder is opened by its `dataset.toml`: say so when it is missing.
+                let toml = path.file_name().is_some_and(|n| n == "dataset.toml");
+                if toml && source.kind() == std::io::ErrorKind::NotFound {
+                    let folder = path.parent().unwrap_or(path);
+                    write!(
+                        f,
+                        "; {} is not a dataset folder (write one with `floor synth` or `floor \
+                         import`)",
+                        folder.display()
+                    )?;
+                }
+                Ok(())
+            }
             Self::Parse {
                 path,
                 line,
                 expected,
                 found,
-            } => write!(
-                f,
-                "{}:{line}: expected {expected}, found {found:?}",
-                path.display()
-            ),
+            } => {
+                write!(f, "{}:{line}: expected {expected}, ", path.display())?;
+                if found.is_empty() {
+                    f.write_str("found nothing")
+                } else {
+                    write!(f, "found {found:?}")
+                }
+            }
             Self::NonFinite { path, line, field } => write!(
                 f,
                 "{}:{line}: field `{field}` must be a finite number",
@@ -251,8 +279,9 @@ impl fmt::Display for Error {
                 timestamp,
             } => write!(
                 f,
-                "{}:{line}: timestamp {timestamp} s repeats line {first_line} (timestamps must differ by more than 1e-6 s)",
-                path.display()
+                "{}:{line}: timestamp {} s repeats line {first_line} (timestamps must differ by more than 1e-6 s)",
+                path.display(),
+                seconds(*timestamp)
             ),
             Self::MissingPose {
                 path,
@@ -260,8 +289,9 @@ impl fmt::Display for Error {
                 timestamp,
             } => write!(
                 f,
-                "{}:{line}: image at timestamp {timestamp} s has no pose in groundtruth.tum (a map set needs one for every image, within 1e-6 s)",
-                path.display()
+                "{}:{line}: image at timestamp {} s has no pose in groundtruth.tum (a map set needs one for every image, within 1e-6 s)",
+                path.display(),
+                seconds(*timestamp)
             ),
             Self::MissingImage { path, line, image } => write!(
                 f,
@@ -289,7 +319,8 @@ impl fmt::Display for Error {
                 found,
             } => write!(
                 f,
-                "{}: image is {}x{} px, the camera in dataset.toml says {}x{}",
+                "{}: image is {}x{} px, not the camera's {}x{} px (every frame must have its \
+                 camera's size; a dataset's camera is in its dataset.toml)",
                 path.display(),
                 found.0,
                 found.1,
@@ -346,7 +377,7 @@ impl fmt::Display for Error {
                     needed[3]
                 )
             }
-            Self::InvalidArgument { what } => write!(f, "invalid argument: {what}"),
+            Self::InvalidArgument { what } => f.write_str(what),
             Self::OpenCv { operation, message } => write!(f, "OpenCV: {operation}: {message}"),
             Self::Calibration { path, reason } => match path {
                 Some(p) => write!(f, "{}: calibration: {reason}", p.display()),
@@ -368,5 +399,43 @@ impl std::error::Error for Error {
 impl From<floor_graph::CameraError> for Error {
     fn from(e: floor_graph::CameraError) -> Self {
         Self::invalid(format!("camera: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_name_the_file_and_what_to_do() {
+        let missing = Error::io(
+            "data/map/dataset.toml",
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        );
+        let text = missing.to_string();
+        assert!(text.starts_with("data/map/dataset.toml: "), "{text}");
+        assert!(text.contains("data/map is not a dataset folder"), "{text}");
+        assert!(text.contains("`floor synth`"), "{text}");
+        let other = Error::io(
+            "data/map/images.csv",
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        );
+        assert!(!other.to_string().contains("dataset folder"), "{other}");
+        let end = Error::parse("database.txt", 3, "a line of 9 numbers", "");
+        assert_eq!(
+            end.to_string(),
+            "database.txt:3: expected a line of 9 numbers, found nothing"
+        );
+        let twice = Error::DuplicateTimestamp {
+            path: "images.csv".into(),
+            line: 4,
+            first_line: 2,
+            timestamp: 0.1 + 0.2,
+        };
+        assert!(twice.to_string().contains("timestamp 0.3 s"), "{twice}");
+        assert_eq!(
+            Error::invalid("photo is empty").to_string(),
+            "photo is empty"
+        );
     }
 }
