@@ -8,7 +8,7 @@ use floor_io::Dataset;
 
 use crate::common::{FeatureArgs, LocateArgs};
 use crate::eval::report;
-use crate::locate::localize;
+use crate::locate::localize_as;
 use crate::{CliError, Outcome};
 
 /// Arguments of `floor bench`.
@@ -55,11 +55,12 @@ pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
             baseline,
             ..LocateArgs::defaults(FeatureArgs { fast })
         };
-        let map_path = match (&args.fast_map, fast) {
-            (Some(m), true) => m,
-            _ => &args.map,
+        let (map_flag, map_path) = match (&args.fast_map, fast) {
+            (Some(m), true) => ("--fast-map", m),
+            _ => ("--map", &args.map),
         };
-        let (map, results) = localize(map_path, &dataset, &locate, true, &mut |_| Ok(()))?;
+        let (map, results) =
+            localize_as(map_flag, map_path, &dataset, &locate, true, &mut |_| Ok(()))?;
         crate::interrupt::check()?;
         if Outcome::of(&results) != Outcome::Done {
             outcome = Outcome::of(&results);

@@ -93,7 +93,12 @@ impl Model {
                 "models/default.fgcn (built in)".to_owned(),
             ),
         };
-        Weights::parse(&bytes).map_err(|e| format!("{name}: not a usable weights file: {e}"))?;
+        Weights::parse(&bytes).map_err(|e| {
+            format!(
+                "{name}: not a usable weights file: {e}; give a .fgcn file written by `floor \
+                 train`, or leave --model out for the built-in model"
+            )
+        })?;
         Ok(Self { bytes, name })
     }
 
@@ -831,49 +836,98 @@ impl LocateArgs {
     }
 }
 
-/// The frame localizer for `dataset`'s camera and mount against `map_bytes`.
+/// The frame localizer for `dataset`'s camera and mount against `map_bytes`, the map file
+/// that `map` names (`--map floor.fmap`) in messages.
 ///
 /// # Errors
-/// The map or model is refused, they do not belong together, or the camera differs.
+/// The map or model is refused, they do not belong together, or the camera differs
+/// ([`localizer_error`]).
 pub fn frame_localizer<'a>(
     map_bytes: &'a [u8],
+    map: &str,
     model: &'a Model,
     dataset: &Dataset,
     options: Options,
 ) -> Result<FrameLocalizer<'a>, CliError> {
     let meta = dataset.meta();
-    FrameLocalizer::new(map_bytes, &model.bytes, meta.camera, meta.mount, options).map_err(|e| {
-        use floor_localize::LocalizeError as L;
-        match e {
-            floor_loc::Error::Localize(L::BadK { k }) => format!(
-                "--k {k}: out of range; use 1 to {}",
-                floor_localize::MAX_NEIGHBOURS
-            )
-            .into(),
-            floor_loc::Error::Localize(
-                e @ (L::Weights(_) | L::Map(_) | L::DimensionMismatch { .. }),
-            ) => format!("{e} ({})", model_hint(map_bytes, model)).into(),
-            e => e.into(),
-        }
-    })
+    FrameLocalizer::new(map_bytes, &model.bytes, meta.camera, meta.mount, options)
+        .map_err(|e| localizer_error(e, map, map_bytes, model))
 }
 
-/// What to do when the map was not built with `model`: name the built-in model it was built
-/// with, if it was, else ask for the right `--model`.
-fn model_hint(map_bytes: &[u8], model: &Model) -> String {
+/// A map file floor-db refuses, named as `map` (`--map floor.fmap`), with what to do.
+pub fn map_file_error(map: &str, e: floor_db::MapError) -> CliError {
+    let e = e.to_string();
+    format!(
+        "{map}: not a usable map file ({}); give a map written by `floor map`, or build it \
+         again if it was cut short",
+        e.trim_start_matches("map file: ")
+    )
+    .into()
+}
+
+/// floor-loc's refusal in the command line's words: a flag out of range names the flag; a
+/// refused map, a model that is not the map's (`map_bytes`), or another camera names `map`
+/// (e.g. `--map floor.fmap`) and says what to do.
+pub fn localizer_error(
+    e: floor_loc::Error,
+    map: &str,
+    map_bytes: &[u8],
+    model: &Model,
+) -> CliError {
+    use floor_db::MapError as M;
+    use floor_localize::LocalizeError as L;
+    let text = match e {
+        floor_loc::Error::Localize(L::BadK { k }) => format!(
+            "--k {k}: out of range; use 1 to {}",
+            floor_localize::MAX_NEIGHBOURS
+        ),
+        floor_loc::Error::Nodes(n) => {
+            let counts: Vec<String> = floor_loc::NODE_COUNTS
+                .iter()
+                .map(usize::to_string)
+                .collect();
+            format!(
+                "--nodes {n}: not supported; use one of {} (or leave --nodes out: the map's \
+                 own count)",
+                counts.join(", ")
+            )
+        }
+        floor_loc::Error::Localize(
+            e @ (L::Map(M::ModelMismatch { .. }) | L::DimensionMismatch { .. }),
+        ) => format!(
+            "{map}: built with another model than {} ({e}); {}",
+            model.name,
+            model_hint(map_bytes)
+        ),
+        floor_loc::Error::Map(e) | floor_loc::Error::Localize(L::Map(e)) => {
+            return map_file_error(map, e);
+        }
+        floor_loc::Error::Weights(e) | floor_loc::Error::Localize(L::Weights(e)) => {
+            format!("{}: not a usable weights file: {e}", model.name)
+        }
+        floor_loc::Error::Camera(what) => format!(
+            "{map}: {what}; localize frames of the camera the map was built from, or build a \
+             map from this camera's frames"
+        ),
+        e => format!("{map}: {e}"),
+    };
+    text.into()
+}
+
+/// What to do when the map was not built with the model given: name the built-in model it was
+/// built with, if it was, else ask for the right `--model`.
+fn model_hint(map_bytes: &[u8]) -> String {
     let built_with = floor_db::Map::parse(map_bytes).map(|m| m.model_identity());
     match built_with {
         Ok(id) if id == floor_gcn::identity(PAPER_MODEL) => {
-            "the map was built with the built-in paper model: pass --paper".to_owned()
+            "it was built with the built-in paper model: pass --paper".to_owned()
         }
-        Ok(id) if id == floor_gcn::identity(DEFAULT_MODEL) => format!(
-            "the map was built with the built-in default model, not {}: leave out --model and --paper",
-            model.name
-        ),
-        _ => format!(
-            "was the map built with {}? pass the model it was built with as --model",
-            model.name
-        ),
+        Ok(id) if id == floor_gcn::identity(DEFAULT_MODEL) => {
+            "it was built with the built-in default model: leave out --model and --paper".to_owned()
+        }
+        _ => "pass the model it was built with as --model, or build the map again with this \
+              one"
+        .to_owned(),
     }
 }
 
@@ -899,7 +953,7 @@ pub fn localize_dataset(
     args: &LocateArgs,
     show_progress: bool,
 ) -> Result<Vec<FrameResult>, CliError> {
-    let mut localizer = frame_localizer(map_bytes, model, dataset, args.options())?;
+    let mut localizer = frame_localizer(map_bytes, "the map", model, dataset, args.options())?;
     localize_frames(&mut localizer, dataset, show_progress, &mut |_| Ok(()))
 }
 
@@ -975,12 +1029,19 @@ pub fn map_nodes(map_bytes: &[u8]) -> Result<usize, CliError> {
     Ok(usize::from(Map::parse(map_bytes)?.nodes()))
 }
 
-/// Reads a map file.
+/// Reads the map file that `flag` (`--map`, `--extend`, ...) gives.
 ///
 /// # Errors
-/// It cannot be read.
-pub fn read_map(path: &Path) -> Result<Vec<u8>, CliError> {
-    Ok(std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?)
+/// It cannot be read; the message names the flag and the file.
+pub fn read_map(flag: &str, path: &Path) -> Result<Vec<u8>, CliError> {
+    std::fs::read(path).map_err(|e| {
+        let hint = if e.kind() == std::io::ErrorKind::NotFound {
+            "; build a map with `floor map`"
+        } else {
+            ""
+        };
+        format!("{flag} {}: {e}{hint}", path.display()).into()
+    })
 }
 
 /// Median of `v` (sorted in place); NaN when empty.

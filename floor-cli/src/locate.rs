@@ -39,9 +39,9 @@ pub struct LocateCmd {
     pub quiet: bool,
 }
 
-/// Localizes `dataset` against the map file at `map_path` with the options in `args`; each
-/// result goes to `on_frame` as soon as it is known. Stops early after Ctrl-C (see
-/// [`crate::interrupt`]); the results so far are returned.
+/// Localizes `dataset` against the map file at `map_path` (`--map`) with the options in
+/// `args`; each result goes to `on_frame` as soon as it is known. Stops early after Ctrl-C
+/// (see [`crate::interrupt`]); the results so far are returned.
 ///
 /// # Errors
 /// The map or model is refused, or they do not belong together, or the camera differs (the
@@ -54,10 +54,25 @@ pub fn localize(
     progress: bool,
     on_frame: &mut dyn FnMut(&FrameResult) -> Result<(), CliError>,
 ) -> Result<(Vec<u8>, Vec<FrameResult>), CliError> {
-    let map = read_map(map_path)?;
+    localize_as("--map", map_path, dataset, args, progress, on_frame)
+}
+
+/// [`localize`] with the map given by `map_flag` (`--fast-map`), which messages name.
+///
+/// # Errors
+/// As [`localize`].
+pub fn localize_as(
+    map_flag: &str,
+    map_path: &Path,
+    dataset: &Dataset,
+    args: &LocateArgs,
+    progress: bool,
+    on_frame: &mut dyn FnMut(&FrameResult) -> Result<(), CliError>,
+) -> Result<(Vec<u8>, Vec<FrameResult>), CliError> {
+    let map = read_map(map_flag, map_path)?;
     let model = args.load_model()?;
-    let mut localizer = frame_localizer(&map, &model, dataset, args.options())
-        .map_err(|e| format!("--map {}: {e}", map_path.display()))?;
+    let name = format!("{map_flag} {}", map_path.display());
+    let mut localizer = frame_localizer(&map, &name, &model, dataset, args.options())?;
     let results = localize_frames(&mut localizer, dataset, progress, on_frame)?;
     Ok((map, results))
 }
@@ -100,7 +115,7 @@ pub fn check_sift_mode(
         },
         ..args.clone()
     };
-    let mut localizer = frame_localizer(map, model, dataset, other.options())?;
+    let mut localizer = frame_localizer(map, "the map", model, dataset, other.options())?;
     let mut placed = 0;
     let tried = readable.len().min(MODE_PROBE_FRAMES);
     for &i in readable.iter().take(tried) {

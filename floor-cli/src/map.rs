@@ -404,19 +404,40 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     let model = Model::load_or_builtin(args.model.as_deref(), args.paper)?;
     let t = Instant::now();
     let old_bytes = match &args.extend {
-        Some(path) => Some(crate::common::read_map(path)?),
+        Some(path) => Some(crate::common::read_map("--extend", path)?),
         None => None,
     };
-    let old = match &old_bytes {
-        Some(bytes) => {
+    let old = match (&old_bytes, &args.extend) {
+        (Some(bytes), Some(path)) => {
             let weights = model.weights()?;
-            let map = floor_db::Map::parse_for_model(bytes, weights.identity())
-                .map_err(|e| format!("--extend: {e} (was it built with {}?)", model.name))?;
+            let name = format!("--extend {}", path.display());
+            let map =
+                floor_db::Map::parse_for_model(bytes, weights.identity()).map_err(|e| match e {
+                    floor_db::MapError::ModelMismatch { .. } => format!(
+                        "{name}: built with another model than {} ({e}); pass the model it was \
+                         built with as --model",
+                        model.name
+                    )
+                    .into(),
+                    e => crate::common::map_file_error(&name, e),
+                })?;
             // The new images join the old ones' pixel units: the same camera only.
-            crate::common::check_camera(&map, dataset.meta().camera, 0.0)?;
+            crate::common::check_camera(&map, dataset.meta().camera, 0.0).map_err(|e| {
+                format!("{name}: {e}; a map is extended only with frames of its own camera")
+            })?;
+            if usize::from(map.nodes()) != args.nodes {
+                return Err(format!(
+                    "--nodes {}: the map to extend ({name}) has {} nodes per image; pass \
+                     --nodes {}",
+                    args.nodes,
+                    map.nodes(),
+                    map.nodes()
+                )
+                .into());
+            }
             Some(map)
         }
-        None => None,
+        _ => None,
     };
     let anchors = match (&old_bytes, &old) {
         (Some(bytes), Some(map)) => Some(localized_anchors(bytes, map, &dataset, &model, args)?),

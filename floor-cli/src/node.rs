@@ -11,7 +11,7 @@ use floor_ros2::image::GreyImage;
 use floor_ros2_node::{Fix, Localize, Network, NodeConfig, Prior};
 
 use crate::CliError;
-use crate::common::{LocateArgs, read_map};
+use crate::common::{LocateArgs, localizer_error, map_file_error, read_map};
 
 /// Arguments of `floor node`.
 #[derive(Debug, Args)]
@@ -90,18 +90,23 @@ impl Localize for Tracked<'_> {
 /// # Errors
 /// The map, model or camera is refused, or the DDS participant cannot be made.
 pub fn run(args: &NodeArgs) -> Result<(), CliError> {
-    let map = read_map(&args.map)?;
+    let map = read_map("--map", &args.map)?;
+    let map_name = format!("--map {}", args.map.display());
     let model = args.locate.load_model()?;
     let meta = match &args.camera {
         Some(path) => floor_io::dataset::read_meta(path)?,
-        None => DatasetMeta::new(floor_db::Map::parse(&map)?.camera()),
+        None => DatasetMeta::new(
+            floor_db::Map::parse(&map)
+                .map_err(|e| map_file_error(&map_name, e))?
+                .camera(),
+        ),
     };
     let options = floor_loc::Options {
         time_embedding: false,
         ..args.locate.options()
     };
     let localizer = FrameLocalizer::new(&map, &model.bytes, meta.camera, meta.mount, options)
-        .map_err(|e| format!("{}: {e}", args.map.display()))?;
+        .map_err(|e| localizer_error(e, &map_name, &map, &model))?;
     let config = NodeConfig {
         domain_id: args.domain,
         network: if args.all_interfaces {

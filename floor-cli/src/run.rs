@@ -12,7 +12,10 @@ use floor_loc::{FrameLocalizer, Mode, Tracker, TrackingConfig};
 
 use floor_io::flags::show;
 
-use crate::common::{FrameResult, LocateArgs, grey_frame, median, quantile, read_map};
+use crate::common::{
+    FrameResult, LocateArgs, grey_frame, localizer_error, map_file_error, median, quantile,
+    read_map,
+};
 use crate::locate::{RUN_FILES, RunFiles};
 use crate::outputs::{self, Input, Output};
 use crate::{CliError, Outcome};
@@ -222,13 +225,23 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         outs.push(Output::Folder("--mcap", path));
     }
     outputs::check(&inputs, &outs)?;
-    let map = read_map(&args.map)?;
+    if let Some(path) = args.mcap.as_ref().filter(|p| p.exists()) {
+        return Err(format!(
+            "--mcap {}: already exists; choose a new folder",
+            path.display()
+        )
+        .into());
+    }
+    let map = read_map("--map", &args.map)?;
     let model = args.locate.load_model()?;
     let given = match &args.camera {
         Some(path) => Some(floor_io::dataset::read_meta(path)?),
         None => None,
     };
-    let map_camera = floor_db::Map::parse(&map)?.camera();
+    let map_name = format!("--map {}", args.map.display());
+    let map_camera = floor_db::Map::parse(&map)
+        .map_err(|e| map_file_error(&map_name, e))?
+        .camera();
     let (mut source, dataset_meta) = open_source(args, given.map_or(map_camera, |m| m.camera))?;
     let meta = match (given, dataset_meta) {
         (Some(meta), _) | (None, Some(meta)) => meta,
@@ -239,7 +252,7 @@ pub fn run_stream(args: &RunArgs) -> Result<RunSummary, CliError> {
         ..args.locate.options()
     };
     let mut localizer = FrameLocalizer::new(&map, &model.bytes, meta.camera, meta.mount, options)
-        .map_err(|e| format!("--map {}: {e}", args.map.display()))?;
+        .map_err(|e| localizer_error(e, &map_name, &map, &model))?;
     for (flag, value) in [
         ("--track-radius-mm", args.track_radius_mm),
         ("--gate-mm", args.gate_mm),
