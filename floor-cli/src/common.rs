@@ -281,30 +281,54 @@ impl Default for MapOptions {
 
 impl MapOptions {
     fn apply(&self, builder: &mut MapBuilder) -> Result<(), CliError> {
+        // The builder's refusal of an option, naming the flags (not "image 0").
+        let flags = |flags: String| {
+            move |e: floor_db::MapError| -> CliError {
+                match e {
+                    floor_db::MapError::BadInput { what, .. } => format!("{flags}: {what}"),
+                    e => format!("{flags}: {e}"),
+                }
+                .into()
+            }
+        };
         if !self.no_vote_index {
-            builder.vote_index(floor_db::VoteOptions {
-                per_image: self.vote_per_image,
-                dims: self.vote_dims,
-                ..floor_db::VoteOptions::default()
-            })?;
+            builder
+                .vote_index(floor_db::VoteOptions {
+                    per_image: self.vote_per_image,
+                    dims: self.vote_dims,
+                    ..floor_db::VoteOptions::default()
+                })
+                .map_err(flags(format!(
+                    "--vote-per-image {} --vote-dims {}",
+                    self.vote_per_image, self.vote_dims
+                )))?;
         }
         if let Some(dims) = self.compress {
-            builder.compress_keypoints(floor_db::CompressOptions {
-                dims,
-                max_keypoints: self.keep_keypoints,
-                selection: match self.selection {
-                    SelectionArg::Repeatable => floor_db::Selection::Repeatable {
-                        radius: self.repeat_radius,
+            builder
+                .compress_keypoints(floor_db::CompressOptions {
+                    dims,
+                    max_keypoints: self.keep_keypoints,
+                    selection: match self.selection {
+                        SelectionArg::Repeatable => floor_db::Selection::Repeatable {
+                            radius: self.repeat_radius,
+                        },
+                        SelectionArg::Strongest => floor_db::Selection::Strongest,
                     },
-                    SelectionArg::Strongest => floor_db::Selection::Strongest,
-                },
-            })?;
+                })
+                .map_err(flags(format!(
+                    "--compress {dims} --keep-keypoints {}",
+                    self.keep_keypoints
+                )))?;
         }
         if let Some(side) = self.cells {
-            builder.spatial_cells(side)?;
+            builder
+                .spatial_cells(side)
+                .map_err(flags(format!("--cells {}", floor_io::flags::show(side))))?;
         }
         if let Some(lists) = self.ivf {
-            builder.inverted_file(lists, 1)?;
+            builder
+                .inverted_file(lists, 1)
+                .map_err(flags(format!("--ivf {lists}")))?;
         }
         Ok(())
     }
@@ -408,14 +432,19 @@ pub fn build_map_corrected<const N: usize>(
         .map_init(
             || (feature_args.sift(N), Box::new(GcnScratch::<N>::new())),
             |(sift, scratch), &(i, pose)| {
-                let name = &dataset.frames()[i].image;
+                let name = dataset.root().join(&dataset.frames()[i].image);
+                let name = name.display();
                 let sift = sift.as_mut().map_err(|e| e.to_string())?;
                 let image = dataset.load_image(i)?;
                 let feats =
                     features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
                 let feats = correct(i, feats);
-                let g =
-                    graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
+                let g = graph::<N>(image.dimensions(), &feats).map_err(|e| {
+                    format!(
+                        "{name}: {e}; every map image needs floor texture (leave this frame out \
+                         of images.csv, or check its exposure and focus)"
+                    )
+                })?;
                 let e = floor_gcn::embed(&weights, &g, scratch)
                     .map_err(|e| format!("{name}: embedding: {e}"))?;
                 bar.inc(1);
@@ -427,7 +456,8 @@ pub fn build_map_corrected<const N: usize>(
     if let Some(old) = old {
         if usize::from(old.nodes()) != N {
             return Err(format!(
-                "the map to extend has {} nodes per image, this build {N}",
+                "--nodes {N}: the map to extend has {} nodes per image; pass --nodes {}",
+                old.nodes(),
                 old.nodes()
             )
             .into());
@@ -467,7 +497,10 @@ pub fn build_map_corrected<const N: usize>(
                 keypoints: g.keypoints(),
                 descriptors: g.descriptors(),
             })
-            .map_err(|e| format!("{}: {e}", dataset.frames()[i].image))?;
+            .map_err(|e| {
+                let path = dataset.root().join(&dataset.frames()[i].image);
+                format!("{}: {e}", path.display())
+            })?;
     }
     Ok(builder.build()?)
 }
@@ -995,7 +1028,7 @@ pub fn localize_frames(
                 FrameResult::new(rec, located, mode)
             }
             Err(e) => {
-                bar.suspend(|| log::warn!("frame {} skipped: {e}", rec.image));
+                bar.suspend(|| log::warn!("{e}; a failed frame, the run goes on"));
                 FrameResult::bad_input(rec, &e)
             }
         };

@@ -129,6 +129,21 @@ pub fn run(args: &NodeArgs) -> Result<(), CliError> {
         config.image_topic, config.domain_id, config.pose_topic
     );
     let stats = floor_ros2_node::run(&config, tracked, &stop)?;
-    eprintln!("floor node stopped: {stats:?}");
+    eprintln!(
+        "floor node stopped: {} images ({} unreadable), {} fixes published ({} frames without a \
+         fix, {} fixes refused), {} odometry messages ({} unreadable), {} map -> odom transforms \
+         ({} fixes without one), {} initial poses ({} unreadable)",
+        stats.images,
+        stats.bad_images,
+        stats.fixes,
+        stats.no_fix,
+        stats.bad_fixes,
+        stats.odometry,
+        stats.bad_odometry,
+        stats.transforms,
+        stats.untransformed,
+        stats.priors,
+        stats.bad_priors
+    );
     Ok(())
 }

@@ -168,7 +168,12 @@ fn open_source(
             return Ok((Box::new(floor_io::cv::VideoSource::open(device)?), None));
         }
     }
-    Err("--video and --device read through OpenCV: build floor with `--features opencv`".into())
+    Err(
+        "--video and --device read through OpenCV: build floor with `--features opencv` \
+         (cargo build --release -p floor-cli --features opencv); this build reads --dataset and \
+         --images"
+            .into(),
+    )
 }
 
 /// Runs `floor run`.
@@ -178,20 +183,28 @@ fn open_source(
 pub fn run(args: &RunArgs) -> Result<Outcome, CliError> {
     let summary = run_stream(args)?;
     let [tracked, relocalized, global, lost] = summary.modes;
+    // No frame read: no latency ("n/a", not NaN).
+    let ms = |x: f64| {
+        if x.is_finite() {
+            format!("{x:.3} ms")
+        } else {
+            "n/a".to_owned()
+        }
+    };
     eprintln!(
         "{}: {} of {} frames placed ({tracked} tracked, {relocalized} relocalized, {global} \
-         global, {lost} lost), {} dropped; image -> pose median {:.3} ms, p99 {:.3} ms (beyond \
-         SIFT median {:.3} ms, p99 {:.3} ms); frame to pose written median {:.3} ms, p99 {:.3} ms",
+         global, {lost} lost), {} dropped; image -> pose median {}, p99 {} (beyond SIFT median \
+         {}, p99 {}); frame to pose written median {}, p99 {}",
         args.out.display(),
         summary.placed,
         summary.frames,
         summary.dropped,
-        summary.image_to_pose_ms.0,
-        summary.image_to_pose_ms.1,
-        summary.beyond_sift_ms.0,
-        summary.beyond_sift_ms.1,
-        summary.latency_ms.0,
-        summary.latency_ms.1
+        ms(summary.image_to_pose_ms.0),
+        ms(summary.image_to_pose_ms.1),
+        ms(summary.beyond_sift_ms.0),
+        ms(summary.beyond_sift_ms.1),
+        ms(summary.latency_ms.0),
+        ms(summary.latency_ms.1)
     );
     if summary.unreadable > 0 {
         eprintln!(
@@ -405,7 +418,7 @@ fn produce(source: &mut dyn FrameSource, slot: &(Mutex<Slot>, Condvar), realtime
     };
     while let Some(next) = source.next_frame() {
         let frame = next.map_err(|e| {
-            log::warn!("frame skipped: {e}");
+            log::warn!("{e}; a failed frame, the run goes on");
             let (timestamp, name) = source
                 .last_frame()
                 .unwrap_or_else(|| (f64::NAN, "(unnamed frame)".to_owned()));
