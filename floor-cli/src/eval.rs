@@ -79,10 +79,12 @@ pub fn map_alignment(
         .collect();
     let alignment = floor_survey::align::rigid_alignment(&pairs).ok_or_else(|| {
         format!(
-            "{} and {} share {} timestamps; an alignment needs at least 2 distinct poses",
+            "{} and {} share {} timestamp{}; an alignment needs at least 2 distinct poses at \
+             the same timestamps (within 1e-6 s): are they of the same drive?",
             poses.display(),
             truth.display(),
-            pairs.len()
+            pairs.len(),
+            if pairs.len() == 1 { "" } else { "s" }
         )
     })?;
     Ok((
@@ -201,8 +203,10 @@ pub fn report(
             .map(|t| dataset.meta().camera_pose(&t))
             .ok_or_else(|| {
                 format!(
-                    "{}: frame {i} has no ground truth",
-                    dataset.root().display()
+                    "{}: frame {i} ({}) has no pose in groundtruth.tum; eval scores every frame \
+                     against its truth (`floor locate` localizes frames without it)",
+                    dataset.root().display(),
+                    r.image
                 )
             })?;
         let Some(fix) = &r.fix else { continue };

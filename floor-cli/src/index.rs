@@ -105,9 +105,14 @@ pub fn index_recall<const N: usize>(
             |(sift, scratch), i| {
                 bar.inc(1);
                 let sift = sift.as_mut().map_err(|e| e.to_string())?;
-                let truth = dataset
-                    .camera_pose(i)
-                    .ok_or_else(|| format!("query frame {i} has no ground truth"))?;
+                let truth = dataset.camera_pose(i).ok_or_else(|| {
+                    format!(
+                        "{}: frame {i} ({}) has no pose in groundtruth.tum; --index-recall \
+                             needs the truth of every frame",
+                        dataset.root().display(),
+                        dataset.frames()[i].image
+                    )
+                })?;
                 let image = dataset.load_image(i)?;
                 // A frame without enough keypoints has no embedding: it is left out, as
                 // `floor eval` counts it failed.
