@@ -17,15 +17,23 @@ pub struct ImportArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Millimetres per stitched-map pixel.
-    #[arg(long)]
+    #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub mm_per_px: f64,
     /// Image pixel coordinates the transforms expect: top-left-pixel (OpenCV),
     /// top-left-corner, one-based (MATLAB) or centre.
-    #[arg(long, default_value = "top-left-pixel")]
+    #[arg(long, default_value = "top-left-pixel", value_parser = parse_origin)]
     pub pixel_origin: String,
     /// Timestamps are `i / rate` in file order, Hz.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = floor_io::flags::positive::<f64>)]
     pub rate: f64,
+}
+
+/// `--pixel-origin`: one of the names [`PixelOrigin`] reads, checked as the command line is
+/// read.
+fn parse_origin(s: &str) -> Result<String, String> {
+    s.parse::<PixelOrigin>()
+        .map(|_| s.to_owned())
+        .map_err(|e| e.to_string())
 }
 
 /// Runs `floor import`.

@@ -487,7 +487,7 @@ fn outputs_are_checked_before_any_work() {
 
 #[test]
 fn nonsense_flags_are_refused_naming_the_flag() {
-    let cases: [(&[&str], &str); 14] = [
+    let cases: [(&[&str], &str); 17] = [
         (&["synth", "--out", "s", "--speed", "1e300"], "--speed"),
         (&["synth", "--out", "s", "--rate", "nan"], "--rate"),
         (
@@ -582,6 +582,46 @@ fn nonsense_flags_are_refused_naming_the_flag() {
             "--keyframe-overlap",
         ),
         (&["demo", "--area=-1"], "--area"),
+        (
+            &[
+                "import",
+                "--microgps",
+                "d/database.txt",
+                "--out",
+                "o",
+                "--mm-per-px",
+                "0",
+            ],
+            "--mm-per-px",
+        ),
+        (
+            &[
+                "import",
+                "--microgps",
+                "d/database.txt",
+                "--out",
+                "o",
+                "--mm-per-px",
+                "0.1",
+                "--rate",
+                "nan",
+            ],
+            "--rate",
+        ),
+        (
+            &[
+                "import",
+                "--microgps",
+                "d/database.txt",
+                "--out",
+                "o",
+                "--mm-per-px",
+                "0.1",
+                "--pixel-origin",
+                "middle",
+            ],
+            "--pixel-origin",
+        ),
     ];
     for (args, flag) in cases {
         let out = floor(args);
