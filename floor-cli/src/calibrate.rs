@@ -130,17 +130,19 @@ fn chessboard(args: &CalibrateArgs, images: &str) -> Result<(), CliError> {
     }
     let detected = calib::detect_views(&paths, &board)?;
     for (path, reason) in &detected.refused {
-        eprintln!("refused {}: {reason}", path.display());
+        eprintln!("{}: {reason}; frame not used", path.display());
     }
     let size = detected.size.ok_or_else(|| {
         format!(
-            "{images}: none of the {} files is a readable image",
+            "--images {images}: none of the {} files is a readable image",
             paths.len()
         )
     })?;
     if detected.views.len() < calib::MIN_VIEWS {
         return Err(format!(
-            "{images}: the board is found in {} of {} frames, calibration needs at least {}",
+            "--images {images}: the board is found in {} of {} frames, calibration needs at \
+             least {}; check --board (inner corners, COLSxROWS) and that the whole board is in \
+             view and sharp",
             detected.views.len(),
             paths.len(),
             calib::MIN_VIEWS
