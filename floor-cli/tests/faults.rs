@@ -1,7 +1,8 @@
 //! Fault injection: bad frames in a query set, output paths that are mistakes, nonsense
-//! flags, a map in the other SIFT mode, Ctrl-C during `floor locate`. Each must end as
-//! floor-cli's README says: the run goes on and names the bad frame, the mistake is refused
-//! before any work with a message naming the flag, an earlier run stays intact.
+//! flags, missing or damaged inputs (datasets, maps, models, index files), a map in the other
+//! SIFT mode, Ctrl-C during `floor locate`. Each must end as floor-cli's README says: the run
+//! goes on and names the bad frame, the mistake is refused before any work with a message
+//! naming the flag or file and what to do, an earlier run stays intact.
 
 #![cfg(target_os = "linux")]
 
@@ -641,6 +642,334 @@ fn nonsense_flags_are_refused_naming_the_flag() {
             .max()
             .unwrap_or(0);
         assert!(longest < 20, "floor {args:?}: {e}");
+    }
+}
+
+/// A weights file that is valid but not the built-in model: its first tensor value moved.
+fn another_model(path: &Path) {
+    let bytes = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default.fgcn"))
+        .unwrap();
+    let weights = floor_gcn::Weights::parse(&bytes).unwrap();
+    let mut tensors: Vec<f32> = weights.tensors().iter().collect();
+    tensors[0] += 1e-3;
+    let other = floor_gcn::WeightsRepr::new(*weights.config(), &tensors)
+        .to_vec()
+        .unwrap();
+    std::fs::write(path, other).unwrap();
+}
+
+/// Runs `floor`, asserts the exit code and that stderr holds every `want`; returns stderr.
+fn refused(args: &[&str], exit: i32, want: &[&str]) -> String {
+    let out = floor(args);
+    let e = stderr(&out);
+    assert_eq!(code(&out), exit, "floor {args:?}: {e}");
+    if exit == 1 {
+        assert!(e.starts_with("floor: "), "floor {args:?}: {e}");
+    }
+    for w in want {
+        assert!(e.contains(w), "floor {args:?}: {e:?} should say {w:?}");
+    }
+    // Plain words: no Debug lists, no NaN, no bare library prefix.
+    for bad in [
+        "[16, ",
+        "NaN",
+        "invalid argument",
+        "map builder: image 0",
+        "panicked",
+    ] {
+        assert!(!e.contains(bad), "floor {args:?}: {e}");
+    }
+    e
+}
+
+#[test]
+fn refusals_name_the_input_and_what_to_do() {
+    let dir = TempDir::new("faults-messages");
+    let (root, map) = setup(&dir);
+    let query = format!("{root}/query");
+    let run = dir.join("run");
+
+    // A dataset folder that is not there: the folder, and how to make one.
+    refused(
+        &[
+            "map",
+            "--dataset",
+            &dir.join("none/map"),
+            "--out",
+            &dir.join("x.fmap"),
+        ],
+        1,
+        &[
+            "none/map/dataset.toml",
+            "none/map is not a dataset folder",
+            "floor synth",
+        ],
+    );
+    // Map files: missing, cut short, not a map; named by their flag.
+    let missing = dir.join("missing.fmap");
+    let locate = |map: &str, extra: &[&str]| {
+        let mut a = vec!["locate", "--map", map, "--dataset", &query, "--out", &run];
+        a.extend_from_slice(extra);
+        a.into_iter().map(str::to_owned).collect::<Vec<String>>()
+    };
+    let call = |v: Vec<String>, exit: i32, want: &[&str]| {
+        let args: Vec<&str> = v.iter().map(String::as_str).collect();
+        refused(&args, exit, want)
+    };
+    call(
+        locate(&missing, &[]),
+        1,
+        &["--map ", "missing.fmap", "`floor map`"],
+    );
+    let truncated = dir.join("truncated.fmap");
+    let bytes = std::fs::read(&map).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    for command in ["locate", "run"] {
+        let mut v = locate(&truncated, &[]);
+        v[0] = command.to_owned();
+        call(
+            v,
+            1,
+            &[
+                "--map ",
+                "truncated.fmap",
+                "not a usable map file",
+                "`floor map`",
+            ],
+        );
+    }
+    call(
+        vec![
+            "bench".into(),
+            "--map".into(),
+            map.clone(),
+            "--fast-map".into(),
+            missing.clone(),
+            "--dataset".into(),
+            query.clone(),
+            "--no-baseline".into(),
+        ],
+        1,
+        &["--fast-map ", "missing.fmap"],
+    );
+    // A model that is not the map's: which map, which model, and what to pass.
+    let other = dir.join("other.fgcn");
+    another_model(Path::new(&other));
+    for command in ["locate", "run"] {
+        let mut v = locate(&map, &["--model", &other, "--fast"]);
+        v[0] = command.to_owned();
+        call(
+            v,
+            1,
+            &[
+                "--map ",
+                "floor.fmap",
+                "another model than",
+                "other.fgcn",
+                "built-in default model: leave out --model",
+            ],
+        );
+    }
+    let other_map = dir.join("other.fmap");
+    ok(&[
+        "map",
+        "--dataset",
+        &format!("{root}/map"),
+        "--model",
+        &other,
+        "--out",
+        &other_map,
+        "--fast",
+        "--quiet",
+    ]);
+    call(
+        locate(&other_map, &["--fast"]),
+        1,
+        &[
+            "--map ",
+            "other.fmap",
+            "another model than models/default.fgcn",
+            "pass the model it was built with as --model",
+        ],
+    );
+    let text = dir.join("text.fgcn");
+    std::fs::write(&text, "not weights\n").unwrap();
+    call(
+        locate(&map, &["--model", &text]),
+        1,
+        &["text.fgcn", "not a usable weights file", "`floor train`"],
+    );
+    // --nodes is the flag at fault, not the map.
+    let counts: Vec<String> = floor_loc::NODE_COUNTS
+        .iter()
+        .map(usize::to_string)
+        .collect();
+    let e = call(
+        locate(&map, &["--nodes", "7"]),
+        1,
+        &["--nodes 7", &counts.join(", ")],
+    );
+    assert!(!e.contains("--map"), "{e}");
+    // eval without ground truth says where and what to use instead.
+    let no_truth = dir.path("no-truth");
+    copy_dir(&dir.path("floor/query"), &no_truth);
+    std::fs::remove_file(no_truth.join("groundtruth.tum")).unwrap();
+    refused(
+        &[
+            "eval",
+            "--map",
+            &map,
+            "--dataset",
+            &no_truth.to_string_lossy(),
+        ],
+        1,
+        &[
+            "--dataset ",
+            "no-truth",
+            "groundtruth.tum",
+            "`floor locate`",
+        ],
+    );
+    // A malformed images.csv and database.txt: the file and the line.
+    let bad_csv = dir.path("bad-csv");
+    copy_dir(&dir.path("floor/query"), &bad_csv);
+    std::fs::write(
+        bad_csv.join("images.csv"),
+        "timestamp,image\n0,images/000000.png\nsoon,images/000001.png\n",
+    )
+    .unwrap();
+    let mut v = locate(&map, &[]);
+    v[4] = bad_csv.to_string_lossy().into_owned();
+    call(v, 1, &["bad-csv/images.csv:3", "a timestamp", "\"soon\""]);
+    let mgps = dir.path("mgps");
+    std::fs::create_dir_all(&mgps).unwrap();
+    let database = mgps.join("database.txt");
+    std::fs::write(&database, "a.png\n1 0 0 0 1 0 0 0 1\nb.png\n").unwrap();
+    let import = |out: &str| {
+        [
+            "import".to_owned(),
+            "--microgps".to_owned(),
+            database.to_string_lossy().into_owned(),
+            "--out".to_owned(),
+            out.to_owned(),
+            "--mm-per-px".to_owned(),
+            "0.1".to_owned(),
+        ]
+        .to_vec()
+    };
+    call(
+        import(&dir.join("imported")),
+        1,
+        &["database.txt:4", "found nothing"],
+    );
+    std::fs::write(&database, "a.png\n1 0 0 x 1 0 0 0 1\n").unwrap();
+    call(
+        import(&dir.join("imported")),
+        1,
+        &["database.txt:2", "\"1 0 0 x 1 0 0 0 1\""],
+    );
+    // Map options name their flags; a bad map image is named with its folder and a remedy.
+    refused(
+        &[
+            "map",
+            "--dataset",
+            &format!("{root}/map"),
+            "--out",
+            &dir.join("x.fmap"),
+            "--compress",
+            "0",
+        ],
+        1,
+        &["--compress 0"],
+    );
+    refused(
+        &[
+            "map",
+            "--dataset",
+            &format!("{root}/map"),
+            "--out",
+            &dir.join("x.fmap"),
+            "--extend",
+            &map,
+            "--nodes",
+            "32",
+        ],
+        1,
+        &["--nodes 32", "pass --nodes 256"],
+    );
+    let blank = dir.path("blank-map");
+    copy_dir(&dir.path("floor/map"), &blank);
+    let (header, rows) = read_index(&blank);
+    let name = rows[1][image_column(&header)].to_owned();
+    let (w, h) = floor_io::image::load_grey(&blank.join(&name))
+        .unwrap()
+        .dimensions();
+    floor_io::GrayImage::new(w, h)
+        .save(blank.join(&name))
+        .unwrap();
+    refused(
+        &[
+            "map",
+            "--dataset",
+            &blank.to_string_lossy(),
+            "--out",
+            &dir.join("b.fmap"),
+            "--fast",
+            "--quiet",
+        ],
+        1,
+        &[&format!("blank-map/{name}"), "floor texture", "images.csv"],
+    );
+    // floor run: an existing --mcap before any work, an empty --images folder plainly.
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    refused(
+        &[
+            "run",
+            "--map",
+            &map,
+            "--dataset",
+            &query,
+            "--out",
+            &run,
+            "--mcap",
+            &bag,
+        ],
+        1,
+        &["--mcap ", "already exists", "choose a new folder"],
+    );
+    let empty = dir.path("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    refused(
+        &[
+            "run",
+            "--map",
+            &map,
+            "--images",
+            &empty.to_string_lossy(),
+            "--out",
+            &run,
+        ],
+        1,
+        &["empty", "no image files"],
+    );
+    #[cfg(not(feature = "opencv"))]
+    refused(
+        &[
+            "run",
+            "--map",
+            &map,
+            "--video",
+            &dir.join("drive.mp4"),
+            "--out",
+            &run,
+        ],
+        1,
+        &["--video", "--features opencv", "cargo build"],
+    );
+    // Nothing was written by any of them.
+    for name in ["x.fmap", "b.fmap", "run", "imported"] {
+        assert!(!dir.path(name).exists(), "{name}");
     }
 }
 
