@@ -47,14 +47,20 @@ macro_rules! with_nodes {
             320 => $f::<320>($($arg),*),
             512 => $f::<512>($($arg),*),
             n => Err(format!(
-                "--nodes {n} is not supported; use one of {:?}",
-                $crate::common::NODE_COUNTS
+                "--nodes {n}: not supported; use one of {}",
+                $crate::common::node_counts()
             )
             .into()),
         }
     };
 }
 pub(crate) use with_nodes;
+
+/// The supported node counts as a reader writes them: `16, 32, ..., 512`.
+pub fn node_counts() -> String {
+    let counts: Vec<String> = NODE_COUNTS.iter().map(usize::to_string).collect();
+    counts.join(", ")
+}
 
 /// A weights file in memory and where it came from.
 #[derive(Debug)]
@@ -914,17 +920,11 @@ pub fn localizer_error(
             "--k {k}: out of range; use 1 to {}",
             floor_localize::MAX_NEIGHBOURS
         ),
-        floor_loc::Error::Nodes(n) => {
-            let counts: Vec<String> = floor_loc::NODE_COUNTS
-                .iter()
-                .map(usize::to_string)
-                .collect();
-            format!(
-                "--nodes {n}: not supported; use one of {} (or leave --nodes out: the map's \
-                 own count)",
-                counts.join(", ")
-            )
-        }
+        floor_loc::Error::Nodes(n) => format!(
+            "--nodes {n}: not supported; use one of {} (or leave --nodes out: the map's own \
+             count)",
+            node_counts()
+        ),
         floor_loc::Error::Localize(
             e @ (L::Map(M::ModelMismatch { .. }) | L::DimensionMismatch { .. }),
         ) => format!(

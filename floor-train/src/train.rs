@@ -684,7 +684,8 @@ fn run_inner(args: &TrainArgs) -> Result<Summary, Error> {
     }
     if anchor_list.is_empty() {
         return Err(Error::invalid(
-            "no training anchors (no frame has both a positive and a negative)",
+            "no training anchors: no frame has both a positive and a negative; give floors with \
+             more map images (a larger --area in floor synth) or query frames in --train-queries",
         ));
     }
     let load_seconds = started.elapsed().as_secs_f64();
