@@ -773,11 +773,19 @@ pub fn errors_svg(errors_mm: &[f64], failed: usize) -> Result<String, CliError> 
                         c.stroke_width(2),
                     ))
                     .map_err(draw_err)?;
-                let anchor = Pos::new(HPos::Left, VPos::Top);
+                // A mark in the axis's right third is labelled on its left, so the label
+                // stays inside the plot.
+                let r = x.range();
+                let right = (x.t(t) - r.start) / (r.end - r.start) > 0.67;
+                let (anchor, dx) = if right {
+                    (Pos::new(HPos::Right, VPos::Top), -5)
+                } else {
+                    (Pos::new(HPos::Left, VPos::Top), 5)
+                };
                 chart
                     .draw_series(std::iter::once(
                         EmptyElement::at((t, y_top * (0.97 - 0.08 * k as f64)))
-                            + Text::new(label.clone(), (5, 0), text(13).color(c).pos(anchor)),
+                            + Text::new(label.clone(), (dx, 0), text(13).color(c).pos(anchor)),
                     ))
                     .map_err(draw_err)?;
             }
