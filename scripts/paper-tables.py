@@ -255,10 +255,15 @@ print(f"\nThe paper's baseline (descriptor distances to every map image), k = 3,
 
 # Table 5.
 print("## The paper pipeline's DBSCAN radius over the neighbours' positions (N = 256)\n")
-print(row(["radius (mm)", "k = 3", "k = 15"]))
-print(row(["---"] * 3))
+print("The paper's pipeline with its model, and the same pipeline with our model's embedding "
+      "(`--paper --model models/default.fgcn`): the pose stage alone, behind a retrieval that "
+      "works.\n")
+print(row(["radius (mm)", "k = 3", "k = 15", "our model's retrieval, k = 3",
+           "our model's retrieval, k = 15"]))
+print(row(["---"] * 5))
 for r in present("radius-paper-r"):
-    print(row([r, cell(run(f"radius-paper-r{r}-k3")), cell(run(f"radius-paper-r{r}-k15"))]))
+    print(row([r] + [cell(run(f"radius-{m}-r{r}-k{k}")) for m in ("paper", "ourmodel")
+                     for k in (3, 15)]))
 print()
 
 # Table 6.

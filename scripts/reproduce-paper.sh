@@ -143,11 +143,15 @@ done
 ev "baseline-k3" "default-map256" --baseline --k 3 --dataset "$D/eval-short/query"
 ev "baseline-ours-k3" "default-map256" --k 3 --dataset "$D/eval-short/query"
 
-# Table 5: the paper pipeline's DBSCAN radius (its paper gives none).
+# Table 5: the paper pipeline's DBSCAN radius (its paper gives none); also its pose stage
+# behind our model's retrieval (the same pipeline with models/default.fgcn), which separates
+# what the pose stage costs from what the retrieval costs.
 for r in "${RADII[@]}"; do
     for k in 3 15; do
         ev "radius-paper-r$r-k$k" "paper256-map256" --paper --model models/paper.fgcn --k "$k" \
             --cluster-mm "$r"
+        ev "radius-ourmodel-r$r-k$k" "default-map256" --paper --model models/default.fgcn \
+            --k "$k" --cluster-mm "$r"
     done
 done
 
