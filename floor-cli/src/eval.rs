@@ -262,7 +262,7 @@ pub fn report(
 
 pub(crate) fn relevant(map: &Map<'_>, camera: &Camera, query: &Pose2, id: usize) -> bool {
     map.pose(id)
-        .is_some_and(|p| camera.overlap(query, &Pose2::new(p[0], p[1], p[2])) >= 0.5)
+        .is_some_and(|p| camera.is_relevant(query, &Pose2::new(p[0], p[1], p[2])))
 }
 
 impl Report {

@@ -19,6 +19,9 @@ use core::fmt;
 
 use crate::Pose2;
 
+/// The fraction of a query's footprint a map image must cover to count as a relevant answer
+/// ([`Camera::is_relevant`]).
+pub const RELEVANT_OVERLAP: f64 = 0.5;
 /// OpenCV's pinhole intrinsics and lens distortion (`k1, k2, p1, p2, k3`), pixels. With the
 /// `serde` feature the distortion terms default to 0 when absent.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -358,10 +361,16 @@ impl Camera {
         .map(|[u, v]| pose.transform_point([s * (u - cu), -s * (v - cv)]))
     }
 
+    /// Whether the map image at `map` is a relevant answer for the query at `query`: it
+    /// covers at least [`RELEVANT_OVERLAP`] of the query's footprint (the retrieval relevance
+    /// of docs/ARCHITECTURE.md, "Retrieval", that every recall figure uses).
+    pub fn is_relevant(&self, query: &Pose2, map: &Pose2) -> bool {
+        self.overlap(query, map) >= RELEVANT_OVERLAP
+    }
+
     /// The fraction of the footprint at `a` that the footprint at `b` also covers, in
     /// `[0, 1]`, exact (the two rectangles of [`footprint_corners`](Self::footprint_corners)
-    /// clipped against each other). The retrieval relevance of docs/ARCHITECTURE.md
-    /// ("Retrieval") is `overlap(query, map image) >= 0.5`.
+    /// clipped against each other).
     pub fn overlap(&self, a: &Pose2, b: &Pose2) -> f64 {
         let [fw, fh] = self.footprint();
         let (dx, dy) = (a.x - b.x, a.y - b.y);

@@ -23,7 +23,7 @@ pub mod math;
 mod pose;
 
 pub use adjacency::NormalizedAdjacency;
-pub use camera::{Camera, CameraError, Lens, Mount};
+pub use camera::{Camera, CameraError, Lens, Mount, RELEVANT_OVERLAP};
 pub use edge::EdgeWeight;
 pub use error::GraphError;
 pub use graph::{Graph, MIN_NODES};

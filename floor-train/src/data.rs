@@ -3,7 +3,7 @@
 //! Footprint overlap is floor-io's exact one, [`Camera::overlap`] (the two footprint
 //! rectangles clipped against each other): the fraction of an anchor's footprint a map image
 //! covers. The retrieval relevance (docs/ARCHITECTURE.md, "Retrieval") is
-//! `camera.overlap(query, map image) >= 0.5`.
+//! `camera.is_relevant(query, map image)` (floor-graph's `RELEVANT_OVERLAP`).
 
 use std::ops::Range;
 use std::path::Path;

@@ -196,7 +196,7 @@ pub fn floor_recall(
         .map(|(q, e)| {
             let relevant: Vec<bool> = map
                 .iter()
-                .map(|m| floor.camera.overlap(&q.pose, &m.pose) >= 0.5)
+                .map(|m| floor.camera.is_relevant(&q.pose, &m.pose))
                 .collect();
             if !relevant.iter().any(|&r| r) {
                 return None;
