@@ -152,7 +152,7 @@ print("The paper's figures are its reported ones (its floor and camera); ours ar
 print("the evaluation floor this script rendered.\n")
 
 # Summary.
-k3p, k3o, base = run("k-paper-k3"), run("ours-default"), run("baseline-k3")
+k3p, k3o, base = run("k-paper-k3"), run("k-ours-k3"), run("baseline-k3")
 print("## Summary: N = 256, k = 3\n")
 print(row(["", "the paper (reported)", "the paper's configuration (our run)", "our default",
            "the paper's baseline (our run, the short query set)"]))
