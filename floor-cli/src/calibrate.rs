@@ -13,6 +13,7 @@ use crate::outputs::{self, Input, Output};
 
 /// Arguments of `floor calibrate`.
 #[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("calibration").required(true).args(["images", "check_scale"])))]
 pub struct CalibrateArgs {
     /// Chessboard frames: a folder (every PNG, JPEG or TIFF in it, in name order) or a glob
     /// pattern (`frames/cal_*.png`; quote it so that the shell leaves it to floor).
