@@ -265,3 +265,79 @@ impl<'a> Reader<'a> {
         Some(f32::from_le_bytes(self.take(4)?.try_into().ok()?))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two images, one without keypoints: the cache holds both.
+    fn sample() -> HashMap<String, Entry> {
+        let keypoints = (0..3)
+            .map(|i| Keypoint {
+                x: 10.5 + i as f32,
+                y: -0.25 * i as f32,
+                size: 3.0,
+                angle: 1.25,
+                response: 0.01 * (i + 1) as f32,
+                octave: i - 1,
+            })
+            .collect();
+        let descriptors = (0..3u8)
+            .map(|i| Descriptor(core::array::from_fn(|j| (j as u8).wrapping_mul(i + 3))))
+            .collect();
+        let mut map = HashMap::new();
+        map.insert(
+            "a/img 1.png".to_string(),
+            Entry {
+                file_len: 123_456,
+                mtime: 1_700_000_000_123_456_789,
+                features: ImageFeatures {
+                    keypoints,
+                    descriptors,
+                },
+            },
+        );
+        map.insert(
+            "b.png".to_string(),
+            Entry {
+                file_len: 7,
+                mtime: u64::MAX,
+                features: ImageFeatures::default(),
+            },
+        );
+        map
+    }
+
+    fn same(a: &HashMap<String, Entry>, b: &HashMap<String, Entry>) -> bool {
+        a.len() == b.len()
+            && a.iter().all(|(k, e)| {
+                b.get(k).is_some_and(|f| {
+                    (e.file_len, e.mtime, &e.features) == (f.file_len, f.mtime, &f.features)
+                })
+            })
+    }
+
+    const GOLDEN: &[u8] = include_bytes!("../tests/data/features.ffc");
+
+    /// `tests/data/features.ffc` was written by `write_cache` before the readers moved to
+    /// `floor_graph::wire` (issue 21): still written byte for byte, and read to the same
+    /// entries.
+    #[test]
+    fn the_cache_format_is_unchanged() {
+        let dir = std::env::temp_dir().join(format!("floor-train-cache-{}", std::process::id()));
+        let path = dir.join("sample.ffc");
+        write_cache(&path, &sample()).unwrap();
+        let written = std::fs::read(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            written == GOLDEN,
+            "the cache is no longer written byte for byte"
+        );
+        let golden =
+            std::env::temp_dir().join(format!("floor-train-golden-{}.ffc", std::process::id()));
+        std::fs::write(&golden, GOLDEN).unwrap();
+        let read = read_cache(&golden);
+        std::fs::remove_file(&golden).unwrap();
+        assert!(same(&read.unwrap(), &sample()));
+    }
+}

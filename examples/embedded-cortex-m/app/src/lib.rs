@@ -703,6 +703,67 @@ mod tests {
         assert_eq!(fixed9(2e10), "out-of-range");
     }
 
+    /// 64-bit FNV-1a.
+    fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+        bytes
+            .iter()
+            .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    }
+
+    /// FNV-1a of every value [`Frames`] gives for `data/frames.fqry`, as when this test was
+    /// added (before the byte readers moved to `floor_graph::wire`, issue 21).
+    const FRAMES_DIGEST: u64 = 0xc5a5_aa5f_5da9_8c6a;
+
+    /// The committed frame file reads to the same values and is written back byte for byte.
+    #[test]
+    fn the_committed_frame_file_is_unchanged() {
+        use super::{FrameRepr, Frames, FramesRepr, N};
+        use floor_graph::Keypoint;
+        let bytes = include_bytes!("../../data/frames.fqry");
+        let frames = Frames::parse(bytes).unwrap();
+        let mut h = fnv1a(0xcbf2_9ce4_8422_2325, &frames.len().to_le_bytes());
+        h = fnv1a(h, &frames.image().width.to_le_bytes());
+        h = fnv1a(h, &frames.image().height.to_le_bytes());
+        let mut keypoints = std::vec::Vec::new();
+        for i in 0..frames.len() {
+            let mut kp = [Keypoint::at(0.0, 0.0, 0.0); N];
+            let n = frames.decode(i, &mut kp).unwrap();
+            for k in &kp[..n] {
+                for v in [k.x, k.y, k.response] {
+                    h = fnv1a(h, &v.to_le_bytes());
+                }
+            }
+            for d in frames.descriptors(i).unwrap() {
+                h = fnv1a(h, &d.0);
+            }
+            for v in frames.truth(i).into_iter().flatten() {
+                h = fnv1a(h, &v.to_le_bytes());
+            }
+            keypoints.push(kp[..n].to_vec());
+        }
+        assert!(
+            frames
+                .decode(frames.len(), &mut [Keypoint::at(0.0, 0.0, 0.0); N])
+                .is_none()
+        );
+        assert!(frames.truth(frames.len()).is_none());
+        assert_eq!(h, FRAMES_DIGEST, "digest {h:#018x}");
+        let reprs: std::vec::Vec<FrameRepr<'_>> = (0..frames.len())
+            .map(|i| FrameRepr {
+                keypoints: &keypoints[i],
+                descriptors: frames.descriptors(i).unwrap(),
+                truth: frames.truth(i),
+            })
+            .collect();
+        let repr = FramesRepr {
+            image: frames.image(),
+            frames: &reprs,
+        };
+        let mut again = std::vec![0; repr.buffer_len().unwrap()];
+        repr.emit(&mut again).unwrap();
+        assert!(again[..] == bytes[..], "not written back byte for byte");
+    }
+
     #[test]
     fn integers_and_hex() {
         for v in [0u64, 7, 10, 99, 12345, u64::MAX] {
