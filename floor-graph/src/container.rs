@@ -22,10 +22,34 @@ use core::fmt;
 
 use crc::{CRC_32_ISCSI, Crc};
 
+use crate::wire::{Field, Short};
+
+/// The header and one section-table entry, as [`Field`]s.
+mod field {
+    use super::Field;
+
+    pub const MAGIC: Field<[u8; 4]> = Field::new("magic", 0);
+    pub const MAJOR: Field<u16> = Field::new("major version", 4);
+    pub const MINOR: Field<u16> = Field::new("minor version", 6);
+    pub const COUNT: Field<u32> = Field::new("section count", 8);
+    /// Covers bytes `0..CRC.start()` and the section table.
+    pub const CRC: Field<u32> = Field::new("header CRC", 12);
+
+    /// One entry of the section table, relative to its start.
+    pub mod entry {
+        use super::Field;
+
+        pub const TAG: Field<[u8; 4]> = Field::new("section tag", 0);
+        pub const OFFSET: Field<u32> = Field::new("section offset", 4);
+        pub const LEN: Field<u32> = Field::new("section length", 8);
+        pub const CRC: Field<u32> = Field::new("section CRC", 12);
+    }
+}
+
 /// Length of the fixed header.
-pub const HEADER_LEN: usize = 16;
+pub const HEADER_LEN: usize = field::CRC.end();
 /// Length of one section-table entry.
-pub const ENTRY_LEN: usize = 16;
+pub const ENTRY_LEN: usize = field::entry::CRC.end();
 
 const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
 
@@ -192,14 +216,14 @@ impl fmt::Display for ContainerError {
 
 impl core::error::Error for ContainerError {}
 
-fn read_u16(bytes: &[u8], at: usize) -> Option<u16> {
-    let b = bytes.get(at..at.checked_add(2)?)?;
-    Some(u16::from_le_bytes([*b.first()?, *b.get(1)?]))
-}
-
-fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
-    let b: [u8; 4] = bytes.get(at..at.checked_add(4)?)?.try_into().ok()?;
-    Some(u32::from_le_bytes(b))
+impl From<Short> for ContainerError {
+    /// A header or table field past the end of the file.
+    fn from(short: Short) -> Self {
+        Self::Truncated {
+            needed: short.end(),
+            len: short.len,
+        }
+    }
 }
 
 /// One entry of the section table.
@@ -212,15 +236,25 @@ struct Entry {
 }
 
 impl Entry {
-    fn read(bytes: &[u8], index: usize) -> Option<Self> {
-        let at = index.checked_mul(ENTRY_LEN)?.checked_add(HEADER_LEN)?;
-        let tag: [u8; 4] = bytes.get(at..at + 4)?.try_into().ok()?;
-        Some(Self {
-            tag: Tag(tag),
-            offset: read_u32(bytes, at + 4)? as usize,
-            len: read_u32(bytes, at + 8)? as usize,
-            crc: read_u32(bytes, at + 12)?,
+    /// Where entry `index` starts (saturating: past any file).
+    const fn start(index: usize) -> usize {
+        index.saturating_mul(ENTRY_LEN).saturating_add(HEADER_LEN)
+    }
+
+    fn read(bytes: &[u8], index: usize) -> Result<Self, Short> {
+        use field::entry as e;
+        let at = Self::start(index);
+        Ok(Self {
+            tag: Tag(e::TAG.offset(at).get(bytes)?),
+            offset: e::OFFSET.offset(at).get(bytes)? as usize,
+            len: e::LEN.offset(at).get(bytes)? as usize,
+            crc: e::CRC.offset(at).get(bytes)?,
         })
+    }
+
+    /// The body in `bytes`, if it lies inside.
+    fn body<'a>(&self, bytes: &'a [u8]) -> Option<&'a [u8]> {
+        bytes.get(self.offset..self.offset.checked_add(self.len)?)
     }
 }
 
@@ -231,7 +265,7 @@ fn table_end(count: usize) -> Option<usize> {
 
 fn header_crc(bytes: &[u8], table_end: usize) -> u32 {
     let mut digest = CRC32C.digest();
-    digest.update(bytes.get(..12).unwrap_or_default());
+    digest.update(bytes.get(..field::CRC.start()).unwrap_or_default());
     digest.update(bytes.get(HEADER_LEN..table_end).unwrap_or_default());
     digest.finalize()
 }
@@ -257,17 +291,17 @@ impl<'a> Container<'a> {
                 len,
             });
         }
-        if bytes.get(..4) != Some(&format.magic[..]) {
+        if field::MAGIC.get(bytes)? != format.magic {
             return Err(ContainerError::BadMagic {
                 expected: format.magic,
             });
         }
-        let major = read_u16(bytes, 4).unwrap_or(0);
-        let minor = read_u16(bytes, 6).unwrap_or(0);
+        let major = field::MAJOR.get(bytes)?;
+        let minor = field::MINOR.get(bytes)?;
         if major != format.major {
             return Err(ContainerError::UnsupportedVersion { major, minor });
         }
-        let raw_count = read_u32(bytes, 8).unwrap_or(0);
+        let raw_count = field::COUNT.get(bytes)?;
         let count = raw_count as usize;
         if count == 0 || count > format.max_sections {
             return Err(ContainerError::SectionCount { count: raw_count });
@@ -279,23 +313,22 @@ impl<'a> Container<'a> {
                 len,
             });
         }
-        if cfg!(not(fuzzing)) && read_u32(bytes, 12) != Some(header_crc(bytes, table_end)) {
+        if cfg!(not(fuzzing)) && field::CRC.get(bytes)? != header_crc(bytes, table_end) {
             return Err(ContainerError::HeaderCrc);
         }
         let mut end = table_end;
         for index in 0..count {
-            let entry = Entry::read(bytes, index).ok_or(ContainerError::TooLarge)?;
+            let entry = Entry::read(bytes, index)?;
             let tag = entry.tag;
-            let body = match entry.offset.checked_add(entry.len) {
-                Some(e) if entry.offset == end => bytes.get(entry.offset..e),
-                _ => None,
-            }
-            .ok_or(ContainerError::SectionBounds { tag })?;
+            let body = entry
+                .body(bytes)
+                .filter(|_| entry.offset == end)
+                .ok_or(ContainerError::SectionBounds { tag })?;
             end = entry.offset + entry.len;
             if cfg!(not(fuzzing)) && crc32c(body) != entry.crc {
                 return Err(ContainerError::SectionCrc { tag });
             }
-            if (0..index).any(|earlier| Entry::read(bytes, earlier).is_some_and(|e| e.tag == tag)) {
+            if (0..index).any(|earlier| Entry::read(bytes, earlier).is_ok_and(|e| e.tag == tag)) {
                 return Err(ContainerError::DuplicateSection { tag });
             }
         }
@@ -323,8 +356,8 @@ impl<'a> Container<'a> {
     pub fn sections(&self) -> impl Iterator<Item = (Tag, &'a [u8])> + 'a {
         let bytes = self.bytes;
         (0..self.count).filter_map(move |i| {
-            let e = Entry::read(bytes, i)?;
-            Some((e.tag, bytes.get(e.offset..e.offset.checked_add(e.len)?)?))
+            let e = Entry::read(bytes, i).ok()?;
+            Some((e.tag, e.body(bytes)?))
         })
     }
 
@@ -419,17 +452,18 @@ impl<'a> Writer<'a> {
             }
         }
         out.fill(0);
-        out[..4].copy_from_slice(&format.magic);
-        out[4..6].copy_from_slice(&format.major.to_le_bytes());
-        out[6..8].copy_from_slice(&minor.to_le_bytes());
-        out[8..12].copy_from_slice(&(count as u32).to_le_bytes());
-        // Offsets fit in u32: `encoded_len` checked the total.
+        field::MAGIC.set(out, format.magic)?;
+        field::MAJOR.set(out, format.major)?;
+        field::MINOR.set(out, minor)?;
+        // Counts and offsets fit in u32: `encoded_len` checked the total.
+        field::COUNT.set(out, count as u32)?;
         let mut offset = HEADER_LEN + count * ENTRY_LEN;
         for (i, &(tag, len)) in sections.iter().enumerate() {
-            let at = HEADER_LEN + i * ENTRY_LEN;
-            out[at..at + 4].copy_from_slice(&tag.0);
-            out[at + 4..at + 8].copy_from_slice(&(offset as u32).to_le_bytes());
-            out[at + 8..at + 12].copy_from_slice(&(len as u32).to_le_bytes());
+            use field::entry as e;
+            let at = Entry::start(i);
+            e::TAG.offset(at).set(out, tag.0)?;
+            e::OFFSET.offset(at).set(out, offset as u32)?;
+            e::LEN.offset(at).set(out, len as u32)?;
             offset += len;
         }
         Ok(Self { out, count })
@@ -437,25 +471,24 @@ impl<'a> Writer<'a> {
 
     /// The body of section `index` (in the order given to [`new`](Self::new)), to fill.
     pub fn body_mut(&mut self, index: usize) -> Option<&mut [u8]> {
-        let e = Entry::read(self.out, index).filter(|_| index < self.count)?;
-        self.out.get_mut(e.offset..e.offset + e.len)
+        let e = Entry::read(self.out, index)
+            .ok()
+            .filter(|_| index < self.count)?;
+        self.out.get_mut(e.offset..e.offset.checked_add(e.len)?)
     }
 
     /// Computes the section CRCs and the header CRC; returns the file.
     pub fn finish(self) -> &'a [u8] {
+        // The layout was written by `new`, so neither the entries nor the CRC fields can be
+        // short: nothing to report.
         for i in 0..self.count {
-            if let Some(e) = Entry::read(self.out, i) {
-                let crc = crc32c(self.out.get(e.offset..e.offset + e.len).unwrap_or_default());
-                let at = HEADER_LEN + i * ENTRY_LEN + 12;
-                if let Some(slot) = self.out.get_mut(at..at + 4) {
-                    slot.copy_from_slice(&crc.to_le_bytes());
-                }
+            if let Ok(e) = Entry::read(self.out, i) {
+                let crc = crc32c(e.body(self.out).unwrap_or_default());
+                let _ = field::entry::CRC.offset(Entry::start(i)).set(self.out, crc);
             }
         }
         let crc = header_crc(self.out, table_end(self.count).unwrap_or(0));
-        if let Some(slot) = self.out.get_mut(12..16) {
-            slot.copy_from_slice(&crc.to_le_bytes());
-        }
+        let _ = field::CRC.set(self.out, crc);
         self.out
     }
 }

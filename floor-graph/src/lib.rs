@@ -21,6 +21,7 @@ mod graph;
 mod keypoint;
 pub mod math;
 mod pose;
+pub mod wire;
 
 pub use adjacency::NormalizedAdjacency;
 pub use camera::{Camera, CameraError, Lens, Mount, RELEVANT_OVERLAP};
