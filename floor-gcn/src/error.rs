@@ -4,6 +4,7 @@ use core::fmt;
 
 use floor_graph::GraphError;
 pub use floor_graph::container::{ContainerError, Tag};
+use floor_graph::wire::Short;
 
 /// The sections of a `.fgcn` file, as [`Tag`]s.
 ///
@@ -44,6 +45,13 @@ pub enum FormatError {
         /// The field's name, as in the format table of the crate docs.
         field: &'static str,
     },
+    /// A field runs past the end of its section (or, writing, of the buffer laid out for it).
+    Truncated {
+        /// The section holding the field.
+        section: Tag,
+        /// The field, where it lies and the section's length.
+        short: Short,
+    },
     /// A tensor value is NaN or infinite.
     NonFiniteTensor {
         /// Index of the value in the tensor section, in f32 units.
@@ -76,6 +84,9 @@ impl fmt::Display for FormatError {
                     "weights file: section {section}: field `{field}` out of range or inconsistent"
                 )
             }
+            Self::Truncated { section, short } => {
+                write!(f, "weights file: section {section} truncated: {short}")
+            }
             Self::NonFiniteTensor { index } => {
                 write!(f, "weights file: section TENS: value {index} is not finite")
             }
@@ -91,6 +102,7 @@ impl core::error::Error for FormatError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             Self::Container(e) => Some(e),
+            Self::Truncated { short, .. } => Some(short),
             _ => None,
         }
     }

@@ -3,6 +3,7 @@
 use crc::{CRC_64_XZ, Crc};
 use floor_graph::EdgeWeight;
 use floor_graph::container::{Container, ContainerError, Format};
+use floor_graph::wire::{Array, Short};
 
 use crate::{Activation, FormatError, MAX_LAYERS, ModelConfig, Output, Pooling, Tag, tag};
 
@@ -24,22 +25,23 @@ pub(crate) const CONTAINER: Format = Format {
 };
 const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_XZ);
 
-/// Byte offsets of the fields, as in the crate docs' format table.
+/// The fields, as in the crate docs' format table.
 pub(crate) mod field {
     /// The `CONF` section, relative to its start.
     pub mod conf {
-        use core::ops::Range;
-        pub const LAYERS: Range<usize> = 0..2;
-        pub const ACTIVATION: usize = 2;
-        pub const POOLING: usize = 3;
-        pub const OUTPUT: usize = 4;
-        pub const EDGE_KIND: usize = 5;
-        pub const KNN_K: Range<usize> = 6..8;
-        pub const SIGMA: Range<usize> = 8..12;
-        pub const INPUT_SCALE: Range<usize> = 12..16;
-        pub const TRAINED_NODES: Range<usize> = 16..20;
-        /// `layers + 1` little-endian `u32` widths start here.
-        pub const WIDTHS: usize = 20;
+        use floor_graph::wire::Field;
+
+        pub const LAYERS: Field<u16> = Field::new("layers", 0);
+        pub const ACTIVATION: Field<u8> = Field::new("activation", 2);
+        pub const POOLING: Field<u8> = Field::new("pooling", 3);
+        pub const OUTPUT: Field<u8> = Field::new("output", 4);
+        pub const EDGE_KIND: Field<u8> = Field::new("edge_kind", 5);
+        pub const KNN_K: Field<u16> = Field::new("knn_k", 6);
+        pub const SIGMA: Field<f32> = Field::new("sigma", 8);
+        pub const INPUT_SCALE: Field<f32> = Field::new("input_scale", 12);
+        pub const TRAINED_NODES: Field<u32> = Field::new("trained_nodes", 16);
+        /// The first of `layers + 1` widths (`WIDTHS.nth(i)`).
+        pub const WIDTHS: Field<u32> = Field::new("widths", 20);
     }
 }
 
@@ -50,26 +52,19 @@ pub fn identity(bytes: &[u8]) -> u64 {
     CRC64.checksum(bytes)
 }
 
-pub(crate) fn read_u16(bytes: &[u8], at: usize) -> Option<u16> {
-    let b = bytes.get(at..at.checked_add(2)?)?;
-    Some(u16::from_le_bytes([b[0], b[1]]))
-}
-
-pub(crate) fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
-    let b = bytes.get(at..at.checked_add(4)?)?;
-    Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-}
-
-fn read_f32(bytes: &[u8], at: usize) -> Option<f32> {
-    read_u32(bytes, at).map(f32::from_bits)
-}
-
 /// Length of the `CONF` section of a model with `layers` layers.
 pub(crate) fn conf_len(layers: usize) -> Option<usize> {
     layers
         .checked_add(1)?
         .checked_mul(4)?
-        .checked_add(field::conf::WIDTHS)
+        .checked_add(field::conf::WIDTHS.start())
+}
+
+impl FormatError {
+    /// A field of `section` past its end.
+    pub(crate) fn short(section: crate::Tag) -> impl Fn(Short) -> Self {
+        move |short| Self::Truncated { section, short }
+    }
 }
 
 /// Codes of the enumerations in `CONF`.
@@ -106,42 +101,39 @@ pub(crate) mod code {
     }
 }
 
-/// A little-endian `f32` array inside a checked file, read without alignment assumptions.
+/// A little-endian `f32` array inside a checked file, read without alignment assumptions
+/// (a [`floor_graph::wire::Array`] of `f32`).
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct Tensor<'a> {
-    /// Length is a multiple of 4 (guaranteed by the constructors).
-    bytes: &'a [u8],
+    values: Array<'a, f32>,
 }
 
 impl<'a> Tensor<'a> {
-    /// `bytes` rounded down to whole `f32`s.
-    pub(crate) fn new(bytes: &'a [u8]) -> Self {
-        let whole = bytes.len() - bytes.len() % 4;
-        Self {
-            bytes: bytes.get(..whole).unwrap_or_default(),
-        }
+    /// `bytes` as values; `None` unless they are a whole number of `f32`s.
+    pub(crate) fn new(bytes: &'a [u8]) -> Option<Self> {
+        Some(Self {
+            values: Array::new(bytes)?,
+        })
     }
 
     /// Number of values.
     pub const fn len(&self) -> usize {
-        self.bytes.len() / 4
+        self.values.len()
     }
 
     /// Whether there are no values.
     pub const fn is_empty(&self) -> bool {
-        self.bytes.is_empty()
+        self.values.is_empty()
     }
 
     /// Value `i`, if in range.
     pub fn get(&self, i: usize) -> Option<f32> {
-        read_f32(self.bytes, i.checked_mul(4)?)
+        self.values.get(i)
     }
 
     /// The values in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = f32> + 'a {
-        self.bytes
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        self.values.iter()
     }
 
     /// Copies the values into `out` (as many as fit) and returns how many were copied.
@@ -156,17 +148,14 @@ impl<'a> Tensor<'a> {
 
     /// The raw little-endian bytes.
     pub const fn as_bytes(&self) -> &'a [u8] {
-        self.bytes
+        self.values.as_bytes()
     }
 
-    /// Values `range` as a sub-tensor (empty if out of range).
+    /// Values `start..start + len` as a sub-tensor (empty if out of range).
     pub(crate) fn slice(&self, start: usize, len: usize) -> Tensor<'a> {
-        let bytes = start
-            .checked_mul(4)
-            .and_then(|s| Some((s, s.checked_add(len.checked_mul(4)?)?)))
-            .and_then(|(s, e)| self.bytes.get(s..e))
-            .unwrap_or_default();
-        Tensor { bytes }
+        Tensor {
+            values: self.values.slice(start, len).unwrap_or_default(),
+        }
     }
 }
 
@@ -270,7 +259,12 @@ impl<'a> Weights<'a> {
                 found: tens.len(),
             });
         }
-        let tensors = Tensor::new(tens);
+        // A whole number of `f32`s: its length was just checked.
+        let tensors = Tensor::new(tens).ok_or(FormatError::SectionLength {
+            tag: tag::TENS,
+            expected,
+            found: tens.len(),
+        })?;
         if let Some(index) = tensors.iter().position(|v| !v.is_finite()) {
             return Err(FormatError::NonFiniteTensor { index });
         }
@@ -358,11 +352,14 @@ fn parse_conf(conf: &[u8]) -> Result<ModelConfig, FormatError> {
         section: tag::CONF,
         field,
     };
-    let layers = read_u16(conf, f::LAYERS.start).ok_or(FormatError::SectionLength {
-        tag: tag::CONF,
-        expected: f::WIDTHS,
-        found: conf.len(),
-    })? as usize;
+    let short = FormatError::short(tag::CONF);
+    let layers = f::LAYERS
+        .get(conf)
+        .map_err(|_| FormatError::SectionLength {
+            tag: tag::CONF,
+            expected: f::WIDTHS.start(),
+            found: conf.len(),
+        })? as usize;
     if !(1..=MAX_LAYERS).contains(&layers) {
         return Err(bad("layers"));
     }
@@ -374,26 +371,27 @@ fn parse_conf(conf: &[u8]) -> Result<ModelConfig, FormatError> {
             found: conf.len(),
         });
     }
-    let byte = |at: usize| conf.get(at).copied().unwrap_or(u8::MAX);
-    let activation = match byte(f::ACTIVATION) {
+    // Every field below lies inside the length just checked; a short read is still an
+    // error naming the field, never a default.
+    let activation = match f::ACTIVATION.get(conf).map_err(&short)? {
         0 => Activation::Relu,
         1 => Activation::Identity,
         _ => return Err(bad("activation")),
     };
-    let pooling = match byte(f::POOLING) {
+    let pooling = match f::POOLING.get(conf).map_err(&short)? {
         0 => Pooling::Attention,
         1 => Pooling::Mean,
         _ => return Err(bad("pooling")),
     };
-    let output = match byte(f::OUTPUT) {
+    let output = match f::OUTPUT.get(conf).map_err(&short)? {
         0 => Output::Softmax,
         1 => Output::L2,
         2 => Output::Identity,
         _ => return Err(bad("output")),
     };
-    let k = read_u16(conf, f::KNN_K.start).unwrap_or(u16::MAX);
-    let sigma = read_f32(conf, f::SIGMA.start).unwrap_or(f32::NAN);
-    let edge_weight = match byte(f::EDGE_KIND) {
+    let k = f::KNN_K.get(conf).map_err(&short)?;
+    let sigma = f::SIGMA.get(conf).map_err(&short)?;
+    let edge_weight = match f::EDGE_KIND.get(conf).map_err(&short)? {
         0 if k == 0 && sigma.to_bits() == 0 => EdgeWeight::Distance,
         1 if k == 0 => EdgeWeight::Gaussian { sigma },
         2 => EdgeWeight::Knn { k, sigma },
@@ -405,15 +403,15 @@ fn parse_conf(conf: &[u8]) -> Result<ModelConfig, FormatError> {
     }
     let mut widths = [0u32; MAX_LAYERS + 1];
     for (i, w) in widths.iter_mut().take(layers + 1).enumerate() {
-        *w = read_u32(conf, f::WIDTHS + 4 * i).unwrap_or(0);
+        *w = f::WIDTHS.nth(i).get(conf).map_err(&short)?;
     }
     let mut config = ModelConfig::from_raw_widths(widths.get(..=layers).unwrap_or_default())?;
     config.activation = activation;
     config.pooling = pooling;
     config.output = output;
     config.edge_weight = edge_weight;
-    config.trained_nodes = read_u32(conf, f::TRAINED_NODES.start).unwrap_or(0);
-    config.input_scale = read_f32(conf, f::INPUT_SCALE.start).unwrap_or(f32::NAN);
+    config.trained_nodes = f::TRAINED_NODES.get(conf).map_err(&short)?;
+    config.input_scale = f::INPUT_SCALE.get(conf).map_err(&short)?;
     config.validate()?;
     Ok(config)
 }

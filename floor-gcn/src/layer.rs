@@ -12,6 +12,7 @@
 //! the results are the same on every CPU.
 
 use floor_graph::cpu::{Isa, Kernel, dispatch};
+use floor_graph::wire::values;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
 use crate::Layer;
@@ -153,8 +154,8 @@ fn block<const R: usize, const XS: usize, const W: usize>(
             .filter_map(|w_row| w_row.get(c0 * 4..(c0 + COLS) * 4));
         for (i, segment) in segments.enumerate() {
             let mut w = [0.0f32; COLS];
-            for (v, b) in w.iter_mut().zip(segment.chunks_exact(4)) {
-                *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            for (v, b) in w.iter_mut().zip(values::<f32>(segment)) {
+                *v = b;
             }
             for (acc_r, x_r) in acc.iter_mut().zip(x.iter()) {
                 let a = x_r.get(i).copied().unwrap_or(0.0);
@@ -184,8 +185,8 @@ fn block<const R: usize, const XS: usize, const W: usize>(
 /// `acc += a * w`, `w` little-endian `f32` bytes.
 #[inline(always)]
 fn axpy_le(acc: &mut [f32], a: f32, w: &[u8]) {
-    for (o, b) in acc.iter_mut().zip(w.chunks_exact(4)) {
-        *o += a * f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    for (o, w) in acc.iter_mut().zip(values::<f32>(w)) {
+        *o += a * w;
     }
 }
 

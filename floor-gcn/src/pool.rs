@@ -1,6 +1,7 @@
 //! Pooling node features into one vector, and the output normalisation.
 
 use floor_graph::math::{exp, sigmoid, tanh};
+use floor_graph::wire::values;
 
 use crate::{EMBEDDING_CAPACITY, Output, Pooling, Tensor};
 
@@ -32,8 +33,8 @@ pub(crate) fn pool<const W: usize>(
             let mut context = [0.0f32; EMBEDDING_CAPACITY];
             let c = context.get_mut(..d).unwrap_or_default();
             for (&mi, w_row) in m.iter().zip(w_att.as_bytes().chunks_exact(d * 4)) {
-                for (ci, b) in c.iter_mut().zip(w_row.chunks_exact(4)) {
-                    *ci += mi * f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+                for (ci, w) in c.iter_mut().zip(values::<f32>(w_row)) {
+                    *ci += mi * w;
                 }
             }
             for ci in c.iter_mut() {

@@ -3,6 +3,7 @@
 use rand_core::RngCore;
 
 use floor_graph::container::{ContainerError, Writer, encoded_len};
+use floor_graph::wire::CursorMut;
 
 use crate::format::{CONTAINER, MAX_SECTIONS, VERSION_MINOR, code, conf_len, field};
 use crate::{FormatError, ModelConfig, Tag, tag};
@@ -125,27 +126,38 @@ impl<'a> WeightsRepr<'a> {
         let conf = writer.body_mut(0).ok_or(ContainerError::TooLarge)?;
         {
             use field::conf as f;
+            let short = FormatError::short(tag::CONF);
             let layers = u16::try_from(c.layers()).map_err(|_| ContainerError::TooLarge)?;
-            put(conf, f::LAYERS.start, &layers.to_le_bytes())?;
-            put(conf, f::ACTIVATION, &[code::activation(c.activation)])?;
-            put(conf, f::POOLING, &[code::pooling(c.pooling)])?;
-            put(conf, f::OUTPUT, &[code::output(c.output)])?;
-            put(conf, f::EDGE_KIND, &[edge_kind])?;
-            put(conf, f::KNN_K.start, &knn_k.to_le_bytes())?;
-            put(conf, f::SIGMA.start, &sigma.to_le_bytes())?;
-            put(conf, f::INPUT_SCALE.start, &c.input_scale.to_le_bytes())?;
-            put(conf, f::TRAINED_NODES.start, &c.trained_nodes.to_le_bytes())?;
-            for (i, w) in c.widths().iter().enumerate() {
-                put(conf, f::WIDTHS + 4 * i, &w.to_le_bytes())?;
+            f::LAYERS.set(conf, layers).map_err(&short)?;
+            f::ACTIVATION
+                .set(conf, code::activation(c.activation))
+                .map_err(&short)?;
+            f::POOLING
+                .set(conf, code::pooling(c.pooling))
+                .map_err(&short)?;
+            f::OUTPUT
+                .set(conf, code::output(c.output))
+                .map_err(&short)?;
+            f::EDGE_KIND.set(conf, edge_kind).map_err(&short)?;
+            f::KNN_K.set(conf, knn_k).map_err(&short)?;
+            f::SIGMA.set(conf, sigma).map_err(&short)?;
+            f::INPUT_SCALE.set(conf, c.input_scale).map_err(&short)?;
+            f::TRAINED_NODES
+                .set(conf, c.trained_nodes)
+                .map_err(&short)?;
+            for (i, &w) in c.widths().iter().enumerate() {
+                f::WIDTHS.nth(i).set(conf, w).map_err(&short)?;
             }
         }
         let tens = writer.body_mut(1).ok_or(ContainerError::TooLarge)?;
-        for (chunk, v) in tens.chunks_exact_mut(4).zip(self.tensors) {
-            chunk.copy_from_slice(&v.to_le_bytes());
-        }
-        for (i, (_, body)) in self.extra.iter().enumerate() {
+        CursorMut::new(tens)
+            .put_all("tensor", self.tensors.iter().copied())
+            .map_err(FormatError::short(tag::TENS))?;
+        for (i, &(tag, body)) in self.extra.iter().enumerate() {
             let slot = writer.body_mut(2 + i).ok_or(ContainerError::TooLarge)?;
-            put(slot, 0, body)?;
+            CursorMut::new(slot)
+                .put_bytes("body", body)
+                .map_err(FormatError::short(tag))?;
         }
         writer.finish();
         Ok(len)
@@ -162,16 +174,6 @@ impl<'a> WeightsRepr<'a> {
         self.emit(&mut buf)?;
         Ok(buf)
     }
-}
-
-/// Copies `src` to `out[at..]`; the lengths were computed by `buffer_len`, so a miss is an
-/// internal inconsistency reported as [`ContainerError::TooLarge`] rather than a panic.
-fn put(out: &mut [u8], at: usize, src: &[u8]) -> Result<(), FormatError> {
-    at.checked_add(src.len())
-        .and_then(|end| out.get_mut(at..end))
-        .ok_or(ContainerError::TooLarge)?
-        .copy_from_slice(src);
-    Ok(())
 }
 
 /// Fills `tensors` with new weights for `config`, as PyTorch Geometric initialises

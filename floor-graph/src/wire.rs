@@ -157,7 +157,7 @@ fn span_mut<'a>(
 }
 
 /// A named value of type `T` at a fixed byte offset: one entry of a format's field table.
-#[derive(Debug, PartialEq, Eq)]
+#[derive(Debug)]
 pub struct Field<T> {
     name: &'static str,
     start: usize,
@@ -170,6 +170,13 @@ impl<T> Clone for Field<T> {
     }
 }
 impl<T> Copy for Field<T> {}
+
+impl<T> PartialEq for Field<T> {
+    fn eq(&self, other: &Self) -> bool {
+        (self.name, self.start) == (other.name, other.start)
+    }
+}
+impl<T> Eq for Field<T> {}
 
 impl<T: Value> Field<T> {
     /// The field `name` at byte `start`.
@@ -247,8 +254,8 @@ impl<T: Value> Field<T> {
     }
 }
 
-/// Values of type `T` back to back, little-endian, read in place (any alignment).
-#[derive(PartialEq, Eq)]
+/// Values of type `T` back to back, little-endian, read in place (any alignment). Arrays
+/// compare by their bytes.
 pub struct Array<'a, T> {
     /// A whole number of values (checked by the constructors).
     bytes: &'a [u8],
@@ -261,6 +268,13 @@ impl<T> Clone for Array<'_, T> {
     }
 }
 impl<T> Copy for Array<'_, T> {}
+
+impl<T> PartialEq for Array<'_, T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.bytes == other.bytes
+    }
+}
+impl<T> Eq for Array<'_, T> {}
 
 impl<T> fmt::Debug for Array<'_, T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -308,7 +322,7 @@ impl<'a, T: Value> Array<'a, T> {
 
     /// The values in order.
     #[inline(always)]
-    pub fn iter(&self) -> impl ExactSizeIterator<Item = T> + 'a {
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = T> + use<'a, T> {
         values(self.bytes)
     }
 
