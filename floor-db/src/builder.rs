@@ -4,10 +4,13 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use floor_graph::container::{Tag, Writer, encoded_len};
+use floor_graph::wire::Short;
 use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 
+use crate::format::field::kcod;
 use crate::format::{CAMR_LEN, DESC_LEN, INFO_LEN, KCOD_HEADER, KPT_LEN, POSE_LEN};
 use crate::index::MAX_DIM;
+use crate::info::{Info, emit_camera};
 use crate::ivf::Layout;
 use crate::pca::{MAX_PCA_DIMS, pca_len};
 use crate::train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
@@ -518,27 +521,20 @@ impl MapBuilder {
         let scale = self.scale();
         let mut sections: Vec<(Tag, Vec<u8>)> = Vec::new();
 
-        let mut info = vec![0u8; INFO_LEN];
-        info[0..4].copy_from_slice(&(images as u32).to_le_bytes());
-        info[4..8].copy_from_slice(&(keypoints as u32).to_le_bytes());
-        info[8..12].copy_from_slice(&(self.dim as u32).to_le_bytes());
-        info[12] = self.quantization.code();
-        info[13] = frac_bits;
-        info[14..16].copy_from_slice(&self.nodes.to_le_bytes());
-        info[16..20].copy_from_slice(&scale.to_le_bytes());
-        info[24..32].copy_from_slice(&self.model.to_le_bytes());
-        sections.push((tag::INFO, info));
-
-        let mut camr = vec![0u8; CAMR_LEN];
-        camr[0..4].copy_from_slice(&self.camera.width.to_le_bytes());
-        camr[4..8].copy_from_slice(&self.camera.height.to_le_bytes());
-        camr[8..16].copy_from_slice(&self.camera.metres_per_pixel.to_le_bytes());
-        for (k, v) in [self.mount.x, self.mount.y, self.mount.yaw]
-            .iter()
-            .enumerate()
-        {
-            camr[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
-        }
+        let info = Info {
+            images,
+            keypoints,
+            dim: self.dim,
+            quantization: self.quantization,
+            frac_bits,
+            nodes: self.nodes,
+            scale,
+            model: self.model,
+        };
+        sections.push((tag::INFO, header(tag::INFO, INFO_LEN, |b| info.emit(b))?));
+        let camr = header(tag::CAMR, CAMR_LEN, |b| {
+            emit_camera(&self.camera, &self.mount, b)
+        })?;
         sections.push((tag::CAMR, camr));
 
         let mut pose = Vec::with_capacity(images * POSE_LEN);
@@ -566,9 +562,9 @@ impl MapBuilder {
         sections.push((tag::KPTS, kpts));
         match (self.compress, &pca) {
             (Some(c), Some(pca)) => {
-                let mut body = Vec::with_capacity(KCOD_HEADER + keypoints * c.dims);
-                body.extend_from_slice(&(c.dims as u16).to_le_bytes());
-                body.extend_from_slice(&[0, 0]);
+                let mut body =
+                    header(tag::KCOD, KCOD_HEADER, |b| kcod::DIMS.set(b, c.dims as u16))?;
+                body.reserve(keypoints * c.dims);
                 for &j in &kept {
                     pca.project(&self.descriptors[j].0, c.dims, &mut body);
                 }
@@ -580,10 +576,10 @@ impl MapBuilder {
             }
         }
         if let Some(pca) = &pca {
-            let mut body = Vec::with_capacity(pca_len(pca_dims));
-            body.extend_from_slice(&(pca_dims as u16).to_le_bytes());
-            body.extend_from_slice(&[0, 0]);
-            body.extend_from_slice(&pca.scale.to_le_bytes());
+            let mut body = header(tag::PCAB, crate::pca::field::MEAN.start(), |b| {
+                crate::pca::emit_header(b, pca_dims, pca.scale)
+            })?;
+            body.reserve(pca_len(pca_dims) - body.len());
             for v in pca.mean.iter().chain(pca.basis.iter().flatten()) {
                 body.extend_from_slice(&v.to_le_bytes());
             }
@@ -600,7 +596,7 @@ impl MapBuilder {
                 Layout::Global => tag::IVFL,
                 Layout::PerList => tag::IVFQ,
             };
-            sections.push((tag, self.ivf_section(lists, seed, layout)));
+            sections.push((tag, self.ivf_section(tag, lists, seed, layout)?));
         }
 
         let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
@@ -632,11 +628,9 @@ impl MapBuilder {
         }
         let depth = kd_depth(entries, v.leaf);
         let (nodes, order) = kd_tree(&codes, v.dims, depth);
-        let mut body = Vec::new();
-        body.extend_from_slice(&(entries as u32).to_le_bytes());
-        body.extend_from_slice(&(v.dims as u16).to_le_bytes());
-        body.push(depth);
-        body.push(0);
+        let mut body = header(tag::VIDX, crate::vote::field::NODES, |b| {
+            crate::vote::emit_header(b, entries, v.dims, depth)
+        })?;
         body.extend(nodes.iter().flatten());
         for &e in &order {
             let e = e as usize;
@@ -689,14 +683,9 @@ impl MapBuilder {
             ids[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        let mut body = Vec::new();
-        body.extend_from_slice(&lo[0].to_le_bytes());
-        body.extend_from_slice(&lo[1].to_le_bytes());
-        body.extend_from_slice(&side.to_le_bytes());
-        body.extend_from_slice(&(columns as u32).to_le_bytes());
-        body.extend_from_slice(&(rows as u32).to_le_bytes());
-        body.extend_from_slice(&(ids.len() as u32).to_le_bytes());
-        body.extend_from_slice(&0u32.to_le_bytes());
+        let mut body = header(tag::CELL, crate::cells::field::OFFSETS, |b| {
+            crate::cells::emit_header(b, lo, side, (columns, rows), ids.len())
+        })?;
         body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
         body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
         Ok(body)
@@ -704,7 +693,13 @@ impl MapBuilder {
 
     /// The `ivfq` section: k-means lists, and per list and dimension the residual range
     /// `[lo, lo + 65535 step]` its 16-bit codes span (high-byte plane, then low-byte plane).
-    fn ivf_section(&self, lists: usize, seed: u64, layout: Layout) -> Vec<u8> {
+    fn ivf_section(
+        &self,
+        tag: Tag,
+        lists: usize,
+        seed: u64,
+        layout: Layout,
+    ) -> Result<Vec<u8>, MapError> {
         let images = self.poses.len();
         let lists = lists.min(images.max(1));
         let dim = self.dim;
@@ -730,7 +725,7 @@ impl MapBuilder {
             self.embeddings[i * dim + d] - centroids[assigned[i] as usize * dim + d]
         };
         if layout == Layout::Global {
-            return global_ivf(&centroids, &counts, &ids, dim, residual);
+            return global_ivf(tag, &centroids, &counts, &ids, dim, residual);
         }
         let mut lo = vec![f32::INFINITY; lists * dim];
         let mut hi = vec![f32::NEG_INFINITY; lists * dim];
@@ -753,10 +748,9 @@ impl MapBuilder {
                 if s > 0.0 && s.is_finite() { s } else { 1.0 }
             })
             .collect();
-        let mut body = Vec::new();
-        body.extend_from_slice(&(lists as u32).to_le_bytes());
-        body.extend_from_slice(&(dim as u32).to_le_bytes());
-        body.extend_from_slice(&[0; 8]);
+        let mut body = header(tag, crate::ivf::field::CENTROIDS, |b| {
+            crate::ivf::emit_header(b, lists, dim, None)
+        })?;
         for table in [&centroids, &lo, &steps] {
             body.extend(table.iter().flat_map(|c| c.to_le_bytes()));
         }
@@ -775,18 +769,31 @@ impl MapBuilder {
             .collect();
         body.extend(codes.iter().map(|c| (c >> 8) as u8));
         body.extend(codes.iter().map(|&c| c as u8));
-        body
+        Ok(body)
     }
+}
+
+/// A section body starting with a zeroed header of `len` bytes, its fields written by
+/// `fill` through the section's field table.
+fn header(
+    tag: Tag,
+    len: usize,
+    fill: impl FnOnce(&mut [u8]) -> Result<(), Short>,
+) -> Result<Vec<u8>, MapError> {
+    let mut body = vec![0; len];
+    fill(&mut body).map_err(MapError::short(tag))?;
+    Ok(body)
 }
 
 /// Minor 1's `ivfl` body: one residual scale (the largest residual over 127), `i8` codes.
 fn global_ivf(
+    tag: Tag,
     centroids: &[f32],
     counts: &[u32],
     ids: &[u32],
     dim: usize,
     residual: impl Fn(usize, usize) -> f32,
-) -> Vec<u8> {
+) -> Result<Vec<u8>, MapError> {
     let max = (0..ids.len())
         .flat_map(|i| (0..dim).map(move |d| (i, d)))
         .fold(0.0f32, |m, (i, d)| m.max(residual(i, d).abs()));
@@ -796,11 +803,9 @@ fn global_ivf(
         1.0
     };
     let lists = counts.len() - 1;
-    let mut body = Vec::new();
-    body.extend_from_slice(&(lists as u32).to_le_bytes());
-    body.extend_from_slice(&(dim as u32).to_le_bytes());
-    body.extend_from_slice(&rscale.to_le_bytes());
-    body.extend_from_slice(&0u32.to_le_bytes());
+    let mut body = header(tag, crate::ivf::field::CENTROIDS, |b| {
+        crate::ivf::emit_header(b, lists, dim, Some(rscale))
+    })?;
     body.extend(centroids.iter().flat_map(|c| c.to_le_bytes()));
     body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
     body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
@@ -810,7 +815,7 @@ fn global_ivf(
             body.push((c as i8) as u8);
         }
     }
-    body
+    Ok(body)
 }
 
 /// Lloyd iterations of the coarse quantizer.

@@ -6,21 +6,25 @@
 //! (cell `c` is row `c / columns`, column `c % columns`), then `entries` image indices `u32`.
 
 use floor_graph::container::Tag;
+use floor_graph::wire::{Array, Cursor};
 
 use crate::MapError;
-use crate::format::{f64_at, u32_at};
 
 /// Most cells a grid may have.
 pub(crate) const MAX_CELLS: usize = 1 << 24;
 
 pub(crate) mod field {
-    pub const ORIGIN: usize = 0;
-    pub const SIDE: usize = 16;
-    pub const COLUMNS: usize = 24;
-    pub const ROWS: usize = 28;
-    pub const ENTRIES: usize = 32;
-    pub const RESERVED: usize = 36;
-    pub const OFFSETS: usize = 40;
+    use floor_graph::wire::Field;
+
+    /// `x, y`: `ORIGIN.nth(0..2)`.
+    pub const ORIGIN: Field<f64> = Field::new("origin", 0);
+    pub const SIDE: Field<f64> = Field::new("cell side", 16);
+    pub const COLUMNS: Field<u32> = Field::new("columns", 24);
+    pub const ROWS: Field<u32> = Field::new("rows", 28);
+    pub const ENTRIES: Field<u32> = Field::new("entries", 32);
+    pub const RESERVED: Field<u32> = Field::new("reserved", 36);
+    /// Where the offsets start: the header's length.
+    pub const OFFSETS: usize = RESERVED.end();
 }
 
 /// Section length of a grid of `cells` cells listing `entries` images.
@@ -30,11 +34,29 @@ pub(crate) fn cells_len(cells: usize, entries: usize) -> Option<usize> {
         .checked_add(entries.checked_mul(4)?)
 }
 
+/// Writes the header of a `cell` section (a grid of `columns x rows` cells listing
+/// `entries` images) into `out` (zeroed).
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_header(
+    out: &mut [u8],
+    origin: [f64; 2],
+    side: f64,
+    (columns, rows): (usize, usize),
+    entries: usize,
+) -> Result<(), floor_graph::wire::Short> {
+    field::ORIGIN.nth(0).set(out, origin[0])?;
+    field::ORIGIN.nth(1).set(out, origin[1])?;
+    field::SIDE.set(out, side)?;
+    field::COLUMNS.set(out, columns as u32)?;
+    field::ROWS.set(out, rows as u32)?;
+    field::ENTRIES.set(out, entries as u32)
+}
+
 /// The checked spatial cells of a map.
 #[derive(Clone, Copy, Debug)]
 pub struct Cells<'a> {
-    offsets: &'a [u8],
-    images: &'a [u8],
+    offsets: Array<'a, u32>,
+    images: Array<'a, u32>,
     origin: [f64; 2],
     side: f64,
     columns: usize,
@@ -51,24 +73,28 @@ impl<'a> Cells<'a> {
                 found: body.len(),
             });
         }
-        let origin = [f64_at(body, field::ORIGIN), f64_at(body, field::ORIGIN + 8)];
-        let side = f64_at(body, field::SIDE);
+        let short = MapError::short(tag);
+        let origin = [
+            field::ORIGIN.nth(0).get(body).map_err(&short)?,
+            field::ORIGIN.nth(1).get(body).map_err(&short)?,
+        ];
+        let side = field::SIDE.get(body).map_err(&short)?;
         if !origin.iter().all(|v| v.is_finite()) {
             return Err(bad("origin"));
         }
         if !(side.is_finite() && side > 0.0) {
             return Err(bad("cell side"));
         }
-        let columns = u32_at(body, field::COLUMNS) as usize;
-        let rows = u32_at(body, field::ROWS) as usize;
+        let columns = field::COLUMNS.get(body).map_err(&short)? as usize;
+        let rows = field::ROWS.get(body).map_err(&short)? as usize;
         let cells = columns
             .checked_mul(rows)
             .filter(|c| (1..=MAX_CELLS).contains(c));
         let cells = cells.ok_or(bad("grid size"))?;
-        if u32_at(body, field::RESERVED) != 0 {
+        if field::RESERVED.get(body).map_err(&short)? != 0 {
             return Err(bad("reserved"));
         }
-        let entries = u32_at(body, field::ENTRIES) as usize;
+        let entries = field::ENTRIES.get(body).map_err(&short)? as usize;
         let expected = cells_len(cells, entries).ok_or(bad("entries overflow"))?;
         if body.len() != expected {
             return Err(MapError::SectionLength {
@@ -77,10 +103,16 @@ impl<'a> Cells<'a> {
                 found: body.len(),
             });
         }
-        let (offsets, ids) = body[field::OFFSETS..].split_at((cells + 1) * 4);
+        let mut cursor = Cursor::new(body);
+        cursor.take("header", field::OFFSETS).map_err(&short)?;
+        let offsets = cursor
+            .array::<u32>("cell offsets", cells + 1)
+            .map_err(&short)?;
+        let ids = cursor
+            .array::<u32>("image indices", entries)
+            .map_err(&short)?;
         let mut previous = 0u32;
-        for (index, o) in offsets.chunks_exact(4).enumerate() {
-            let o = u32_at(o, 0);
+        for (index, o) in offsets.iter().enumerate() {
             if (index == 0 && o != 0) || o < previous || o as usize > entries {
                 return Err(MapError::BadEntry { tag, index });
             }
@@ -89,10 +121,7 @@ impl<'a> Cells<'a> {
         if previous as usize != entries {
             return Err(MapError::BadEntry { tag, index: cells });
         }
-        if let Some(index) = ids
-            .chunks_exact(4)
-            .position(|i| u32_at(i, 0) as usize >= images)
-        {
+        if let Some(index) = ids.iter().position(|i| i as usize >= images) {
             return Err(MapError::BadEntry { tag, index });
         }
         Ok(Self {
@@ -118,20 +147,12 @@ impl<'a> Cells<'a> {
         (self.columns, self.rows)
     }
 
-    /// The images listed in cell `(column, row)`.
+    /// The images listed in cell `(column, row)` (none for a cell outside the grid).
     pub fn cell(&self, column: usize, row: usize) -> impl Iterator<Item = u32> + 'a {
-        let c = if column < self.columns && row < self.rows {
-            row * self.columns + column
-        } else {
-            usize::MAX - 1
-        };
-        let lo = u32_at(self.offsets, 4 * c) as usize;
-        let hi = u32_at(self.offsets, 4 * (c + 1)) as usize;
-        self.images
-            .get(4 * lo..4 * hi.max(lo))
+        let c = (column < self.columns && row < self.rows).then(|| row * self.columns + column);
+        c.and_then(|c| list(self.offsets, self.images, c))
             .unwrap_or_default()
-            .chunks_exact(4)
-            .map(|i| u32_at(i, 0))
+            .iter()
     }
 
     /// Column and row ranges of the cells that meet the square `centre +- radius`.
@@ -149,4 +170,16 @@ impl<'a> Cells<'a> {
             span(centre[1], self.origin[1], self.rows)?,
         ))
     }
+}
+
+/// Entries `offsets[i]..offsets[i + 1]` of `entries`: list `i` of a table of lists (cells,
+/// inverted lists); `None` past the end or for decreasing offsets.
+pub(crate) fn list<'a>(
+    offsets: Array<'a, u32>,
+    entries: Array<'a, u32>,
+    i: usize,
+) -> Option<Array<'a, u32>> {
+    let lo = offsets.get(i)? as usize;
+    let hi = offsets.get(i.checked_add(1)?)? as usize;
+    entries.slice(lo, hi.checked_sub(lo)?)
 }

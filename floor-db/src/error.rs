@@ -3,6 +3,7 @@
 use core::fmt;
 
 use floor_graph::container::{ContainerError, Tag};
+use floor_graph::wire::Short;
 
 /// Why a map file, or a search in it, was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -18,6 +19,15 @@ pub enum MapError {
         expected: usize,
         /// Bytes found.
         found: usize,
+    },
+    /// A field runs past the end of its section. [`Map::parse`](crate::Map::parse) checks
+    /// section lengths before it reads fields, so this names a field the length checks
+    /// missed rather than a damaged file.
+    Truncated {
+        /// The section.
+        tag: Tag,
+        /// The field, where it lies and the section's length.
+        short: Short,
     },
     /// A field holds a value out of its range.
     BadField {
@@ -86,6 +96,9 @@ impl fmt::Display for MapError {
                     f,
                     "map file: section {tag} has {found} bytes, {expected} expected"
                 )
+            }
+            Self::Truncated { tag, short } => {
+                write!(f, "map file: section {tag} truncated: {short}")
             }
             Self::BadField { tag, field } => {
                 write!(f, "map file: section {tag}: field `{field}` out of range")

@@ -1,12 +1,14 @@
 //! The `.fmap` map file: section layout and the checked zero-copy view.
 
 use floor_graph::container::{Container, Format, Tag};
+use floor_graph::wire::{Array, Cursor, Short, Value};
 use floor_graph::{Camera, Pose2};
 use heapless::Vec as HVec;
 
 use crate::MapError;
 use crate::cells::Cells;
 use crate::index::{Hit, MAX_K, TopK, check_query, row_distance, search_exact};
+use crate::info::{Info, parse_camera};
 use crate::ivf::{InvertedFile, Layout};
 use crate::pca::Pca;
 use crate::vote::VoteIndex;
@@ -66,33 +68,28 @@ pub mod tag {
     pub const KNOWN: [Tag; 8] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC, KCOD];
 }
 
-/// Byte offsets inside the fixed-size sections.
-mod field {
-    pub(super) mod info {
-        pub const IMAGES: usize = 0;
-        pub const KEYPOINTS: usize = 4;
-        pub const DIM: usize = 8;
-        pub const QUANT: usize = 12;
-        pub const FRAC_BITS: usize = 13;
-        pub const NODES: usize = 14;
-        pub const SCALE: usize = 16;
-        pub const MODEL: usize = 24;
-        pub const LEN: usize = 32;
+/// The fields of the `KCOD` header, and the sizes of table entries.
+pub(crate) mod field {
+    /// The header of `KCOD`.
+    pub(crate) mod kcod {
+        use floor_graph::wire::Field;
+
+        pub const DIMS: Field<u16> = Field::new("code length", 0);
+        pub const RESERVED: Field<u16> = Field::new("reserved", 2);
+        pub const LEN: usize = RESERVED.end();
     }
-    pub(super) mod camr {
-        pub const WIDTH: usize = 0;
-        pub const HEIGHT: usize = 4;
-        pub const MPP: usize = 8;
-        pub const MOUNT: usize = 16;
-        pub const LEN: usize = 40;
-    }
+    /// `x, y, yaw`, `f64` each.
+    #[cfg(feature = "alloc")]
     pub const POSE_LEN: usize = 24;
+    /// `x, y`, `u16` each.
+    #[cfg(feature = "alloc")]
     pub const KPT_LEN: usize = 4;
     pub const DESC_LEN: usize = 128;
 }
-pub(crate) use field::{DESC_LEN, KPT_LEN, POSE_LEN};
-pub(crate) const INFO_LEN: usize = field::info::LEN;
-pub(crate) const CAMR_LEN: usize = field::camr::LEN;
+pub(crate) use crate::info::{CAMR_LEN, INFO_LEN};
+pub(crate) use field::DESC_LEN;
+#[cfg(feature = "alloc")]
+pub(crate) use field::{KPT_LEN, POSE_LEN};
 
 /// How embeddings are stored in 8 bits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -114,7 +111,7 @@ impl Quantization {
         }
     }
 
-    const fn from_code(c: u8) -> Option<Self> {
+    pub(crate) const fn from_code(c: u8) -> Option<Self> {
         match c {
             0 => Some(Self::SymmetricI8),
             1 => Some(Self::SqrtU8),
@@ -135,26 +132,29 @@ impl Quantization {
     }
 }
 
-pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
-    b.get(at..at + 2)
-        .and_then(|s| s.try_into().ok())
-        .map_or(0, u16::from_le_bytes)
+impl MapError {
+    /// A field of section `tag` past its end.
+    pub(crate) fn short(tag: Tag) -> impl Fn(Short) -> Self {
+        move |short| Self::Truncated { tag, short }
+    }
 }
-pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
-    b.get(at..at + 4)
-        .and_then(|s| s.try_into().ok())
-        .map_or(0, u32::from_le_bytes)
-}
-pub(crate) fn u64_at(b: &[u8], at: usize) -> u64 {
-    b.get(at..at + 8)
-        .and_then(|s| s.try_into().ok())
-        .map_or(0, u64::from_le_bytes)
-}
-pub(crate) fn f32_at(b: &[u8], at: usize) -> f32 {
-    f32::from_bits(u32_at(b, at))
-}
-pub(crate) fn f64_at(b: &[u8], at: usize) -> f64 {
-    f64::from_bits(u64_at(b, at))
+
+/// The whole of `body`, which must hold `count` values of `T` (`None`: the counts overflow),
+/// as an array.
+pub(crate) fn table<'a, T: Value>(
+    tag: Tag,
+    field: &'static str,
+    body: &'a [u8],
+    count: Option<usize>,
+) -> Result<Array<'a, T>, MapError> {
+    let count = count.ok_or(MapError::BadField {
+        tag: tag::INFO,
+        field: "counts overflow",
+    })?;
+    expect_len(tag, body, count.checked_mul(T::WIDTH))?;
+    Cursor::new(body)
+        .array(field, count)
+        .map_err(MapError::short(tag))
 }
 
 /// A checked, zero-copy view of a `.fmap` file (from flash, `include_bytes!` or an mmap).
@@ -174,10 +174,12 @@ pub struct Map<'a> {
     model: u64,
     camera: Camera,
     mount: Pose2,
-    poses: &'a [u8],
+    /// `x, y, yaw` per image.
+    poses: Array<'a, f64>,
     embeddings: &'a [u8],
-    offsets: &'a [u8],
-    positions: &'a [u8],
+    offsets: Array<'a, u32>,
+    /// `x, y` per keypoint.
+    positions: Array<'a, u16>,
     descriptors: &'a [u8],
     codes: &'a [u8],
     code_dims: usize,
@@ -188,7 +190,7 @@ pub struct Map<'a> {
 }
 
 /// Length of the `KCOD` header.
-pub(crate) const KCOD_HEADER: usize = 4;
+pub(crate) const KCOD_HEADER: usize = field::kcod::LEN;
 
 fn expect_len(tag: Tag, body: &[u8], expected: Option<usize>) -> Result<(), MapError> {
     let expected = expected.ok_or(MapError::BadField {
@@ -222,71 +224,47 @@ impl<'a> Map<'a> {
         let camr = container.require(tag::CAMR)?;
         expect_len(tag::CAMR, camr, Some(CAMR_LEN))?;
 
-        use field::info as i;
+        let Info {
+            images,
+            keypoints,
+            dim,
+            quantization,
+            frac_bits,
+            nodes,
+            scale,
+            model,
+        } = Info::parse(info)?;
+        let (camera, mount) = parse_camera(camr)?;
         let bad = |field| MapError::BadField {
             tag: tag::INFO,
             field,
         };
-        let images = u32_at(info, i::IMAGES) as usize;
-        let keypoints = u32_at(info, i::KEYPOINTS) as usize;
-        let dim = u32_at(info, i::DIM) as usize;
-        if dim == 0 || dim > crate::index::MAX_DIM {
-            return Err(bad("embedding dimension"));
-        }
-        let quantization = Quantization::from_code(info[i::QUANT]).ok_or(bad("quantization"))?;
-        let frac_bits = info[i::FRAC_BITS];
-        let nodes = u16_at(info, i::NODES);
-        let scale = f32_at(info, i::SCALE);
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(bad("embedding scale"));
-        }
-        if u32_at(info, 20) != 0 {
-            return Err(bad("reserved"));
-        }
-        let model = u64_at(info, i::MODEL);
-
-        use field::camr as c;
-        let camera = Camera::ideal(
-            u32_at(camr, c::WIDTH),
-            u32_at(camr, c::HEIGHT),
-            f64_at(camr, c::MPP),
-        );
-        let mount = Pose2::new(
-            f64_at(camr, c::MOUNT),
-            f64_at(camr, c::MOUNT + 8),
-            f64_at(camr, c::MOUNT + 16),
-        );
-        let bad_cam = |field| MapError::BadField {
-            tag: tag::CAMR,
-            field,
-        };
-        if camera.width == 0 || camera.height == 0 {
-            return Err(bad_cam("image size"));
-        }
-        if !(camera.metres_per_pixel.is_finite() && camera.metres_per_pixel > 0.0) {
-            return Err(bad_cam("metres per pixel"));
-        }
-        if !mount.is_finite() {
-            return Err(bad_cam("mount"));
-        }
         // Fixed-point keypoints must reach the last pixel centre of the image.
         let max_side = u64::from(camera.width.max(camera.height));
         if frac_bits > 8 || ((max_side - 1) << frac_bits) > u64::from(u16::MAX) {
             return Err(bad("keypoint fractional bits"));
         }
 
-        let poses = container.require(tag::POSE)?;
-        expect_len(tag::POSE, poses, images.checked_mul(POSE_LEN))?;
+        let poses = table::<f64>(
+            tag::POSE,
+            "poses",
+            container.require(tag::POSE)?,
+            images.checked_mul(3),
+        )?;
         let embeddings = container.require(tag::EMBD)?;
         expect_len(tag::EMBD, embeddings, images.checked_mul(dim))?;
-        let offsets = container.require(tag::KOFF)?;
-        expect_len(
+        let offsets = table::<u32>(
             tag::KOFF,
-            offsets,
-            images.checked_add(1).and_then(|n| n.checked_mul(4)),
+            "keypoint offsets",
+            container.require(tag::KOFF)?,
+            images.checked_add(1),
         )?;
-        let positions = container.require(tag::KPTS)?;
-        expect_len(tag::KPTS, positions, keypoints.checked_mul(KPT_LEN))?;
+        let positions = table::<u16>(
+            tag::KPTS,
+            "keypoint positions",
+            container.require(tag::KPTS)?,
+            keypoints.checked_mul(2),
+        )?;
         let pca = match container.section(tag::PCAB) {
             Some(body) => Some(Pca::parse(tag::PCAB, body)?),
             None => None,
@@ -307,14 +285,19 @@ impl<'a> Map<'a> {
                 let pca = pca.ok_or(MapError::Container(
                     floor_graph::container::ContainerError::MissingSection { tag: tag::PCAB },
                 ))?;
-                let dims = usize::from(u16_at(body, 0));
-                if body.len() < KCOD_HEADER || dims == 0 || dims > pca.dims() {
-                    return Err(MapError::BadField {
-                        tag: tag::KCOD,
-                        field: "code length (1..=PCA components)",
-                    });
+                use field::kcod as k;
+                let bad_length = MapError::BadField {
+                    tag: tag::KCOD,
+                    field: "code length (1..=PCA components)",
+                };
+                let mut cursor = Cursor::new(body);
+                let header = cursor.take("header", k::LEN).map_err(|_| bad_length)?;
+                let short = MapError::short(tag::KCOD);
+                let dims = usize::from(k::DIMS.get(header).map_err(&short)?);
+                if dims == 0 || dims > pca.dims() {
+                    return Err(bad_length);
                 }
-                if u16_at(body, 2) != 0 {
+                if k::RESERVED.get(header).map_err(&short)? != 0 {
                     return Err(MapError::BadField {
                         tag: tag::KCOD,
                         field: "reserved",
@@ -327,7 +310,7 @@ impl<'a> Map<'a> {
                         .checked_mul(dims)
                         .and_then(|n| n.checked_add(KCOD_HEADER)),
                 )?;
-                (&[][..], &body[KCOD_HEADER..], dims)
+                (&[][..], cursor.rest(), dims)
             }
         };
         let vote = match container.section(tag::VIDX) {
@@ -367,17 +350,14 @@ impl<'a> Map<'a> {
             (None, None) => None,
         };
 
-        for (index, p) in poses.chunks_exact(POSE_LEN).enumerate() {
-            if !(0..3).all(|k| f64_at(p, 8 * k).is_finite()) {
-                return Err(MapError::BadEntry {
-                    tag: tag::POSE,
-                    index,
-                });
-            }
+        if let Some(value) = poses.iter().position(|v| !v.is_finite()) {
+            return Err(MapError::BadEntry {
+                tag: tag::POSE,
+                index: value / 3,
+            });
         }
         let mut previous = 0u32;
-        for (index, o) in offsets.chunks_exact(4).enumerate() {
-            let o = u32_at(o, 0);
+        for (index, o) in offsets.iter().enumerate() {
             // An image holds at most the `nodes` keypoints of its graph.
             let too_many = index > 0 && o.checked_sub(previous).is_some_and(|n| n > nodes.into());
             if (index == 0 && o != 0) || o < previous || too_many || o as usize > keypoints {
@@ -399,13 +379,15 @@ impl<'a> Map<'a> {
             (camera.width - 1) << frac_bits,
             (camera.height - 1) << frac_bits,
         );
-        for (index, k) in positions.chunks_exact(KPT_LEN).enumerate() {
-            if u32::from(u16_at(k, 0)) > xmax || u32::from(u16_at(k, 2)) > ymax {
-                return Err(MapError::BadEntry {
-                    tag: tag::KPTS,
-                    index,
-                });
-            }
+        if let Some(value) = positions
+            .iter()
+            .enumerate()
+            .position(|(v, p)| u32::from(p) > if v % 2 == 0 { xmax } else { ymax })
+        {
+            return Err(MapError::BadEntry {
+                tag: tag::KPTS,
+                index: value / 2,
+            });
         }
         Ok(Self {
             container,
@@ -497,11 +479,8 @@ impl<'a> Map<'a> {
 
     /// Camera pose `x, y, yaw` of image `i`.
     pub fn pose(&self, i: usize) -> Option<[f64; 3]> {
-        let p = self
-            .poses
-            .get(i.checked_mul(POSE_LEN)?..)?
-            .get(..POSE_LEN)?;
-        Some([f64_at(p, 0), f64_at(p, 8), f64_at(p, 16)])
+        let p = self.poses.slice(i.checked_mul(3)?, 3)?;
+        Some([p.get(0)?, p.get(1)?, p.get(2)?])
     }
 
     /// The quantized embedding of image `i`.
@@ -523,20 +502,24 @@ impl<'a> Map<'a> {
 
     /// The keypoints of image `i`.
     pub fn keypoints(&self, i: usize) -> Option<ImageKeypoints<'a>> {
-        let start = u32_at(self.offsets, i.checked_mul(4)?) as usize;
-        let end = u32_at(self.offsets, i.checked_add(1)?.checked_mul(4)?) as usize;
-        if i >= self.images {
-            return None;
-        }
+        let start = self.offsets.get(i)? as usize;
+        let count = (self.offsets.get(i.checked_add(1)?)? as usize).checked_sub(start)?;
         let d = self.code_dims;
         Some(ImageKeypoints {
-            positions: self.positions.get(start * KPT_LEN..end * KPT_LEN)?,
+            positions: self
+                .positions
+                .slice(start.checked_mul(2)?, count.checked_mul(2)?)?,
             descriptors: if d == 0 {
-                self.descriptors.get(start * DESC_LEN..end * DESC_LEN)?
+                let from = start.checked_mul(DESC_LEN)?;
+                self.descriptors
+                    .get(from..from.checked_add(count.checked_mul(DESC_LEN)?)?)?
             } else {
                 &[]
             },
-            codes: self.codes.get(start * d..end * d)?,
+            codes: self
+                .codes
+                .get(start.checked_mul(d)?..)?
+                .get(..count.checked_mul(d)?)?,
             code_dims: d,
             frac_bits: self.frac_bits,
         })
@@ -676,7 +659,8 @@ impl<'a> Map<'a> {
 /// The keypoints of one map image, zero-copy.
 #[derive(Clone, Copy, Debug)]
 pub struct ImageKeypoints<'a> {
-    positions: &'a [u8],
+    /// `x, y` per keypoint.
+    positions: Array<'a, u16>,
     descriptors: &'a [u8],
     codes: &'a [u8],
     code_dims: usize,
@@ -686,7 +670,7 @@ pub struct ImageKeypoints<'a> {
 impl<'a> ImageKeypoints<'a> {
     /// Number of keypoints.
     pub fn len(&self) -> usize {
-        self.positions.len() / KPT_LEN
+        self.positions.len() / 2
     }
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
@@ -694,12 +678,9 @@ impl<'a> ImageKeypoints<'a> {
     }
     /// Pixel position `(x, y)` of keypoint `j`.
     pub fn position(&self, j: usize) -> Option<[f32; 2]> {
-        let p = self
-            .positions
-            .get(j.checked_mul(KPT_LEN)?..)?
-            .get(..KPT_LEN)?;
+        let p = self.positions.slice(j.checked_mul(2)?, 2)?;
         let s = 1.0 / f32::from(1u16 << self.frac_bits);
-        Some([f32::from(u16_at(p, 0)) * s, f32::from(u16_at(p, 2)) * s])
+        Some([f32::from(p.get(0)?) * s, f32::from(p.get(1)?) * s])
     }
     /// Bytes per descriptor code when the map stores PCA codes ([`Map::keypoint_code_dims`]),
     /// else 0.

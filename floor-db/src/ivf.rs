@@ -21,8 +21,10 @@
 use floor_graph::container::Tag;
 use heapless::Vec as HVec;
 
+use floor_graph::wire::{Array, Cursor, values};
+
 use crate::MapError;
-use crate::format::{f32_at, u32_at};
+use crate::cells::list;
 use crate::index::{Hit, MAX_DIM, MAX_K, TopK, check_query};
 
 /// Entries of the 8-bit scan of an `ivfq` section re-scored with their 16-bit codes (at
@@ -35,12 +37,17 @@ pub const MAX_PROBES: usize = 256;
 pub(crate) const MAX_LISTS: usize = 1 << 20;
 
 pub(crate) mod field {
-    pub const LISTS: usize = 0;
-    pub const DIM: usize = 4;
-    /// `ivfl`: the residual scale; `ivfq`: reserved, 0.
-    pub const SCALE: usize = 8;
-    pub const RESERVED: usize = 12;
-    pub const CENTROIDS: usize = 16;
+    use floor_graph::wire::Field;
+
+    pub const LISTS: Field<u32> = Field::new("lists", 0);
+    pub const DIM: Field<u32> = Field::new("dimension", 4);
+    /// `ivfl`: the residual scale.
+    pub const SCALE: Field<f32> = Field::new("residual scale", 8);
+    /// `ivfq`: the same bytes, reserved, 0.
+    pub const SCALE_RESERVED: Field<u32> = Field::new("reserved", 8);
+    pub const RESERVED: Field<u32> = Field::new("reserved", 12);
+    /// Where the centroids start: the header's length.
+    pub const CENTROIDS: usize = RESERVED.end();
 }
 
 /// How the residual codes of a section are laid out.
@@ -84,15 +91,33 @@ pub(crate) fn ivf_len(layout: Layout, lists: usize, dim: usize, images: usize) -
         .checked_add(images.checked_mul(dim.checked_mul(layout.code_bytes())?.checked_add(4)?)?)
 }
 
+/// Writes the header of an inverted file into `out` (zeroed): with the residual scale of an
+/// `ivfl` section, or `None` for `ivfq` (reserved, 0).
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_header(
+    out: &mut [u8],
+    lists: usize,
+    dim: usize,
+    scale: Option<f32>,
+) -> Result<(), floor_graph::wire::Short> {
+    field::LISTS.set(out, lists as u32)?;
+    field::DIM.set(out, dim as u32)?;
+    match scale {
+        Some(scale) => field::SCALE.set(out, scale),
+        None => Ok(()),
+    }
+}
+
 /// The checked inverted file of a map.
 #[derive(Clone, Copy, Debug)]
 pub struct InvertedFile<'a> {
     layout: Layout,
-    centroids: &'a [u8],
-    lo: &'a [u8],
-    steps: &'a [u8],
-    offsets: &'a [u8],
-    ids: &'a [u8],
+    /// `lists` rows of `dim`, as are `lo` and `steps` (empty for `Global`).
+    centroids: Array<'a, f32>,
+    lo: Array<'a, f32>,
+    steps: Array<'a, f32>,
+    offsets: Array<'a, u32>,
+    ids: Array<'a, u32>,
     residuals: &'a [u8],
     scale: f32,
     lists: usize,
@@ -115,26 +140,27 @@ impl<'a> InvertedFile<'a> {
                 found: body.len(),
             });
         }
-        let lists = u32_at(body, field::LISTS) as usize;
+        let short = MapError::short(tag);
+        let lists = field::LISTS.get(body).map_err(&short)? as usize;
         if lists == 0 || lists > MAX_LISTS {
             return Err(bad("lists"));
         }
-        if u32_at(body, field::DIM) as usize != dim {
+        if field::DIM.get(body).map_err(&short)? as usize != dim {
             return Err(bad("dimension (must equal the embeddings')"));
         }
-        if u32_at(body, field::RESERVED) != 0 {
+        if field::RESERVED.get(body).map_err(&short)? != 0 {
             return Err(bad("reserved"));
         }
         let scale = match layout {
             Layout::Global => {
-                let scale = f32_at(body, field::SCALE);
+                let scale = field::SCALE.get(body).map_err(&short)?;
                 if !(scale.is_finite() && scale > 0.0) {
                     return Err(bad("residual scale"));
                 }
                 scale
             }
             Layout::PerList => {
-                if u32_at(body, field::SCALE) != 0 {
+                if field::SCALE_RESERVED.get(body).map_err(&short)? != 0 {
                     return Err(bad("reserved"));
                 }
                 0.0
@@ -148,35 +174,44 @@ impl<'a> InvertedFile<'a> {
                 found: body.len(),
             });
         }
-        let table = lists * dim * 4;
-        let (centroids, rest) = body[field::CENTROIDS..].split_at(table);
-        let (lo, steps, rest) = match layout {
-            Layout::Global => (&[][..], &[][..], rest),
-            Layout::PerList => {
-                let (lo, rest) = rest.split_at(table);
-                let (steps, rest) = rest.split_at(table);
-                (lo, steps, rest)
-            }
+        let table = lists * dim;
+        let mut cursor = Cursor::new(body);
+        cursor.take("header", field::CENTROIDS).map_err(&short)?;
+        let centroids = cursor.array::<f32>("centroids", table).map_err(&short)?;
+        let (lo, steps) = match layout {
+            Layout::Global => (Array::default(), Array::default()),
+            Layout::PerList => (
+                cursor
+                    .array::<f32>("residual offsets", table)
+                    .map_err(&short)?,
+                cursor
+                    .array::<f32>("residual steps", table)
+                    .map_err(&short)?,
+            ),
         };
-        let (offsets, rest) = rest.split_at((lists + 1) * 4);
-        let (ids, residuals) = rest.split_at(images * 4);
-        let values = |b: &'a [u8]| b.chunks_exact(4).map(|v| f32_at(v, 0));
+        let offsets = cursor
+            .array::<u32>("list offsets", lists + 1)
+            .map_err(&short)?;
+        let ids = cursor
+            .array::<u32>("image indices", images)
+            .map_err(&short)?;
+        let residuals = cursor.rest();
         // Entries are numbered through the tables in file order: centroids, lo, steps.
-        if let Some(index) = values(centroids)
-            .chain(values(lo))
+        if let Some(index) = centroids
+            .iter()
+            .chain(lo.iter())
             .position(|v| !v.is_finite())
         {
             return Err(MapError::BadEntry { tag, index });
         }
-        if let Some(index) = values(steps).position(|v| !(v.is_finite() && v > 0.0)) {
+        if let Some(index) = steps.iter().position(|v| !(v.is_finite() && v > 0.0)) {
             return Err(MapError::BadEntry {
                 tag,
                 index: 2 * lists * dim + index,
             });
         }
         let mut previous = 0u32;
-        for (index, o) in offsets.chunks_exact(4).enumerate() {
-            let o = u32_at(o, 0);
+        for (index, o) in offsets.iter().enumerate() {
             if (index == 0 && o != 0) || o < previous || o as usize > images {
                 return Err(MapError::BadEntry { tag, index });
             }
@@ -185,10 +220,7 @@ impl<'a> InvertedFile<'a> {
         if previous as usize != images {
             return Err(MapError::BadEntry { tag, index: lists });
         }
-        if let Some(index) = ids
-            .chunks_exact(4)
-            .position(|i| u32_at(i, 0) as usize >= images)
-        {
+        if let Some(index) = ids.iter().position(|i| i as usize >= images) {
             return Err(MapError::BadEntry { tag, index });
         }
         Ok(Self {
@@ -216,10 +248,7 @@ impl<'a> InvertedFile<'a> {
     pub fn residual_scale(&self) -> f32 {
         match self.layout {
             Layout::Global => self.scale,
-            Layout::PerList => self
-                .steps
-                .chunks_exact(4)
-                .fold(0.0f32, |m, v| m.max(f32_at(v, 0))),
+            Layout::PerList => self.steps.iter().fold(0.0f32, f32::max),
         }
     }
 
@@ -229,32 +258,32 @@ impl<'a> InvertedFile<'a> {
         self.layout == Layout::PerList
     }
 
-    /// The images of list `l`.
+    /// The images of list `l` (none past the last list).
     pub fn list(&self, l: usize) -> impl Iterator<Item = u32> + 'a {
-        let lo = u32_at(self.offsets, 4 * l) as usize;
-        let hi = u32_at(self.offsets, 4 * (l + 1)) as usize;
-        self.ids
-            .get(4 * lo..4 * hi.max(lo))
-            .unwrap_or_default()
-            .chunks_exact(4)
-            .map(|i| u32_at(i, 0))
+        list(self.offsets, self.ids, l).unwrap_or_default().iter()
+    }
+
+    /// Row `l` (list `l`'s `dim` values) of one of the `lists x dim` tables.
+    fn row(&self, table: Array<'a, f32>, l: usize) -> Option<Array<'a, f32>> {
+        table.slice(l.checked_mul(self.dim)?, self.dim)
     }
 
     /// The `probes` lists whose centroids are nearest to `query`, nearest first.
     pub(crate) fn nearest_lists(&self, query: &[f32], probes: usize) -> HVec<Hit, MAX_PROBES> {
         let mut best = TopK::<MAX_PROBES>::new(probes);
+        let centroids = self.centroids.as_bytes();
         match self.dim {
-            16 => centroid_scan::<16>(self.centroids, query, &mut best),
-            32 => centroid_scan::<32>(self.centroids, query, &mut best),
+            16 => centroid_scan::<16>(centroids, query, &mut best),
+            32 => centroid_scan::<32>(centroids, query, &mut best),
             _ => {
                 let mut row = [0.0f32; 64];
-                for (l, c) in self.centroids.chunks_exact(4 * self.dim).enumerate() {
+                for (l, c) in centroids.chunks_exact(4 * self.dim).enumerate() {
                     let mut d = 0.0f32;
                     // Blocks of 64 values decoded, then a plain reduction.
                     for (block, q) in c.chunks(4 * 64).zip(query.chunks(64)) {
                         let n = q.len();
-                        for (r, v) in row.iter_mut().zip(block.chunks_exact(4)) {
-                            *r = f32_at(v, 0);
+                        for (r, v) in row.iter_mut().zip(values::<f32>(block)) {
+                            *r = v;
                         }
                         d += row[..n]
                             .iter()
@@ -283,7 +312,7 @@ impl<'a> InvertedFile<'a> {
             return Err(MapError::BadProbes { probes });
         }
         let dim = self.dim;
-        let images = self.ids.len() / 4;
+        let images = self.ids.len();
         let (high, low) = self
             .residuals
             .split_at((images * dim).min(self.residuals.len()));
@@ -298,21 +327,42 @@ impl<'a> InvertedFile<'a> {
         let (shifted, step) = (&mut shifted[..dim], &mut step[..dim]);
         for list in self.nearest_lists(query, probes) {
             let l = list.image as usize;
-            for j in 0..dim {
-                // Signed i8 codes are u8 codes offset by 128; high bytes of 16-bit codes are
-                // 8-bit codes of 256 steps centred in their range: one kernel for all.
-                let (lo, s) = match self.layout {
-                    Layout::Global => (-128.0 * self.scale, self.scale),
-                    Layout::PerList => {
-                        let s = self.table(self.steps, l, j);
-                        (self.table(self.lo, l, j) + 127.5 * s, 256.0 * s)
+            // Every row and list exists (checked by `parse`); a list that did not would be
+            // skipped, not scored against made-up values.
+            let Some(centroid) = self.row(self.centroids, l) else {
+                continue;
+            };
+            let per_value = shifted.iter_mut().zip(step.iter_mut());
+            let query_values = query.iter().zip(centroid.iter());
+            match self.layout {
+                Layout::Global => {
+                    // Signed i8 codes are u8 codes offset by 128: the kernel of the u8 ones.
+                    let (lo, s) = (-128.0 * self.scale, self.scale);
+                    for ((shifted, step), (&q, c)) in per_value.zip(query_values) {
+                        *shifted = q - c - lo;
+                        *step = s;
                     }
-                };
-                shifted[j] = query[j] - self.table(self.centroids, l, j) - lo;
-                step[j] = s;
+                }
+                Layout::PerList => {
+                    let (Some(lo), Some(steps)) = (self.row(self.lo, l), self.row(self.steps, l))
+                    else {
+                        continue;
+                    };
+                    // High bytes of 16-bit codes are 8-bit codes of 256 steps centred in
+                    // their range.
+                    let tables = lo.iter().zip(steps.iter());
+                    for (((shifted, step), (&q, c)), (lo, s)) in
+                        per_value.zip(query_values).zip(tables)
+                    {
+                        *shifted = q - c - (lo + 127.5 * s);
+                        *step = 256.0 * s;
+                    }
+                }
             }
-            let lo = u32_at(self.offsets, 4 * l) as usize;
-            let hi = (u32_at(self.offsets, 4 * (l + 1)) as usize).max(lo);
+            let (Some(lo), Some(hi)) = (self.offsets.get(l), self.offsets.get(l + 1)) else {
+                continue;
+            };
+            let (lo, hi) = (lo as usize, (hi as usize).max(lo as usize));
             let rows = high.get(lo * dim..hi * dim).unwrap_or_default();
             let flip = if self.layout == Layout::Global {
                 0x80
@@ -340,7 +390,10 @@ impl<'a> InvertedFile<'a> {
         let mut out = TopK::<MAX_K>::new(k);
         for hit in best.hits {
             let e = hit.image as usize;
-            let image = u32_at(self.ids, 4 * e) as usize;
+            let Some(image) = self.ids.get(e) else {
+                continue;
+            };
+            let image = image as usize;
             let distance = match self.layout {
                 Layout::Global => hit.distance,
                 Layout::PerList => self.full_distance(query, e, high, low),
@@ -350,33 +403,32 @@ impl<'a> InvertedFile<'a> {
         Ok(out.hits)
     }
 
-    /// Value `j` of list `l` in one of the `lists * dim` tables.
-    fn table(&self, t: &[u8], l: usize, j: usize) -> f32 {
-        f32_at(t, 4 * (l * self.dim + j))
-    }
-
     /// `|q - c - r|^2` for entry `e` by its full 16-bit codes (`ivfq`).
     fn full_distance(&self, query: &[f32], e: usize, high: &[u8], low: &[u8]) -> f32 {
         // The list holding entry `e`: the last list starting at or before it.
         let lists = self.lists;
-        let starts = |l: usize| u32_at(self.offsets, 4 * l) as usize;
+        let starts_by = |l: usize| self.offsets.get(l).is_some_and(|s| s as usize <= e);
         let (mut a, mut b) = (0usize, lists);
         while b - a > 1 {
             let m = a + (b - a) / 2;
-            if starts(m) <= e { a = m } else { b = m }
+            if starts_by(m) { a = m } else { b = m }
         }
         let dim = self.dim;
-        let (Some(h), Some(w)) = (
+        let (Some(h), Some(w), Some(centroid), Some(lo), Some(steps)) = (
             high.get(e * dim..(e + 1) * dim),
             low.get(e * dim..(e + 1) * dim),
+            self.row(self.centroids, a),
+            self.row(self.lo, a),
+            self.row(self.steps, a),
         ) else {
             return f32::INFINITY;
         };
+        let tables = centroid.iter().zip(lo.iter()).zip(steps.iter());
         let mut d = 0.0f32;
-        for (j, ((&h, &w), &q)) in h.iter().zip(w).zip(query).enumerate() {
+        for (((&h, &w), &q), ((c, lo), s)) in h.iter().zip(w).zip(query).zip(tables) {
             let code = f32::from(u16::from(h) << 8 | u16::from(w));
-            let r = self.table(self.lo, a, j) + code * self.table(self.steps, a, j);
-            let x = q - self.table(self.centroids, a, j) - r;
+            let r = lo + code * s;
+            let x = q - c - r;
             d += x * x;
         }
         d
@@ -390,8 +442,8 @@ fn centroid_scan<const D: usize>(centroids: &[u8], query: &[f32], best: &mut Top
     };
     for (l, c) in centroids.chunks_exact(4 * D).enumerate() {
         let mut d = [0.0f32; D];
-        for (j, (d, &q)) in d.iter_mut().zip(q).enumerate() {
-            let e = q - f32_at(c, 4 * j);
+        for ((d, &q), c) in d.iter_mut().zip(q).zip(values::<f32>(c)) {
+            let e = q - c;
             *d = e * e;
         }
         best.offer(l, crate::index::tree_sum(&mut d));

@@ -19,6 +19,7 @@ mod cells;
 mod error;
 mod format;
 mod index;
+mod info;
 mod ivf;
 mod pca;
 #[cfg(feature = "alloc")]

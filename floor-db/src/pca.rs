@@ -2,19 +2,24 @@
 //! 8-bit codes, shared by the descriptor index and compressed keypoint storage.
 
 use floor_graph::container::Tag;
+use floor_graph::wire::{Array, Cursor};
 
 use crate::MapError;
-use crate::format::{DESC_LEN, f32_at, u16_at};
+use crate::format::DESC_LEN;
 
 /// Most principal components a map stores.
 pub const MAX_PCA_DIMS: usize = 32;
 
 pub(crate) mod field {
-    pub const DIMS: usize = 0;
-    pub const RESERVED: usize = 2;
-    pub const SCALE: usize = 4;
-    pub const MEAN: usize = 8;
-    pub const BASIS: usize = MEAN + 4 * super::DESC_LEN;
+    use floor_graph::wire::Field;
+
+    pub const DIMS: Field<u16> = Field::new("components", 0);
+    pub const RESERVED: Field<u16> = Field::new("reserved", 2);
+    pub const SCALE: Field<f32> = Field::new("code scale", 4);
+    /// The mean descriptor, `DESC_LEN` values `f32`.
+    pub const MEAN: Field<f32> = Field::new("mean", SCALE.end());
+    /// Where the components start, `DESC_LEN` values `f32` each.
+    pub const BASIS: usize = MEAN.nth(super::DESC_LEN).start();
 }
 
 /// Length of a `pcab` section with `dims` components.
@@ -22,12 +27,25 @@ pub(crate) const fn pca_len(dims: usize) -> usize {
     field::BASIS + dims * 4 * DESC_LEN
 }
 
+/// Writes the header of a `pcab` section of `dims` components into `out` (zeroed).
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_header(
+    out: &mut [u8],
+    dims: usize,
+    scale: f32,
+) -> Result<(), floor_graph::wire::Short> {
+    field::DIMS.set(out, dims as u16)?;
+    field::SCALE.set(out, scale)
+}
+
 /// The checked PCA basis of a map: a mean descriptor, `dims` orthonormal components (rows of
 /// 128 `f32`) and one code scale. Code `c` of component `i` stands for
 /// `(c - 128) * scale = (d - mean) . basis_i`.
 #[derive(Clone, Copy, Debug)]
 pub struct Pca<'a> {
-    body: &'a [u8],
+    mean: Array<'a, f32>,
+    /// `dims` rows of `DESC_LEN`.
+    basis: Array<'a, f32>,
     dims: usize,
     scale: f32,
 }
@@ -42,14 +60,15 @@ impl<'a> Pca<'a> {
                 found: body.len(),
             });
         }
-        let dims = usize::from(u16_at(body, field::DIMS));
+        let short = MapError::short(tag);
+        let dims = usize::from(field::DIMS.get(body).map_err(&short)?);
         if dims == 0 || dims > MAX_PCA_DIMS {
             return Err(bad("components"));
         }
-        if u16_at(body, field::RESERVED) != 0 {
+        if field::RESERVED.get(body).map_err(&short)? != 0 {
             return Err(bad("reserved"));
         }
-        let scale = f32_at(body, field::SCALE);
+        let scale = field::SCALE.get(body).map_err(&short)?;
         if !(scale.is_finite() && scale > 0.0) {
             return Err(bad("code scale"));
         }
@@ -60,14 +79,21 @@ impl<'a> Pca<'a> {
                 found: body.len(),
             });
         }
-        let values = body.get(field::MEAN..).unwrap_or_default();
-        if let Some(index) = values
-            .chunks_exact(4)
-            .position(|v| !f32_at(v, 0).is_finite())
-        {
+        let mut cursor = Cursor::new(body);
+        cursor.take("header", field::MEAN.start()).map_err(&short)?;
+        let mean = cursor.array::<f32>("mean", DESC_LEN).map_err(&short)?;
+        let basis = cursor
+            .array::<f32>("components", dims * DESC_LEN)
+            .map_err(&short)?;
+        if let Some(index) = mean.iter().chain(basis.iter()).position(|v| !v.is_finite()) {
             return Err(MapError::BadEntry { tag, index });
         }
-        Ok(Self { body, dims, scale })
+        Ok(Self {
+            mean,
+            basis,
+            dims,
+            scale,
+        })
     }
 
     /// Number of components.
@@ -80,14 +106,19 @@ impl<'a> Pca<'a> {
         self.scale
     }
 
-    /// Element `j` of the mean descriptor.
-    pub fn mean(&self, j: usize) -> f32 {
-        f32_at(self.body, field::MEAN + 4 * j)
+    /// Element `j` of the mean descriptor (`None` for `j >= 128`).
+    pub fn mean(&self, j: usize) -> Option<f32> {
+        self.mean.get(j)
     }
 
-    /// Element `j` of component `i`.
-    pub fn component(&self, i: usize, j: usize) -> f32 {
-        f32_at(self.body, field::BASIS + 4 * (i * DESC_LEN + j))
+    /// Element `j` of component `i` (`None` past the components or for `j >= 128`).
+    pub fn component(&self, i: usize, j: usize) -> Option<f32> {
+        self.row(i)?.get(j)
+    }
+
+    /// Component `i`, `DESC_LEN` values.
+    fn row(&self, i: usize) -> Option<Array<'a, f32>> {
+        self.basis.slice(i.checked_mul(DESC_LEN)?, DESC_LEN)
     }
 }
 
@@ -117,17 +148,22 @@ impl Projector {
 
     /// Decodes `pca`, with each component pre-divided by the code scale.
     pub fn load(&mut self, pca: &Pca<'_>) {
-        self.dims = pca.dims().min(MAX_PCA_DIMS);
+        // Every component is there (`Pca::parse` checked the length); counted, not assumed.
+        self.dims = (0..pca.dims().min(MAX_PCA_DIMS))
+            .take_while(|&i| pca.row(i).is_some())
+            .count();
         let inv = 1.0 / pca.scale();
-        for i in 0..self.dims {
+        let rows = self.basis.iter_mut().zip(self.bias.iter_mut());
+        let components = (0..self.dims).map_while(|i| pca.row(i));
+        for ((basis, bias_out), row) in rows.zip(components) {
             let mut bias = 0.0f32;
-            for j in 0..DESC_LEN {
-                let b = pca.component(i, j) * inv;
-                self.basis[i][j] = b;
-                bias += b * pca.mean(j);
+            for ((out, c), m) in basis.iter_mut().zip(row.iter()).zip(pca.mean.iter()) {
+                let b = c * inv;
+                *out = b;
+                bias += b * m;
             }
             // The code offset 128 is folded into the bias, with 0.5 for rounding.
-            self.bias[i] = 128.5 - bias;
+            *bias_out = 128.5 - bias;
         }
     }
 

@@ -10,8 +10,9 @@
 use floor_graph::container::Tag;
 use heapless::Vec as HVec;
 
+use floor_graph::wire::{Array, Cursor, values};
+
 use crate::MapError;
-use crate::format::u32_at;
 
 /// Most nearest entries one descriptor query returns.
 pub const MAX_VOTE_NEIGHBOURS: usize = 16;
@@ -21,11 +22,14 @@ pub(crate) const MAX_DEPTH: u8 = 24;
 const PENDING: usize = 64;
 
 pub(crate) mod field {
-    pub const ENTRIES: usize = 0;
-    pub const DIMS: usize = 4;
-    pub const DEPTH: usize = 6;
-    pub const RESERVED: usize = 7;
-    pub const NODES: usize = 8;
+    use floor_graph::wire::Field;
+
+    pub const ENTRIES: Field<u32> = Field::new("entries", 0);
+    pub const DIMS: Field<u16> = Field::new("code dimensions", 4);
+    pub const DEPTH: Field<u8> = Field::new("tree depth", 6);
+    pub const RESERVED: Field<u8> = Field::new("reserved", 7);
+    /// Where the split nodes start: the header's length.
+    pub const NODES: usize = RESERVED.end();
 }
 
 /// Section length for `entries` codes of `dims` bytes in a tree of `depth`.
@@ -34,6 +38,19 @@ pub(crate) fn vote_len(entries: usize, dims: usize, depth: u8) -> Option<usize> 
     field::NODES
         .checked_add(nodes.checked_mul(2)?)?
         .checked_add(entries.checked_mul(dims.checked_add(4)?)?)
+}
+
+/// Writes the header of a `vidx` section into `out` (zeroed).
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_header(
+    out: &mut [u8],
+    entries: usize,
+    dims: usize,
+    depth: u8,
+) -> Result<(), floor_graph::wire::Short> {
+    field::ENTRIES.set(out, entries as u32)?;
+    field::DIMS.set(out, dims as u16)?;
+    field::DEPTH.set(out, depth)
 }
 
 /// One index entry near a query code.
@@ -50,7 +67,7 @@ pub struct VoteHit {
 pub struct VoteIndex<'a> {
     nodes: &'a [u8],
     codes: &'a [u8],
-    images: &'a [u8],
+    images: Array<'a, u32>,
     entries: usize,
     dims: usize,
     depth: u8,
@@ -72,13 +89,14 @@ impl<'a> VoteIndex<'a> {
                 found: body.len(),
             });
         }
-        let entries = u32_at(body, field::ENTRIES) as usize;
-        let dims = usize::from(crate::format::u16_at(body, field::DIMS));
-        let depth = body[field::DEPTH];
+        let short = MapError::short(tag);
+        let entries = field::ENTRIES.get(body).map_err(&short)? as usize;
+        let dims = usize::from(field::DIMS.get(body).map_err(&short)?);
+        let depth = field::DEPTH.get(body).map_err(&short)?;
         if dims == 0 || dims > pca_dims {
             return Err(bad("code dimensions (1..=PCA components)"));
         }
-        if body[field::RESERVED] != 0 {
+        if field::RESERVED.get(body).map_err(&short)? != 0 {
             return Err(bad("reserved"));
         }
         // Every leaf holds at least one entry.
@@ -93,19 +111,20 @@ impl<'a> VoteIndex<'a> {
                 found: body.len(),
             });
         }
-        let node_bytes = 2 * ((1usize << depth) - 1);
-        let (nodes, rest) = body[field::NODES..].split_at(node_bytes);
-        let (codes, image_ids) = rest.split_at(entries * dims);
-        if let Some(index) = nodes
-            .chunks_exact(2)
-            .position(|n| usize::from(n[0]) >= dims)
-        {
+        let mut cursor = Cursor::new(body);
+        cursor.take("header", field::NODES).map_err(&short)?;
+        let nodes = cursor
+            .take("split nodes", 2 * ((1usize << depth) - 1))
+            .map_err(&short)?;
+        let codes = cursor.take("codes", entries * dims).map_err(&short)?;
+        let image_ids = cursor
+            .array::<u32>("image indices", entries)
+            .map_err(&short)?;
+        // A node is its split dimension and threshold, one byte each.
+        if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
             return Err(MapError::BadEntry { tag, index });
         }
-        if let Some(index) = image_ids
-            .chunks_exact(4)
-            .position(|i| u32_at(i, 0) as usize >= images)
-        {
+        if let Some(index) = image_ids.iter().position(|i| i as usize >= images) {
             return Err(MapError::BadEntry { tag, index });
         }
         Ok(Self {
@@ -141,8 +160,7 @@ impl<'a> VoteIndex<'a> {
             .codes
             .get(e.checked_mul(self.dims)?..)?
             .get(..self.dims)?;
-        let image = self.images.get(e.checked_mul(4)?..)?.get(..4)?;
-        Some((code, u32_at(image, 0)))
+        Some((code, self.images.get(e)?))
     }
 
     fn leaf_range(&self, leaf: usize) -> (usize, usize) {

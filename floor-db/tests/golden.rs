@@ -147,12 +147,14 @@ fn dump(bytes: &[u8]) -> String {
     assert!(map.pose(map.len()).is_none() && map.keypoints(map.len()).is_none());
     if let Some(pca) = map.pca() {
         writeln!(w, "pca dims {} scale {:?}", pca.dims(), pca.scale()).unwrap();
-        let mean: Vec<f32> = (0..128).map(|j| pca.mean(j)).collect();
+        let mean: Vec<f32> = (0..128).map(|j| pca.mean(j).unwrap()).collect();
         writeln!(w, "  mean {mean:?}").unwrap();
         for i in 0..pca.dims() {
-            let row: Vec<f32> = (0..128).map(|j| pca.component(i, j)).collect();
+            let row: Vec<f32> = (0..128).map(|j| pca.component(i, j).unwrap()).collect();
             writeln!(w, "  component {i} {row:?}").unwrap();
         }
+        assert!(pca.mean(128).is_none() && pca.component(0, 128).is_none());
+        assert!(pca.component(pca.dims(), 0).is_none());
     }
     if let Some(vote) = map.vote_index() {
         writeln!(
@@ -185,6 +187,10 @@ fn dump(bytes: &[u8]) -> String {
                 writeln!(w, "  cell {c} {r} {ids:?}").unwrap();
             }
         }
+        assert_eq!(
+            cells.cell(columns, 0).count() + cells.cell(0, rows).count(),
+            0
+        );
     }
     if let Some(ivf) = map.inverted_file() {
         writeln!(
@@ -199,6 +205,7 @@ fn dump(bytes: &[u8]) -> String {
             let ids: Vec<u32> = ivf.list(l).collect();
             writeln!(w, "  list {l} {ids:?}").unwrap();
         }
+        assert_eq!(ivf.list(ivf.lists()).count(), 0);
     }
     for i in 0..map.len() {
         map.embedding(i, &mut embedding).unwrap();

@@ -129,7 +129,7 @@ fn optional_sections_round_trip() {
                 for i in 0..pca.dims() {
                     for j in 0..pca.dims() {
                         let d: f32 = (0..128)
-                            .map(|t| pca.component(i, t) * pca.component(j, t))
+                            .map(|t| pca.component(i, t).unwrap() * pca.component(j, t).unwrap())
                             .sum();
                         let want = if i == j { 1.0 } else { 0.0 };
                         prop_assert!((d - want).abs() < 1e-3, "{} {} {}", i, j, d);

@@ -1,0 +1,194 @@
+//! The two fixed-size sections of a map, `INFO` (counts, embedding layout, model identity:
+//! the single source of every size) and `CAMR` (the ideal camera and `T_base_camera`): their
+//! field tables, parse and emit.
+
+#[cfg(feature = "alloc")]
+use floor_graph::wire::Short;
+use floor_graph::{Camera, Pose2};
+
+use crate::{MapError, Quantization, tag};
+
+pub(crate) mod field {
+    /// `INFO`.
+    pub(crate) mod info {
+        use floor_graph::wire::Field;
+
+        pub const IMAGES: Field<u32> = Field::new("images", 0);
+        pub const KEYPOINTS: Field<u32> = Field::new("keypoints", 4);
+        pub const DIM: Field<u32> = Field::new("embedding dimension", 8);
+        pub const QUANT: Field<u8> = Field::new("quantization", 12);
+        pub const FRAC_BITS: Field<u8> = Field::new("keypoint fractional bits", 13);
+        pub const NODES: Field<u16> = Field::new("nodes", 14);
+        pub const SCALE: Field<f32> = Field::new("embedding scale", 16);
+        pub const RESERVED: Field<u32> = Field::new("reserved", 20);
+        pub const MODEL: Field<u64> = Field::new("model", 24);
+        pub const LEN: usize = MODEL.end();
+    }
+    /// `CAMR`.
+    pub(crate) mod camr {
+        use floor_graph::wire::Field;
+
+        pub const WIDTH: Field<u32> = Field::new("image width", 0);
+        pub const HEIGHT: Field<u32> = Field::new("image height", 4);
+        pub const MPP: Field<f64> = Field::new("metres per pixel", 8);
+        /// `T_base_camera` as `x, y, yaw`: `MOUNT.nth(0..3)`.
+        pub const MOUNT: Field<f64> = Field::new("mount", 16);
+        pub const LEN: usize = MOUNT.nth(2).end();
+    }
+}
+
+/// Length of `INFO`.
+pub(crate) const INFO_LEN: usize = field::info::LEN;
+/// Length of `CAMR`.
+pub(crate) const CAMR_LEN: usize = field::camr::LEN;
+
+/// The `INFO` section.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Info {
+    pub images: usize,
+    pub keypoints: usize,
+    pub dim: usize,
+    pub quantization: Quantization,
+    pub frac_bits: u8,
+    pub nodes: u16,
+    pub scale: f32,
+    pub model: u64,
+}
+
+impl Info {
+    /// Checks the fields that need no other section (the fractional bits are checked
+    /// against the camera by [`Map::parse`](crate::Map::parse)).
+    pub(crate) fn parse(body: &[u8]) -> Result<Self, MapError> {
+        use field::info as i;
+        let bad = |field| MapError::BadField {
+            tag: tag::INFO,
+            field,
+        };
+        let short = MapError::short(tag::INFO);
+        let images = i::IMAGES.get(body).map_err(&short)? as usize;
+        let keypoints = i::KEYPOINTS.get(body).map_err(&short)? as usize;
+        let dim = i::DIM.get(body).map_err(&short)? as usize;
+        if dim == 0 || dim > crate::index::MAX_DIM {
+            return Err(bad("embedding dimension"));
+        }
+        let quantization = Quantization::from_code(i::QUANT.get(body).map_err(&short)?)
+            .ok_or(bad("quantization"))?;
+        let frac_bits = i::FRAC_BITS.get(body).map_err(&short)?;
+        let nodes = i::NODES.get(body).map_err(&short)?;
+        let scale = i::SCALE.get(body).map_err(&short)?;
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(bad("embedding scale"));
+        }
+        if i::RESERVED.get(body).map_err(&short)? != 0 {
+            return Err(bad("reserved"));
+        }
+        let model = i::MODEL.get(body).map_err(&short)?;
+        Ok(Self {
+            images,
+            keypoints,
+            dim,
+            quantization,
+            frac_bits,
+            nodes,
+            scale,
+            model,
+        })
+    }
+
+    /// Writes the section into `out`, [`INFO_LEN`] zeroed bytes (counts above `u32::MAX`
+    /// were refused by the builder).
+    #[cfg(feature = "alloc")]
+    pub(crate) fn emit(&self, out: &mut [u8]) -> Result<(), Short> {
+        use field::info as i;
+        i::IMAGES.set(out, self.images as u32)?;
+        i::KEYPOINTS.set(out, self.keypoints as u32)?;
+        i::DIM.set(out, self.dim as u32)?;
+        i::QUANT.set(out, self.quantization.code())?;
+        i::FRAC_BITS.set(out, self.frac_bits)?;
+        i::NODES.set(out, self.nodes)?;
+        i::SCALE.set(out, self.scale)?;
+        i::MODEL.set(out, self.model)
+    }
+}
+
+/// The `CAMR` section: the ideal camera the map's keypoints are in, and its mount.
+pub(crate) fn parse_camera(body: &[u8]) -> Result<(Camera, Pose2), MapError> {
+    use field::camr as c;
+    let short = MapError::short(tag::CAMR);
+    let camera = Camera::ideal(
+        c::WIDTH.get(body).map_err(&short)?,
+        c::HEIGHT.get(body).map_err(&short)?,
+        c::MPP.get(body).map_err(&short)?,
+    );
+    let mount = Pose2::new(
+        c::MOUNT.nth(0).get(body).map_err(&short)?,
+        c::MOUNT.nth(1).get(body).map_err(&short)?,
+        c::MOUNT.nth(2).get(body).map_err(&short)?,
+    );
+    let bad = |field| MapError::BadField {
+        tag: tag::CAMR,
+        field,
+    };
+    if camera.width == 0 || camera.height == 0 {
+        return Err(bad("image size"));
+    }
+    if !(camera.metres_per_pixel.is_finite() && camera.metres_per_pixel > 0.0) {
+        return Err(bad("metres per pixel"));
+    }
+    if !mount.is_finite() {
+        return Err(bad("mount"));
+    }
+    Ok((camera, mount))
+}
+
+/// Writes `CAMR` into `out`, [`CAMR_LEN`] bytes.
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_camera(camera: &Camera, mount: &Pose2, out: &mut [u8]) -> Result<(), Short> {
+    use field::camr as c;
+    c::WIDTH.set(out, camera.width)?;
+    c::HEIGHT.set(out, camera.height)?;
+    c::MPP.set(out, camera.metres_per_pixel)?;
+    for (k, v) in [mount.x, mount.y, mount.yaw].into_iter().enumerate() {
+        c::MOUNT.nth(k).set(out, v)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use floor_graph::wire::Short;
+
+    use super::*;
+
+    #[test]
+    fn a_short_field_is_an_error_naming_it() {
+        let short = field::info::MODEL.get(&[0; 30]).unwrap_err();
+        assert_eq!(
+            MapError::short(tag::INFO)(short).to_string(),
+            "map file: section INFO truncated: `model` (bytes 24..32) runs past the end of 30 bytes"
+        );
+        assert!(matches!(
+            Info::parse(&[0; 30]),
+            Err(MapError::BadField {
+                field: "embedding dimension",
+                ..
+            })
+        ));
+        let mut info = [0; INFO_LEN];
+        info[8] = 4;
+        info[16..20].copy_from_slice(&1.0f32.to_le_bytes());
+        assert_eq!(
+            Info::parse(&info[..31]),
+            Err(MapError::Truncated {
+                tag: tag::INFO,
+                short: Short {
+                    field: "model",
+                    start: 24,
+                    width: 8,
+                    len: 31
+                }
+            })
+        );
+        assert_eq!(Info::parse(&info).map(|i| i.dim), Ok(4));
+    }
+}
