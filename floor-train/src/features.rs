@@ -13,18 +13,25 @@
 //! ```
 
 use std::collections::HashMap;
-use std::io::Read;
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 use floor_features::{ImageView, Sift, SiftConfig};
+use floor_graph::wire::{Cursor, CursorMut, Short};
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_io::Dataset;
 use rayon::prelude::*;
 
 use crate::Error;
 
-const MAGIC: &[u8; 8] = b"FTFCACHE";
+const MAGIC: [u8; 8] = *b"FTFCACHE";
 const VERSION: u32 = 1;
+/// Magic, version, entry count.
+const HEADER_LEN: usize = 8 + 4 + 4;
+/// An entry without a path or keypoints.
+const MIN_ENTRY_LEN: usize = 4 + 8 + 8 + 4;
+/// Five `f32` and the `i32` octave.
+const KEYPOINT_LEN: usize = 24;
 
 /// The keypoints and descriptors SIFT found in one image (all of them, in detector order).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -98,6 +105,7 @@ impl FeatureCache {
     /// Image loading or SIFT errors; [`Error::File`] if the cache cannot be written.
     pub fn load(&self, dataset: &Dataset) -> Result<(Vec<ImageFeatures>, usize), Error> {
         let file = self.file_for(dataset.root());
+        // A cache that cannot be read (first run, damaged, another version) is computed again.
         let mut cached = read_cache(&file).unwrap_or_default();
         let frames = dataset.frames();
         let mut stamps = Vec::with_capacity(frames.len());
@@ -159,50 +167,71 @@ impl FeatureCache {
     }
 }
 
-fn read_cache(path: &Path) -> Option<HashMap<String, Entry>> {
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .ok()?
-        .read_to_end(&mut bytes)
-        .ok()?;
-    let mut r = Reader {
-        bytes: &bytes,
-        at: 0,
-    };
-    if r.take(8)? != MAGIC || r.u32()? != VERSION {
-        return None;
+/// Why a cache file was not used.
+#[derive(Debug)]
+enum Refused {
+    /// It could not be read (typically: not written yet).
+    Read(std::io::Error),
+    /// Another kind of file, or another version of the format.
+    Header,
+    /// A field runs past the end of the file.
+    Short(Short),
+    /// An image path that is not UTF-8.
+    Name,
+}
+
+impl From<Short> for Refused {
+    fn from(short: Short) -> Self {
+        Self::Short(short)
     }
-    let entries = r.u32()? as usize;
-    let mut map = HashMap::with_capacity(entries);
+}
+
+impl fmt::Display for Refused {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Read(e) => write!(f, "feature cache: {e}"),
+            Self::Header => f.write_str("feature cache: not a version 1 cache"),
+            Self::Short(short) => write!(f, "feature cache truncated: {short}"),
+            Self::Name => f.write_str("feature cache: an image path is not UTF-8"),
+        }
+    }
+}
+
+fn read_cache(path: &Path) -> Result<HashMap<String, Entry>, Refused> {
+    parse_cache(&std::fs::read(path).map_err(Refused::Read)?)
+}
+
+fn parse_cache(bytes: &[u8]) -> Result<HashMap<String, Entry>, Refused> {
+    let mut r = Cursor::new(bytes);
+    if r.read::<[u8; 8]>("magic")? != MAGIC || r.read::<u32>("version")? != VERSION {
+        return Err(Refused::Header);
+    }
+    let entries = r.read::<u32>("entry count")? as usize;
+    // The count is the file's word: no more room reserved than the bytes can hold.
+    let mut map = HashMap::with_capacity(entries.min(bytes.len() / MIN_ENTRY_LEN));
     for _ in 0..entries {
-        let len = r.u32()? as usize;
-        let name = String::from_utf8(r.take(len)?.to_vec()).ok()?;
-        let file_len = r.u64()?;
-        let mtime = r.u64()?;
-        let n = r.u32()? as usize;
+        let len = r.read::<u32>("path length")? as usize;
+        let name = std::str::from_utf8(r.take("path", len)?).map_err(|_| Refused::Name)?;
+        let file_len = r.read::<u64>("file length")?;
+        let mtime = r.read::<u64>("modification time")?;
+        let n = r.read::<u32>("keypoint count")? as usize;
         let mut f = ImageFeatures::default();
         for _ in 0..n {
-            let x = r.f32()?;
-            let y = r.f32()?;
-            let size = r.f32()?;
-            let angle = r.f32()?;
-            let response = r.f32()?;
-            let octave = r.u32()? as i32;
             f.keypoints.push(Keypoint {
-                x,
-                y,
-                size,
-                angle,
-                response,
-                octave,
+                x: r.read("keypoint x")?,
+                y: r.read("keypoint y")?,
+                size: r.read("keypoint size")?,
+                angle: r.read("keypoint angle")?,
+                response: r.read("keypoint response")?,
+                octave: r.read("keypoint octave")?,
             });
         }
         for _ in 0..n {
-            let d: [u8; DESCRIPTOR_LEN] = r.take(DESCRIPTOR_LEN)?.try_into().ok()?;
-            f.descriptors.push(Descriptor(d));
+            f.descriptors
+                .push(Descriptor(r.read::<[u8; DESCRIPTOR_LEN]>("descriptor")?));
         }
         map.insert(
-            name,
+            name.to_string(),
             Entry {
                 file_len,
                 mtime,
@@ -210,60 +239,57 @@ fn read_cache(path: &Path) -> Option<HashMap<String, Entry>> {
             },
         );
     }
-    Some(map)
+    Ok(map)
+}
+
+/// Bytes [`emit_cache`] writes for `map`.
+fn cache_len(map: &HashMap<String, Entry>) -> usize {
+    let entry = |(name, e): (&String, &Entry)| {
+        let n = e.features.keypoints.len();
+        4 + name.len()
+            + 8
+            + 8
+            + 4
+            + n * KEYPOINT_LEN
+            + e.features.descriptors.len() * DESCRIPTOR_LEN
+    };
+    HEADER_LEN + map.iter().map(entry).sum::<usize>()
+}
+
+/// Writes the cache of `map` into `out`, [`cache_len`] bytes, entries by image path.
+fn emit_cache(map: &HashMap<String, Entry>, out: &mut [u8]) -> Result<(), Short> {
+    let mut names: Vec<&String> = map.keys().collect();
+    names.sort();
+    let mut w = CursorMut::new(out);
+    w.put("magic", MAGIC)?;
+    w.put("version", VERSION)?;
+    w.put("entry count", names.len() as u32)?;
+    for name in names {
+        let e = &map[name];
+        w.put("path length", name.len() as u32)?;
+        w.put_bytes("path", name.as_bytes())?;
+        w.put("file length", e.file_len)?;
+        w.put("modification time", e.mtime)?;
+        w.put("keypoint count", e.features.keypoints.len() as u32)?;
+        for k in &e.features.keypoints {
+            w.put_all("keypoint", [k.x, k.y, k.size, k.angle, k.response])?;
+            w.put("keypoint octave", k.octave)?;
+        }
+        for d in &e.features.descriptors {
+            w.put("descriptor", d.0)?;
+        }
+    }
+    Ok(())
 }
 
 fn write_cache(path: &Path, map: &HashMap<String, Entry>) -> Result<(), Error> {
-    let mut names: Vec<&String> = map.keys().collect();
-    names.sort();
-    let mut out = Vec::new();
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
-    out.extend_from_slice(&(names.len() as u32).to_le_bytes());
-    for name in names {
-        let e = &map[name];
-        out.extend_from_slice(&(name.len() as u32).to_le_bytes());
-        out.extend_from_slice(name.as_bytes());
-        out.extend_from_slice(&e.file_len.to_le_bytes());
-        out.extend_from_slice(&e.mtime.to_le_bytes());
-        out.extend_from_slice(&(e.features.keypoints.len() as u32).to_le_bytes());
-        for k in &e.features.keypoints {
-            for v in [k.x, k.y, k.size, k.angle, k.response] {
-                out.extend_from_slice(&v.to_le_bytes());
-            }
-            out.extend_from_slice(&k.octave.to_le_bytes());
-        }
-        for d in &e.features.descriptors {
-            out.extend_from_slice(&d.0);
-        }
-    }
+    let mut out = vec![0; cache_len(map)];
+    emit_cache(map, &mut out).map_err(|e| Error::invalid(format!("feature cache: {e}")))?;
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
     }
     floor_io::write_bytes_atomic(path, &out)?;
     Ok(())
-}
-
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
-        let s = self.bytes.get(self.at..self.at.checked_add(n)?)?;
-        self.at += n;
-        Some(s)
-    }
-    fn u32(&mut self) -> Option<u32> {
-        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
-    }
-    fn u64(&mut self) -> Option<u64> {
-        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
-    }
-    fn f32(&mut self) -> Option<f32> {
-        Some(f32::from_le_bytes(self.take(4)?.try_into().ok()?))
-    }
 }
 
 #[cfg(test)]
@@ -339,5 +365,28 @@ mod tests {
         let read = read_cache(&golden);
         std::fs::remove_file(&golden).unwrap();
         assert!(same(&read.unwrap(), &sample()));
+        assert_eq!(cache_len(&sample()), GOLDEN.len());
+    }
+
+    /// A truncated cache is refused naming the field that was cut (and then computed again),
+    /// never read as zeros.
+    #[test]
+    fn a_truncated_cache_names_the_field() {
+        for len in 0..GOLDEN.len() {
+            match parse_cache(&GOLDEN[..len]).map(|m| m.len()) {
+                Err(Refused::Short(short)) => assert_eq!(short.len, len),
+                other => panic!("{len} bytes: {other:?}"),
+            }
+        }
+        let Err(e) = parse_cache(&GOLDEN[..GOLDEN.len() - 1]) else {
+            panic!("read");
+        };
+        assert_eq!(
+            e.to_string(),
+            "feature cache truncated: `keypoint count` (bytes 532..536) runs past the end of 535 bytes"
+        );
+        let mut other = GOLDEN.to_vec();
+        other[8] = 2;
+        assert!(matches!(parse_cache(&other), Err(Refused::Header)));
     }
 }
