@@ -192,7 +192,7 @@ pub struct Map<'a> {
 /// Length of the `KCOD` header.
 pub(crate) const KCOD_HEADER: usize = field::kcod::LEN;
 
-fn expect_len(tag: Tag, body: &[u8], expected: Option<usize>) -> Result<(), MapError> {
+pub(crate) fn expect_len(tag: Tag, body: &[u8], expected: Option<usize>) -> Result<(), MapError> {
     let expected = expected.ok_or(MapError::BadField {
         tag: tag::INFO,
         field: "counts overflow",

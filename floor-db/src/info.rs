@@ -6,6 +6,7 @@
 use floor_graph::wire::Short;
 use floor_graph::{Camera, Pose2};
 
+use crate::format::expect_len;
 use crate::{MapError, Quantization, tag};
 
 pub(crate) mod field {
@@ -60,6 +61,9 @@ impl Info {
     /// against the camera by [`Map::parse`](crate::Map::parse)).
     pub(crate) fn parse(body: &[u8]) -> Result<Self, MapError> {
         use field::info as i;
+        // Checked by `Map::parse` already; checked here too, so that the compiler sees every
+        // field in bounds (and drops the short-read paths).
+        expect_len(tag::INFO, body, Some(INFO_LEN))?;
         let bad = |field| MapError::BadField {
             tag: tag::INFO,
             field,
@@ -114,6 +118,7 @@ impl Info {
 /// The `CAMR` section: the ideal camera the map's keypoints are in, and its mount.
 pub(crate) fn parse_camera(body: &[u8]) -> Result<(Camera, Pose2), MapError> {
     use field::camr as c;
+    expect_len(tag::CAMR, body, Some(CAMR_LEN))?;
     let short = MapError::short(tag::CAMR);
     let camera = Camera::ideal(
         c::WIDTH.get(body).map_err(&short)?,
@@ -164,31 +169,25 @@ mod tests {
     fn a_short_field_is_an_error_naming_it() {
         let short = field::info::MODEL.get(&[0; 30]).unwrap_err();
         assert_eq!(
+            short,
+            Short {
+                field: "model",
+                start: 24,
+                width: 8,
+                len: 30
+            }
+        );
+        assert_eq!(
             MapError::short(tag::INFO)(short).to_string(),
             "map file: section INFO truncated: `model` (bytes 24..32) runs past the end of 30 bytes"
         );
-        assert!(matches!(
-            Info::parse(&[0; 30]),
-            Err(MapError::BadField {
-                field: "embedding dimension",
-                ..
-            })
-        ));
         let mut info = [0; INFO_LEN];
         info[8] = 4;
         info[16..20].copy_from_slice(&1.0f32.to_le_bytes());
-        assert_eq!(
-            Info::parse(&info[..31]),
-            Err(MapError::Truncated {
-                tag: tag::INFO,
-                short: Short {
-                    field: "model",
-                    start: 24,
-                    width: 8,
-                    len: 31
-                }
-            })
-        );
         assert_eq!(Info::parse(&info).map(|i| i.dim), Ok(4));
+        assert!(matches!(
+            Info::parse(&info[..31]),
+            Err(MapError::SectionLength { found: 31, .. })
+        ));
     }
 }
