@@ -8,6 +8,9 @@
 #   bash scripts/capture.sh [OUT]
 #   QUERIES=200 (goal runs), SWEEP_QUERIES=100 (per-effect sweeps), SWEEP=0 skips the sweeps,
 #   FLOOR=path uses that binary instead of building one.
+#   Every table has the paper's pipeline beside ours (`floor map --paper`, `floor eval --paper`:
+#   its model, embedding kNN, a homography per neighbour, neighbour positions clustered):
+#   its success and median on the same frames against a map of the same images.
 #   The OpenCV comparison runs when the binary was built with `--features opencv` (this
 #   script builds it so if libopencv-dev is installed, else without).
 set -euo pipefail
@@ -25,6 +28,7 @@ if [ -z "${FLOOR:-}" ]; then
     FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
 fi
 OPENCV=$("$FLOOR" baseline --help >/dev/null 2>&1 && echo 1 || echo 0)
+export OPENCV
 mkdir -p "$OUT"
 # The camera of the goals: the half preset (404 x 304 px, 0.27 mm/px) behind a lens of focal
 # length 1.2 x width with k1 = 0.04, calibrated (the lens is in dataset.toml).
@@ -45,6 +49,9 @@ make_map() {
         "$FLOOR" synth --out "$dir" --texture "$texture" "${CAMERA[@]}" --k1="${3:-$LENS}" --queries 0 --quiet >/dev/null
         "$FLOOR" map --dataset "$dir/map" --out "$dir/map.fmap" --quiet 2>/dev/null
     fi
+    if [ ! -f "$dir/map-paper.fmap" ]; then
+        "$FLOOR" map --paper --dataset "$dir/map" --out "$dir/map-paper.fmap" --quiet 2>/dev/null
+    fi
 }
 
 # Queries of floor $1 with capture $2 into $3, against the map in $4, $5 of them, with the
@@ -58,6 +65,8 @@ run_queries() {
         --map-capture none --query-capture "$capture" --spacing 1 "$@" >/dev/null
     "$FLOOR" eval --map "$mapdir/map.fmap" --dataset "$dir/query" --json --quiet --run "$dir/run" \
         > "$dir/eval.json" 2>/dev/null
+    "$FLOOR" eval --paper --map "$mapdir/map-paper.fmap" --dataset "$dir/query" --json --quiet \
+        > "$dir/eval-paper.json" 2>/dev/null
 }
 
 baseline() {
@@ -86,17 +95,21 @@ if os.path.exists(b) and not plain:
     j = json.load(open(b))
     cv = j["opencv"]
     cells += [f"{cv['median_position_mm']:.4f}", f"{e['median_position_mm'] / cv['median_position_mm']:.2f}"]
+elif not plain and os.environ.get("OPENCV") == "1":
+    cells += ["not run", ""]
+p = json.load(open(os.path.join(d, "eval-paper.json")))
+cells += [f"{100 * p['success_rate']:.1f} %", f"{p['median_position_mm']:.2f}"]
 print("| " + " | ".join(cells) + " |")
 PY
 }
 
 header() {
     if [ $OPENCV = 1 ] && [ "${2:-}" != plain ]; then
-        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame | OpenCV median (mm) | ours / OpenCV |"
-        echo "|---|---|---|---|---|---|---|---|"
+        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame | OpenCV median (mm) | ours / OpenCV | paper's pipeline: success | paper's pipeline: median (mm) |"
+        echo "|---|---|---|---|---|---|---|---|---|---|"
     else
-        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame |"
-        echo "|---|---|---|---|---|---|"
+        echo "| $1 | success | median (mm) | p95 (mm) | median yaw (deg) | estimator per frame | paper's pipeline: success | paper's pipeline: median (mm) |"
+        echo "|---|---|---|---|---|---|---|---|"
     fi
 }
 

@@ -6,11 +6,16 @@
 #
 #   bash scripts/survey.sh [OUT]
 #   LARGE=1 adds the 1 m x 1 m survey (about 2300 frames; 4 min to render, 2-3 min to map).
+#   FLOOR=path uses that binary instead of building one.
+#   Each table ends with the paper's pipeline on the default keyframes: the same survey, the map
+#   built with `--paper` (its model) and the queries located with `--paper`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/floor-survey}
-cargo build --release -q -p floor-cli
-FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
+if [ -z "${FLOOR:-}" ]; then
+    cargo build --release -q -p floor-cli
+    FLOOR=${CARGO_TARGET_DIR:-target}/release/floor
+fi
 # Capture effects of a robot's survey: 0.3 m/s with a 0.5 ms exposure (0.15 mm of motion blur),
 # read and shot noise, soft focus, vignetting.
 EFFECTS=(--half --read-noise 0.004 --shot-noise 1e-4 --defocus-px 0.4 --vignetting 0.1 --exposure 0.0005 --speed 0.3)
@@ -20,18 +25,21 @@ echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -
 echo "Commit $(git rev-parse --short HEAD); command: bash scripts/survey.sh $OUT ($(date -u +%F))"
 
 # One survey -> map -> align -> eval row. $1 name, $2 data dir, $3 survey dir, then map options.
+# With PAPER=1 the map and the queries run the paper's pipeline (`--paper`).
 survey_row() {
     local name=$1 data=$2 survey=$3; shift 3
+    local paper=()
+    [ "${PAPER:-0}" = 1 ] && paper=(--paper)
     local tag
     tag=$(basename "$data")_$(echo "$name" | tr -c 'a-zA-Z0-9' '_')
     local t0 t1
     t0=$(date +%s.%N)
     /usr/bin/time -f "%M" -o "$OUT/$tag.rss" "$FLOOR" map --dataset "$survey" --out "$OUT/$tag.fmap" \
-        --poses-out "$OUT/$tag.tum" --report "$OUT/$tag.json" --quiet "$@" 2> "$OUT/$tag.log"
+        --poses-out "$OUT/$tag.tum" --report "$OUT/$tag.json" --quiet "${paper[@]}" "$@" 2> "$OUT/$tag.log"
     t1=$(date +%s.%N)
     local align eval
     align=$("$FLOOR" align --estimate "$OUT/$tag.tum" --truth "$data/survey-truth.tum" --json)
-    eval=$("$FLOOR" eval --map "$OUT/$tag.fmap" --dataset "$data/query" --align-poses "$OUT/$tag.tum" \
+    eval=$("$FLOOR" eval "${paper[@]}" --map "$OUT/$tag.fmap" --dataset "$data/query" --align-poses "$OUT/$tag.tum" \
         --align-truth "$data/survey-truth.tum" --json --quiet 2>/dev/null)
     python3 - "$name" "$OUT/$tag.json" "$t0" "$t1" "$(cat "$OUT/$tag.rss")" "$(stat -c %s "$OUT/$tag.fmap")" <<PY
 import json, sys
@@ -41,7 +49,7 @@ e = json.loads('''$eval''')
 r = json.load(open(report))
 print(f"| {name} | {r['posed']} / {r['frames']} | {r['components']} | {r['sequential_pairs']} + {r['loop_closures']} | "
       f"{r['residual_rms_px']:.3f} | {a['rms_m']*1e3:.4f} | {a['max_m']*1e3:.4f} | {a['median_yaw_rad']*57.29578:.4f} | "
-      f"{e['median_position_mm']:.4f} | {100*(1-e['failure_rate']):.1f} % | {e['map_images']} | {int(size)/e['map_images']/1024:.1f} | "
+      f"{e['median_position_mm']:.4f} | {100*e['success_rate']:.1f} % | {e['map_images']} | {int(size)/e['map_images']/1024:.1f} | "
       f"{float(t1)-float(t0):.1f} | {int(rss)/1024:.0f} |")
 PY
 }
@@ -62,6 +70,7 @@ survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
 survey_row "keyframes, overlap below 0.8" "$D" "$D/survey" --keyframe-overlap 0.8
 survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
 survey_row "default keyframes, compressed keypoints (16-byte codes)" "$D" "$D/survey" --compress 16 --vote-dims 8
+PAPER=1 survey_row "default keyframes, the paper's pipeline (--paper)" "$D" "$D/survey"
 
 # A featureless strip across the lanes, with and without wheel odometry.
 for w in 0.03 0.12; do
@@ -75,6 +84,7 @@ for w in 0.03 0.12; do
     header
     survey_row "strip $w m, no odometry" "$D" "$D/no-odometry/survey"
     survey_row "strip $w m, wheel odometry" "$D" "$D/survey"
+    PAPER=1 survey_row "strip $w m, wheel odometry, the paper's pipeline (--paper)" "$D" "$D/survey"
 done
 
 if [ "${LARGE:-0}" = 1 ]; then
@@ -85,4 +95,5 @@ if [ "${LARGE:-0}" = 1 ]; then
     header
     survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
     survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
+    PAPER=1 survey_row "default keyframes, the paper's pipeline (--paper)" "$D" "$D/survey"
 fi
