@@ -49,11 +49,11 @@ if [ ! -x "$OUT/bin/floor" ] || [ ! -x "$OUT/bin/examples/eval" ]; then
     built=${FLOOR_BIN_DIR:-}
     if [ -z "$built" ]; then
         cargo build --release -q -p floor-cli --bin floor --example plot_sweep
-        cargo build --release -q -p floor-train --example train --example eval
+        cargo build --release -q -p floor-train --example eval
         built=${CARGO_TARGET_DIR:-target}/release
     fi
     mkdir -p "$OUT/bin/examples"
-    cp "$built/examples/train" "$built/examples/eval" "$built/examples/plot_sweep" "$OUT/bin/examples/"
+    cp "$built/examples/eval" "$built/examples/plot_sweep" "$OUT/bin/examples/"
     cp "$built/floor" "$OUT/bin/floor"
     echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!scripts' || echo ' (with local changes)')" \
         >"$OUT/commit"
@@ -98,7 +98,7 @@ train() {
     log "training $name"
     local t0
     t0=$(date +%s)
-    "$BIN/examples/train" --data "$D/epoxy" "$D/concrete" --cache "$D/cache" \
+    "$BIN/floor" train --data "$D/epoxy" "$D/concrete" --cache "$D/cache" \
         --val-queries "$VAL_QUERIES" --quiet "$@" --out "$OUT/models/$name.fgcn" \
         --log "$OUT/models/$name.json" >"$OUT/models/$name.log" 2>&1
     echo "$(($(date +%s) - t0))" >"$OUT/models/$name.seconds"

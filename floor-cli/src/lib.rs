@@ -6,6 +6,7 @@ pub mod align;
 pub mod baseline;
 pub mod bench;
 pub mod calibrate;
+pub mod choice;
 pub mod common;
 pub mod demo;
 pub mod embed;

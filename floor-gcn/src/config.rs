@@ -5,6 +5,7 @@ use core::ops::Range;
 use floor_graph::{DESCRIPTOR_LEN, EdgeWeight, MIN_NODES};
 
 use floor_graph::container::ContainerError;
+use floor_graph::names::Names;
 
 use crate::{FormatError, tag};
 
@@ -49,6 +50,37 @@ pub enum Output {
     /// Nothing: the pooled vector itself.
     Identity,
 }
+
+impl Activation {
+    /// The words of the values (`relu`, `identity`), for front ends that parse them.
+    pub const NAMES: Names<Self> = Names {
+        what: "activation",
+        table: &[("relu", Self::Relu), ("identity", Self::Identity)],
+    };
+}
+floor_graph::named_enum!(Activation);
+
+impl Pooling {
+    /// The words of the values (`attention`, `mean`).
+    pub const NAMES: Names<Self> = Names {
+        what: "pooling",
+        table: &[("attention", Self::Attention), ("mean", Self::Mean)],
+    };
+}
+floor_graph::named_enum!(Pooling);
+
+impl Output {
+    /// The words of the values (`softmax`, `l2`, `identity`).
+    pub const NAMES: Names<Self> = Names {
+        what: "output",
+        table: &[
+            ("softmax", Self::Softmax),
+            ("l2", Self::L2),
+            ("identity", Self::Identity),
+        ],
+    };
+}
+floor_graph::named_enum!(Output);
 
 /// Everything a weights file records except the tensor values.
 ///
@@ -269,5 +301,45 @@ impl ModelConfig {
 impl Default for ModelConfig {
     fn default() -> Self {
         Self::paper()
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::*;
+
+    /// Every value has a word (the exhaustive matches fail to compile when a value is added)
+    /// and the word parses back to it.
+    #[test]
+    fn every_choice_has_a_word_that_parses_back() {
+        fn check<T>(value: T)
+        where
+            T: Copy + PartialEq + core::fmt::Debug + core::fmt::Display + core::str::FromStr,
+            T::Err: core::fmt::Debug,
+        {
+            let word = value.to_string();
+            assert_ne!(word, "?", "{value:?} has no word");
+            assert_eq!(word.parse::<T>().unwrap(), value);
+        }
+        for a in [Activation::Relu, Activation::Identity] {
+            match a {
+                Activation::Relu | Activation::Identity => check(a),
+            }
+        }
+        for p in [Pooling::Attention, Pooling::Mean] {
+            match p {
+                Pooling::Attention | Pooling::Mean => check(p),
+            }
+        }
+        for o in [Output::Softmax, Output::L2, Output::Identity] {
+            match o {
+                Output::Softmax | Output::L2 | Output::Identity => check(o),
+            }
+        }
+        let e = "max".parse::<Pooling>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "not a known pooling; accepted: attention, mean"
+        );
     }
 }

@@ -4,7 +4,7 @@ use floor_graph::{Graph, GraphError, MIN_NODES, NormalizedAdjacency};
 
 use crate::layer::{bias_activation, descriptor_product, feature_product};
 use crate::pool::{normalise, pool};
-use crate::{Activation, EMBEDDING_CAPACITY, Error, Weights};
+use crate::{Activation, EMBEDDING_CAPACITY, EmbedError, Weights};
 
 /// Working memory of [`embed`] for graphs of capacity `N` and layers up to `W` wide: two
 /// `N x W` `f32` node-feature buffers (`8 N W` bytes; 128 KiB for `Scratch<256>`).
@@ -100,15 +100,15 @@ impl Embedding {
 /// while it is applied, five rows of it) plus about 4 KiB of fixed arrays.
 ///
 /// # Errors
-/// - [`Error::LayerTooWide`] if a layer is wider than `W`;
-/// - [`Error::NonFinite`] if the result overflowed (absurdly large weights);
-/// - [`Error::Graph`] if the graph layer refuses the adjacency (cannot happen for a checked
+/// - [`EmbedError::LayerTooWide`] if a layer is wider than `W`;
+/// - [`EmbedError::NonFinite`] if the result overflowed (absurdly large weights);
+/// - [`EmbedError::Graph`] if the graph layer refuses the adjacency (cannot happen for a checked
 ///   file, which holds valid edge-weight parameters).
 pub fn embed<const N: usize, const W: usize>(
     weights: &Weights<'_>,
     graph: &Graph<N>,
     scratch: &mut Scratch<N, W>,
-) -> Result<Embedding, Error> {
+) -> Result<Embedding, EmbedError> {
     scratch.filled = (0, 0);
     let Scratch {
         product, features, ..
@@ -124,18 +124,18 @@ pub fn embed<const N: usize, const W: usize>(
 /// (their first `d` columns). Same result as [`embed`], bit for bit.
 ///
 /// # Errors
-/// As [`embed`], and [`Error::Graph`] with `BadMatrix` if a buffer has fewer than `N` rows.
+/// As [`embed`], and [`EmbedError::Graph`] with `BadMatrix` if a buffer has fewer than `N` rows.
 pub fn embed_rows<const N: usize, const W: usize>(
     weights: &Weights<'_>,
     graph: &Graph<N>,
     product: &mut [[f32; W]],
     features: &mut [[f32; W]],
-) -> Result<Embedding, Error> {
+) -> Result<Embedding, EmbedError> {
     // As arrays of exactly `N` rows: the loops below then have constant trip counts and
     // lengths, as with `Scratch`'s own arrays (with slices of unknown length the bounds checks
     // stay in the propagation's inner loops: measured 30 % slower on x86-64).
     let rows = |given: usize| {
-        Error::Graph(GraphError::BadMatrix {
+        EmbedError::Graph(GraphError::BadMatrix {
             needed: N.saturating_mul(W),
             given: given.saturating_mul(W),
         })
@@ -152,7 +152,7 @@ pub fn embed_rows<const N: usize, const W: usize>(
     let config = weights.config();
     for (layer, &width) in config.widths().iter().enumerate().skip(1) {
         if width as usize > W {
-            return Err(Error::LayerTooWide {
+            return Err(EmbedError::LayerTooWide {
                 layer,
                 width: width as usize,
                 capacity: W,
@@ -193,7 +193,7 @@ pub fn embed_rows<const N: usize, const W: usize>(
     let out = values.get_mut(..d).unwrap_or_default();
     normalise(out, config.output);
     if !out.iter().all(|v| v.is_finite()) {
-        return Err(Error::NonFinite);
+        return Err(EmbedError::NonFinite);
     }
     Ok(Embedding { values, len: d })
 }

@@ -117,7 +117,7 @@ impl From<ContainerError> for FormatError {
 /// Why [`embed`](crate::embed) failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
-pub enum Error {
+pub enum EmbedError {
     /// A layer's output is wider than the scratch's `W`.
     LayerTooWide {
         /// The layer, counted from 1.
@@ -133,7 +133,7 @@ pub enum Error {
     NonFinite,
 }
 
-impl fmt::Display for Error {
+impl fmt::Display for EmbedError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             Self::LayerTooWide {
@@ -150,7 +150,7 @@ impl fmt::Display for Error {
     }
 }
 
-impl core::error::Error for Error {
+impl core::error::Error for EmbedError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             Self::Graph(e) => Some(e),
@@ -159,7 +159,7 @@ impl core::error::Error for Error {
     }
 }
 
-impl From<GraphError> for Error {
+impl From<GraphError> for EmbedError {
     fn from(e: GraphError) -> Self {
         Self::Graph(e)
     }

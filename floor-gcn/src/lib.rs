@@ -25,7 +25,7 @@ pub use config::{
     Activation, EMBEDDING_CAPACITY, MAX_LAYERS, MAX_WIDTH, ModelConfig, Output, Pooling,
 };
 pub use encoder::{Embedding, Scratch, embed, embed_rows};
-pub use error::{ContainerError, Error, FormatError, Tag, tag};
+pub use error::{ContainerError, EmbedError, FormatError, Tag, tag};
 pub use format::{
     Layer, MAGIC, MAX_SECTIONS, Tensor, VERSION_MAJOR, VERSION_MINOR, Weights, identity,
 };

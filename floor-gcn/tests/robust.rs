@@ -3,7 +3,7 @@
 mod common;
 
 use common::*;
-use floor_gcn::{Error, ModelConfig, Output, Pooling, Scratch, Weights, embed};
+use floor_gcn::{EmbedError, ModelConfig, Output, Pooling, Scratch, Weights, embed};
 use floor_graph::{Descriptor, EdgeWeight, Graph, ImageSize, Keypoint};
 use proptest::prelude::*;
 
@@ -21,7 +21,7 @@ fn layer_wider_than_scratch_is_an_error() {
     let mut narrow = Scratch::<8, 10>::new();
     assert_eq!(
         embed(&w, &g, &mut narrow),
-        Err(Error::LayerTooWide {
+        Err(EmbedError::LayerTooWide {
             layer: 2,
             width: 12,
             capacity: 10
@@ -47,7 +47,7 @@ fn overflow_is_an_error_not_a_wrong_embedding() {
     let g = graph::<8>(&mut rng(3), 8);
     assert_eq!(
         embed(&w, &g, &mut Scratch::<8>::new()),
-        Err(Error::NonFinite)
+        Err(EmbedError::NonFinite)
     );
 }
 
@@ -163,7 +163,7 @@ proptest! {
             let g = graph::<16>(&mut rng(seed), 12);
             match embed(&w, &g, &mut Scratch::<16, 8>::new()) {
                 Ok(e) => prop_assert!(e.as_slice().iter().all(|v| v.is_finite())),
-                Err(Error::NonFinite | Error::LayerTooWide { .. }) => {}
+                Err(EmbedError::NonFinite | EmbedError::LayerTooWide { .. }) => {}
                 Err(other) => prop_assert!(false, "unexpected error {other}"),
             }
         }
@@ -189,7 +189,7 @@ proptest! {
                 prop_assert_eq!(e.len(), 4);
                 prop_assert!(e.as_slice().iter().all(|v| v.is_finite()));
             }
-            Err(Error::NonFinite) => {}
+            Err(EmbedError::NonFinite) => {}
             Err(other) => prop_assert!(false, "unexpected error {other}"),
         }
     }

@@ -20,6 +20,7 @@ mod error;
 mod graph;
 mod keypoint;
 pub mod math;
+pub mod names;
 mod pose;
 pub mod wire;
 

@@ -3,7 +3,7 @@
 use core::fmt;
 
 use floor_db::MapError;
-use floor_gcn::{Error as EmbedError, FormatError};
+use floor_gcn::{EmbedError, FormatError};
 use floor_graph::GraphError;
 use floor_pose::PoseError;
 

@@ -20,7 +20,7 @@ pub enum Error {
     /// A graph could not be built (too few keypoints, bad edge-weight parameters).
     Graph(floor_graph::GraphError),
     /// The weights file writer or the encoder refused the model.
-    Gcn(floor_gcn::Error),
+    Gcn(floor_gcn::EmbedError),
     /// The model configuration is invalid.
     Format(floor_gcn::FormatError),
     /// A bad option or an unusable dataset; the message says which.
@@ -79,8 +79,8 @@ impl From<floor_graph::GraphError> for Error {
         Self::Graph(e)
     }
 }
-impl From<floor_gcn::Error> for Error {
-    fn from(e: floor_gcn::Error) -> Self {
+impl From<floor_gcn::EmbedError> for Error {
+    fn from(e: floor_gcn::EmbedError) -> Self {
         Self::Gcn(e)
     }
 }

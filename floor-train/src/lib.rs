@@ -9,10 +9,9 @@ pub mod features;
 pub mod graph;
 pub mod loss;
 pub mod model;
-mod train;
+mod options;
+mod run;
 
 pub use error::Error;
-pub use train::{
-    ActivationKind, EdgeKind, EpochLog, LossKind, OutputKind, PoolingKind, SiftMode, Summary,
-    TrainArgs, default_cache_dir, run, validate,
-};
+pub use options::{EdgeKind, LossKind, SiftMode, TrainOptions, default_cache_dir};
+pub use run::{EpochLog, Summary, run, validate};

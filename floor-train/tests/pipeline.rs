@@ -4,9 +4,9 @@ mod common;
 
 use std::path::PathBuf;
 
-use clap::Parser;
 use floor_features::SiftConfig;
 use floor_io::{Camera, Dataset, Pose2};
+use floor_train::TrainOptions;
 use floor_train::features::FeatureCache;
 
 fn scratch_dir(name: &str) -> PathBuf {
@@ -37,12 +37,6 @@ fn footprint_overlap() {
     assert!((o - 0.5).abs() < 1e-9, "{o}");
 }
 
-#[derive(Parser)]
-struct Cli {
-    #[command(flatten)]
-    args: floor_train::TrainArgs,
-}
-
 #[test]
 fn cache_then_train_reproducibly() {
     let dir = scratch_dir("train");
@@ -67,35 +61,21 @@ fn cache_then_train_reproducibly() {
 
     let run = |name: &str| {
         let out = dir.join(name);
-        let cli = Cli::parse_from([
-            "train",
-            "--data",
-            data.to_str().unwrap(),
-            "--train-queries",
-            "0..6",
-            "--val-queries",
-            "6..12",
-            "--out",
-            out.to_str().unwrap(),
-            "--cache",
-            cache_dir.to_str().unwrap(),
-            "--nodes",
-            "32",
-            "--widths",
-            "8,4",
-            "--epochs",
-            "3",
-            "--curriculum",
-            "1,1",
-            "--batch",
-            "8",
-            "--rotate",
-            "0.5",
-            "--dropout",
-            "0.1",
-            "--quiet",
-        ]);
-        let summary = floor_train::run(&cli.args).unwrap();
+        let options = TrainOptions {
+            train_queries: 0..6,
+            val_queries: 6..12,
+            cache: Some(cache_dir.clone()),
+            nodes: 32,
+            widths: vec![8, 4],
+            epochs: 3,
+            curriculum: vec![1, 1],
+            batch: 8,
+            rotate: 0.5,
+            dropout: 0.1,
+            quiet: true,
+            ..TrainOptions::new(vec![data.clone()], out.clone())
+        };
+        let summary = floor_train::run(&options).unwrap();
         assert_eq!(summary.computed_features, 0, "features come from the cache");
         assert!(summary.anchors > 0);
         let log: serde_json::Value =

@@ -1,13 +1,9 @@
-//! The training run: options, the loop, early stopping, the weights file and the log.
+//! The training run: the loop, early stopping, the weights file and the log.
 
 use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use clap::ValueEnum;
-use floor_features::SiftConfig;
-use floor_gcn::{Activation, ModelConfig, Output, Pooling};
-use floor_graph::EdgeWeight;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
@@ -19,322 +15,10 @@ use crate::adam::AdamW;
 use crate::data::{Anchor, Floor, FrameRef, Level, PairRules, anchors, sample_pair};
 use crate::eval::{Embedder, Recall, floor_recall};
 use crate::features::FeatureCache;
-use crate::graph::{Augment, DenseGraph, augment, dense_graph};
+use crate::graph::{DenseGraph, augment, dense_graph};
 use crate::loss::{contrastive, infonce, triplet};
 use crate::model::Model;
-
-/// Edge-weight function (floor-graph's `EdgeWeight`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EdgeKind {
-    /// Pixel distance (the paper).
-    Distance,
-    /// `exp(-d^2 / 2 sigma^2)` on coordinates over the image diagonal.
-    Gaussian,
-    /// Gaussian kept between k nearest neighbours.
-    Knn,
-}
-
-/// Pooling (floor-gcn's `Pooling`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PoolingKind {
-    /// SimGNN attention (the paper).
-    Attention,
-    /// Mean of node features.
-    Mean,
-}
-
-/// Output normalisation (floor-gcn's `Output`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum OutputKind {
-    /// Softmax (the paper).
-    Softmax,
-    /// Unit Euclidean norm.
-    L2,
-    /// None.
-    Identity,
-}
-
-/// Nonlinearity between layers (floor-gcn's `Activation`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ActivationKind {
-    /// ReLU (the paper).
-    Relu,
-    /// None.
-    Identity,
-}
-
-/// Training loss.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LossKind {
-    /// Hadsell, Chopra and LeCun's contrastive loss on pairs (the paper).
-    Contrastive,
-    /// Triplet ranking loss on squared distances, averaged over the negatives.
-    Triplet,
-    /// InfoNCE: softmax over `-d^2 / temperature` of the positive and the negatives.
-    Infonce,
-}
-
-/// SIFT mode of the cached features.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SiftMode {
-    /// OpenCV's defaults without upsampling (the 60 Hz mode, `SiftConfig::fast`).
-    Fast,
-    /// OpenCV's defaults (2x upsampling first).
-    Upsampled,
-}
-
-/// Options of a training run (`floor train`).
-#[derive(Clone, Debug, clap::Args, Serialize)]
-pub struct TrainArgs {
-    /// Training floors: folders written by `floor synth` (`map/`, and `query/` for query
-    /// anchors and validation).
-    #[arg(long = "data", required = true, num_args = 1..)]
-    pub data: Vec<PathBuf>,
-    /// Validation floors (default: the training floors); their query frames in
-    /// `--val-queries` decide early stopping.
-    #[arg(long = "val-data", num_args = 1..)]
-    pub val_data: Vec<PathBuf>,
-    /// Query frames of each training floor used as anchors, `A..B` (`0..0` for none: map
-    /// images only, as the paper).
-    #[arg(long, default_value = "0..300", value_parser = parse_range)]
-    pub train_queries: Range<usize>,
-    /// Query frames of each validation floor used for validation recall, `A..B`.
-    #[arg(long, default_value = "300..400", value_parser = parse_range)]
-    pub val_queries: Range<usize>,
-    /// Skip map images as anchors (train on query anchors only).
-    #[arg(long)]
-    pub no_map_anchors: bool,
-    /// Output weights file (`.fgcn`).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// JSON training log (default: the output path with `.json`).
-    #[arg(long)]
-    pub log: Option<PathBuf>,
-    /// Feature cache folder (default: `$XDG_CACHE_HOME/floor-train` or `~/.cache/floor-train`).
-    #[arg(long)]
-    pub cache: Option<PathBuf>,
-    /// SIFT mode.
-    #[arg(long, value_enum, default_value_t = SiftMode::Fast)]
-    pub sift: SiftMode,
-    /// Graph nodes `N` (the strongest keypoints).
-    #[arg(long, default_value_t = 256)]
-    pub nodes: usize,
-    /// Layer widths after the 128 descriptor inputs, comma-separated; the last is the
-    /// embedding size.
-    #[arg(long, value_delimiter = ',', default_value = "64,64,32")]
-    pub widths: Vec<usize>,
-    /// Edge weights.
-    #[arg(long, value_enum, default_value_t = EdgeKind::Gaussian)]
-    pub edge: EdgeKind,
-    /// Gaussian kernel width, image diagonals (gaussian, knn).
-    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
-    pub sigma: f32,
-    /// Neighbours per node (knn).
-    #[arg(long, default_value_t = 8)]
-    pub knn_k: u16,
-    /// Pooling.
-    #[arg(long, value_enum, default_value_t = PoolingKind::Mean)]
-    pub pooling: PoolingKind,
-    /// Output normalisation.
-    #[arg(long, value_enum, default_value_t = OutputKind::L2)]
-    pub output: OutputKind,
-    /// Nonlinearity between layers.
-    #[arg(long, value_enum, default_value_t = ActivationKind::Relu)]
-    pub activation: ActivationKind,
-    /// Contrastive margin (embedding distance beyond which negatives cost nothing).
-    #[arg(long, default_value_t = 1.0, value_parser = floor_io::flags::positive::<f32>)]
-    pub margin: f32,
-    /// Loss.
-    #[arg(long, value_enum, default_value_t = LossKind::Contrastive)]
-    pub loss: LossKind,
-    /// Triplet margin on squared distances.
-    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
-    pub triplet_margin: f32,
-    /// InfoNCE temperature (on squared distances).
-    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
-    pub temperature: f32,
-    /// Hard-negative mining: at the start of every hard (or, without curriculum, every)
-    /// epoch, embed every map image and anchor with the current model; each anchor then
-    /// trains against the `mine` negatives closest to it in embedding space (0: the
-    /// curriculum's one random negative).
-    #[arg(long, default_value_t = 0)]
-    pub mine: usize,
-    /// With mining: the positive is the one closest to the anchor in embedding space (any
-    /// one relevant image among the k retrieved is enough), not the curriculum's.
-    #[arg(long)]
-    pub best_positive: bool,
-    /// Adam step size.
-    #[arg(long, default_value_t = 1e-3, value_parser = floor_io::flags::positive::<f32>)]
-    pub lr: f32,
-    /// Decoupled weight decay.
-    #[arg(long, default_value_t = 1e-4, value_parser = floor_io::flags::non_negative::<f32>)]
-    pub weight_decay: f32,
-    /// Anchors per mini-batch (each gives one positive and one negative pair).
-    #[arg(long, default_value_t = 32)]
-    pub batch: usize,
-    /// Most epochs (one epoch: every anchor once).
-    #[arg(long, default_value_t = 100)]
-    pub epochs: usize,
-    /// Epochs of the easy and medium levels; the rest is hard.
-    #[arg(long, value_delimiter = ',', default_value = "3,3")]
-    pub curriculum: Vec<usize>,
-    /// Train without curriculum: every anchor draws its level at random.
-    #[arg(long)]
-    pub no_curriculum: bool,
-    /// Stop after this many epochs of the last level without a better validation recall.
-    #[arg(long, default_value_t = 10)]
-    pub patience: usize,
-    /// The `k` of the validation recall that early stopping watches (1, 3, 5 or 15).
-    #[arg(long, default_value_t = 3)]
-    pub stop_k: usize,
-    /// A positive covers at least this fraction of the anchor's footprint.
-    #[arg(long, default_value_t = 0.5, value_parser = floor_io::flags::fraction::<f32>)]
-    pub positive_overlap: f32,
-    /// A negative covers at most this fraction of the anchor's footprint.
-    #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::fraction::<f32>)]
-    pub negative_overlap: f32,
-    /// Augmentation: probability of dropping each keypoint.
-    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f32>)]
-    pub dropout: f32,
-    /// Augmentation: probability of rotating a view (keypoints leaving the frame are lost).
-    #[arg(long, default_value_t = 0.0, value_parser = floor_io::flags::fraction::<f32>)]
-    pub rotate: f32,
-    /// Augmentation: smallest side fraction of a random crop (1: none).
-    #[arg(long, default_value_t = 1.0, value_parser = parse_crop)]
-    pub crop_min: f32,
-    /// Keep every bias at zero (no learned offset of the embedding; an offset learned on the
-    /// training floors can crowd out the differences between images of another floor kind
-    /// once the output is L2-normalised).
-    #[arg(long)]
-    pub freeze_bias: bool,
-    /// Stop starting epochs after this many seconds (the best model so far is kept).
-    #[arg(long, default_value_t = 840.0, value_parser = floor_io::flags::positive::<f64>)]
-    pub time_limit: f64,
-    /// Seed of initialisation, shuffling, pair choice and augmentation.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
-}
-
-/// `--crop-min`: a side fraction in `(0, 1]`.
-fn parse_crop(s: &str) -> Result<f32, String> {
-    let v = floor_io::flags::fraction::<f32>(s)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err("must be greater than 0 and at most 1".into())
-    }
-}
-
-fn parse_range(s: &str) -> Result<Range<usize>, String> {
-    let (a, b) = s
-        .split_once("..")
-        .ok_or_else(|| format!("expected A..B, got {s:?}"))?;
-    let a: usize = a.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
-    let b: usize = b.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
-    if b < a {
-        return Err(format!("{s:?}: end before start"));
-    }
-    Ok(a..b)
-}
-
-impl TrainArgs {
-    /// The model configuration these options describe.
-    ///
-    /// # Errors
-    /// [`Error::Format`] for bad widths or edge parameters.
-    pub fn model_config(&self) -> Result<ModelConfig, Error> {
-        let mut widths = vec![floor_graph::DESCRIPTOR_LEN];
-        widths.extend(&self.widths);
-        let mut c = ModelConfig::with_widths(&widths)?;
-        c.edge_weight = match self.edge {
-            EdgeKind::Distance => EdgeWeight::Distance,
-            EdgeKind::Gaussian => EdgeWeight::Gaussian { sigma: self.sigma },
-            EdgeKind::Knn => EdgeWeight::Knn {
-                k: self.knn_k,
-                sigma: self.sigma,
-            },
-        };
-        c.pooling = match self.pooling {
-            PoolingKind::Attention => Pooling::Attention,
-            PoolingKind::Mean => Pooling::Mean,
-        };
-        c.output = match self.output {
-            OutputKind::Softmax => Output::Softmax,
-            OutputKind::L2 => Output::L2,
-            OutputKind::Identity => Output::Identity,
-        };
-        c.activation = match self.activation {
-            ActivationKind::Relu => Activation::Relu,
-            ActivationKind::Identity => Activation::Identity,
-        };
-        c.trained_nodes = u32::try_from(self.nodes).map_err(|_| Error::invalid("--nodes"))?;
-        c.validate()?;
-        Ok(c)
-    }
-
-    /// The SIFT configuration of the features.
-    pub fn sift_config(&self) -> SiftConfig {
-        match self.sift {
-            SiftMode::Fast => SiftConfig::fast(),
-            SiftMode::Upsampled => SiftConfig::default(),
-        }
-    }
-
-    /// The feature cache folder.
-    pub fn cache_dir(&self) -> PathBuf {
-        default_cache_dir(self.cache.as_deref())
-    }
-
-    fn augment(&self) -> Augment {
-        Augment {
-            dropout: self.dropout,
-            rotate: self.rotate,
-            crop_min: self.crop_min,
-        }
-    }
-
-    /// The level of epoch `epoch` (from 0).
-    pub fn level(&self, epoch: usize) -> Level {
-        if self.no_curriculum {
-            return Level::Mixed;
-        }
-        let easy = self.curriculum.first().copied().unwrap_or(0);
-        let medium = self.curriculum.get(1).copied().unwrap_or(0);
-        if epoch < easy {
-            Level::Easy
-        } else if epoch < easy + medium {
-            Level::Medium
-        } else {
-            Level::Hard
-        }
-    }
-}
-
-/// `dir`, else `$XDG_CACHE_HOME/floor-train`, else `~/.cache/floor-train`, else a temp folder.
-pub fn default_cache_dir(dir: Option<&Path>) -> PathBuf {
-    if let Some(d) = dir {
-        return d.to_path_buf();
-    }
-    if let Some(x) = std::env::var_os("XDG_CACHE_HOME") {
-        return PathBuf::from(x).join("floor-train");
-    }
-    if let Some(h) = std::env::var_os("HOME") {
-        return PathBuf::from(h).join(".cache").join("floor-train");
-    }
-    std::env::temp_dir().join("floor-train")
-}
+use crate::options::{LossKind, TrainOptions};
 
 /// One epoch in the log.
 #[derive(Clone, Debug, Serialize)]
@@ -382,7 +66,7 @@ pub struct Summary {
 
 #[derive(Serialize)]
 struct Log<'a> {
-    args: &'a TrainArgs,
+    args: &'a TrainOptions,
     model: String,
     summary: &'a Summary,
     loadavg_start: String,
@@ -441,7 +125,7 @@ fn anchor_step(
     anchor: &Anchor,
     level: Level,
     mined: Option<&Mined>,
-    args: &TrainArgs,
+    args: &TrainOptions,
     seed: u64,
 ) -> Result<Item, Error> {
     let mut rng = Pcg64::seed_from_u64(seed);
@@ -555,7 +239,7 @@ fn mine(
     model: &Model,
     floors: &[Floor],
     anchor_list: &[Anchor],
-    args: &TrainArgs,
+    args: &TrainOptions,
 ) -> Result<Vec<Mined>, Error> {
     let maps = floors
         .iter()
@@ -634,7 +318,7 @@ fn better(a: &Recall, b: &Recall, k: usize) -> bool {
 ///
 /// # Errors
 /// Bad options, unreadable datasets, SIFT or graph errors, unwritable outputs.
-pub fn run(args: &TrainArgs) -> Result<Summary, Error> {
+pub fn run(args: &TrainOptions) -> Result<Summary, Error> {
     if args.threads > 0 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(args.threads)
@@ -645,14 +329,9 @@ pub fn run(args: &TrainArgs) -> Result<Summary, Error> {
     run_inner(args)
 }
 
-fn run_inner(args: &TrainArgs) -> Result<Summary, Error> {
+fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
+    args.check()?;
     let config = args.model_config()?;
-    if !crate::eval::RECALL_KS.contains(&args.stop_k) {
-        return Err(Error::invalid("--stop-k must be 1, 3, 5 or 15"));
-    }
-    if args.batch == 0 {
-        return Err(Error::invalid("--batch must be at least 1"));
-    }
     let loadavg_start = loadavg();
     let started = Instant::now();
     let bar = if args.quiet {
