@@ -14,24 +14,23 @@
 extern crate alloc;
 
 #[cfg(feature = "alloc")]
-mod builder;
-mod cells;
+mod build;
 mod error;
-mod format;
-mod index;
-mod info;
-mod ivf;
-mod pca;
-#[cfg(feature = "alloc")]
-mod train;
-mod vote;
+mod fmap;
+mod map;
+mod search;
+mod section;
 
 #[cfg(feature = "alloc")]
-pub use builder::{CompressOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
-pub use cells::Cells;
+pub use build::{CompressOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
 pub use error::MapError;
-pub use format::{FORMAT, ImageKeypoints, Map, Quantization, VERSION_MINOR, tag};
-pub use index::{Hit, MAX_K, search_exact};
-pub use ivf::{InvertedFile, MAX_PROBES, RERANK};
-pub use pca::{MAX_PCA_DIMS, Pca, Projector};
-pub use vote::{MAX_VOTE_NEIGHBOURS, VoteHit, VoteIndex};
+pub use fmap::{FORMAT, Quantization, VERSION_MINOR, tag};
+pub use map::Map;
+pub use search::exact::{Hit, MAX_K, search_exact};
+pub use search::ivf::{MAX_PROBES, RERANK};
+pub use search::vote::{MAX_VOTE_NEIGHBOURS, VoteHit};
+pub use section::cells::Cells;
+pub use section::ivf::InvertedFile;
+pub use section::keypoints::ImageKeypoints;
+pub use section::pca::{MAX_PCA_DIMS, Pca, Projector};
+pub use section::vote::VoteIndex;

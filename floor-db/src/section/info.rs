@@ -1,13 +1,16 @@
-//! The two fixed-size sections of a map, `INFO` (counts, embedding layout, model identity:
-//! the single source of every size) and `CAMR` (the ideal camera and `T_base_camera`): their
-//! field tables, parse and emit.
+//! `INFO` (counts, embedding layout, model identity: the single source of every size) and
+//! `CAMR` (the ideal camera and `T_base_camera`), the two fixed-size sections: their field
+//! tables, parse and emit.
 
 #[cfg(feature = "alloc")]
 use floor_graph::wire::Short;
 use floor_graph::{Camera, Pose2};
 
-use crate::format::expect_len;
-use crate::{MapError, Quantization, tag};
+use crate::MapError;
+use crate::fmap::{Quantization, tag};
+
+/// Largest embedding dimension a map may have.
+pub const MAX_DIM: usize = 1024;
 
 pub(crate) mod field {
     /// `INFO`.
@@ -58,12 +61,10 @@ pub(crate) struct Info {
 
 impl Info {
     /// Checks the fields that need no other section (the fractional bits are checked
-    /// against the camera by [`Map::parse`](crate::Map::parse)).
-    pub(crate) fn parse(body: &[u8]) -> Result<Self, MapError> {
+    /// against the camera by [`check_camera`](Self::check_camera)). The body's length is
+    /// checked by its type ([`fixed`](crate::fmap::fixed)), so every field reads in bounds.
+    pub(crate) fn parse(body: &[u8; INFO_LEN]) -> Result<Self, MapError> {
         use field::info as i;
-        // Checked by `Map::parse` already; checked here too, so that the compiler sees every
-        // field in bounds (and drops the short-read paths).
-        expect_len(tag::INFO, body, Some(INFO_LEN))?;
         let bad = |field| MapError::BadField {
             tag: tag::INFO,
             field,
@@ -72,7 +73,7 @@ impl Info {
         let images = i::IMAGES.get(body).map_err(&short)? as usize;
         let keypoints = i::KEYPOINTS.get(body).map_err(&short)? as usize;
         let dim = i::DIM.get(body).map_err(&short)? as usize;
-        if dim == 0 || dim > crate::index::MAX_DIM {
+        if dim == 0 || dim > MAX_DIM {
             return Err(bad("embedding dimension"));
         }
         let quantization = Quantization::from_code(i::QUANT.get(body).map_err(&short)?)
@@ -99,6 +100,19 @@ impl Info {
         })
     }
 
+    /// Refuses fractional bits with which fixed-point keypoints cannot reach the last pixel
+    /// centre of `camera`'s image.
+    pub(crate) fn check_camera(&self, camera: &Camera) -> Result<(), MapError> {
+        let max_side = u64::from(camera.width.max(camera.height));
+        if self.frac_bits > 8 || ((max_side - 1) << self.frac_bits) > u64::from(u16::MAX) {
+            return Err(MapError::BadField {
+                tag: tag::INFO,
+                field: "keypoint fractional bits",
+            });
+        }
+        Ok(())
+    }
+
     /// Writes the section into `out`, [`INFO_LEN`] zeroed bytes (counts above `u32::MAX`
     /// were refused by the builder).
     #[cfg(feature = "alloc")]
@@ -115,10 +129,21 @@ impl Info {
     }
 }
 
+/// The fractional bits of fixed-point keypoint coordinates for `camera`: as many as fit in
+/// `u16` (at most 8).
+#[cfg(feature = "alloc")]
+pub(crate) fn frac_bits(camera: &Camera) -> u8 {
+    let max = u32::from(u16::MAX);
+    let side = camera.width.max(camera.height) - 1;
+    (0..=8u8)
+        .rev()
+        .find(|&b| (u64::from(side) << b) <= u64::from(max))
+        .unwrap_or(0)
+}
+
 /// The `CAMR` section: the ideal camera the map's keypoints are in, and its mount.
-pub(crate) fn parse_camera(body: &[u8]) -> Result<(Camera, Pose2), MapError> {
+pub(crate) fn parse_camera(body: &[u8; CAMR_LEN]) -> Result<(Camera, Pose2), MapError> {
     use field::camr as c;
-    expect_len(tag::CAMR, body, Some(CAMR_LEN))?;
     let short = MapError::short(tag::CAMR);
     let camera = Camera::ideal(
         c::WIDTH.get(body).map_err(&short)?,
@@ -186,7 +211,7 @@ mod tests {
         info[16..20].copy_from_slice(&1.0f32.to_le_bytes());
         assert_eq!(Info::parse(&info).map(|i| i.dim), Ok(4));
         assert!(matches!(
-            Info::parse(&info[..31]),
+            crate::fmap::fixed::<INFO_LEN>(tag::INFO, &info[..31]),
             Err(MapError::SectionLength { found: 31, .. })
         ));
     }

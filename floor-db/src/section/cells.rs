@@ -1,4 +1,4 @@
-//! Spatial cells (section `cell`): a grid over the mapped area listing, per cell, the images
+//! `cell`: spatial cells, a grid over the mapped area listing, per cell, the images
 //! whose pose lies in it, so a pose prior (tracking) looks only at nearby images.
 //!
 //! Layout: a 40-byte header (origin `x, y` `f64`, cell side `f64`, columns `u32`, rows
@@ -9,6 +9,7 @@ use floor_graph::container::Tag;
 use floor_graph::wire::{Array, Cursor};
 
 use crate::MapError;
+use crate::fmap::{Len, check_images, check_len, check_offsets, list};
 
 /// Most cells a grid may have.
 pub(crate) const MAX_CELLS: usize = 1 << 24;
@@ -34,24 +35,6 @@ pub(crate) fn cells_len(cells: usize, entries: usize) -> Option<usize> {
         .checked_add(entries.checked_mul(4)?)
 }
 
-/// Writes the header of a `cell` section (a grid of `columns x rows` cells listing
-/// `entries` images) into `out` (zeroed).
-#[cfg(feature = "alloc")]
-pub(crate) fn emit_header(
-    out: &mut [u8],
-    origin: [f64; 2],
-    side: f64,
-    (columns, rows): (usize, usize),
-    entries: usize,
-) -> Result<(), floor_graph::wire::Short> {
-    field::ORIGIN.nth(0).set(out, origin[0])?;
-    field::ORIGIN.nth(1).set(out, origin[1])?;
-    field::SIDE.set(out, side)?;
-    field::COLUMNS.set(out, columns as u32)?;
-    field::ROWS.set(out, rows as u32)?;
-    field::ENTRIES.set(out, entries as u32)
-}
-
 /// The checked spatial cells of a map.
 #[derive(Clone, Copy, Debug)]
 pub struct Cells<'a> {
@@ -66,13 +49,7 @@ pub struct Cells<'a> {
 impl<'a> Cells<'a> {
     pub(crate) fn parse(tag: Tag, body: &'a [u8], images: usize) -> Result<Self, MapError> {
         let bad = |field| MapError::BadField { tag, field };
-        if body.len() < field::OFFSETS {
-            return Err(MapError::SectionLength {
-                tag,
-                expected: field::OFFSETS,
-                found: body.len(),
-            });
-        }
+        check_len(tag, body, Len::AtLeast(field::OFFSETS))?;
         let short = MapError::short(tag);
         let origin = [
             field::ORIGIN.nth(0).get(body).map_err(&short)?,
@@ -96,13 +73,7 @@ impl<'a> Cells<'a> {
         }
         let entries = field::ENTRIES.get(body).map_err(&short)? as usize;
         let expected = cells_len(cells, entries).ok_or(bad("entries overflow"))?;
-        if body.len() != expected {
-            return Err(MapError::SectionLength {
-                tag,
-                expected,
-                found: body.len(),
-            });
-        }
+        check_len(tag, body, Len::Exactly(expected))?;
         let mut cursor = Cursor::new(body);
         cursor.take("header", field::OFFSETS).map_err(&short)?;
         let offsets = cursor
@@ -111,19 +82,8 @@ impl<'a> Cells<'a> {
         let ids = cursor
             .array::<u32>("image indices", entries)
             .map_err(&short)?;
-        let mut previous = 0u32;
-        for (index, o) in offsets.iter().enumerate() {
-            if (index == 0 && o != 0) || o < previous || o as usize > entries {
-                return Err(MapError::BadEntry { tag, index });
-            }
-            previous = o;
-        }
-        if previous as usize != entries {
-            return Err(MapError::BadEntry { tag, index: cells });
-        }
-        if let Some(index) = ids.iter().position(|i| i as usize >= images) {
-            return Err(MapError::BadEntry { tag, index });
-        }
+        check_offsets(tag, offsets, entries, u32::MAX)?;
+        check_images(tag, ids, images)?;
         Ok(Self {
             offsets,
             images: ids,
@@ -172,14 +132,62 @@ impl<'a> Cells<'a> {
     }
 }
 
-/// Entries `offsets[i]..offsets[i + 1]` of `entries`: list `i` of a table of lists (cells,
-/// inverted lists); `None` past the end or for decreasing offsets.
-pub(crate) fn list<'a>(
-    offsets: Array<'a, u32>,
-    entries: Array<'a, u32>,
-    i: usize,
-) -> Option<Array<'a, u32>> {
-    let lo = offsets.get(i)? as usize;
-    let hi = offsets.get(i.checked_add(1)?)? as usize;
-    entries.slice(lo, hi.checked_sub(lo)?)
+/// The `cell` section (feature `alloc`): a grid of cells of `side` metres from the lowest
+/// pose coordinates, listing each of `poses` (by index) in the cell of its position, cells
+/// row-major and each in increasing image order.
+///
+/// # Errors
+/// [`MapError::BadInput`] for a grid of more than `2^24` cells.
+#[cfg(feature = "alloc")]
+pub(crate) fn emit(poses: &[[f64; 3]], side: f64) -> Result<alloc::vec::Vec<u8>, MapError> {
+    use alloc::vec;
+
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in poses {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if poses.is_empty() {
+        (lo, hi) = ([0.0; 2], [0.0; 2]);
+    }
+    let span = |a: usize| libm::floor((hi[a] - lo[a]) / side) as usize + 1;
+    let (columns, rows) = (span(0), span(1));
+    if columns.checked_mul(rows).is_none_or(|c| c > MAX_CELLS) {
+        return Err(MapError::BadInput {
+            what: "more than 2^24 spatial cells: choose a larger cell side",
+            image: 0,
+        });
+    }
+    let cell_of = |p: &[f64; 3]| {
+        let c = (libm::floor((p[0] - lo[0]) / side) as usize).min(columns - 1);
+        let r = (libm::floor((p[1] - lo[1]) / side) as usize).min(rows - 1);
+        r * columns + c
+    };
+    let mut counts = vec![0u32; columns * rows + 1];
+    for p in poses {
+        counts[cell_of(p) + 1] += 1;
+    }
+    for c in 1..counts.len() {
+        counts[c] += counts[c - 1];
+    }
+    let mut ids = vec![0u32; poses.len()];
+    let mut fill = counts.clone();
+    for (i, p) in poses.iter().enumerate() {
+        let c = cell_of(p);
+        ids[fill[c] as usize] = i as u32;
+        fill[c] += 1;
+    }
+    let mut body = crate::fmap::header(crate::fmap::tag::CELL, field::OFFSETS, |out| {
+        field::ORIGIN.nth(0).set(out, lo[0])?;
+        field::ORIGIN.nth(1).set(out, lo[1])?;
+        field::SIDE.set(out, side)?;
+        field::COLUMNS.set(out, columns as u32)?;
+        field::ROWS.set(out, rows as u32)?;
+        field::ENTRIES.set(out, ids.len() as u32)
+    })?;
+    body.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+    body.extend(ids.iter().flat_map(|c| c.to_le_bytes()));
+    Ok(body)
 }

@@ -5,8 +5,8 @@
 use alloc::vec;
 use alloc::vec::Vec;
 
-use crate::format::DESC_LEN;
-use crate::pca::code;
+use crate::section::keypoints::DESC_LEN;
+use crate::section::pca::code;
 
 /// SplitMix64: a small seeded generator, enough for sampling and initialisation.
 pub(crate) struct SplitMix(pub(crate) u64);
@@ -315,7 +315,7 @@ pub(crate) fn kd_tree(codes: &[u8], dims: usize, depth: u8) -> (Vec<[u8; 2]>, Ve
 /// The depth giving leaves of about `leaf` entries (each leaf keeps at least one).
 pub(crate) fn kd_depth(entries: usize, leaf: usize) -> u8 {
     let mut depth = 0u8;
-    while depth < crate::vote::MAX_DEPTH && (entries >> (depth + 1)) >= leaf.max(1) {
+    while depth < crate::section::vote::MAX_DEPTH && (entries >> (depth + 1)) >= leaf.max(1) {
         depth += 1;
     }
     depth

@@ -1,11 +1,12 @@
-//! The descriptor PCA basis (section `pcab`) and the projection of SIFT descriptors to short
+//! `pcab`: the descriptor PCA basis and the projection of SIFT descriptors to short
 //! 8-bit codes, shared by the descriptor index and compressed keypoint storage.
 
 use floor_graph::container::Tag;
 use floor_graph::wire::{Array, Cursor};
 
 use crate::MapError;
-use crate::format::DESC_LEN;
+use crate::fmap::{Len, check_len};
+use crate::section::keypoints::DESC_LEN;
 
 /// Most principal components a map stores.
 pub const MAX_PCA_DIMS: usize = 32;
@@ -27,15 +28,24 @@ pub(crate) const fn pca_len(dims: usize) -> usize {
     field::BASIS + dims * 4 * DESC_LEN
 }
 
-/// Writes the header of a `pcab` section of `dims` components into `out` (zeroed).
+/// The `pcab` section (feature `alloc`) of the basis `basis` (one row per component,
+/// strongest first) around `mean`, with code scale `scale`.
 #[cfg(feature = "alloc")]
-pub(crate) fn emit_header(
-    out: &mut [u8],
-    dims: usize,
+pub(crate) fn emit(
+    mean: &[f32; DESC_LEN],
+    basis: &[[f32; DESC_LEN]],
     scale: f32,
-) -> Result<(), floor_graph::wire::Short> {
-    field::DIMS.set(out, dims as u16)?;
-    field::SCALE.set(out, scale)
+) -> Result<alloc::vec::Vec<u8>, MapError> {
+    let dims = basis.len();
+    let mut body = crate::fmap::header(crate::fmap::tag::PCAB, field::MEAN.start(), |out| {
+        field::DIMS.set(out, dims as u16)?;
+        field::SCALE.set(out, scale)
+    })?;
+    body.reserve(pca_len(dims) - body.len());
+    for v in mean.iter().chain(basis.iter().flatten()) {
+        body.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok(body)
 }
 
 /// The checked PCA basis of a map: a mean descriptor, `dims` orthonormal components (rows of
@@ -53,13 +63,7 @@ pub struct Pca<'a> {
 impl<'a> Pca<'a> {
     pub(crate) fn parse(tag: Tag, body: &'a [u8]) -> Result<Self, MapError> {
         let bad = |field| MapError::BadField { tag, field };
-        if body.len() < field::BASIS {
-            return Err(MapError::SectionLength {
-                tag,
-                expected: field::BASIS,
-                found: body.len(),
-            });
-        }
+        check_len(tag, body, Len::AtLeast(field::BASIS))?;
         let short = MapError::short(tag);
         let dims = usize::from(field::DIMS.get(body).map_err(&short)?);
         if dims == 0 || dims > MAX_PCA_DIMS {
@@ -72,13 +76,7 @@ impl<'a> Pca<'a> {
         if !(scale.is_finite() && scale > 0.0) {
             return Err(bad("code scale"));
         }
-        if body.len() != pca_len(dims) {
-            return Err(MapError::SectionLength {
-                tag,
-                expected: pca_len(dims),
-                found: body.len(),
-            });
-        }
+        check_len(tag, body, Len::Exactly(pca_len(dims)))?;
         let mut cursor = Cursor::new(body);
         cursor.take("header", field::MEAN.start()).map_err(&short)?;
         let mean = cursor.array::<f32>("mean", DESC_LEN).map_err(&short)?;

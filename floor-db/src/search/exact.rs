@@ -1,14 +1,15 @@
-//! Exhaustive search of the quantized embeddings.
+//! Exact search of the quantized embeddings (section `EMBD`): the top-k by squared
+//! Euclidean distance, over every image or over some of them.
 
 use floor_graph::cpu::{Isa, Kernel, dispatch};
 use heapless::Vec as HVec;
 
-use crate::{MapError, Quantization};
+use crate::MapError;
+use crate::fmap::Quantization;
+use crate::section::info::MAX_DIM;
 
 /// Most neighbours one search returns.
 pub const MAX_K: usize = 32;
-/// Largest embedding dimension a map may have.
-pub const MAX_DIM: usize = 1024;
 
 /// One search result.
 #[derive(Clone, Copy, Debug, PartialEq)]
