@@ -15,8 +15,8 @@ use floor_graph::{Camera, Descriptor, Pose2};
 pub use options::{CompressOptions, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
 
 use crate::MapError;
-use crate::fmap::{FORMAT, Quantization, VERSION_MINOR, header, tag};
-use crate::section::info::{self, CAMR_LEN, INFO_LEN, Info, MAX_DIM};
+use crate::fmap::{FORMAT, Quantization, VERSION_MINOR, tag};
+use crate::section::info::{self, Info, MAX_DIM};
 use crate::section::ivf::{self, Layout, MAX_LISTS};
 use crate::section::keypoints::{self, DESC_LEN};
 use crate::section::pca::{self, MAX_PCA_DIMS};
@@ -307,13 +307,8 @@ impl MapBuilder {
             model: self.model,
         };
         let mut sections: Vec<(Tag, Vec<u8>)> = vec![
-            (tag::INFO, header(tag::INFO, INFO_LEN, |b| info.emit(b))?),
-            (
-                tag::CAMR,
-                header(tag::CAMR, CAMR_LEN, |b| {
-                    info::emit_camera(&self.camera, &self.mount, b)
-                })?,
-            ),
+            (tag::INFO, info.emit()?),
+            (tag::CAMR, info::emit_camera(&self.camera, &self.mount)?),
             (tag::POSE, poses::emit(&self.poses)),
             (
                 tag::EMBD,

@@ -2,8 +2,6 @@
 //! `CAMR` (the ideal camera and `T_base_camera`), the two fixed-size sections: their field
 //! tables, parse and emit.
 
-#[cfg(feature = "alloc")]
-use floor_graph::wire::Short;
 use floor_graph::{Camera, Pose2};
 
 use crate::MapError;
@@ -113,19 +111,21 @@ impl Info {
         Ok(())
     }
 
-    /// Writes the section into `out`, [`INFO_LEN`] zeroed bytes (counts above `u32::MAX`
-    /// were refused by the builder).
+    /// The `INFO` section (feature `alloc`; counts above `u32::MAX` were refused by the
+    /// builder).
     #[cfg(feature = "alloc")]
-    pub(crate) fn emit(&self, out: &mut [u8]) -> Result<(), Short> {
+    pub(crate) fn emit(&self) -> Result<alloc::vec::Vec<u8>, MapError> {
         use field::info as i;
-        i::IMAGES.set(out, self.images as u32)?;
-        i::KEYPOINTS.set(out, self.keypoints as u32)?;
-        i::DIM.set(out, self.dim as u32)?;
-        i::QUANT.set(out, self.quantization.code())?;
-        i::FRAC_BITS.set(out, self.frac_bits)?;
-        i::NODES.set(out, self.nodes)?;
-        i::SCALE.set(out, self.scale)?;
-        i::MODEL.set(out, self.model)
+        crate::fmap::header(tag::INFO, INFO_LEN, |out| {
+            i::IMAGES.set(out, self.images as u32)?;
+            i::KEYPOINTS.set(out, self.keypoints as u32)?;
+            i::DIM.set(out, self.dim as u32)?;
+            i::QUANT.set(out, self.quantization.code())?;
+            i::FRAC_BITS.set(out, self.frac_bits)?;
+            i::NODES.set(out, self.nodes)?;
+            i::SCALE.set(out, self.scale)?;
+            i::MODEL.set(out, self.model)
+        })
     }
 }
 
@@ -171,17 +171,19 @@ pub(crate) fn parse_camera(body: &[u8; CAMR_LEN]) -> Result<(Camera, Pose2), Map
     Ok((camera, mount))
 }
 
-/// Writes `CAMR` into `out`, [`CAMR_LEN`] bytes.
+/// The `CAMR` section (feature `alloc`) of `camera` mounted at `mount`.
 #[cfg(feature = "alloc")]
-pub(crate) fn emit_camera(camera: &Camera, mount: &Pose2, out: &mut [u8]) -> Result<(), Short> {
+pub(crate) fn emit_camera(camera: &Camera, mount: &Pose2) -> Result<alloc::vec::Vec<u8>, MapError> {
     use field::camr as c;
-    c::WIDTH.set(out, camera.width)?;
-    c::HEIGHT.set(out, camera.height)?;
-    c::MPP.set(out, camera.metres_per_pixel)?;
-    for (k, v) in [mount.x, mount.y, mount.yaw].into_iter().enumerate() {
-        c::MOUNT.nth(k).set(out, v)?;
-    }
-    Ok(())
+    crate::fmap::header(tag::CAMR, CAMR_LEN, |out| {
+        c::WIDTH.set(out, camera.width)?;
+        c::HEIGHT.set(out, camera.height)?;
+        c::MPP.set(out, camera.metres_per_pixel)?;
+        for (k, v) in [mount.x, mount.y, mount.yaw].into_iter().enumerate() {
+            c::MOUNT.nth(k).set(out, v)?;
+        }
+        Ok(())
+    })
 }
 
 #[cfg(test)]
