@@ -5,6 +5,8 @@ use core::fmt;
 use floor_graph::container::{ContainerError, Tag};
 use floor_graph::wire::Short;
 
+use crate::limits::{MAX_K, MAX_PROBES};
+
 /// Why a map file, or a search in it, was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
@@ -57,13 +59,13 @@ pub enum MapError {
         /// Dimension of the query.
         found: usize,
     },
-    /// `k` is zero or above [`MAX_K`](crate::MAX_K).
+    /// `k` is zero or above [`MAX_K`].
     BadK {
         /// The `k` asked for.
         k: usize,
     },
     /// The probe count of an inverted-file search is zero or above
-    /// [`MAX_PROBES`](crate::MAX_PROBES).
+    /// [`MAX_PROBES`].
     BadProbes {
         /// The probes asked for.
         probes: usize,
@@ -114,13 +116,9 @@ impl fmt::Display for MapError {
                 f,
                 "query embedding has {found} finite values, the map's embeddings have {expected}"
             ),
-            Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", crate::MAX_K),
+            Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", MAX_K),
             Self::BadProbes { probes } => {
-                write!(
-                    f,
-                    "probes = {probes} out of range 1..={}",
-                    crate::MAX_PROBES
-                )
+                write!(f, "probes = {probes} out of range 1..={}", MAX_PROBES)
             }
             Self::BadInput { what, image } => write!(f, "map builder: image {image}: {what}"),
         }

@@ -8,7 +8,8 @@ use heapless::Vec as HVec;
 
 use crate::MapError;
 use crate::fmap::{FORMAT, Quantization, fixed, tag};
-use crate::search::exact::{Hit, MAX_K, search_exact};
+use crate::limits::MAX_K;
+use crate::search::exact::{Hit, search_exact};
 use crate::search::near::Places;
 use crate::section::cells::Cells;
 use crate::section::embeddings::Embeddings;

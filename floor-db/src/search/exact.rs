@@ -6,10 +6,8 @@ use heapless::Vec as HVec;
 
 use crate::MapError;
 use crate::fmap::Quantization;
+use crate::limits::MAX_K;
 use crate::section::info::MAX_DIM;
-
-/// Most neighbours one search returns.
-pub const MAX_K: usize = 32;
 
 /// One search result.
 #[derive(Clone, Copy, Debug, PartialEq)]

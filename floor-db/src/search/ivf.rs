@@ -6,16 +6,14 @@ use floor_graph::wire::values;
 use heapless::Vec as HVec;
 
 use crate::MapError;
-use crate::search::exact::{Hit, MAX_K, TopK, check_query, tree_sum};
+use crate::limits::{MAX_K, MAX_PROBES};
+use crate::search::exact::{Hit, TopK, check_query, tree_sum};
 use crate::section::info::MAX_DIM;
 use crate::section::ivf::{InvertedFile, Layout};
 
 /// Entries of the 8-bit scan of an `ivfq` section re-scored with their 16-bit codes (at
 /// least `k`).
 pub const RERANK: usize = 32;
-
-/// Most lists one search probes.
-pub const MAX_PROBES: usize = 256;
 
 impl InvertedFile<'_> {
     /// The `probes` lists whose centroids are nearest to `query`, nearest first.

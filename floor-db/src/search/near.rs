@@ -5,7 +5,8 @@
 use heapless::Vec as HVec;
 
 use crate::MapError;
-use crate::search::exact::{Hit, MAX_K, TopK, check_query, row_distance};
+use crate::limits::MAX_K;
+use crate::search::exact::{Hit, TopK, check_query, row_distance};
 use crate::section::cells::Cells;
 use crate::section::embeddings::Embeddings;
 use crate::section::poses::Poses;
