@@ -16,7 +16,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use floor_cli::common::quantile;
+use floor_cli::stats::quantile;
 use floor_ros2::msg::{Header, Image, PoseWithCovarianceStamped, Time};
 use floor_ros2_node::{Network, NodeConfig, Qos, dds::Participant};
 

@@ -23,12 +23,13 @@ use floor_localize::{Fix, MAX_NEIGHBOURS, Status};
 use serde::Serialize;
 
 use crate::CliError;
-use crate::common::{
-    FeatureArgs, Features, FrameResult, LocateArgs, QUERY_SCALE_TOLERANCE, check_camera, median,
-    progress, quantile, read_map, rectify,
-};
 use crate::eval::{Report, errors, report};
+use crate::frontend::{FeatureArgs, Features, rectify};
+use crate::localizing::{FrameResult, LocateArgs};
 use crate::locate::localize;
+use crate::map_file::{QUERY_SCALE_TOLERANCE, check_camera, read_map};
+use crate::progress::progress;
+use crate::stats::{median, quantile};
 
 /// Where the OpenCV pipeline's neighbours come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
@@ -423,8 +424,9 @@ pub fn evaluate(
     check_inputs(args, &dataset)?;
     let map_dataset = Dataset::open(&args.map_dataset)?;
     let map_bytes = read_map("--map", &args.map)?;
-    let map = Map::parse(&map_bytes)
-        .map_err(|e| crate::common::map_file_error(&format!("--map {}", args.map.display()), e))?;
+    let map = Map::parse(&map_bytes).map_err(|e| {
+        crate::map_file::map_file_error(&format!("--map {}", args.map.display()), e)
+    })?;
     check_camera(&map, map_dataset.meta().camera, 0.0)
         .map_err(|e| format!("{}: {e}", args.map_dataset.display()))?;
     check_camera(&map, dataset.meta().camera, QUERY_SCALE_TOLERANCE)

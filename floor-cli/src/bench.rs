@@ -6,8 +6,9 @@ use std::path::PathBuf;
 use clap::Args;
 use floor_io::Dataset;
 
-use crate::common::{FeatureArgs, LocateArgs};
 use crate::eval::report;
+use crate::frontend::FeatureArgs;
+use crate::localizing::LocateArgs;
 use crate::locate::localize_as;
 use crate::{CliError, Outcome};
 
@@ -30,7 +31,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Neighbours (1 to floor-localize's `MAX_NEIGHBOURS`).
-    #[arg(long, default_value_t = 3, value_parser = crate::common::parse_k)]
+    #[arg(long, default_value_t = 3, value_parser = crate::localizing::parse_k)]
     pub k: usize,
     /// Skip the baseline (it is slow on large maps).
     #[arg(long)]

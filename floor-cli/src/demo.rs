@@ -11,13 +11,13 @@ use clap::{Args, Parser};
 use floor_io::Dataset;
 use floor_io::synth::Capture;
 
-use crate::common::{
-    FeatureArgs, FrameResult, LocateArgs, MapOptions, Model, RetrievalArg, build_map,
-    ground_truth_frames, localize_dataset,
-};
 use crate::eval::{Report, align_results, map_alignment, report};
+use crate::frontend::FeatureArgs;
+use crate::localizing::{FrameResult, LocateArgs, RetrievalArg, localize_dataset};
 use crate::map::{MapFrames, SurveyArgs, build_survey_map, map_frames};
+use crate::mapping::{MapOptions, build_map, ground_truth_frames};
 use crate::synth::{Texture, parse_capture};
+use crate::weights::Model;
 use crate::{Cli, CliError, Command};
 
 /// Arguments of `floor demo`.

@@ -7,7 +7,8 @@ use floor_gcn::Scratch;
 use serde_json::json;
 
 use crate::CliError;
-use crate::common::{FeatureArgs, Model, features, graph, with_nodes};
+use crate::frontend::{FeatureArgs, features, graph};
+use crate::weights::{Model, with_nodes};
 
 /// Arguments of `floor embed`.
 #[derive(Debug, Args)]

@@ -11,10 +11,11 @@ use floor_db::Map;
 use floor_io::{Camera, Dataset, Pose2};
 use serde::Serialize;
 
-use crate::common::{FrameResult, LocateArgs, median, quantile};
 use crate::index::{IndexRecall, index_recall};
+use crate::localizing::{FrameResult, LocateArgs};
 use crate::locate::{RUN_FILES, check_sift_mode, localize, write_run};
 use crate::outputs::{self, Input, Output};
+use crate::stats::{median, quantile};
 use crate::{CliError, Outcome};
 
 /// Arguments of `floor eval`.
@@ -425,9 +426,9 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
         let model = args.locate.load_model()?;
         let nodes = match args.locate.nodes {
             Some(n) => n,
-            None => crate::common::map_nodes(&map)?,
+            None => crate::map_file::map_nodes(&map)?,
         };
-        Some(crate::common::with_nodes!(
+        Some(crate::weights::with_nodes!(
             nodes,
             index_recall(&map, &model, &dataset, &args.locate, !args.quiet)
         )?)

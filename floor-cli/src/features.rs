@@ -6,7 +6,7 @@ use clap::Args;
 use serde_json::json;
 
 use crate::CliError;
-use crate::common::{FeatureArgs, features};
+use crate::frontend::{FeatureArgs, features};
 
 /// Arguments of `floor features`.
 #[derive(Debug, Args)]

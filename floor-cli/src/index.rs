@@ -12,8 +12,12 @@ use floor_io::{Dataset, Pose2};
 use rayon::prelude::*;
 
 use crate::CliError;
-use crate::common::{LocateArgs, Model, features, graph, progress, stored_graph};
 use crate::eval::relevant;
+use crate::frontend::{features, graph};
+use crate::localizing::LocateArgs;
+use crate::mapping::stored_graph;
+use crate::progress::progress;
+use crate::weights::Model;
 
 /// Ranks compared (recall@1, @3, @5, @15).
 pub const RANKS: [usize; 4] = [1, 3, 5, 15];

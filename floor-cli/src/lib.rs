@@ -7,23 +7,29 @@ pub mod baseline;
 pub mod bench;
 pub mod calibrate;
 pub mod choice;
-pub mod common;
 pub mod demo;
 pub mod embed;
 pub mod eval;
 pub mod features;
+pub mod frontend;
 pub mod import;
 pub mod index;
 pub mod interrupt;
+pub mod localizing;
 pub mod locate;
 pub mod map;
+pub mod map_file;
+pub mod mapping;
 pub mod model;
 pub mod node;
 pub mod outputs;
 pub mod plots;
+pub mod progress;
 pub mod run;
+pub mod stats;
 pub mod synth;
 pub mod train;
+pub mod weights;
 
 use clap::{Parser, Subcommand};
 
@@ -100,8 +106,11 @@ impl Outcome {
     pub const SOME_FRAMES_UNREADABLE: u8 = 3;
 
     /// [`Outcome::SomeFramesUnreadable`] if any frame could not be read.
-    pub fn of(results: &[common::FrameResult]) -> Self {
-        if results.iter().any(common::FrameResult::bad_input_failure) {
+    pub fn of(results: &[localizing::FrameResult]) -> Self {
+        if results
+            .iter()
+            .any(localizing::FrameResult::bad_input_failure)
+        {
             Self::SomeFramesUnreadable
         } else {
             Self::Done

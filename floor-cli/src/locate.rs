@@ -8,11 +8,12 @@ use clap::Args;
 use floor_io::{Dataset, Pose2};
 use floor_loc::Failure;
 
-use crate::common::{
-    FeatureArgs, FrameResult, LocateArgs, Model, frame_localizer, grey_frame, localize_frames,
-    median, read_map,
-};
+use crate::frontend::{FeatureArgs, grey_frame};
+use crate::localizing::{FrameResult, LocateArgs, frame_localizer, localize_frames};
+use crate::map_file::read_map;
 use crate::outputs::{self, Input, Output};
+use crate::stats::median;
+use crate::weights::Model;
 use crate::{CliError, Outcome};
 
 /// Arguments of `floor locate`.

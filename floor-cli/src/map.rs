@@ -11,10 +11,11 @@ use floor_survey::{CameraFreedom, Survey, SurveyConfig};
 use crate::CliError;
 use crate::outputs::{self, Input, Output};
 
-use crate::common::{
-    FeatureArgs, Features, LocateArgs, MapOptions, Model, build_map_corrected, build_map_onto,
-    localize_dataset, progress, with_nodes,
-};
+use crate::frontend::{FeatureArgs, Features};
+use crate::localizing::{LocateArgs, localize_dataset};
+use crate::mapping::{MapOptions, build_map_corrected, build_map_onto};
+use crate::progress::progress;
+use crate::weights::{Model, with_nodes};
 
 /// Arguments of `floor map`.
 #[derive(Debug, Args)]
@@ -252,7 +253,7 @@ pub fn map_frames_anchored(
         }
         Some(survey)
     } else {
-        frames = crate::common::ground_truth_frames(dataset)?;
+        frames = crate::mapping::ground_truth_frames(dataset)?;
         None
     };
     if let Some(path) = &args.poses_out {
@@ -404,7 +405,7 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     let model = Model::load_or_builtin(args.model.as_deref(), args.paper)?;
     let t = Instant::now();
     let old_bytes = match &args.extend {
-        Some(path) => Some(crate::common::read_map("--extend", path)?),
+        Some(path) => Some(crate::map_file::read_map("--extend", path)?),
         None => None,
     };
     let old = match (&old_bytes, &args.extend) {
@@ -419,10 +420,10 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
                         model.name
                     )
                     .into(),
-                    e => crate::common::map_file_error(&name, e),
+                    e => crate::map_file::map_file_error(&name, e),
                 })?;
             // The new images join the old ones' pixel units: the same camera only.
-            crate::common::check_camera(&map, dataset.meta().camera, 0.0).map_err(|e| {
+            crate::map_file::check_camera(&map, dataset.meta().camera, 0.0).map_err(|e| {
                 format!("{name}: {e}; a map is extended only with frames of its own camera")
             })?;
             if usize::from(map.nodes()) != args.nodes {

@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use crate::CliError;
-use crate::common::Model;
+use crate::weights::Model;
 
 /// Arguments of `floor model`.
 #[derive(Debug, Args)]

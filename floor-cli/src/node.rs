@@ -11,7 +11,8 @@ use floor_ros2::image::GreyImage;
 use floor_ros2_node::{Fix, Localize, Network, NodeConfig, Prior};
 
 use crate::CliError;
-use crate::common::{LocateArgs, localizer_error, map_file_error, read_map};
+use crate::localizing::{LocateArgs, localizer_error};
+use crate::map_file::{map_file_error, read_map};
 
 /// Arguments of `floor node`.
 #[derive(Debug, Args)]

@@ -13,7 +13,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::CliError;
-use crate::common::quantile;
+use crate::stats::quantile;
 
 /// The font of every text.
 const FONT: &str = "sans-serif";

@@ -12,12 +12,12 @@ use floor_loc::{FrameLocalizer, Mode, Tracker, TrackingConfig};
 
 use floor_io::flags::show;
 
-use crate::common::{
-    FrameResult, LocateArgs, grey_frame, localizer_error, map_file_error, median, quantile,
-    read_map,
-};
+use crate::frontend::grey_frame;
+use crate::localizing::{FrameResult, LocateArgs, localizer_error};
 use crate::locate::{RUN_FILES, RunFiles};
+use crate::map_file::{map_file_error, read_map};
 use crate::outputs::{self, Input, Output};
+use crate::stats::{median, quantile};
 use crate::{CliError, Outcome};
 
 /// Where the frames come from: exactly one.
