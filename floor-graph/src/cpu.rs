@@ -31,8 +31,7 @@ pub trait Isa: Copy + sealed::Sealed {
 
     /// `kernel` compiled for this `Isa`, asked to stay a function of its own (register
     /// allocation, code size) inside a dispatched kernel: out of line in the [`Baseline`]
-    /// compilation; in the [`X86V3`] one the optimiser has been seen to inline it anyway
-    /// (measured no slower).
+    /// compilation; in the [`X86V3`] one the optimiser may still inline it.
     fn call<K: Kernel>(self, kernel: K) -> K::Output;
 
     /// The [`X86V3`] token if this is that `Isa`: the proof that intrinsics of that level

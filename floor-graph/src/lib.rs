@@ -22,6 +22,8 @@ mod keypoint;
 pub mod math;
 pub mod names;
 mod pose;
+pub mod random;
+pub mod stats;
 pub mod wire;
 
 pub use adjacency::NormalizedAdjacency;
