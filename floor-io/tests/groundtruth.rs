@@ -3,9 +3,9 @@
 
 mod common;
 
+use floor_graph::random::unit_f64;
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind, render_dataset};
 use floor_io::{Camera, Dataset, Pose2};
-use rand_core::RngCore;
 
 fn to_f32(img: &image::GrayImage) -> Vec<f32> {
     img.as_raw().iter().map(|&v| f32::from(v)).collect()
@@ -188,7 +188,7 @@ fn registered_motion_matches_poses() {
     let floor =
         ProceduralFloor::new(TextureKind::Epoxy, 11, camera.metres_per_pixel / 2.0).unwrap();
     let mut rng = rand_pcg::Pcg64::new(0xcafe, 0xf00d);
-    let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut unit = || unit_f64(&mut rng);
     let mut frames = Vec::new();
     const PAIRS: usize = 8;
     for i in 0..PAIRS {

@@ -50,6 +50,9 @@ const TAG_WARP_X: u64 = 0xA17E_4ED0_0002;
 const TAG_WARP_Y: u64 = 0xA17E_4ED0_0003;
 const TAG_DUST: u64 = 0xA17E_4ED0_0004;
 const TAG_GRAIN: u64 = 0xA17E_4ED0_0005;
+/// The stream of a changed cell's shapes (strokes, blobs), apart from [`TAG_CELL`]'s choice of
+/// the change.
+const TAG_CELL_SHAPES: u64 = TAG_CELL ^ 0xFF;
 
 impl<F> AlteredFloor<F> {
     /// Side of a change cell, metres.
@@ -121,7 +124,7 @@ impl<F> AlteredFloor<F> {
         };
         let v = f64::from(v);
         let c = Self::CELL;
-        let mut h = HashStream::new(hash_cell(self.seed, TAG_CELL ^ 0xFF, cx, cy));
+        let mut h = HashStream::new(hash_cell(self.seed, TAG_CELL_SHAPES, cx, cy));
         let out = match change {
             Change::Marks => {
                 // 2 to 5 strokes through the cell, 1.5 to 6 mm long, 0.15 to 0.45 mm wide.

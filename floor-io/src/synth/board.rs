@@ -1,7 +1,8 @@
 //! A chessboard lying on the floor, for rendering calibration frames.
 
+use floor_graph::random::unit_f64;
 use floor_graph::{Camera, Lens, Mount};
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 
 use super::Floor;
 use crate::{Error, Pose2};
@@ -235,7 +236,7 @@ pub fn calibration_views(
         ));
     }
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let mut uniform = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut uniform = move || unit_f64(&mut rng);
     let mut out = Vec::with_capacity(n);
     let mut misses = 0;
     while out.len() < n {

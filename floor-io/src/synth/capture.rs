@@ -25,7 +25,7 @@ use crate::{Error, Pose2};
 pub const DEFAULT_FOCAL_WIDTHS: f64 = 1.2;
 
 /// Per-set capture effects: the largest per-frame value of each, drawn anew for every frame
-/// (see [`Capture::draw`]). [`Capture::NONE`] is today's ideal capture.
+/// (see [`Capture::draw`]). [`Capture::NONE`] is the ideal capture (no effect).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Capture {
     /// Tilt, degrees: roll and pitch are each uniform in `+-tilt_deg`, added to the mount's.
@@ -151,7 +151,7 @@ impl Capture {
     /// [`FrameCapture`]), so the output does not depend on threads. Every value is drawn in
     /// a fixed order whatever is on, so turning one effect on does not change another's draw.
     pub fn draw(&self, seed: u64, index: usize, width: u32, height: u32) -> FrameCapture {
-        let mut r = HashStream::new(mix64(super::frame_seed(seed, index) ^ 0xC0A7_0E55_F00D));
+        let mut r = HashStream::new(mix64(super::frame_seed(seed, index) ^ CAPTURE_SALT));
         let tilt = self.tilt_deg.to_radians();
         let roll = r.range(-tilt, tilt);
         let pitch = r.range(-tilt, tilt);
@@ -218,6 +218,10 @@ impl fmt::Display for Capture {
         f.write_str(&parts.join(","))
     }
 }
+
+/// Mixed into a frame's seed for its capture draw, so that draw is independent of the other
+/// per-frame streams of the same seed (the frame's noise).
+const CAPTURE_SALT: u64 = 0xC0A7_0E55_F00D;
 
 /// The keys of a capture spec and what each takes.
 const SPEC_KEYS: &str = "tilt=DEG (< 10), height=FRACTION (< 0.2), blur=PX (<= 50), \

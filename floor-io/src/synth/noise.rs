@@ -1,6 +1,9 @@
 //! Deterministic hashing and gradient noise, functions of world position and a seed only, so
 //! that any tile of a floor can be made in any order and the tiles join without seams.
 
+use floor_graph::random::{uniform_f64, unit_f64};
+use rand_core::RngCore;
+
 /// SplitMix64 finaliser: a good 64-bit mix.
 pub(crate) fn mix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -30,14 +33,14 @@ impl HashStream {
         mix64(self.0)
     }
 
-    /// Uniform in `[0, 1)`.
+    /// Uniform in `[0, 1)` ([`unit_f64`]: 53 bits of one `next_u64`).
     pub(crate) fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        unit_f64(self)
     }
 
-    /// Uniform in `[a, b)`.
+    /// Uniform in `[a, b)` ([`uniform_f64`]).
     pub(crate) fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
+        uniform_f64(self, a, b)
     }
 
     /// Poisson-distributed count with the given mean (inversion; means here are small).
@@ -50,6 +53,22 @@ impl HashStream {
             k += 1;
         }
         k
+    }
+}
+
+/// The stream as a `rand_core` generator, so floor-graph's draws apply to it; `next_u32` is
+/// the low half of `next_u64`.
+impl RngCore for HashStream {
+    fn next_u32(&mut self) -> u32 {
+        HashStream::next_u64(self) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        HashStream::next_u64(self)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        rand_core::impls::fill_bytes_via_next(self, dst);
     }
 }
 

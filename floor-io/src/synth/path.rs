@@ -2,6 +2,7 @@
 
 use core::f64::consts::PI;
 
+use floor_graph::random::unit_f64;
 use rand_core::RngCore;
 
 use crate::{Error, Pose2, wrap_angle};
@@ -112,10 +113,6 @@ fn zigzag_grid(area: &Area, spacing: f64) -> Result<(usize, usize), Error> {
     Ok((nx, ny))
 }
 
-fn unit(rng: &mut dyn RngCore) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
 /// `n` poses uniform in the area with yaw uniform in `[-pi, pi)` (kidnapped-robot queries).
 ///
 /// # Errors
@@ -124,9 +121,9 @@ pub fn random_poses(area: &Area, n: usize, rng: &mut dyn RngCore) -> Result<Vec<
     area.validate()?;
     Ok((0..n)
         .map(|_| {
-            let x = area.x0 + unit(rng) * (area.x1 - area.x0);
-            let y = area.y0 + unit(rng) * (area.y1 - area.y0);
-            Pose2::new(x, y, -PI + 2.0 * PI * unit(rng))
+            let x = area.x0 + unit_f64(rng) * (area.x1 - area.x0);
+            let y = area.y0 + unit_f64(rng) * (area.y1 - area.y0);
+            Pose2::new(x, y, -PI + 2.0 * PI * unit_f64(rng))
         })
         .collect())
 }
@@ -231,9 +228,9 @@ pub fn smooth_trajectory(
     let omega_max = speed / r_min;
     let centre = [area.x0 + 0.5 * w, area.y0 + 0.5 * h];
     let inner = [0.3 * w, 0.3 * h];
-    let mut x = area.x0 + w * (0.2 + 0.6 * unit(rng));
-    let mut y = area.y0 + h * (0.2 + 0.6 * unit(rng));
-    let mut yaw = -PI + 2.0 * PI * unit(rng);
+    let mut x = area.x0 + w * (0.2 + 0.6 * unit_f64(rng));
+    let mut y = area.y0 + h * (0.2 + 0.6 * unit_f64(rng));
+    let mut yaw = -PI + 2.0 * PI * unit_f64(rng);
     let mut omega = 0.0f64;
     // Turn-rate process: correlation time 0.5 s, spread a third of the bound.
     let (tau, spread) = (0.5, omega_max / 3.0);
@@ -243,7 +240,8 @@ pub fn smooth_trajectory(
     for i in 0..frames {
         out.push((i as f64 / rate_hz, Pose2::new(x, y, yaw)));
         for _ in 0..SUB {
-            let kick = (-2.0 * (unit(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit(rng)).cos();
+            let kick =
+                (-2.0 * (unit_f64(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit_f64(rng)).cos();
             omega += -omega * dt / tau + spread * (2.0 * dt / tau).sqrt() * kick;
             let outside = (x - centre[0]).abs() > inner[0] || (y - centre[1]).abs() > inner[1];
             let turn = if outside {
@@ -407,7 +405,7 @@ impl Default for OdometryNoise {
 }
 
 fn gaussian(rng: &mut dyn RngCore) -> f64 {
-    (-2.0 * (unit(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit(rng)).cos()
+    (-2.0 * (unit_f64(rng) + 1e-300).ln()).sqrt() * (2.0 * PI * unit_f64(rng)).cos()
 }
 
 /// Wheel odometry along `frames`: each step's true relative motion with seeded noise, chained

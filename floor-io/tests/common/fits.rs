@@ -1,8 +1,8 @@
 //! Correspondences of a known transform with outliers and noise, and the error of a fit: shared
 //! by `tests/opencv.rs` and `examples/opencv_parity.rs`.
 
+use floor_graph::random::unit_f64;
 use floor_pose::Correspondence;
-use rand_core::RngCore;
 
 /// `n` pairs in an 800x600 image: a fraction `outliers` uniform, the rest `truth(p)` plus
 /// Gaussian noise of 0.3 px per axis.
@@ -12,7 +12,7 @@ pub fn pairs(
     n: usize,
     outliers: f64,
 ) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
-    let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut unit = || unit_f64(&mut *rng);
     let (mut src, mut dst) = (Vec::new(), Vec::new());
     for _ in 0..n {
         let p = [unit() * 800.0, unit() * 600.0];
