@@ -292,6 +292,7 @@ fn perspective_ok(pairs: &[Correspondence], model: &Homography, t2: f64, max: f6
 mod tests {
     use super::*;
     use crate::transform::{Rigid, Similarity};
+    use floor_graph::random::unit_f64_closed_u32;
     use rand_core::SeedableRng;
     use rand_pcg::Pcg64;
 
@@ -390,7 +391,7 @@ mod tests {
             .map(|i| {
                 let s = [(i % 8) as f64 * 5.0, (i / 8) as f64 * 5.0];
                 let d = truth.apply(s).unwrap();
-                let e = (noise.next_u32() as f64 / u32::MAX as f64 - 0.5) * 0.5;
+                let e = (unit_f64_closed_u32(&mut noise) - 0.5) * 0.5;
                 Correspondence::new(s, [d[0] + e, d[1] - e])
             })
             .collect();
@@ -404,9 +405,7 @@ mod tests {
         let mut rng = Pcg64::seed_from_u64(seed);
         let mut e = || {
             // The sum of four uniforms: close enough to normal, unit variance times sigma.
-            let u: f64 = (0..4)
-                .map(|_| rng.next_u32() as f64 / u32::MAX as f64 - 0.5)
-                .sum();
+            let u: f64 = (0..4).map(|_| unit_f64_closed_u32(&mut rng) - 0.5).sum();
             u * sigma * 3f64.sqrt()
         };
         grid(18)

@@ -166,12 +166,9 @@ impl Estimator for SimilarityEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand_core::{RngCore, SeedableRng};
+    use floor_graph::random::uniform_f64;
+    use rand_core::SeedableRng;
     use rand_pcg::Pcg64;
-
-    fn uniform(rng: &mut Pcg64, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
 
     /// Brute force: minimise the squared error over a fine angle grid, with scale and
     /// translation solved in closed form for each angle.
@@ -223,13 +220,16 @@ mod tests {
         };
         let pairs: std::vec::Vec<Correspondence> = (0..12)
             .map(|_| {
-                let s = [uniform(&mut rng, 0.0, 800.0), uniform(&mut rng, 0.0, 600.0)];
+                let s = [
+                    uniform_f64(&mut rng, 0.0, 800.0),
+                    uniform_f64(&mut rng, 0.0, 600.0),
+                ];
                 let d = truth.apply(s).unwrap();
                 Correspondence::new(
                     s,
                     [
-                        d[0] + uniform(&mut rng, -2.0, 2.0),
-                        d[1] + uniform(&mut rng, -2.0, 2.0),
+                        d[0] + uniform_f64(&mut rng, -2.0, 2.0),
+                        d[1] + uniform_f64(&mut rng, -2.0, 2.0),
                     ],
                 )
             })

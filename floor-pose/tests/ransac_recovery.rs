@@ -29,13 +29,13 @@ fn data<M: Transform2>(
     let mut pairs = Vec::new();
     for i in 0..POINTS {
         let src = [
-            uniform(&mut r, 0.0, f64::from(WIDTH - 1)),
-            uniform(&mut r, 0.0, f64::from(HEIGHT - 1)),
+            uniform_f64(&mut r, 0.0, f64::from(WIDTH - 1)),
+            uniform_f64(&mut r, 0.0, f64::from(HEIGHT - 1)),
         ];
         let dst = if i < outliers {
             [
-                uniform(&mut r, 0.0, f64::from(WIDTH - 1)),
-                uniform(&mut r, 0.0, f64::from(HEIGHT - 1)),
+                uniform_f64(&mut r, 0.0, f64::from(WIDTH - 1)),
+                uniform_f64(&mut r, 0.0, f64::from(HEIGHT - 1)),
             ]
         } else {
             let d = truth.apply(src).unwrap();

@@ -115,8 +115,14 @@ fn degenerate_inputs_fail() {
     let noise: Vec<Correspondence> = (0..200)
         .map(|_| {
             Correspondence::new(
-                [uniform(&mut g, 0.0, 807.0), uniform(&mut g, 0.0, 607.0)],
-                [uniform(&mut g, 0.0, 807.0), uniform(&mut g, 0.0, 607.0)],
+                [
+                    uniform_f64(&mut g, 0.0, 807.0),
+                    uniform_f64(&mut g, 0.0, 607.0),
+                ],
+                [
+                    uniform_f64(&mut g, 0.0, 807.0),
+                    uniform_f64(&mut g, 0.0, 607.0),
+                ],
             )
         })
         .collect();
@@ -215,11 +221,17 @@ fn same_seed_same_result() {
     };
     let pairs: Vec<Correspondence> = (0..100)
         .map(|i| {
-            let s = [uniform(&mut g, 0.0, 807.0), uniform(&mut g, 0.0, 607.0)];
+            let s = [
+                uniform_f64(&mut g, 0.0, 807.0),
+                uniform_f64(&mut g, 0.0, 607.0),
+            ];
             let d = if i % 2 == 0 {
                 truth.apply(s).unwrap()
             } else {
-                [uniform(&mut g, 0.0, 807.0), uniform(&mut g, 0.0, 607.0)]
+                [
+                    uniform_f64(&mut g, 0.0, 807.0),
+                    uniform_f64(&mut g, 0.0, 607.0),
+                ]
             };
             Correspondence::new(s, d)
         })

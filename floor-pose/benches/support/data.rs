@@ -3,6 +3,7 @@
 
 use std::f64::consts::PI;
 
+use floor_graph::random::uniform_f64;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_pose::{Camera, Candidate, ModelKind, Pose2};
 use rand_core::{RngCore, SeedableRng};
@@ -10,10 +11,6 @@ use rand_pcg::Pcg64;
 
 /// Keypoints and descriptors of one image.
 pub type View = (Vec<Keypoint>, Vec<Descriptor>);
-
-fn uniform(rng: &mut Pcg64, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
 
 /// 256 query and 256 train descriptors; half the query are noisy copies of train ones.
 pub fn descriptors() -> (Vec<Descriptor>, Vec<Descriptor>) {
@@ -52,8 +49,8 @@ pub fn views() -> (View, View) {
             let mut d = [0u8; DESCRIPTOR_LEN];
             rng.fill_bytes(&mut d);
             let p = [
-                uniform(&mut rng, -0.12, 0.12),
-                uniform(&mut rng, -0.12, 0.12),
+                uniform_f64(&mut rng, -0.12, 0.12),
+                uniform_f64(&mut rng, -0.12, 0.12),
             ];
             (p, Descriptor(d))
         })
@@ -63,8 +60,8 @@ pub fn views() -> (View, View) {
         for (p, d) in &points {
             let uv = cam.world_to_pixel(&pose, *p).unwrap();
             let uv = [
-                uv[0] + uniform(rng, -0.5, 0.5),
-                uv[1] + uniform(rng, -0.5, 0.5),
+                uv[0] + uniform_f64(rng, -0.5, 0.5),
+                uv[1] + uniform_f64(rng, -0.5, 0.5),
             ];
             if uv[0] < 0.0 || uv[1] < 0.0 || uv[0] > 807.0 || uv[1] > 607.0 || k.len() == 256 {
                 continue;
@@ -82,8 +79,8 @@ pub fn views() -> (View, View) {
     let (mut nk, nd) = view(Pose2::new(0.01, -0.005, PI - 0.3), &mut rng);
     for k in nk.iter_mut().step_by(3) {
         *k = Keypoint::at(
-            uniform(&mut rng, 0.0, 807.0) as f32,
-            uniform(&mut rng, 0.0, 607.0) as f32,
+            uniform_f64(&mut rng, 0.0, 807.0) as f32,
+            uniform_f64(&mut rng, 0.0, 607.0) as f32,
             1.0,
         );
     }
@@ -97,14 +94,14 @@ pub fn candidates(k: usize) -> Vec<Candidate> {
         .map(|i| {
             let off = if i % 4 == 3 { 0.5 } else { 0.0 };
             Candidate {
-                yaw: 3.1 + uniform(&mut rng, -0.01, 0.01),
+                yaw: 3.1 + uniform_f64(&mut rng, -0.01, 0.01),
                 neighbour_position: [
-                    1.0 + uniform(&mut rng, -0.01, 0.01) + off,
-                    2.0 + uniform(&mut rng, -0.01, 0.01),
+                    1.0 + uniform_f64(&mut rng, -0.01, 0.01) + off,
+                    2.0 + uniform_f64(&mut rng, -0.01, 0.01),
                 ],
                 projected_position: [
-                    1.0 + uniform(&mut rng, -1e-5, 1e-5) + off,
-                    2.0 + uniform(&mut rng, -1e-5, 1e-5),
+                    1.0 + uniform_f64(&mut rng, -1e-5, 1e-5) + off,
+                    2.0 + uniform_f64(&mut rng, -1e-5, 1e-5),
                 ],
                 inliers: 50 + i,
                 position_variance: 1e-12,

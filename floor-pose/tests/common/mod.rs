@@ -33,14 +33,13 @@ pub fn rng(seed: u64) -> Pcg64 {
     Pcg64::seed_from_u64(seed)
 }
 
-pub fn uniform(rng: &mut Pcg64, lo: f64, hi: f64) -> f64 {
-    lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
+/// Uniform in `[lo, hi)` from one `next_u64` (53 bits), floor-graph's draw.
+pub use floor_graph::random::uniform_f64;
 
 /// A standard normal draw (Box-Muller).
 pub fn gaussian(rng: &mut Pcg64) -> f64 {
-    let u1 = uniform(rng, f64::MIN_POSITIVE, 1.0);
-    let u2 = uniform(rng, 0.0, 1.0);
+    let u1 = uniform_f64(rng, f64::MIN_POSITIVE, 1.0);
+    let u2 = uniform_f64(rng, 0.0, 1.0);
     (-2.0 * u1.ln()).sqrt() * (2.0 * core::f64::consts::PI * u2).cos()
 }
 
@@ -56,8 +55,8 @@ impl Floor {
         let points = (0..n)
             .map(|_| {
                 [
-                    centre[0] + uniform(rng, -half, half),
-                    centre[1] + uniform(rng, -half, half),
+                    centre[0] + uniform_f64(rng, -half, half),
+                    centre[1] + uniform_f64(rng, -half, half),
                 ]
             })
             .collect();
