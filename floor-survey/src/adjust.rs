@@ -11,17 +11,25 @@
 //! towards a measured relative pose. Gauss-Newton steps solve the normal equations with
 //! faer's sparse Cholesky factorisation; they have one block per frame and per linked pair,
 //! so the cost grows with the number of pairs, not with the square of the frames.
+//!
+//! This file sets the problem up ([`Problem`], [`AdjustConfig`]) and iterates ([`adjust`]);
+//! `adjust/frame.rs` holds one frame's state (its floor points and their Jacobians),
+//! `adjust/normal.rs` the normal equations and their sparse solve, `adjust/robust.rs` the
+//! Huber weights.
 
-use std::collections::HashMap;
-
-use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
 use floor_graph::{Pose2, wrap_angle};
 use serde::Serialize;
 
 use crate::SurveyError;
 use crate::register::Link;
+
+mod frame;
+mod normal;
+mod robust;
+
+use frame::{FrameState, RHO, from_vars, perp, rotate, to_px, to_vars};
+use normal::{LinkTerms, Normal, solve};
+use robust::huber_weight;
 
 /// A frame's camera perturbation: how the floor it saw differs from what its rectified
 /// image (the calibrated camera, level at its nominal height) says. A rectified point `r`
@@ -224,350 +232,6 @@ pub struct Problem<'a> {
     pub odometry: &'a [RelativePrior],
 }
 
-/// One internal unit of a perturbation variable moves a point this many pixels from the
-/// centre by about a pixel (the variables are scaled so).
-const RHO: f64 = 100.0;
-
-/// Internal (scaled) perturbation variables, in the order scale, perspective x and y,
-/// stretch a and c; a freedom of `k` parameters estimates the first `k`.
-fn to_vars(p: &Perturbation) -> [f64; 5] {
-    [
-        p.scale * RHO,
-        p.perspective[0] * RHO * RHO,
-        p.perspective[1] * RHO * RHO,
-        p.stretch[0] * RHO,
-        p.stretch[1] * RHO,
-    ]
-}
-
-fn from_vars(v: &[f64; 5]) -> Perturbation {
-    Perturbation {
-        scale: v[0] / RHO,
-        perspective: [v[1] / (RHO * RHO), v[2] / (RHO * RHO)],
-        stretch: [v[3] / RHO, v[4] / RHO],
-    }
-}
-
-type Block<const B: usize> = [[f64; B]; B];
-
-/// Two residual rows of a frame's `B` variables.
-type Rows<const B: usize> = [[f64; B]; 2];
-
-struct Normal<const B: usize> {
-    index: Vec<Option<usize>>,
-    blocks: HashMap<(usize, usize), Block<B>>,
-    g: Vec<f64>,
-}
-
-impl<const B: usize> Normal<B> {
-    /// Adds `block` to `H[r][c]` (and implicitly its transpose), lower triangle only.
-    fn add_block(&mut self, r: usize, c: usize, block: &Block<B>) {
-        let (r, c, transpose) = if r >= c { (r, c, false) } else { (c, r, true) };
-        let dst = self.blocks.entry((r, c)).or_insert([[0.0; B]; B]);
-        for (p, row) in dst.iter_mut().enumerate() {
-            for (q, v) in row.iter_mut().enumerate() {
-                *v += if transpose { block[q][p] } else { block[p][q] };
-            }
-        }
-    }
-
-    /// Adds a residual `e` (rows) on the poses only, with Jacobians `jacs` (frame, rows x 3)
-    /// and weight `w`: `w J^T J` to the blocks and `w J^T e` to the gradient.
-    fn residual(&mut self, e: &[f64], jacs: &[(usize, &[[f64; 3]])], w: f64) {
-        let vars: Vec<(usize, &[[f64; 3]])> = jacs
-            .iter()
-            .filter_map(|&(f, j)| self.index[f].map(|v| (v, j)))
-            .collect();
-        for &(v, j) in &vars {
-            for (row, &ek) in j.iter().zip(e) {
-                for (p, &jp) in row.iter().enumerate() {
-                    self.g[B * v + p] += w * jp * ek;
-                }
-            }
-        }
-        for (k, &(va, ja)) in vars.iter().enumerate() {
-            for &(vb, jb) in &vars[..=k] {
-                let mut block = [[0.0; B]; B];
-                for (row_a, row_b) in ja.iter().zip(jb) {
-                    for (p, out) in block.iter_mut().take(3).enumerate() {
-                        for (q, v) in out.iter_mut().take(3).enumerate() {
-                            *v += w * row_a[p] * row_b[q];
-                        }
-                    }
-                }
-                self.add_block(va, vb, &block);
-            }
-        }
-    }
-
-    /// A zero-mean prior of weight `w` on variable `k` (value `x`) of frame `f`.
-    fn prior(&mut self, f: usize, k: usize, x: f64, w: f64) {
-        if let Some(v) = self.index[f] {
-            let mut block = [[0.0; B]; B];
-            block[k][k] = w;
-            self.add_block(v, v, &block);
-            self.g[B * v + k] += w * x;
-        }
-    }
-}
-
-/// The normal-equation terms of one link, accumulated over its correspondences before they
-/// go into the sparse blocks: `H_ii`, `H_jj` (upper triangles), `H_ji`, `g_i`, `g_j`.
-struct LinkTerms<const B: usize> {
-    hii: Block<B>,
-    hjj: Block<B>,
-    hji: Block<B>,
-    gi: [f64; B],
-    gj: [f64; B],
-}
-
-impl<const B: usize> LinkTerms<B> {
-    fn new() -> Self {
-        Self {
-            hii: [[0.0; B]; B],
-            hjj: [[0.0; B]; B],
-            hji: [[0.0; B]; B],
-            gi: [0.0; B],
-            gj: [0.0; B],
-        }
-    }
-
-    /// One correspondence residual `e = F_i - F_j` with `dF_i = ji`, `dF_j = jj` (the
-    /// Jacobian of `e` with respect to frame `j` is `-jj`) and weight `w`.
-    #[inline]
-    #[allow(clippy::needless_range_loop)]
-    fn add(&mut self, e: [f64; 2], ji: &[[f64; B]; 2], jj: &[[f64; B]; 2], w: f64) {
-        for k in 0..2 {
-            let (a, b) = (&ji[k], &jj[k]);
-            let we = w * e[k];
-            for p in 0..B {
-                self.gi[p] += a[p] * we;
-                self.gj[p] -= b[p] * we;
-                let (wa, wb) = (w * a[p], w * b[p]);
-                for q in p..B {
-                    self.hii[p][q] += wa * a[q];
-                    self.hjj[p][q] += wb * b[q];
-                }
-                for q in 0..B {
-                    self.hji[p][q] -= wb * a[q];
-                }
-            }
-        }
-    }
-
-    #[allow(clippy::needless_range_loop)]
-    fn commit(&mut self, normal: &mut Normal<B>, i: usize, j: usize) {
-        for h in [&mut self.hii, &mut self.hjj] {
-            for p in 0..B {
-                for q in 0..p {
-                    h[p][q] = h[q][p];
-                }
-            }
-        }
-        let (vi, vj) = (normal.index[i], normal.index[j]);
-        if let Some(vi) = vi {
-            normal.add_block(vi, vi, &self.hii);
-            for p in 0..B {
-                normal.g[B * vi + p] += self.gi[p];
-            }
-        }
-        if let Some(vj) = vj {
-            normal.add_block(vj, vj, &self.hjj);
-            for p in 0..B {
-                normal.g[B * vj + p] += self.gj[p];
-            }
-        }
-        if let (Some(vi), Some(vj)) = (vi, vj) {
-            normal.add_block(vj, vi, &self.hji);
-        }
-    }
-}
-
-fn perp(p: [f64; 2]) -> [f64; 2] {
-    [-p[1], p[0]]
-}
-
-fn rotate(yaw: f64, p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = yaw.sin_cos();
-    [c * p[0] - s * p[1], s * p[0] + c * p[1]]
-}
-
-/// Poses in pixel units: `(t / scale, yaw)`.
-fn to_px(p: &Pose2, scale: f64) -> [f64; 3] {
-    [p.x / scale, p.y / scale, p.yaw]
-}
-
-/// One frame's state in a step: pose (pixels), rotation, perturbation.
-#[derive(Clone, Copy)]
-struct FrameState {
-    t: [f64; 2],
-    sin_cos: (f64, f64),
-    m: [[f64; 2]; 2],
-    p: [f64; 2],
-}
-
-impl FrameState {
-    fn new(x: &[f64; 3], pert: &Perturbation) -> Self {
-        Self {
-            t: [x[0], x[1]],
-            sin_cos: x[2].sin_cos(),
-            m: pert.matrix(),
-            p: pert.perspective,
-        }
-    }
-
-    #[inline]
-    fn rot(&self, v: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.sin_cos;
-        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
-    }
-
-    /// The floor point (pixels, map frame) of rectified point `r`.
-    #[inline]
-    fn point(&self, r: [f64; 2]) -> [f64; 2] {
-        let d = 1.0 + self.p[0] * r[0] + self.p[1] * r[1];
-        let m = &self.m;
-        let h = [
-            (m[0][0] * r[0] + m[0][1] * r[1]) / d,
-            (m[1][0] * r[0] + m[1][1] * r[1]) / d,
-        ];
-        let rh = self.rot(h);
-        [rh[0] + self.t[0], rh[1] + self.t[1]]
-    }
-
-    /// The floor point of `r` and its Jacobian with respect to the frame's variables
-    /// (`B - 3` perturbation variables, scaled as in [`to_vars`]).
-    #[inline]
-    fn point_jacobian<const B: usize>(&self, r: [f64; 2]) -> ([f64; 2], [[f64; B]; 2]) {
-        let d = 1.0 + self.p[0] * r[0] + self.p[1] * r[1];
-        let inv = 1.0 / d;
-        let m = &self.m;
-        let h = [
-            (m[0][0] * r[0] + m[0][1] * r[1]) * inv,
-            (m[1][0] * r[0] + m[1][1] * r[1]) * inv,
-        ];
-        let rh = self.rot(h);
-        let mut j = [[0.0; B]; 2];
-        j[0][0] = 1.0;
-        j[1][1] = 1.0;
-        j[0][2] = -rh[1];
-        j[1][2] = rh[0];
-        let mut col = |k: usize, v: [f64; 2]| {
-            let rv = self.rot(v);
-            j[0][k] = rv[0];
-            j[1][k] = rv[1];
-        };
-        if B > 3 {
-            let u = inv / RHO;
-            col(3, [r[0] * u, r[1] * u]);
-        }
-        if B > 5 {
-            let u = -inv / (RHO * RHO);
-            col(4, [h[0] * r[0] * u, h[1] * r[0] * u]);
-            col(5, [h[0] * r[1] * u, h[1] * r[1] * u]);
-        }
-        if B > 7 {
-            let u = inv / RHO;
-            col(6, [r[0] * u, -r[1] * u]);
-            col(7, [r[1] * u, r[0] * u]);
-        }
-        ([rh[0] + self.t[0], rh[1] + self.t[1]], j)
-    }
-
-    /// The rectified point of this frame that sees floor point `f` (pixels, map frame):
-    /// `h^-1(R^T (f - t))`, or `None` beyond the perspective's horizon.
-    #[inline]
-    fn project(&self, f: [f64; 2]) -> Option<[f64; 2]> {
-        let (s, c) = self.sin_cos;
-        let z = [f[0] - self.t[0], f[1] - self.t[1]];
-        let y = [c * z[0] + s * z[1], -s * z[0] + c * z[1]];
-        let (r, _) = self.invert(y)?;
-        Some(r)
-    }
-
-    /// `h^-1(y)` and `(M - y p^T)^-1`.
-    #[inline]
-    fn invert(&self, y: [f64; 2]) -> Option<([f64; 2], [[f64; 2]; 2])> {
-        let m = &self.m;
-        let n = [
-            [m[0][0] - y[0] * self.p[0], m[0][1] - y[0] * self.p[1]],
-            [m[1][0] - y[1] * self.p[0], m[1][1] - y[1] * self.p[1]],
-        ];
-        let det = n[0][0] * n[1][1] - n[0][1] * n[1][0];
-        if !det.is_finite() || det.abs() <= 1e-12 {
-            return None;
-        }
-        let ni = [
-            [n[1][1] / det, -n[0][1] / det],
-            [-n[1][0] / det, n[0][0] / det],
-        ];
-        let r = [
-            ni[0][0] * y[0] + ni[0][1] * y[1],
-            ni[1][0] * y[0] + ni[1][1] * y[1],
-        ];
-        Some((r, ni))
-    }
-
-    /// The residual of observing floor point `f` (with Jacobian `jf`, 2 x B, with respect
-    /// to the other frame's variables) at rectified point `b` of this frame, in this frame's
-    /// rectified pixels: `e = h^-1(R^T (f - t)) - b`, its Jacobian with respect to the other
-    /// frame (`K R^T jf`) and minus its Jacobian with respect to this frame (`K [R^T, perp(y),
-    /// dh/dv]`, with `K` the inverse of `h`'s Jacobian at the projection).
-    #[inline]
-    fn reprojection<const B: usize>(
-        &self,
-        f: [f64; 2],
-        jf: &[[f64; B]; 2],
-        b: [f64; 2],
-    ) -> Option<([f64; 2], Rows<B>, Rows<B>)> {
-        let (sn, c) = self.sin_cos;
-        let z = [f[0] - self.t[0], f[1] - self.t[1]];
-        let y = [c * z[0] + sn * z[1], -sn * z[0] + c * z[1]];
-        let (r, ni) = self.invert(y)?;
-        let d = 1.0 + self.p[0] * r[0] + self.p[1] * r[1];
-        if !d.is_finite() || d <= 0.1 {
-            return None;
-        }
-        // K = D (M - y p^T)^-1; K R^T.
-        let k = [[d * ni[0][0], d * ni[0][1]], [d * ni[1][0], d * ni[1][1]]];
-        let krt = [
-            [k[0][0] * c - k[0][1] * sn, k[0][0] * sn + k[0][1] * c],
-            [k[1][0] * c - k[1][1] * sn, k[1][0] * sn + k[1][1] * c],
-        ];
-        let mut ji = [[0.0; B]; 2];
-        for q in 0..B {
-            let (a0, a1) = (jf[0][q], jf[1][q]);
-            ji[0][q] = krt[0][0] * a0 + krt[0][1] * a1;
-            ji[1][q] = krt[1][0] * a0 + krt[1][1] * a1;
-        }
-        // Columns of [R^T (as dt), perp(y) (as dyaw), dh/dv at r] before K.
-        let mut jj = [[0.0; B]; 2];
-        let mut col = |q: usize, v: [f64; 2]| {
-            jj[0][q] = k[0][0] * v[0] + k[0][1] * v[1];
-            jj[1][q] = k[1][0] * v[0] + k[1][1] * v[1];
-        };
-        col(0, [c, -sn]);
-        col(1, [sn, c]);
-        col(2, [-y[1], y[0]]);
-        let inv = 1.0 / d;
-        if B > 3 {
-            let u = inv / RHO;
-            col(3, [r[0] * u, r[1] * u]);
-        }
-        if B > 5 {
-            let u = -inv / (RHO * RHO);
-            col(4, [y[0] * r[0] * u, y[1] * r[0] * u]);
-            col(5, [y[0] * r[1] * u, y[1] * r[1] * u]);
-        }
-        if B > 7 {
-            let u = inv / RHO;
-            col(6, [r[0] * u, -r[1] * u]);
-            col(7, [r[1] * u, r[0] * u]);
-        }
-        Some(([r[0] - b[0], r[1] - b[1]], ji, jj))
-    }
-}
-
 /// Adjusts `poses` (camera poses, metres) and `perturbations` in place (one per frame; the
 /// parameters that `config.freedom` does not estimate are held at their given values).
 ///
@@ -635,11 +299,7 @@ fn adjust_with<const B: usize>(
     let mut x: Vec<[f64; 3]> = poses.iter().map(|p| to_px(p, s)).collect();
     let mut v: Vec<[f64; 5]> = perturbations.iter().map(to_vars).collect();
     for it in 0..config.max_iterations {
-        let mut normal = Normal::<B> {
-            index: index.clone(),
-            blocks: HashMap::new(),
-            g: vec![0.0; B * n],
-        };
+        let mut normal = Normal::<B>::new(index.clone(), n);
         let state: Vec<FrameState> = x
             .iter()
             .zip(&v)
@@ -663,12 +323,7 @@ fn adjust_with<const B: usize>(
                 let Some((e, ji, jj)) = sj.reprojection::<B>(fa, &ja, *b) else {
                     continue;
                 };
-                let norm = e[0].hypot(e[1]);
-                let w = if norm <= config.huber_px {
-                    1.0
-                } else {
-                    config.huber_px / norm
-                };
+                let w = huber_weight(e[0].hypot(e[1]), config.huber_px);
                 terms.add(e, &ji, &jj, w);
                 residuals += 1;
             }
@@ -758,38 +413,6 @@ fn adjust_with<const B: usize>(
         }
     }
     Ok(stats)
-}
-
-/// Solves `H delta = -g`, with the `pinned` variables held at zero.
-fn solve<const B: usize>(
-    normal: &Normal<B>,
-    pinned: &[bool],
-    n: usize,
-) -> Result<Vec<f64>, SurveyError> {
-    let mut triplets = Vec::with_capacity(normal.blocks.len() * B * B);
-    for (&(r, c), block) in &normal.blocks {
-        for (p, row) in block.iter().enumerate() {
-            for (q, &v) in row.iter().enumerate() {
-                let (gr, gc) = (B * r + p, B * c + q);
-                if gr >= gc && v != 0.0 && !pinned[gr] && !pinned[gc] {
-                    triplets.push(Triplet::new(gr, gc, v));
-                }
-            }
-        }
-    }
-    for (i, _) in pinned.iter().enumerate().filter(|(_, p)| **p) {
-        triplets.push(Triplet::new(i, i, 1.0));
-    }
-    let h = SparseColMat::<usize, f64>::try_new_from_triplets(B * n, B * n, &triplets)
-        .map_err(|e| SurveyError::Solver(format!("{e:?}")))?;
-    let llt = h.sp_cholesky(Side::Lower).map_err(|e| {
-        SurveyError::Solver(format!(
-            "the normal equations are not positive definite ({e:?}): a frame is tied to nothing"
-        ))
-    })?;
-    let mut rhs = Mat::<f64>::from_fn(B * n, 1, |i, _| if pinned[i] { 0.0 } else { -normal.g[i] });
-    llt.solve_in_place(rhs.as_mut());
-    Ok((0..B * n).map(|i| rhs[(i, 0)]).collect())
 }
 
 /// The floor point (metres, map frame) that rectified point `r` (pixels from the image

@@ -61,19 +61,9 @@ pub struct PoseErrors {
     pub max_yaw_rad: f64,
 }
 
-/// The median of `v` (sorted in place); 0 for an empty slice.
-pub fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
+/// The median (sorted in place; `0.0` for an empty slice): floor-graph's, kept here for the
+/// callers of `floor_survey::align::median`.
+pub use floor_graph::stats::median;
 
 /// Position and yaw errors of `alignment * estimate` against `truth`, pair by pair.
 pub fn pose_errors(pairs: &[(Pose2, Pose2)], alignment: &Pose2) -> PoseErrors {

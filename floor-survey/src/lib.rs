@@ -31,8 +31,9 @@ pub use report::{
     SurveyReport,
 };
 
-/// The optional wheel-odometry file of a dataset folder (TUM, `base_link` in `odom`).
-pub const ODOMETRY_FILE: &str = "odometry.tum";
+/// The optional wheel-odometry file of a dataset folder (TUM, `base_link` in `odom`): the
+/// dataset format's name for it, floor-io's.
+pub use floor_io::dataset::ODOMETRY_FILE;
 
 /// SIFT on every frame of `dataset`, on every core; a frame that cannot be read or described
 /// gets the reason instead. `progress` is called once per frame, from any thread.

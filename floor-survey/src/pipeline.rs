@@ -1,25 +1,37 @@
 //! The survey pipeline: sequential registration, the largest connected part, a first
 //! adjustment, loop closures from the footprints it predicts, the joint adjustment, and the
 //! rejection of outlier pairs.
+//!
+//! This file holds the settings, the result and [`solve`], the pipeline itself;
+//! `pipeline/pairs.rs` registers pairs and proposes loop closures, `pipeline/connectivity.rs`
+//! finds which frames the links tie together.
 
-use std::collections::VecDeque;
 use std::time::Instant;
 
+use floor_graph::stats::median;
 use floor_graph::{Pose2, wrap_angle};
 use floor_io::Camera;
-use rayon::prelude::*;
 
 use crate::SurveyError;
 use crate::adjust::{
     AdjustConfig, Anchor, Perturbation, Problem, RelativePrior, adjust, link_rms_px,
 };
-use crate::align::{median, rigid_alignment};
+use crate::align::rigid_alignment;
 use crate::features::{FrameFeatures, MAX_KEYPOINTS};
-use crate::register::{Link, LinkKind, RegisterConfig, Rejection, register};
+use crate::register::{Link, LinkKind, RegisterConfig, Rejection};
 use crate::report::{
     CameraPerturbations, DropReason, DroppedFrame, PairResidual, RejectedPair, SurveyReport,
 };
 use crate::retrieve::{RetrievalConfig, candidates as appearance_candidates};
+
+mod connectivity;
+mod pairs;
+
+use connectivity::{UnionFind, bridges, parts, spanning_tree};
+use pairs::{loop_candidates, register_all};
+
+/// [`SurveyConfig::seed`] by default: any fixed value makes surveys reproducible.
+const DEFAULT_SEED: u64 = 0x5eed_f100;
 
 /// Settings of a survey.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,7 +103,7 @@ impl Default for SurveyConfig {
             odometry_sigma_rad: 5e-3,
             retrieval: RetrievalConfig::default(),
             retrieval_min_links: 2,
-            seed: 0x5eed_f100,
+            seed: DEFAULT_SEED,
             focal_px: None,
         }
     }
@@ -173,31 +185,6 @@ impl Survey {
     pub fn corrected(&self, frame: usize, r: [f64; 2]) -> Option<[f64; 2]> {
         self.perturbations.get(frame).copied().flatten()?.apply(r)
     }
-}
-
-struct UnionFind(Vec<usize>);
-
-impl UnionFind {
-    fn find(&mut self, mut i: usize) -> usize {
-        while self.0[i] != i {
-            self.0[i] = self.0[self.0[i]];
-            i = self.0[i];
-        }
-        i
-    }
-    fn union(&mut self, a: usize, b: usize) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        if ra != rb {
-            self.0[ra.max(rb)] = ra.min(rb);
-        }
-    }
-}
-
-fn pair_seed(seed: u64, a: usize, b: usize) -> u64 {
-    let mut z = seed ^ ((a as u64) << 32 | b as u64);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// Solves a survey from its frames' features (`Err` for a frame whose image could not be
@@ -542,150 +529,4 @@ pub fn solve(
         links: kept,
         report,
     })
-}
-
-/// The parts that links and odometry priors tie together.
-fn parts(n: usize, links: &[Link], odometry: &[RelativePrior]) -> UnionFind {
-    let mut uf = UnionFind((0..n).collect());
-    for l in links {
-        uf.union(l.from, l.to);
-    }
-    for o in odometry {
-        uf.union(o.from, o.to);
-    }
-    uf
-}
-
-fn register_all<'a>(
-    pairs: &[(usize, usize)],
-    kind: LinkKind,
-    feats: &(dyn Fn(usize) -> Option<&'a FrameFeatures> + Sync),
-    scale: f64,
-    config: &SurveyConfig,
-) -> Vec<Result<Link, Rejection>> {
-    pairs
-        .par_iter()
-        .map(|&(i, j)| {
-            let (Some(a), Some(b)) = (feats(i), feats(j)) else {
-                return Err(Rejection::TooFewMatches);
-            };
-            register(
-                (i, a),
-                (j, b),
-                kind,
-                scale,
-                &config.register,
-                pair_seed(config.seed, i, j),
-            )
-        })
-        .collect()
-}
-
-/// Poses along a breadth-first spanning tree of the links and odometry priors from `start`.
-fn spanning_tree(
-    n: usize,
-    start: usize,
-    start_pose: Option<Pose2>,
-    links: &[Link],
-    odometry: &[RelativePrior],
-) -> Vec<Option<Pose2>> {
-    // Edges as (other frame, pose of the other frame in this frame).
-    let mut adj: Vec<Vec<(usize, Pose2)>> = vec![Vec::new(); n];
-    for l in links {
-        // relative = T_to^-1 T_from.
-        adj[l.to].push((l.from, l.relative));
-        adj[l.from].push((l.to, l.relative.inverse()));
-    }
-    for o in odometry {
-        // relative = T_from^-1 T_to.
-        adj[o.from].push((o.to, o.relative));
-        adj[o.to].push((o.from, o.relative.inverse()));
-    }
-    let mut poses = vec![None; n];
-    poses[start] = Some(start_pose.unwrap_or(Pose2::IDENTITY));
-    let mut queue = VecDeque::from([start]);
-    while let Some(f) = queue.pop_front() {
-        let Some(pf) = poses[f] else { continue };
-        for &(g, rel) in &adj[f] {
-            if poses[g].is_none() {
-                poses[g] = Some(pf.compose(&rel));
-                queue.push_back(g);
-            }
-        }
-    }
-    poses
-}
-
-/// Pairs not yet tried whose predicted footprints overlap enough, the largest overlaps first,
-/// at most `loop_max_per_frame` per frame.
-fn loop_candidates(
-    camera: &Camera,
-    poses: &[Pose2],
-    active: &[bool],
-    tried: &std::collections::HashSet<(usize, usize)>,
-    config: &SurveyConfig,
-) -> Vec<(usize, usize)> {
-    let [fw, fh] = camera.footprint();
-    let reach = fw.hypot(fh);
-    // A grid of cells one footprint diagonal wide: neighbours are in the 3 x 3 cells around.
-    let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> =
-        std::collections::HashMap::new();
-    let cell = |p: &Pose2| ((p.x / reach).floor() as i64, (p.y / reach).floor() as i64);
-    for (i, p) in poses.iter().enumerate().filter(|(i, _)| active[*i]) {
-        grid.entry(cell(p)).or_default().push(i);
-    }
-    let per_frame: Vec<Vec<(f64, usize, usize)>> = (0..poses.len())
-        .into_par_iter()
-        .map(|i| {
-            if !active[i] {
-                return Vec::new();
-            }
-            let (cx, cy) = cell(&poses[i]);
-            let mut found = Vec::new();
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    let key = (cx.saturating_add(dx), cy.saturating_add(dy));
-                    for &j in grid.get(&key).into_iter().flatten() {
-                        if j <= i || tried.contains(&(i, j)) {
-                            continue;
-                        }
-                        let o = camera.overlap(&poses[i], &poses[j]);
-                        if o >= config.loop_min_overlap {
-                            found.push((o, i, j));
-                        }
-                    }
-                }
-            }
-            found.sort_by(|a, b| b.0.total_cmp(&a.0));
-            found.truncate(config.loop_max_per_frame);
-            found
-        })
-        .collect();
-    let mut out: Vec<(usize, usize)> = per_frame
-        .into_iter()
-        .flatten()
-        .map(|(_, i, j)| (i, j))
-        .collect();
-    out.sort_unstable();
-    out
-}
-
-/// Whether refusing link `k` would cut the pair's frames apart (then it stays).
-fn bridges(
-    k: usize,
-    links: &[Link],
-    use_link: &[bool],
-    odometry: &[RelativePrior],
-    n: usize,
-) -> bool {
-    let mut uf = UnionFind((0..n).collect());
-    for (m, l) in links.iter().enumerate() {
-        if m != k && use_link[m] {
-            uf.union(l.from, l.to);
-        }
-    }
-    for o in odometry {
-        uf.union(o.from, o.to);
-    }
-    uf.find(links[k].from) != uf.find(links[k].to)
 }

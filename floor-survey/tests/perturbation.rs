@@ -3,12 +3,14 @@
 //! tilts and bobs from frame to frame, their truth the floor point under the image centre and
 //! the local rotation there (as the simulator defines it).
 
+use floor_graph::random::uniform_f64;
 use floor_graph::{Camera, Lens, Mount, Pose2};
 use floor_io::synth::captured_truth;
 use floor_survey::adjust::{
     AdjustConfig, Anchor, CameraFreedom, Perturbation, Problem, adjust, link_rms_px,
 };
 use floor_survey::{Link, LinkKind, SurveyError};
+use rand_core::RngCore;
 
 const W: u32 = 404;
 const H: u32 = 304;
@@ -79,16 +81,31 @@ impl Frame {
     }
 }
 
-/// A small deterministic generator, uniform in `[-1, 1]`.
+/// A small deterministic generator: a 64-bit linear congruential one (Knuth's MMIX constants).
 struct Lcg(u64);
 
-impl Lcg {
-    fn next(&mut self) -> f64 {
+impl RngCore for Lcg {
+    fn next_u32(&mut self) -> u32 {
+        self.next_u64() as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
         self.0 = self
             .0
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        self.0
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        rand_core::impls::fill_bytes_via_next(self, dst);
+    }
+}
+
+impl Lcg {
+    /// Uniform in `[-1, 1)`.
+    fn next(&mut self) -> f64 {
+        uniform_f64(self, -1.0, 1.0)
     }
 }
 
