@@ -21,7 +21,7 @@ use floor_pose::{HomographyEstimator, RansacConfig, SimilarityEstimator, Transfo
 use rand_core::SeedableRng;
 use scene::{Photometry, Scene, Warp, evaluate, median, render};
 
-#[path = "../tests/common/fits.rs"]
+#[path = "../tests/fits/mod.rs"]
 mod fits;
 use fits::{correspondences, grid_error, pairs};
 

@@ -1,7 +1,7 @@
 //! Per-frame capture effects, their exact ground truth, and floors changed between mapping
 //! and query.
 
-mod common;
+mod temp_dir;
 
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::synth::{
@@ -144,7 +144,7 @@ fn no_capture_reproduces_todays_frames_byte_for_byte() {
         assert_eq!(truth, pose);
     }
     // The dataset renderer with no capture writes what `render` gives with the frame seed.
-    let dir = common::TempDir::new("capture-none");
+    let dir = temp_dir::TempDir::new("capture-none");
     let mut sim = CameraSim::new(HALF);
     sim.effects.read_noise = 0.01;
     let frames = [(0.0, pose), (0.1, Pose2::new(0.02, 0.0, -1.0))];
@@ -551,7 +551,7 @@ fn capture_specs_parse_and_refuse_clearly() {
 
 #[test]
 fn a_captured_dataset_writes_the_truths() {
-    let dir = common::TempDir::new("capture-set");
+    let dir = temp_dir::TempDir::new("capture-set");
     let f = asphalt();
     let mut sim = CameraSim::new(HALF);
     sim.capture = "tilt=1.5,height=0.02,blur=3,jpeg=60-90".parse().unwrap();
@@ -578,7 +578,7 @@ fn a_captured_dataset_writes_the_truths() {
         .unwrap()
     };
     let (set, truths) = render(dir.path());
-    let again = common::TempDir::new("capture-set-again");
+    let again = temp_dir::TempDir::new("capture-set-again");
     let (set2, truths2) = render(again.path());
     assert_eq!(truths, truths2);
     let set = Dataset::open_map(set.root()).unwrap();

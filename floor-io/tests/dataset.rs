@@ -1,6 +1,6 @@
 //! Dataset folders: round trips, and an error naming the file and line for every bad input.
 
-mod common;
+mod temp_dir;
 
 use std::fs;
 use std::path::Path;
@@ -35,7 +35,7 @@ fn write_map(dir: &Path) -> Dataset {
 
 #[test]
 fn map_set_round_trips() {
-    let dir = common::TempDir::new("roundtrip");
+    let dir = temp_dir::TempDir::new("roundtrip");
     let written = write_map(dir.path());
     let ds = Dataset::open_map(dir.path()).unwrap();
     assert_eq!(ds.len(), 3);
@@ -89,7 +89,7 @@ impl<S: FrameSource> CountExt for S {
 
 #[test]
 fn query_set_without_groundtruth() {
-    let dir = common::TempDir::new("query");
+    let dir = temp_dir::TempDir::new("query");
     let mut w = DatasetWriter::create(dir.path(), DatasetMeta::new(CAM)).unwrap();
     w.add_frame(1.0, &img(1), None).unwrap();
     w.add_frame(2.0, &img(2), None).unwrap();
@@ -110,7 +110,7 @@ fn query_set_without_groundtruth() {
 
 /// Writes a map set, applies `edit` to one file, and returns the error of opening it.
 fn broken(name: &str, file: &str, edit: impl FnOnce(&str) -> String) -> Error {
-    let dir = common::TempDir::new(name);
+    let dir = temp_dir::TempDir::new(name);
     write_map(dir.path());
     let p = dir.path().join(file);
     let text = fs::read_to_string(&p).unwrap();
@@ -148,7 +148,7 @@ fn bad_dataset_toml() {
         t.replace("meters_per_pixel = 0.001", "")
     });
     assert!(matches!(e, Error::Parse { .. }), "{e}");
-    let dir = common::TempDir::new("nometa");
+    let dir = temp_dir::TempDir::new("nometa");
     let e = Dataset::open(dir.path()).unwrap_err();
     assert!(
         matches!(&e, Error::Io { path, .. } if path.ends_with("dataset.toml")),
@@ -231,7 +231,7 @@ fn bad_groundtruth() {
     assert!(matches!(e, Error::MissingPose { .. }), "{e}");
     assert_at(&e, "images.csv", 4);
     // A query set tolerates it.
-    let dir = common::TempDir::new("partial");
+    let dir = temp_dir::TempDir::new("partial");
     write_map(dir.path());
     let p = dir.path().join("groundtruth.tum");
     let t = fs::read_to_string(&p).unwrap();
@@ -242,7 +242,7 @@ fn bad_groundtruth() {
 
 #[test]
 fn bad_image_files() {
-    let dir = common::TempDir::new("images");
+    let dir = temp_dir::TempDir::new("images");
     let ds = write_map(dir.path());
     // Corrupt: a truncated PNG.
     let p1 = dir.path().join("images/000001.png");
@@ -278,7 +278,7 @@ fn bad_image_files() {
 
 #[test]
 fn any_depth_and_colour_becomes_grey8() {
-    let dir = common::TempDir::new("depth");
+    let dir = temp_dir::TempDir::new("depth");
     let p16 = dir.path().join("g16.png");
     image::ImageBuffer::<image::Luma<u16>, _>::from_fn(4, 2, |x, _| {
         image::Luma([if x == 0 { 65535 } else { 0x8080 }])
@@ -321,7 +321,7 @@ fn any_depth_and_colour_becomes_grey8() {
 
 #[test]
 fn folder_source_streams_in_name_order() {
-    let dir = common::TempDir::new("folder");
+    let dir = temp_dir::TempDir::new("folder");
     for name in ["b.png", "a.png", "c.PNG"] {
         img(name.as_bytes()[0])
             .save_with_format(dir.path().join(name), image::ImageFormat::Png)
@@ -347,7 +347,7 @@ fn folder_source_streams_in_name_order() {
 
 #[test]
 fn writer_refuses_duplicate_timestamps_and_bad_sizes() {
-    let dir = common::TempDir::new("writer");
+    let dir = temp_dir::TempDir::new("writer");
     let mut w = DatasetWriter::create(dir.path(), DatasetMeta::new(CAM)).unwrap();
     assert!(matches!(
         w.add_frame(0.0, &GrayImage::new(3, 3), None),

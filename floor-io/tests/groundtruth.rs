@@ -1,7 +1,7 @@
 //! The ground truth agrees with the pixels: overlapping rendered frames, registered by an
 //! exact image method, move as their poses say to within a twentieth of a pixel.
 
-mod common;
+mod temp_dir;
 
 use floor_graph::random::unit_f64;
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind, render_dataset};
@@ -182,7 +182,7 @@ fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> [f64; 3] {
 
 #[test]
 fn registered_motion_matches_poses() {
-    let dir = common::TempDir::new("groundtruth");
+    let dir = temp_dir::TempDir::new("groundtruth");
     let camera = Camera::HALF;
     let sim = CameraSim::new(camera);
     let floor =

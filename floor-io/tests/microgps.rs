@@ -1,6 +1,6 @@
 //! The Micro-GPS / HD Ground importer on small hand-made files.
 
-mod common;
+mod temp_dir;
 
 use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
@@ -145,7 +145,7 @@ fn mirrored_transforms_are_refused() {
 
 #[test]
 fn imports_into_a_dataset_folder() {
-    let dir = common::TempDir::new("microgps");
+    let dir = temp_dir::TempDir::new("microgps");
     let src = dir.path().join("src");
     std::fs::create_dir_all(src.join("images")).unwrap();
     for (name, v) in [("a.png", 10u8), ("b.png", 20)] {

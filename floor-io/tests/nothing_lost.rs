@@ -1,15 +1,15 @@
 //! Writing over an existing dataset (a failure part-way leaves the old one whole, success
 //! replaces it whole), mixed folders refused, and images too large refused before decoding.
 
-mod common;
+mod temp_dir;
 
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::Path;
 
-use common::TempDir;
 use floor_io::import::{MicroGpsOptions, PixelOrigin, import_microgps};
 use floor_io::{Camera, Dataset, DatasetMeta, DatasetWriter, Error, GrayImage, Pose2};
+use temp_dir::TempDir;
 
 const CAM: Camera = Camera::ideal(8, 6, 0.001);
 

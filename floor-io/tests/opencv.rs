@@ -4,7 +4,7 @@
 //! capture round trips.
 #![cfg(feature = "opencv")]
 
-#[path = "common/fits.rs"]
+#[path = "fits/mod.rs"]
 mod fits;
 #[path = "../../floor-features/tests/common/mod.rs"]
 mod scene;

@@ -2,11 +2,11 @@
 //! poses, fitted, turned into candidates and fused; the query pose must come back.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-mod common;
+mod synthetic;
 
-use common::*;
 use core::f64::consts::PI;
 use floor_pose::*;
+use synthetic::*;
 
 /// Noise-free data: the projected position must be exact to this, metres.
 const EXACT_POSITION_M: f64 = 1e-6;

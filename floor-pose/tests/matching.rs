@@ -3,12 +3,12 @@
 //! faster kernel must give bit-identical matches, distances and tie-breaking.
 #![allow(missing_docs, clippy::unwrap_used)]
 
-mod common;
+mod synthetic;
 
-use common::runner;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 use floor_pose::{Match, MatchConfig, match_descriptors};
 use proptest::prelude::*;
+use synthetic::runner;
 
 fn reference(query: &[Descriptor], train: &[Descriptor], config: &MatchConfig) -> Vec<Match> {
     let mut out = Vec::new();
@@ -122,7 +122,7 @@ fn equals_reference_with_duplicates_and_noisy_copies() {
 
 #[test]
 fn equals_reference_at_full_size() {
-    let mut rng = common::rng(23);
+    let mut rng = synthetic::rng(23);
     let random = |rng: &mut rand_pcg::Pcg64| {
         let mut d = [0u8; DESCRIPTOR_LEN];
         rand_core::RngCore::fill_bytes(rng, &mut d);

@@ -2,11 +2,11 @@
 //! the true model. Seeded: the same cases run every time.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-mod common;
+mod synthetic;
 
-use common::*;
 use floor_pose::*;
 use proptest::prelude::*;
+use synthetic::*;
 
 const NOISE_PX: f64 = 0.3;
 const POINTS: usize = 150;

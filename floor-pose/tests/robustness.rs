@@ -2,12 +2,12 @@
 //! a confident wrong model. The fuzz targets (later) call the same entry points.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-mod common;
+mod synthetic;
 
-use common::*;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_pose::*;
 use proptest::prelude::*;
+use synthetic::*;
 
 /// Floats of every kind: ordinary pixel values, huge, tiny, zero, infinities, NaN.
 fn wild() -> impl Strategy<Value = f64> {

@@ -1,4 +1,4 @@
-//! Helpers shared by the integration tests.
+//! A temporary folder for an integration test, removed on drop.
 
 #![allow(dead_code)]
 

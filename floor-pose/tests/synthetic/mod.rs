@@ -1,4 +1,4 @@
-//! Synthetic data shared by the integration tests.
+//! Synthetic cameras, keypoints, descriptors and correspondences shared by the integration tests.
 #![allow(dead_code, clippy::unwrap_used)]
 
 use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
