@@ -92,7 +92,7 @@ pub enum Error {
         found: (u32, u32),
     },
     /// An image would decode to more pixels than allowed (the dataset's camera size, or
-    /// [`MAX_IMAGE_PIXELS`](crate::image::MAX_IMAGE_PIXELS) without one): refused before
+    /// [`MAX_IMAGE_SIDE`](crate::image::MAX_IMAGE_SIDE) per side without one): refused before
     /// decoding.
     ImageTooLarge {
         /// The image file.

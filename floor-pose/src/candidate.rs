@@ -184,7 +184,7 @@ impl<'a> Features<'a> {
 ///
 /// # Errors
 ///
-/// Everything [`match_descriptors`] (or [`match_guided_into`]), [`correspondences`] and
+/// Everything [`match_descriptors`](crate::match_descriptors) (or [`match_guided_into`]), [`correspondences`] and
 /// [`ransac`] return, plus
 /// [`PoseError::LengthMismatch`] if a [`Features`] was built by hand with unequal slices.
 ///

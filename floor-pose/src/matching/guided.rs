@@ -41,7 +41,7 @@ impl Guide {
     }
 }
 
-/// Guided matching: as [`match_descriptors_into`], but query keypoint `i` is compared only
+/// Guided matching: as [`match_descriptors_into`](super::match_descriptors_into), but query keypoint `i` is compared only
 /// with the train keypoints within `guide.radius_px` of its predicted position
 /// ([`Guide::predict`]), so the work is that of the candidates in each window instead of the
 /// whole train set. The ratio test compares the two nearest descriptors within the window (a
