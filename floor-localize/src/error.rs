@@ -5,6 +5,7 @@ use core::fmt;
 use floor_db::MapError;
 use floor_gcn::{EmbedError, FormatError};
 use floor_graph::GraphError;
+use floor_graph::container::{ContainerError, Tag};
 use floor_pose::PoseError;
 
 /// Why a frame could not be localized at all (as opposed to a `failed` [`Fix`](crate::Fix)).
@@ -62,14 +63,20 @@ impl fmt::Display for LocalizeError {
                 "the model gives {model}-value embeddings, the map holds {map}-value ones"
             ),
             Self::EmptyMap => f.write_str("the map has no images"),
-            Self::BadK { k } => {
-                write!(f, "k = {k} out of range 1..={}", crate::MAX_NEIGHBOURS)
-            }
+            // `MAX_NEIGHBOURS` is floor-db's `MAX_K`.
+            Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", floor_db::MAX_K),
         }
     }
 }
 
 impl core::error::Error for LocalizeError {}
+
+impl LocalizeError {
+    /// The error for a map without the section `tag`.
+    pub(crate) const fn missing(tag: Tag) -> Self {
+        Self::Map(MapError::Container(ContainerError::MissingSection { tag }))
+    }
+}
 
 impl From<MapError> for LocalizeError {
     fn from(e: MapError) -> Self {

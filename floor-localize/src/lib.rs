@@ -10,16 +10,27 @@
 )]
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+// The pipeline, in the order a frame goes through it (see the README's module map).
+mod arena;
 mod error;
 mod localizer;
+mod pose;
 mod retrieval;
-mod stage;
+mod scratch;
+mod vocabulary;
 
 pub use error::LocalizeError;
 pub use localizer::{BaselineLocalizer, Localizer};
-pub use retrieval::{
-    BaselineScan, EmbeddingKnn, FeatureVoting, MAX_VOTES_PER_NODE, Nearest, Prior, Retrieval,
+pub use retrieval::Retrieval;
+pub use retrieval::baseline::BaselineScan;
+pub use retrieval::embedding::{EmbeddingKnn, EncoderBuffers};
+pub use retrieval::nearest::Nearest;
+pub use retrieval::voting::VotingBuffers;
+pub use scratch::Scratch;
+pub use vocabulary::config::{
+    Config, EstimatorKind, FeatureVoting, MAX_NEIGHBOURS, MAX_VOTES_PER_NODE, PositionKind,
+    RetrievalKind, Strategy,
 };
-pub use stage::{
-    Config, EstimatorKind, Fix, MAX_NEIGHBOURS, Prediction, Scratch, Status, Strategy, base_pose,
-};
+pub use vocabulary::fix::{Fix, Status, base_pose};
+pub use vocabulary::names::ParseNameError;
+pub use vocabulary::prior::{Prediction, Prior};

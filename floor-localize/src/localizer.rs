@@ -1,27 +1,39 @@
-//! The localizers: the embedding pipeline and the paper's baseline, with one output type.
+//! The [`Localizer`]: a frame's graph through the configured retrieval strategy and the pose
+//! stage to a [`Fix`].
 
 use floor_db::Map;
 use floor_gcn::Weights;
 use floor_graph::Graph;
+use heapless::Vec as HVec;
 use rand_core::RngCore;
 
-use crate::LocalizeError;
-use crate::retrieval::{BaselineScan, EmbeddingKnn, Nearest, Prior, Retrieval, missing};
-use crate::stage::{
-    Config, Fix, MAX_NEIGHBOURS, Prediction, Scratch, Strategy, candidates, check_frame,
-    fuse_candidates, rerank,
-};
-use floor_db::tag;
-use heapless::Vec as HVec;
+use crate::error::LocalizeError;
+use crate::pose::{candidates, fuse_candidates, rerank};
+use crate::retrieval::Retrieval;
+use crate::retrieval::baseline::BaselineScan;
+use crate::retrieval::embedding::EmbeddingKnn;
+use crate::retrieval::nearest::Nearest;
+use crate::scratch::Scratch;
+use crate::vocabulary::config::{Config, FeatureVoting, MAX_NEIGHBOURS, Strategy};
+use crate::vocabulary::fix::Fix;
+use crate::vocabulary::prior::{Prediction, Prior};
 
-/// Graph -> retrieval ([`Config::strategy`]: embedding kNN or feature voting, optionally
-/// re-ranked by geometric verification, optionally restricted by a pose prior) -> matching,
-/// robust fits, fusion -> [`Fix`].
+/// Graph -> retrieval ([`Config::strategy`]: embedding kNN, feature voting or the paper's
+/// descriptor scan, optionally re-ranked by geometric verification, optionally restricted by
+/// a pose prior) -> matching, robust fits, fusion -> [`Fix`].
 #[derive(Clone, Copy, Debug)]
 pub struct Localizer<'a> {
-    weights: Weights<'a>,
+    retrieval: Retriever<'a>,
     map: Map<'a>,
     config: Config,
+}
+
+/// The strategy [`Config::strategy`] resolves to on the localizer's map.
+#[derive(Clone, Copy, Debug)]
+enum Retriever<'a> {
+    Embedding(EmbeddingKnn<'a>),
+    Voting(FeatureVoting),
+    Baseline(BaselineScan),
 }
 
 impl<'a> Localizer<'a> {
@@ -29,11 +41,7 @@ impl<'a> Localizer<'a> {
     ///
     /// # Errors
     /// [`LocalizeError::Map`] with `ModelMismatch` if the map was built with other weights,
-    /// [`LocalizeError::DimensionMismatch`], [`LocalizeError::EmptyMap`],
-    /// [`LocalizeError::BadK`] (also for a re-ranking count of 0 or above
-    /// [`MAX_NEIGHBOURS`]), [`LocalizeError::Map`] with `MissingSection` if the strategy needs
-    /// an index the map lacks (`vidx` for voting, `ivfl` for probes), `BadProbes` for a probe
-    /// count out of range.
+    /// [`LocalizeError::DimensionMismatch`], then whatever [`Config::validate`] refuses.
     pub fn new(weights: Weights<'a>, map: Map<'a>, config: Config) -> Result<Self, LocalizeError> {
         let identity = weights.identity();
         if map.model_identity() != identity {
@@ -49,26 +57,35 @@ impl<'a> Localizer<'a> {
                 map: map.dim(),
             });
         }
-        check_config(&map, &config)?;
-        match config.strategy {
-            Strategy::Voting(_) if map.vote_index().is_none() => return Err(missing(tag::VIDX)),
-            Strategy::Embedding { probes: Some(_) } if map.inverted_file().is_none() => {
-                return Err(missing(tag::IVFL));
-            }
-            Strategy::Embedding {
-                probes: Some(probes),
-            } if probes == 0 || probes > floor_db::MAX_PROBES => {
-                return Err(LocalizeError::Map(floor_db::MapError::BadProbes { probes }));
-            }
-            _ => {}
-        }
-        if let Some(candidates) = config.rerank
-            && !(1..=MAX_NEIGHBOURS).contains(&candidates)
-        {
-            return Err(LocalizeError::BadK { k: candidates });
-        }
+        config.validate(&map)?;
+        let embedding = |probes| Retriever::Embedding(EmbeddingKnn { weights, probes });
+        let retrieval = match config.strategy {
+            Strategy::Embedding { probes } => embedding(probes),
+            Strategy::Voting(voting) => Retriever::Voting(voting),
+            Strategy::Auto(voting) if map.vote_index().is_some() => Retriever::Voting(voting),
+            Strategy::Auto(_) => embedding(None),
+            Strategy::Baseline => Retriever::Baseline(BaselineScan),
+        };
         Ok(Self {
-            weights,
+            retrieval,
+            map,
+            config,
+        })
+    }
+
+    /// A localizer with the paper's baseline retrieval ([`Strategy::Baseline`], whatever
+    /// `config.strategy` says), which needs no weights; the rest of `config` as given.
+    ///
+    /// # Errors
+    /// Whatever [`Config::validate`] refuses.
+    pub fn baseline(map: Map<'a>, config: Config) -> Result<Self, LocalizeError> {
+        let config = Config {
+            strategy: Strategy::Baseline,
+            ..config
+        };
+        config.validate(&map)?;
+        Ok(Self {
+            retrieval: Retriever::Baseline(BaselineScan),
             map,
             config,
         })
@@ -85,27 +102,28 @@ impl<'a> Localizer<'a> {
         scratch: &mut Scratch<N>,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
-        let count = self
-            .config
-            .rerank
-            .map_or(self.config.k, |c| c.max(self.config.k));
+        let count = self.config.retrieved();
         check_frame(&self.map, graph, count)?;
-        match self.config.strategy {
-            Strategy::Embedding { probes } => EmbeddingKnn {
-                weights: self.weights,
-                probes,
-            }
-            .retrieve(&self.map, graph, scratch, count, prior),
-            Strategy::Voting(voting) => voting.retrieve(&self.map, graph, scratch, count, prior),
-            Strategy::Auto(voting) if self.map.vote_index().is_some() => {
-                voting.retrieve(&self.map, graph, scratch, count, prior)
-            }
-            Strategy::Auto(_) => EmbeddingKnn {
-                weights: self.weights,
-                probes: None,
-            }
-            .retrieve(&self.map, graph, scratch, count, prior),
+        let map = &self.map;
+        match &self.retrieval {
+            Retriever::Embedding(e) => e.retrieve(map, graph, scratch.encoder(), count, prior),
+            Retriever::Voting(v) => v.retrieve(map, graph, scratch.voting(), count, prior),
+            Retriever::Baseline(b) => b.retrieve(map, graph, (), count, prior),
         }
+    }
+
+    /// Localizes one frame.
+    ///
+    /// # Errors
+    /// Bad input only ([`LocalizeError::CameraMismatch`], encoder or pose-stage refusals); a
+    /// frame that cannot be placed is `Ok` with a failed [`Status`](crate::Status) saying why.
+    pub fn locate<const N: usize, R: RngCore>(
+        &self,
+        graph: &Graph<N>,
+        scratch: &mut Scratch<N>,
+        rng: &mut R,
+    ) -> Result<Fix, LocalizeError> {
+        self.locate_prior(graph, None, scratch, rng)
     }
 
     /// Localizes one frame with a pose prior (tracking mode): only map images within
@@ -125,10 +143,11 @@ impl<'a> Localizer<'a> {
 
     /// Localizes one frame of a tracked sequence: the `k` map images nearest the prior's
     /// position ([`Nearest`]: no embedding, no search) go straight to matching, fits and
-    /// fusion. With a `prediction` of the camera pose the matching is guided: each keypoint
-    /// meets only the map keypoints near where the prediction puts it, a small fraction of
-    /// the exhaustive work. The caller predicts (the previous fix, a motion model) and falls
-    /// back to [`locate`](Self::locate) when this fails or disagrees with the prediction.
+    /// fusion, whatever the strategy. With a `prediction` of the camera pose the matching is
+    /// guided: each keypoint meets only the map keypoints near where the prediction puts it,
+    /// a small fraction of the exhaustive work. The caller predicts (the previous fix, a
+    /// motion model) and falls back to [`locate`](Self::locate) when this fails or disagrees
+    /// with the prediction.
     ///
     /// # Errors
     /// As [`locate`](Self::locate).
@@ -148,10 +167,20 @@ impl<'a> Localizer<'a> {
             &retrieved,
             prediction,
             &self.config,
-            scratch,
+            scratch.pose(),
             rng,
         )?;
         fuse_candidates(&self.map, &found, retrieved, &self.config)
+    }
+
+    /// The parameters.
+    pub const fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The map.
+    pub const fn map(&self) -> &Map<'a> {
+        &self.map
     }
 
     fn locate_prior<const N: usize, R: RngCore>(
@@ -168,7 +197,7 @@ impl<'a> Localizer<'a> {
             &retrieved,
             None,
             &self.config,
-            scratch,
+            scratch.pose(),
             rng,
         )?;
         let neighbours = if self.config.rerank.is_some() {
@@ -179,48 +208,27 @@ impl<'a> Localizer<'a> {
         };
         fuse_candidates(&self.map, &found, neighbours, &self.config)
     }
-
-    /// The parameters.
-    pub const fn config(&self) -> &Config {
-        &self.config
-    }
-
-    /// The map.
-    pub const fn map(&self) -> &Map<'a> {
-        &self.map
-    }
-
-    /// Localizes one frame.
-    ///
-    /// # Errors
-    /// Bad input only ([`LocalizeError::CameraMismatch`], encoder or pose-stage refusals); a
-    /// frame that cannot be placed is `Ok` with a failed [`Status`](crate::Status) saying why.
-    pub fn locate<const N: usize, R: RngCore>(
-        &self,
-        graph: &Graph<N>,
-        scratch: &mut Scratch<N>,
-        rng: &mut R,
-    ) -> Result<Fix, LocalizeError> {
-        self.locate_prior(graph, None, scratch, rng)
-    }
 }
 
-/// The paper's baseline: every map image scored by descriptor distances, the `k` best on to
-/// the same pose stage as [`Localizer`].
+/// The paper's baseline as its own type: a [`Localizer`] with [`Strategy::Baseline`] and no
+/// re-ranking (the `k` best of the descriptor scan go to the pose stage), built without
+/// weights. Same [`Fix`] as every other strategy.
 #[derive(Clone, Copy, Debug)]
-pub struct BaselineLocalizer<'a> {
-    map: Map<'a>,
-    config: Config,
-}
+pub struct BaselineLocalizer<'a>(Localizer<'a>);
 
 impl<'a> BaselineLocalizer<'a> {
-    /// A baseline localizer over a checked map view.
+    /// A baseline localizer over a checked map view; `config.strategy` and `config.rerank`
+    /// are not used.
     ///
     /// # Errors
-    /// [`LocalizeError::EmptyMap`], [`LocalizeError::BadK`].
+    /// [`LocalizeError::EmptyMap`], [`LocalizeError::BadK`], [`LocalizeError::Pose`] for bad
+    /// RANSAC parameters.
     pub fn new(map: Map<'a>, config: Config) -> Result<Self, LocalizeError> {
-        check_config(&map, &config)?;
-        Ok(Self { map, config })
+        let config = Config {
+            rerank: None,
+            ..config
+        };
+        Localizer::baseline(map, config).map(Self)
     }
 
     /// Localizes one frame, as [`Localizer::locate`].
@@ -233,15 +241,7 @@ impl<'a> BaselineLocalizer<'a> {
         scratch: &mut Scratch<N>,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
-        locate_with(
-            &BaselineScan,
-            &self.map,
-            &self.config,
-            graph,
-            None,
-            scratch,
-            rng,
-        )
+        self.0.locate(graph, scratch, rng)
     }
 
     /// As [`locate`](Self::locate), among the map images within `prior.radius` of the prior.
@@ -255,41 +255,35 @@ impl<'a> BaselineLocalizer<'a> {
         scratch: &mut Scratch<N>,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
-        locate_with(
-            &BaselineScan,
-            &self.map,
-            &self.config,
-            graph,
-            Some(prior),
-            scratch,
-            rng,
-        )
+        self.0.locate_near(graph, prior, scratch, rng)
+    }
+
+    /// The [`Localizer`] it is.
+    pub const fn localizer(&self) -> &Localizer<'a> {
+        &self.0
     }
 }
 
-fn check_config(map: &Map<'_>, config: &Config) -> Result<(), LocalizeError> {
+/// Checks a frame before any stage touches it: the map has images, `k` is in range, the
+/// frame has the map camera's size.
+fn check_frame<const N: usize>(
+    map: &Map<'_>,
+    graph: &Graph<N>,
+    k: usize,
+) -> Result<(), LocalizeError> {
     if map.is_empty() {
         return Err(LocalizeError::EmptyMap);
     }
-    if config.k == 0 || config.k > crate::MAX_NEIGHBOURS {
-        return Err(LocalizeError::BadK { k: config.k });
+    if k == 0 || k > MAX_NEIGHBOURS {
+        return Err(LocalizeError::BadK { k });
     }
-    config.ransac.validate().map_err(LocalizeError::Pose)?;
+    let camera = map.camera();
+    let image = graph.image();
+    if (image.width, image.height) != (camera.width, camera.height) {
+        return Err(LocalizeError::CameraMismatch {
+            frame: (image.width, image.height),
+            map: (camera.width, camera.height),
+        });
+    }
     Ok(())
-}
-
-/// Any retrieval strategy followed by the shared pose stage.
-fn locate_with<S: Retrieval, const N: usize, R: RngCore>(
-    retrieval: &S,
-    map: &Map<'_>,
-    config: &Config,
-    graph: &Graph<N>,
-    prior: Option<&Prior>,
-    scratch: &mut Scratch<N>,
-    rng: &mut R,
-) -> Result<Fix, LocalizeError> {
-    check_frame(map, graph, config.k)?;
-    let neighbours = retrieval.retrieve(map, graph, scratch, config.k, prior)?;
-    let found = candidates(map, graph, &neighbours, None, config, scratch, rng)?;
-    fuse_candidates(map, &found, neighbours, config)
 }

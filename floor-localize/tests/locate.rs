@@ -7,10 +7,10 @@ use floor_db::Map;
 use floor_gcn::Weights;
 use floor_graph::Graph;
 use floor_localize::{
-    BaselineLocalizer, Config, EstimatorKind, LocalizeError, Localizer, Scratch, Status,
+    BaselineLocalizer, Config, EstimatorKind, LocalizeError, Localizer, Scratch, Status, Strategy,
 };
 use floor_pose::{PositionMode, angle_distance};
-use rand_core::SeedableRng;
+use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg64;
 
 /// Position tolerance with 0.05 px keypoint noise: a few hundredths of a pixel (0.27 mm/px)
@@ -213,4 +213,36 @@ fn bad_frames_and_maps_are_refused_or_failed() {
     assert!(!fix.status.is_ok(), "{:?}", fix.status);
     // Re-ranking (on by default) keeps only images with a fit: here none, or a few spurious.
     assert!(fix.neighbours.len() <= 3);
+}
+
+#[test]
+fn the_baseline_strategy_is_the_baseline_localizer() {
+    let setup = setup([0.0; 3]);
+    let weights = Weights::parse(&setup.weights).unwrap();
+    let map = Map::parse(&setup.map).unwrap();
+    let config = Config {
+        k: 3,
+        strategy: Strategy::Baseline,
+        rerank: None,
+        ..Config::default()
+    };
+    let baseline = BaselineLocalizer::new(map, Config::default()).unwrap();
+    let weighted = Localizer::new(weights, map, config).unwrap();
+    let unweighted = Localizer::baseline(map, config).unwrap();
+    assert_eq!(unweighted.config(), &config);
+    let mut scratch = Box::new(Scratch::<N>::new());
+    let mut rng = Pcg64::seed_from_u64(12);
+    for _ in 0..3 {
+        let (_, graph) = query(&setup, &mut rng);
+        let seed = rng.next_u64();
+        let fixes = [
+            baseline.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
+            weighted.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
+            unweighted.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
+        ]
+        .map(Result::unwrap);
+        assert_eq!(fixes[0].status, Status::Ok);
+        assert_eq!(fixes[0], fixes[1]);
+        assert_eq!(fixes[0], fixes[2]);
+    }
 }
