@@ -6,7 +6,8 @@ use floor_graph::{Pose2, wrap_angle};
 use floor_localize::{Prediction, Prior};
 
 use crate::frame::Frame;
-use crate::localizer::{FrameLocalizer, Located, Search};
+use crate::localizer::FrameLocalizer;
+use crate::located::{Located, Search};
 
 /// How a [`Tracker`] predicts and when it stops trusting the prediction.
 #[derive(Clone, Copy, Debug, PartialEq)]
