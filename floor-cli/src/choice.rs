@@ -1,14 +1,11 @@
-//! Flags that choose a library value by its word: the words come from the library's own
-//! [`Names`] table, so `--help` lists them and a wrong word is a usage error naming them.
+//! Flags that choose a library value by its name: the names come from the library's own
+//! `NAMES` list (floor-graph's `named_enum!`), so `--help` lists them and a wrong word is a
+//! usage error naming them.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use floor_graph::names::{Names, UnknownName};
+use floor_graph::names::Named;
 
-/// A value parser for the enum whose words `names` holds.
-pub fn choice<T>(names: &'static Names<T>) -> impl TypedValueParser<Value = T>
-where
-    T: Copy + PartialEq + Send + Sync + 'static,
-{
-    PossibleValuesParser::new(names.words().collect::<Vec<_>>())
-        .try_map(move |word| names.parse(&word).map_err(|e: UnknownName| e.to_string()))
+/// A value parser for the named enum `T`: `value_parser = choice::<T>()`.
+pub fn choice<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::NAMES).try_map(|word| word.parse::<T>())
 }

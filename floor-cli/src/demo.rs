@@ -13,7 +13,7 @@ use floor_io::synth::Capture;
 
 use crate::eval::{Report, align_results, map_alignment, report};
 use crate::frontend::FeatureArgs;
-use crate::localizing::{FrameResult, LocateArgs, RetrievalArg, localize_dataset};
+use crate::localizing::{FrameResult, LocateArgs, localize_dataset};
 use crate::map::{MapFrames, SurveyArgs, build_survey_map, map_frames};
 use crate::mapping::{MapOptions, build_map, ground_truth_frames};
 use crate::synth::{Texture, parse_capture};
@@ -143,7 +143,7 @@ fn three_rows(
     if let Some(dir) = run_dir {
         crate::locate::write_run(dir, &ours)?;
     }
-    locate.retrieval = Some(RetrievalArg::Embedding);
+    locate.retrieval = Some(floor_localize::RetrievalKind::Embedding);
     locate.rerank = Some(0);
     let (_, r_knn) = score(localize_dataset(map, model, query_set, &locate, true)?)?;
     let name_knn = format!("ours ({}, learned model alone)", locate.describe());

@@ -3,10 +3,13 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, ValueEnum};
+use crate::choice::choice;
+use clap::Args;
 use floor_io::{Dataset, Pose2};
 use floor_loc::{Failure, FrameLocalizer, Located, Mode, Options};
-use floor_localize::{Config, EstimatorKind, FeatureVoting, Fix, Status, Strategy};
+use floor_localize::{
+    Config, EstimatorKind, FeatureVoting, Fix, PositionKind, RetrievalKind, Status, Strategy,
+};
 use floor_pose::PositionMode;
 use indicatif::ProgressBar;
 
@@ -21,29 +24,6 @@ use crate::weights::{Model, node_counts};
 /// the query form one cluster and a stray neighbour another (the paper gives no value).
 pub const PAPER_CLUSTER_MM: f64 = 32.0;
 
-/// Position modes on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum PositionArg {
-    /// The query centre projected through each neighbour's fitted transform (sub-pixel).
-    Projected,
-    /// The neighbours' own positions, as the paper does.
-    Paper,
-}
-
-/// Estimators on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum EstimatorArg {
-    /// Chosen per neighbour: homography when its inliers pin one down, similarity when not,
-    /// rigid when they are few (the default; the choice is in `frames.csv`).
-    Auto,
-    /// Rotation and translation (3 DoF).
-    Rigid,
-    /// Rotation, translation and scale within 0.9..1.1 (4 DoF).
-    Similarity,
-    /// Homography (8 DoF), the paper's choice.
-    Homography,
-}
-
 /// `--k`: 1 to floor-localize's `MAX_NEIGHBOURS`.
 ///
 /// # Errors
@@ -54,15 +34,6 @@ pub fn parse_k(s: &str) -> Result<usize, String> {
         Ok(k) if (1..=max).contains(&k) => Ok(k),
         _ => Err(format!("must be a whole number from 1 to {max}")),
     }
-}
-
-/// Retrieval strategies on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum RetrievalArg {
-    /// The embedding's nearest map images (the paper's stage 2).
-    Embedding,
-    /// Feature voting over the map's descriptor index.
-    Voting,
 }
 
 /// Localizer options shared by `locate`, `eval` and `demo`.
@@ -78,15 +49,22 @@ pub struct LocateArgs {
     /// Neighbours retrieved and matched (1 to floor-localize's `MAX_NEIGHBOURS`).
     #[arg(long, default_value_t = 3, value_parser = parse_k)]
     pub k: usize,
-    /// Where positions come from.
-    #[arg(long, value_enum, default_value_t = PositionArg::Projected)]
-    pub position: PositionArg,
-    /// Transform fitted per neighbour.
-    #[arg(long, value_enum, default_value_t = EstimatorArg::Auto)]
-    pub estimator: EstimatorArg,
-    /// Retrieval strategy (default: the Localizer's default).
-    #[arg(long, value_enum)]
-    pub retrieval: Option<RetrievalArg>,
+    /// Where positions come from: `projected` (the query centre projected through each
+    /// neighbour's fitted transform, sub-pixel) or `paper` (the neighbours' own positions,
+    /// clustered, as the paper does).
+    #[arg(long, default_value = "projected", value_parser = choice::<PositionKind>())]
+    pub position: PositionKind,
+    /// Transform fitted per neighbour: `auto` (homography when its inliers pin one down,
+    /// similarity when not, rigid when they are few; the choice is in `frames.csv`), `rigid`
+    /// (3 DoF), `similarity` (4 DoF, scale within 0.9..1.1) or `homography` (8 DoF, the
+    /// paper's choice).
+    #[arg(long, default_value = "auto", value_parser = choice::<EstimatorKind>())]
+    pub estimator: EstimatorKind,
+    /// Retrieval strategy: `embedding` (the embedding's nearest map images, the paper's stage
+    /// 2) or `voting` (feature voting over the map's descriptor index); default: the
+    /// Localizer's default.
+    #[arg(long, value_parser = choice::<RetrievalKind>())]
+    pub retrieval: Option<RetrievalKind>,
     /// Inverted-file lists probed by the embedding search (maps built with `--ivf`).
     #[arg(long)]
     pub probes: Option<usize>,
@@ -128,8 +106,8 @@ impl LocateArgs {
             model: None,
             nodes: None,
             k: 3,
-            position: PositionArg::Projected,
-            estimator: EstimatorArg::Auto,
+            position: PositionKind::Projected,
+            estimator: EstimatorKind::Auto,
             retrieval: None,
             probes: None,
             rerank: None,
@@ -168,8 +146,8 @@ impl LocateArgs {
             return config;
         }
         let strategy = match (self.retrieval, defaults.strategy) {
-            (Some(RetrievalArg::Voting), _) => Strategy::Voting(FeatureVoting::default()),
-            (Some(RetrievalArg::Embedding), _) => Strategy::Embedding {
+            (Some(RetrievalKind::Voting), _) => Strategy::Voting(FeatureVoting::default()),
+            (Some(RetrievalKind::Embedding), _) => Strategy::Embedding {
                 probes: self.probes,
             },
             (None, Strategy::Embedding { .. }) => Strategy::Embedding {
@@ -190,18 +168,10 @@ impl LocateArgs {
                 Some(r) => Some(r),
                 None => defaults.rerank,
             },
-            estimator: match self.estimator {
-                EstimatorArg::Auto => EstimatorKind::Auto,
-                EstimatorArg::Rigid => EstimatorKind::Rigid,
-                EstimatorArg::Similarity => EstimatorKind::Similarity,
-                EstimatorArg::Homography => EstimatorKind::Homography,
-            },
+            estimator: self.estimator,
             ..Config::default()
         };
-        config.fusion.mode = match self.position {
-            PositionArg::Projected => PositionMode::Projected,
-            PositionArg::Paper => PositionMode::Neighbour,
-        };
+        config.fusion.mode = self.position.into();
         if let Some(mm) = self.cluster_mm {
             config.fusion.eps_m = mm * 1e-3;
         }
@@ -231,10 +201,10 @@ impl LocateArgs {
         if let Some(r) = c.rerank {
             s += &format!(", re-ranked top {r}");
         }
-        if self.position == PositionArg::Paper {
+        if self.position == PositionKind::Paper {
             s += ", paper positions";
         }
-        if self.estimator != EstimatorArg::Auto {
+        if self.estimator != EstimatorKind::Auto {
             s += &format!(", {:?}", self.estimator).to_lowercase();
         }
         if let Some(mm) = self.cluster_mm {

@@ -43,7 +43,7 @@ pub struct TrainArgs {
     pub cache: Option<PathBuf>,
     /// SIFT mode of the features: `fast` (OpenCV's defaults without upsampling) or `upsampled`
     /// (OpenCV's defaults, 2x upsampling first).
-    #[arg(long, default_value = "fast", value_parser = choice(&SiftMode::NAMES))]
+    #[arg(long, default_value = "fast", value_parser = choice::<SiftMode>())]
     pub sift: SiftMode,
     /// Graph nodes `N` (the strongest keypoints).
     #[arg(long, default_value_t = 256)]
@@ -55,7 +55,7 @@ pub struct TrainArgs {
     /// Edge weights: `distance` (pixel distance, the paper), `gaussian` (`exp(-d^2 / 2
     /// sigma^2)` on coordinates over the image diagonal) or `knn` (gaussian kept between k
     /// nearest neighbours).
-    #[arg(long, default_value = "gaussian", value_parser = choice(&EdgeKind::NAMES))]
+    #[arg(long, default_value = "gaussian", value_parser = choice::<EdgeKind>())]
     pub edge: EdgeKind,
     /// Gaussian kernel width, image diagonals (gaussian, knn).
     #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]
@@ -64,13 +64,13 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 8)]
     pub knn_k: u16,
     /// Pooling: `attention` (SimGNN attention, the paper) or `mean` (mean of node features).
-    #[arg(long, default_value = "mean", value_parser = choice(&Pooling::NAMES))]
+    #[arg(long, default_value = "mean", value_parser = choice::<Pooling>())]
     pub pooling: Pooling,
     /// Output normalisation: `softmax` (the paper), `l2` (unit Euclidean norm) or `identity`.
-    #[arg(long, default_value = "l2", value_parser = choice(&Output::NAMES))]
+    #[arg(long, default_value = "l2", value_parser = choice::<Output>())]
     pub output: Output,
     /// Nonlinearity between layers: `relu` (the paper) or `identity`.
-    #[arg(long, default_value = "relu", value_parser = choice(&Activation::NAMES))]
+    #[arg(long, default_value = "relu", value_parser = choice::<Activation>())]
     pub activation: Activation,
     /// Contrastive margin (embedding distance beyond which negatives cost nothing).
     #[arg(long, default_value_t = 1.0, value_parser = floor_io::flags::positive::<f32>)]
@@ -78,7 +78,7 @@ pub struct TrainArgs {
     /// Loss: `contrastive` (Hadsell, Chopra and LeCun's, on pairs; the paper), `triplet`
     /// (ranking loss on squared distances, averaged over the negatives) or `infonce` (softmax
     /// over `-d^2 / temperature` of the positive and the negatives).
-    #[arg(long, default_value = "contrastive", value_parser = choice(&LossKind::NAMES))]
+    #[arg(long, default_value = "contrastive", value_parser = choice::<LossKind>())]
     pub loss: LossKind,
     /// Triplet margin on squared distances.
     #[arg(long, default_value_t = 0.1, value_parser = floor_io::flags::positive::<f32>)]

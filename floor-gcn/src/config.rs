@@ -5,7 +5,6 @@ use core::ops::Range;
 use floor_graph::{DESCRIPTOR_LEN, EdgeWeight, MIN_NODES};
 
 use floor_graph::container::ContainerError;
-use floor_graph::names::Names;
 
 use crate::{FormatError, tag};
 
@@ -51,36 +50,9 @@ pub enum Output {
     Identity,
 }
 
-impl Activation {
-    /// The words of the values (`relu`, `identity`), for front ends that parse them.
-    pub const NAMES: Names<Self> = Names {
-        what: "activation",
-        table: &[("relu", Self::Relu), ("identity", Self::Identity)],
-    };
-}
-floor_graph::named_enum!(Activation);
-
-impl Pooling {
-    /// The words of the values (`attention`, `mean`).
-    pub const NAMES: Names<Self> = Names {
-        what: "pooling",
-        table: &[("attention", Self::Attention), ("mean", Self::Mean)],
-    };
-}
-floor_graph::named_enum!(Pooling);
-
-impl Output {
-    /// The words of the values (`softmax`, `l2`, `identity`).
-    pub const NAMES: Names<Self> = Names {
-        what: "output",
-        table: &[
-            ("softmax", Self::Softmax),
-            ("l2", Self::L2),
-            ("identity", Self::Identity),
-        ],
-    };
-}
-floor_graph::named_enum!(Output);
+floor_graph::named_enum!(Activation, "activation", [Relu => "relu", Identity => "identity"]);
+floor_graph::named_enum!(Pooling, "pooling", [Attention => "attention", Mean => "mean"]);
+floor_graph::named_enum!(Output, "output", [Softmax => "softmax", L2 => "l2", Identity => "identity"]);
 
 /// Everything a weights file records except the tensor values.
 ///
@@ -339,7 +311,7 @@ mod name_tests {
         let e = "max".parse::<Pooling>().unwrap_err();
         assert_eq!(
             e.to_string(),
-            "not a known pooling; accepted: attention, mean"
+            "unknown pooling; expected one of attention, mean"
         );
     }
 }

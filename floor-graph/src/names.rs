@@ -1,142 +1,115 @@
-//! Choices spelled as words: one table of names per enum, parsed and printed from it.
+//! Choices spelled as words: the enums a user picks on a command line or in a configuration
+//! file (an estimator, a pooling, a loss) parse from and print as lower-case names.
 //!
-//! A library enum that a user picks on a command line or in a configuration file (an
-//! estimator, a pooling, a loss) implements [`core::str::FromStr`] and [`core::fmt::Display`]
-//! through a [`Names`] table, so every front end parses into the library's own type and the
-//! accepted words are listed once, next to the enum.
+//! [`named_enum!`](crate::named_enum) writes, from one table of variants and names, the
+//! enum's `NAMES` list, `as_str`, [`core::fmt::Display`] and [`core::str::FromStr`], so
+//! every front end parses into the library's own type and the accepted words are written
+//! once, next to the enum. A wrong word is a [`ParseNameError`] listing the accepted ones.
 
 use core::fmt;
 
-/// The words of an enum's values, in declaration order.
-#[derive(Clone, Copy, Debug)]
-pub struct Names<T: 'static> {
-    /// What the value chooses, for messages ("estimator", "pooling").
-    pub what: &'static str,
-    /// Each value with its word.
-    pub table: &'static [(&'static str, T)],
-}
-
-impl<T: Copy + PartialEq + Sync> Names<T> {
-    /// The value spelled `word` (ASCII case ignored).
-    ///
-    /// # Errors
-    /// [`UnknownName`] listing the accepted words.
-    pub fn parse(&'static self, word: &str) -> Result<T, UnknownName> {
-        self.table
-            .iter()
-            .find(|(name, _)| name.eq_ignore_ascii_case(word.trim()))
-            .map(|&(_, value)| value)
-            .ok_or(UnknownName {
-                what: self.what,
-                accepted: self,
-            })
-    }
-
-    /// The word of `value` (`"?"` for a value missing from the table, which the tests of
-    /// each table rule out).
-    pub fn name(&self, value: T) -> &'static str {
-        self.table
-            .iter()
-            .find(|&&(_, v)| v == value)
-            .map_or("?", |&(name, _)| name)
-    }
-
-    /// The accepted words, in order.
-    pub fn words(&self) -> impl Iterator<Item = &'static str> + '_ {
-        self.table.iter().map(|&(name, _)| name)
-    }
-}
-
-/// A word that names no value of the enum.
-#[derive(Clone, Copy)]
-pub struct UnknownName {
+/// A word that is not one of a type's accepted names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParseNameError {
     what: &'static str,
-    accepted: &'static dyn Words,
+    accepted: &'static [&'static str],
 }
 
-impl UnknownName {
-    /// What the word should have chosen ("estimator").
-    pub fn what(&self) -> &'static str {
+impl ParseNameError {
+    /// The error for a value of `what` ("estimator") that is none of `accepted`.
+    pub const fn new(what: &'static str, accepted: &'static [&'static str]) -> Self {
+        Self { what, accepted }
+    }
+
+    /// What was being parsed: `estimator`, `pooling`, ...
+    pub const fn what(&self) -> &'static str {
         self.what
     }
+
+    /// The names that are accepted, in declaration order.
+    pub const fn accepted(&self) -> &'static [&'static str] {
+        self.accepted
+    }
 }
 
-/// The accepted words of a [`Names`] table, whatever its value type.
-trait Words: Sync {
-    fn write(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result;
-}
-
-impl<T: Copy + PartialEq + Sync> Words for Names<T> {
-    fn write(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (i, word) in self.words().enumerate() {
+impl fmt::Display for ParseNameError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "unknown {}; expected one of ", self.what)?;
+        for (i, name) in self.accepted.iter().enumerate() {
             if i > 0 {
                 f.write_str(", ")?;
             }
-            f.write_str(word)?;
+            f.write_str(name)?;
         }
         Ok(())
     }
 }
 
-impl fmt::Debug for UnknownName {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "UnknownName({self})")
-    }
+impl core::error::Error for ParseNameError {}
+
+/// An enum whose values have names (implemented by [`named_enum!`](crate::named_enum)), for
+/// code generic over such choices, such as a command line's value parser.
+pub trait Named: Copy + core::str::FromStr<Err = ParseNameError> + 'static {
+    /// The accepted names, in declaration order.
+    const NAMES: &'static [&'static str];
 }
 
-impl fmt::Display for UnknownName {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "not a known {}; accepted: ", self.what)?;
-        self.accepted.write(f)
-    }
-}
-
-impl core::error::Error for UnknownName {}
-
-/// `FromStr` and `Display` for an enum from its `NAMES: Names<Self>` constant.
+/// Writes `NAMES`, `as_str`, `Display` and `FromStr` (exact, lower-case names) for an enum
+/// from its table of variants and names:
+///
+/// ```
+/// #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// enum Fruit {
+///     Apple,
+///     Pear,
+/// }
+/// floor_graph::named_enum!(Fruit, "fruit", [Apple => "apple", Pear => "pear"]);
+///
+/// assert_eq!("pear".parse::<Fruit>(), Ok(Fruit::Pear));
+/// assert_eq!(Fruit::Apple.to_string(), "apple");
+/// assert_eq!(Fruit::NAMES, ["apple", "pear"]);
+/// assert_eq!(
+///     "plum".parse::<Fruit>().unwrap_err().to_string(),
+///     "unknown fruit; expected one of apple, pear"
+/// );
+/// ```
+///
+/// `as_str` matches every variant, so a variant added without a name does not compile.
 #[macro_export]
 macro_rules! named_enum {
-    ($ty:ty) => {
-        impl ::core::str::FromStr for $ty {
-            type Err = $crate::names::UnknownName;
-            fn from_str(s: &str) -> ::core::result::Result<Self, Self::Err> {
-                <$ty>::NAMES.parse(s)
+    ($ty:ty, $what:literal, [$($variant:ident => $name:literal),+ $(,)?]) => {
+        impl $ty {
+            /// The accepted names, in declaration order.
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
+
+            /// The lower-case name.
+            pub const fn as_str(self) -> &'static str {
+                match self {
+                    $(Self::$variant => $name),+
+                }
             }
         }
+
+        impl $crate::names::Named for $ty {
+            const NAMES: &'static [&'static str] = <$ty>::NAMES;
+        }
+
         impl ::core::fmt::Display for $ty {
             fn fmt(&self, f: &mut ::core::fmt::Formatter<'_>) -> ::core::fmt::Result {
-                f.write_str(<$ty>::NAMES.name(*self))
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl ::core::str::FromStr for $ty {
+            type Err = $crate::names::ParseNameError;
+
+            /// One of `NAMES`, exactly (lower case).
+            fn from_str(s: &str) -> ::core::result::Result<Self, Self::Err> {
+                match s {
+                    $($name => Ok(Self::$variant),)+
+                    _ => Err($crate::names::ParseNameError::new($what, Self::NAMES)),
+                }
             }
         }
     };
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    enum Fruit {
-        Apple,
-        Pear,
-    }
-    impl Fruit {
-        const NAMES: Names<Self> = Names {
-            what: "fruit",
-            table: &[("apple", Self::Apple), ("pear", Self::Pear)],
-        };
-    }
-    crate::named_enum!(Fruit);
-
-    #[test]
-    fn words_round_trip_and_unknown_words_list_the_accepted() {
-        for &(word, value) in Fruit::NAMES.table {
-            assert_eq!(word.parse::<Fruit>().unwrap(), value);
-            assert_eq!(value.to_string(), word);
-        }
-        assert_eq!(" PEAR ".parse::<Fruit>().unwrap(), Fruit::Pear);
-        let e = "plum".parse::<Fruit>().unwrap_err();
-        assert_eq!(e.what(), "fruit");
-        assert_eq!(e.to_string(), "not a known fruit; accepted: apple, pear");
-    }
 }

@@ -20,6 +20,7 @@ mod scratch;
 mod vocabulary;
 
 pub use error::LocalizeError;
+pub use floor_graph::names::ParseNameError;
 pub use localizer::{BaselineLocalizer, Localizer};
 pub use retrieval::Retrieval;
 pub use retrieval::baseline::BaselineScan;
@@ -32,5 +33,4 @@ pub use vocabulary::config::{
     RetrievalKind, Strategy,
 };
 pub use vocabulary::fix::{Fix, Status, base_pose};
-pub use vocabulary::names::ParseNameError;
 pub use vocabulary::prior::{Prediction, Prior};

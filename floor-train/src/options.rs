@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use floor_features::SiftConfig;
 use floor_gcn::{Activation, ModelConfig, Output, Pooling};
 use floor_graph::EdgeWeight;
-use floor_graph::names::Names;
 use serde::{Serialize, Serializer};
 
 use crate::Error;
@@ -27,18 +26,7 @@ pub enum EdgeKind {
     Knn,
 }
 
-impl EdgeKind {
-    /// The words of the values (`distance`, `gaussian`, `knn`).
-    pub const NAMES: Names<Self> = Names {
-        what: "edge weight",
-        table: &[
-            ("distance", Self::Distance),
-            ("gaussian", Self::Gaussian),
-            ("knn", Self::Knn),
-        ],
-    };
-}
-floor_graph::named_enum!(EdgeKind);
+floor_graph::named_enum!(EdgeKind, "edge weight", [Distance => "distance", Gaussian => "gaussian", Knn => "knn"]);
 
 /// Training loss.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,18 +39,7 @@ pub enum LossKind {
     Infonce,
 }
 
-impl LossKind {
-    /// The words of the values (`contrastive`, `triplet`, `infonce`).
-    pub const NAMES: Names<Self> = Names {
-        what: "loss",
-        table: &[
-            ("contrastive", Self::Contrastive),
-            ("triplet", Self::Triplet),
-            ("infonce", Self::Infonce),
-        ],
-    };
-}
-floor_graph::named_enum!(LossKind);
+floor_graph::named_enum!(LossKind, "loss", [Contrastive => "contrastive", Triplet => "triplet", Infonce => "infonce"]);
 
 /// SIFT mode of the cached features.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,14 +50,7 @@ pub enum SiftMode {
     Upsampled,
 }
 
-impl SiftMode {
-    /// The words of the values (`fast`, `upsampled`).
-    pub const NAMES: Names<Self> = Names {
-        what: "SIFT mode",
-        table: &[("fast", Self::Fast), ("upsampled", Self::Upsampled)],
-    };
-}
-floor_graph::named_enum!(SiftMode);
+floor_graph::named_enum!(SiftMode, "SIFT mode", [Fast => "fast", Upsampled => "upsampled"]);
 
 /// A choice in the log as its word.
 fn word<T: core::fmt::Display, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {

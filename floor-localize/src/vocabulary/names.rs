@@ -1,97 +1,25 @@
-//! The lower-case names of the configuration's enums (as the command line writes them):
-//! `Display` writes them, `FromStr` parses them, `NAMES` lists them in order.
-
-use core::fmt;
-use core::str::FromStr;
+//! The lower-case names of the configuration's enums (as the command line writes them), by
+//! floor-graph's `named_enum!`: `Display` writes them, `FromStr` parses them, `NAMES` lists
+//! them in order.
 
 use super::config::{EstimatorKind, PositionKind, RetrievalKind};
 
-/// A name that is not one of a type's accepted names ([`EstimatorKind::NAMES`],
-/// [`PositionKind::NAMES`], [`RetrievalKind::NAMES`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ParseNameError {
-    what: &'static str,
-    accepted: &'static [&'static str],
-}
-
-impl ParseNameError {
-    /// What was being parsed: `estimator`, `position mode` or `retrieval strategy`.
-    pub const fn what(&self) -> &'static str {
-        self.what
-    }
-
-    /// The names that are accepted.
-    pub const fn accepted(&self) -> &'static [&'static str] {
-        self.accepted
-    }
-}
-
-impl fmt::Display for ParseNameError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "unknown {}; expected one of ", self.what)?;
-        for (i, name) in self.accepted.iter().enumerate() {
-            if i > 0 {
-                f.write_str(", ")?;
-            }
-            f.write_str(name)?;
-        }
-        Ok(())
-    }
-}
-
-impl core::error::Error for ParseNameError {}
-
-/// Writes `NAMES`, `as_str`, `Display` and `FromStr` for an enum from its variant-name table.
-macro_rules! names {
-    ($ty:ty, $what:literal, [$($variant:ident => $name:literal),+ $(,)?]) => {
-        impl $ty {
-            /// The accepted names, in declaration order.
-            pub const NAMES: &'static [&'static str] = &[$($name),+];
-
-            /// The lower-case name.
-            pub const fn as_str(self) -> &'static str {
-                match self {
-                    $(Self::$variant => $name),+
-                }
-            }
-        }
-
-        impl fmt::Display for $ty {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str(self.as_str())
-            }
-        }
-
-        impl FromStr for $ty {
-            type Err = ParseNameError;
-
-            /// One of `NAMES`, exactly (lower case).
-            fn from_str(s: &str) -> Result<Self, Self::Err> {
-                match s {
-                    $($name => Ok(Self::$variant),)+
-                    _ => Err(ParseNameError {
-                        what: $what,
-                        accepted: Self::NAMES,
-                    }),
-                }
-            }
-        }
-    };
-}
-
-names!(EstimatorKind, "estimator", [
+floor_graph::named_enum!(EstimatorKind, "estimator", [
     Auto => "auto",
     Rigid => "rigid",
     Similarity => "similarity",
     Homography => "homography",
 ]);
-names!(PositionKind, "position mode", [Projected => "projected", Paper => "paper"]);
-names!(RetrievalKind, "retrieval strategy", [Embedding => "embedding", Voting => "voting"]);
+floor_graph::named_enum!(PositionKind, "position mode", [Projected => "projected", Paper => "paper"]);
+floor_graph::named_enum!(RetrievalKind, "retrieval strategy", [Embedding => "embedding", Voting => "voting"]);
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::vocabulary::config::{FeatureVoting, Strategy};
+    use core::fmt;
+    use core::str::FromStr;
+    use floor_graph::names::ParseNameError;
 
     fn round_trip<T>(variants: &[T])
     where
