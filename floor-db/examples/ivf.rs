@@ -227,7 +227,7 @@ fn main() {
             for layout in layouts.iter().map(String::as_str) {
                 let t = Instant::now();
                 match layout {
-                    "ivfl" => b.inverted_file_minor1(lists, 42).unwrap(),
+                    "ivfl" => b.inverted_file_global_scale(lists, 42).unwrap(),
                     _ => b.inverted_file(lists, 42).unwrap(),
                 };
                 let bytes = b.build().unwrap();

@@ -96,7 +96,7 @@ fn full() -> Vec<u8> {
 /// Full descriptors (`DESC`), square-root quantization and minor 1's `ivfl` inverted file.
 fn plain() -> Vec<u8> {
     let mut b = builder(11, Quantization::SqrtU8);
-    b.inverted_file_minor1(2, 5).unwrap();
+    b.inverted_file_global_scale(2, 5).unwrap();
     b.build().unwrap()
 }
 

@@ -242,7 +242,7 @@ fn full_map_with(minor1: bool) -> Vec<u8> {
     .unwrap();
     b.spatial_cells(0.3).unwrap();
     if minor1 {
-        b.inverted_file_minor1(2, 1).unwrap();
+        b.inverted_file_global_scale(2, 1).unwrap();
     } else {
         b.inverted_file(2, 1).unwrap();
     }
@@ -482,7 +482,7 @@ fn a_minor_1_inverted_file_is_still_read() {
     let dim = 8;
     let ims = images(&mut rng, 40, dim, 2);
     let mut b = builder(&ims, dim);
-    b.inverted_file_minor1(5, 3).unwrap();
+    b.inverted_file_global_scale(5, 3).unwrap();
     let current = b.build().unwrap();
     let c = Container::parse(&current, &FORMAT).unwrap();
     let layout: Vec<(Tag, usize)> = c.sections().map(|(t, b)| (t, b.len())).collect();

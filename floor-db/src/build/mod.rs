@@ -193,7 +193,11 @@ impl MapBuilder {
     ///
     /// # Errors
     /// As [`inverted_file`](Self::inverted_file).
-    pub fn inverted_file_minor1(&mut self, lists: usize, seed: u64) -> Result<&mut Self, MapError> {
+    pub fn inverted_file_global_scale(
+        &mut self,
+        lists: usize,
+        seed: u64,
+    ) -> Result<&mut Self, MapError> {
         self.inverted_file(lists, seed)?;
         self.ivf = Some((lists, seed, Layout::Global));
         Ok(self)
