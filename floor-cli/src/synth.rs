@@ -220,7 +220,7 @@ pub struct SynthArgs {
 /// # Errors
 /// The spec's first bad item, its key and accepted range.
 pub fn parse_capture(s: &str) -> Result<Capture, String> {
-    s.parse().map_err(|e: floor_io::Error| e.to_string())
+    s.parse().map_err(|e: floor_io::DataError| e.to_string())
 }
 
 impl SynthArgs {

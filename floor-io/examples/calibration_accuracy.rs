@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let board = Chessboard::new([9, 6], 0.008, [0.1, 0.1])?;
     let cv_board = Board::new([9, 6], 0.008)?;
     let (read_noise, shot_noise, defocus) = (0.01, 1e-4, 0.5);
-    let render = |mount: Mount, pose: &Pose2, seed: u64| -> Result<_, floor_io::Error> {
+    let render = |mount: Mount, pose: &Pose2, seed: u64| -> Result<_, floor_io::DataError> {
         let mut sim = CameraSim::new(Camera::ideal(W, H, mount.height / lens.fx));
         sim.camera.optics = Some((lens, mount));
         sim.effects.read_noise = read_noise;

@@ -26,19 +26,19 @@ mod fits;
 use fits::{correspondences, grid_error, pairs};
 
 type Feats = (Vec<Keypoint>, Vec<Descriptor>);
-type Error = Box<dyn std::error::Error>;
-type Detector<'a> = Box<dyn FnMut(&GrayImage) -> Result<Feats, Error> + 'a>;
+type DataError = Box<dyn std::error::Error>;
+type Detector<'a> = Box<dyn FnMut(&GrayImage) -> Result<Feats, DataError> + 'a>;
 
 const N: usize = 256;
 
-fn ours(sift: &mut Sift, img: &GrayImage) -> Result<Feats, Error> {
+fn ours(sift: &mut Sift, img: &GrayImage) -> Result<Feats, DataError> {
     let (mut k, mut d) = (Vec::new(), Vec::new());
     let view = ImageView::packed(img.as_raw(), img.width(), img.height())?;
     sift.detect_and_compute(view, &mut k, &mut d)?;
     Ok((k, d))
 }
 
-fn theirs(sift: &mut OpenCvSift, img: &GrayImage) -> Result<Feats, Error> {
+fn theirs(sift: &mut OpenCvSift, img: &GrayImage) -> Result<Feats, DataError> {
     let (mut k, mut d) = (Vec::new(), Vec::new());
     sift.detect_and_compute(img, &mut k, &mut d)?;
     Ok((k, d))
@@ -53,7 +53,7 @@ fn ms(v: &mut [f64]) -> String {
     format!("{:.2} ms", median(v) * 1e3)
 }
 
-fn main() -> Result<(), Error> {
+fn main() -> Result<(), DataError> {
     let args: Vec<String> = std::env::args().collect();
     let reps: usize = args
         .iter()
@@ -186,7 +186,7 @@ fn main() -> Result<(), Error> {
     estimators(reps)
 }
 
-fn estimators(reps: usize) -> Result<(), Error> {
+fn estimators(reps: usize) -> Result<(), DataError> {
     println!(
         "\n| 200 pairs, 0.3 px noise | outliers | ours: error / inliers / time | OpenCV: error / inliers / time |"
     );

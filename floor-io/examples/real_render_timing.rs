@@ -7,7 +7,7 @@ use floor_graph::{Lens, Mount};
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind};
 use floor_io::{Camera, Pose2};
 
-fn main() -> Result<(), floor_io::Error> {
+fn main() -> Result<(), floor_io::DataError> {
     let cam = Camera::HALF;
     let floor = ProceduralFloor::new(TextureKind::Asphalt, 1, cam.metres_per_pixel / 2.0)?;
     let f = 1.2 * f64::from(cam.width);

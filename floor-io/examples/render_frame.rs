@@ -4,7 +4,7 @@
 use floor_io::synth::{CameraSim, ProceduralFloor, TextureKind};
 use floor_io::{Camera, Pose2};
 
-fn main() -> Result<(), floor_io::Error> {
+fn main() -> Result<(), floor_io::DataError> {
     let dir = std::env::args()
         .nth(1)
         .map_or_else(std::env::temp_dir, Into::into);

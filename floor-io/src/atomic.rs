@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
-use crate::Error;
+use crate::DataError;
 
 /// Temporary paths that exist now and are not yet in place.
 static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -60,7 +60,7 @@ fn parent_of(path: &Path) -> &Path {
 ///
 /// On Unix the folder is opened and `fsync`ed; a file system that cannot sync folders
 /// (`EINVAL`) is accepted as it is. Elsewhere this does nothing (see the module docs).
-fn sync_dir(dir: &Path) -> Result<(), Error> {
+fn sync_dir(dir: &Path) -> Result<(), DataError> {
     #[cfg(unix)]
     {
         let result = fs::File::open(dir).and_then(|d| d.sync_all());
@@ -71,7 +71,7 @@ fn sync_dir(dir: &Path) -> Result<(), Error> {
                     std::io::ErrorKind::InvalidInput | std::io::ErrorKind::Unsupported
                 ) =>
             {
-                return Err(Error::io(dir, e));
+                return Err(DataError::io(dir, e));
             }
             _ => {}
         }
@@ -108,7 +108,7 @@ struct TempFile {
 impl TempFile {
     /// Creates the hidden sibling of `target` and lists it in the registry (both under the
     /// registry's lock, so [`abandon_unfinished`] never misses it).
-    fn create(target: &Path) -> Result<Self, Error> {
+    fn create(target: &Path) -> Result<Self, DataError> {
         let path = sibling(target, "tmp");
         let mut list = pending();
         let file = fs::OpenOptions::new()
@@ -117,8 +117,8 @@ impl TempFile {
             .open(&path)
             .map_err(|e| match e.kind() {
                 // Name the folder the user gave, not the hidden file.
-                std::io::ErrorKind::NotFound => Error::io(parent_of(target), e),
-                _ => Error::io(&path, e),
+                std::io::ErrorKind::NotFound => DataError::io(parent_of(target), e),
+                _ => DataError::io(&path, e),
             })?;
         list.push(path.clone());
         Ok(Self {
@@ -128,13 +128,13 @@ impl TempFile {
     }
 
     /// Syncs the file, renames it to `target` and syncs `target`'s folder.
-    fn commit(mut self, target: &Path) -> Result<(), Error> {
+    fn commit(mut self, target: &Path) -> Result<(), DataError> {
         if let Some(file) = self.file.take() {
-            file.sync_all().map_err(|e| Error::io(&self.path, e))?;
+            file.sync_all().map_err(|e| DataError::io(&self.path, e))?;
         }
         {
             let mut list = pending();
-            fs::rename(&self.path, target).map_err(|e| Error::io(target, e))?;
+            fs::rename(&self.path, target).map_err(|e| DataError::io(target, e))?;
             forget(&mut list, &self.path);
         }
         sync_dir(parent_of(target))
@@ -159,20 +159,20 @@ impl Drop for TempFile {
 /// it was.
 ///
 /// # Errors
-/// [`Error::Io`] naming the temporary file (creating, writing, syncing it) or `path`
+/// [`DataError::Io`] naming the temporary file (creating, writing, syncing it) or `path`
 /// (renaming onto it, syncing its folder).
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<(), Error> {
+) -> Result<(), DataError> {
     let mut tmp = TempFile::create(path)?;
     {
         let Some(file) = tmp.file.as_mut() else {
-            return Err(Error::invalid("temporary file already closed"));
+            return Err(DataError::invalid("temporary file already closed"));
         };
         let mut buf = std::io::BufWriter::new(file);
-        write(&mut buf).map_err(|e| Error::io(&tmp.path, e))?;
-        buf.flush().map_err(|e| Error::io(&tmp.path, e))?;
+        write(&mut buf).map_err(|e| DataError::io(&tmp.path, e))?;
+        buf.flush().map_err(|e| DataError::io(&tmp.path, e))?;
     }
     tmp.commit(path)
 }
@@ -180,8 +180,8 @@ pub fn write_atomic(
 /// Writes bytes to `path` atomically and durably (see [`write_atomic`]).
 ///
 /// # Errors
-/// [`Error::Io`] naming the file.
-pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+/// [`DataError::Io`] naming the file.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
@@ -189,11 +189,11 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
 /// for files inside a [`StagedDir`], which is put in place whole.
 ///
 /// # Errors
-/// [`Error::Io`] naming `path`.
-pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let mut file = fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    file.write_all(bytes).map_err(|e| Error::io(path, e))?;
-    file.sync_all().map_err(|e| Error::io(path, e))
+/// [`DataError::Io`] naming `path`.
+pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
+    let mut file = fs::File::create(path).map_err(|e| DataError::io(path, e))?;
+    file.write_all(bytes).map_err(|e| DataError::io(path, e))?;
+    file.sync_all().map_err(|e| DataError::io(path, e))
 }
 
 /// A folder written as a hidden sibling of its target and put in place whole by
@@ -218,26 +218,26 @@ impl StagedDir {
     /// existing `target` must be a folder; it is not touched until the commit.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] if `target` exists and is not a folder; [`Error::Io`].
-    pub fn create(target: &Path) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] if `target` exists and is not a folder; [`DataError::Io`].
+    pub fn create(target: &Path) -> Result<Self, DataError> {
         if target.file_name().is_none() {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "{}: the output folder needs a name (not `.`, `..` or `/`)",
                 target.display()
             )));
         }
         if fs::symlink_metadata(target).is_ok_and(|m| !m.is_dir()) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "{} exists and is not a folder: pick another output folder or remove it",
                 target.display()
             )));
         }
         let parent = parent_of(target);
-        fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        fs::create_dir_all(parent).map_err(|e| DataError::io(parent, e))?;
         let tmp = sibling(target, "tmp");
         {
             let mut list = pending();
-            fs::create_dir(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            fs::create_dir(&tmp).map_err(|e| DataError::io(&tmp, e))?;
             list.push(tmp.clone());
         }
         Ok(Self {
@@ -262,8 +262,8 @@ impl StagedDir {
     /// folder.
     ///
     /// # Errors
-    /// [`Error::Io`]; the target is then as it was before (the old folder, or none).
-    pub fn commit(mut self) -> Result<(), Error> {
+    /// [`DataError::Io`]; the target is then as it was before (the old folder, or none).
+    pub fn commit(mut self) -> Result<(), DataError> {
         sync_tree(&self.tmp)?;
         let old = {
             let mut list = pending();
@@ -299,9 +299,9 @@ impl Drop for StagedDir {
 
 /// Syncs every folder under `dir` (files written with [`write_synced`] or
 /// [`write_atomic`] are synced already).
-fn sync_tree(dir: &Path) -> Result<(), Error> {
-    for entry in fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
+fn sync_tree(dir: &Path) -> Result<(), DataError> {
+    for entry in fs::read_dir(dir).map_err(|e| DataError::io(dir, e))? {
+        let entry = entry.map_err(|e| DataError::io(dir, e))?;
         if entry.file_type().is_ok_and(|t| t.is_dir()) {
             sync_tree(&entry.path())?;
         }
@@ -315,9 +315,9 @@ fn swap_into_place(
     tmp: &Path,
     target: &Path,
     list: &mut Vec<PathBuf>,
-) -> Result<Option<PathBuf>, Error> {
+) -> Result<Option<PathBuf>, DataError> {
     if fs::symlink_metadata(target).is_err() {
-        fs::rename(tmp, target).map_err(|e| Error::io(target, e))?;
+        fs::rename(tmp, target).map_err(|e| DataError::io(target, e))?;
         return Ok(None);
     }
     #[cfg(target_os = "linux")]
@@ -328,16 +328,16 @@ fn swap_into_place(
             Ok(()) => return Ok(Some(tmp.to_owned())),
             // No swap on this file system (or kernel): fall back to two renames.
             Err(e) if e == rustix::io::Errno::INVAL || e == rustix::io::Errno::NOSYS => {}
-            Err(e) => return Err(Error::io(target, e.into())),
+            Err(e) => return Err(DataError::io(target, e.into())),
         }
     }
     let old = sibling(target, "old");
-    fs::rename(target, &old).map_err(|e| Error::io(target, e))?;
+    fs::rename(target, &old).map_err(|e| DataError::io(target, e))?;
     list.push(old.clone());
     if let Err(e) = fs::rename(tmp, target) {
         let _ = fs::rename(&old, target);
         forget(list, &old);
-        return Err(Error::io(target, e));
+        return Err(DataError::io(target, e));
     }
     Ok(Some(old))
 }

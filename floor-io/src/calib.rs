@@ -19,7 +19,7 @@ use ::opencv::prelude::*;
 use floor_graph::{Camera, Lens, Mount};
 use image::GrayImage;
 
-use crate::Error;
+use crate::DataError;
 use crate::cv::{cv_err, grey_mat};
 
 /// Calibration needs at least this many frames with the board found.
@@ -39,13 +39,13 @@ impl Board {
     /// A board, checked.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for fewer than 3 inner corners either way (OpenCV's
+    /// [`DataError::InvalidArgument`] for fewer than 3 inner corners either way (OpenCV's
     /// detector needs more than 2), more than 200, or a square that is not finite and > 0.
-    pub fn new(corners: [u32; 2], square: f64) -> Result<Self, Error> {
+    pub fn new(corners: [u32; 2], square: f64) -> Result<Self, DataError> {
         let ok =
             corners.iter().all(|c| (3..=200).contains(c)) && square.is_finite() && square > 0.0;
         if !ok {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "chessboard: 3 to 200 inner corners per row and per column, a square > 0",
             ));
         }
@@ -83,8 +83,8 @@ impl Board {
 /// refined to sub-pixel accuracy; `None` if the whole board is not found.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for an empty image; [`Error::OpenCv`] if OpenCV throws.
-pub fn find_corners(image: &GrayImage, board: &Board) -> Result<Option<Vec<[f64; 2]>>, Error> {
+/// [`DataError::InvalidArgument`] for an empty image; [`DataError::OpenCv`] if OpenCV throws.
+pub fn find_corners(image: &GrayImage, board: &Board) -> Result<Option<Vec<[f64; 2]>>, DataError> {
     let mat = grey_mat(image)?;
     let size = Size::new(board.corners[0] as i32, board.corners[1] as i32);
     let mut corners: Vector<Point2f> = Vector::new();
@@ -161,8 +161,8 @@ pub struct Detected {
 /// reason; the rest come back with the image size.
 ///
 /// # Errors
-/// [`Error::OpenCv`] if OpenCV throws (a bad frame is refused, not an error).
-pub fn detect_views(paths: &[PathBuf], board: &Board) -> Result<Detected, Error> {
+/// [`DataError::OpenCv`] if OpenCV throws (a bad frame is refused, not an error).
+pub fn detect_views(paths: &[PathBuf], board: &Board) -> Result<Detected, DataError> {
     let mut views = Vec::new();
     let mut refused = Vec::new();
     let mut size: Option<(u32, u32)> = None;
@@ -235,7 +235,7 @@ pub struct CalibrateOptions {
     pub fix_k3: bool,
 }
 
-fn mat_f64(m: &Mat, i: i32) -> Result<f64, Error> {
+fn mat_f64(m: &Mat, i: i32) -> Result<f64, DataError> {
     let v = if m.rows() == 1 {
         m.at_2d::<f64>(0, i)
     } else {
@@ -244,7 +244,7 @@ fn mat_f64(m: &Mat, i: i32) -> Result<f64, Error> {
     v.copied().map_err(cv_err("reading a result matrix"))
 }
 
-fn lens_from(k: &Mat, d: &Mat) -> Result<Lens, Error> {
+fn lens_from(k: &Mat, d: &Mat) -> Result<Lens, DataError> {
     let at = |r: i32, c: i32| {
         k.at_2d::<f64>(r, c)
             .copied()
@@ -274,18 +274,18 @@ fn image_vector(corners: &[[f64; 2]]) -> Vector<Point2f> {
 /// Calibrates the lens from the views of `board` in frames of `width x height` pixels.
 ///
 /// # Errors
-/// [`Error::Calibration`] for fewer than [`MIN_VIEWS`] views, a view without the board's
+/// [`DataError::Calibration`] for fewer than [`MIN_VIEWS`] views, a view without the board's
 /// corner count, or a result that is not a camera floor-graph accepts (not finite, a focal
 /// length <= 0, a distortion that does not invert at the image's corners);
-/// [`Error::OpenCv`] if OpenCV throws.
+/// [`DataError::OpenCv`] if OpenCV throws.
 pub fn calibrate(
     views: &[View],
     (width, height): (u32, u32),
     board: &Board,
     options: &CalibrateOptions,
-) -> Result<Calibration, Error> {
+) -> Result<Calibration, DataError> {
     if views.len() < MIN_VIEWS {
-        return Err(Error::Calibration {
+        return Err(DataError::Calibration {
             path: None,
             reason: format!(
                 "{} frames with the board found, at least {MIN_VIEWS} are needed",
@@ -294,7 +294,7 @@ pub fn calibrate(
         });
     }
     if let Some(v) = views.iter().find(|v| v.corners.len() != board.len()) {
-        return Err(Error::Calibration {
+        return Err(DataError::Calibration {
             path: Some(v.path.clone()),
             reason: format!("{} corners, the board has {}", v.corners.len(), board.len()),
         });
@@ -351,10 +351,10 @@ pub fn calibrate(
         .iter()
         .enumerate()
         .map(|(i, v)| Ok((v.path.clone(), mat_f64(&per_view, i as i32)?)))
-        .collect::<Result<Vec<_>, Error>>()?;
+        .collect::<Result<Vec<_>, DataError>>()?;
     check_lens(&lens, width, height)?;
     if !rms.is_finite() || per_view_px.iter().any(|(_, e)| !e.is_finite()) {
-        return Err(Error::Calibration {
+        return Err(DataError::Calibration {
             path: None,
             reason: "calibrateCamera returned a non-finite reprojection error".into(),
         });
@@ -370,13 +370,13 @@ pub fn calibrate(
 }
 
 /// Refuses a lens floor-graph cannot use over the whole image.
-fn check_lens(lens: &Lens, width: u32, height: u32) -> Result<(), Error> {
+fn check_lens(lens: &Lens, width: u32, height: u32) -> Result<(), DataError> {
     let mount = Mount {
         height: 1.0,
         roll: 0.0,
         pitch: 0.0,
     };
-    Camera::real(width, height, *lens, mount).map_err(|e| Error::Calibration {
+    Camera::real(width, height, *lens, mount).map_err(|e| DataError::Calibration {
         path: None,
         reason: format!("the fitted lens {lens:?} is not usable: {e}"),
     })?;
@@ -384,7 +384,7 @@ fn check_lens(lens: &Lens, width: u32, height: u32) -> Result<(), Error> {
     for [u, v] in [[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]] {
         let d = [(u - lens.cx) / lens.fx, (v - lens.cy) / lens.fy];
         if lens.undistort(d).is_none() {
-            return Err(Error::Calibration {
+            return Err(DataError::Calibration {
                 path: None,
                 reason: format!(
                     "the fitted distortion (k1 {:.4}, k2 {:.4}, k3 {:.4}) does not invert at image corner ({u}, {v}): \
@@ -464,22 +464,22 @@ pub fn mount_from_pose(r: &[[f64; 3]; 3], t: [f64; 3], thickness: f64) -> Mount 
 /// height above the floor, metres.
 ///
 /// # Errors
-/// [`Error::Calibration`] naming the frame if the board is not found, the pose is not
+/// [`DataError::Calibration`] naming the frame if the board is not found, the pose is not
 /// finite or the mount is not one floor-graph accepts (a tilt of 45 degrees or more);
-/// [`Error::OpenCv`] if OpenCV throws.
+/// [`DataError::OpenCv`] if OpenCV throws.
 pub fn floor_mount(
     path: &Path,
     image: &GrayImage,
     lens: &Lens,
     board: &Board,
     thickness: f64,
-) -> Result<FloorFrame, Error> {
-    let refuse = |reason: String| Error::Calibration {
+) -> Result<FloorFrame, DataError> {
+    let refuse = |reason: String| DataError::Calibration {
         path: Some(path.to_owned()),
         reason,
     };
     if !(thickness.is_finite() && thickness >= 0.0) {
-        return Err(Error::invalid(
+        return Err(DataError::invalid(
             "board thickness must be finite and >= 0 metres",
         ));
     }

@@ -14,7 +14,7 @@ use ::opencv::boxed_ref::BoxedRef;
 use ::opencv::core::{self as cvcore, Mat};
 use image::GrayImage;
 
-use crate::Error;
+use crate::DataError;
 
 mod fit;
 mod matching;
@@ -26,10 +26,10 @@ pub use matching::{CvMatch, ratio_match};
 pub use sift::{OpenCvSift, OpenCvSiftConfig};
 pub use video::VideoSource;
 
-/// Maps an OpenCV error to [`Error::OpenCv`] naming `operation`.
-pub(crate) fn cv_err(operation: impl Into<String>) -> impl FnOnce(::opencv::Error) -> Error {
+/// Maps an OpenCV error to [`DataError::OpenCv`] naming `operation`.
+pub(crate) fn cv_err(operation: impl Into<String>) -> impl FnOnce(::opencv::Error) -> DataError {
     let operation = operation.into();
-    move |e| Error::OpenCv {
+    move |e| DataError::OpenCv {
         operation,
         message: e.message,
     }
@@ -38,8 +38,8 @@ pub(crate) fn cv_err(operation: impl Into<String>) -> impl FnOnce(::opencv::Erro
 /// Makes OpenCV run every later call on the calling thread only (for one-core comparisons).
 ///
 /// # Errors
-/// [`Error::OpenCv`] if OpenCV refuses.
-pub fn single_thread() -> Result<(), Error> {
+/// [`DataError::OpenCv`] if OpenCV refuses.
+pub fn single_thread() -> Result<(), DataError> {
     cvcore::set_num_threads(1).map_err(cv_err("setNumThreads(1)"))
 }
 
@@ -54,11 +54,11 @@ pub fn version() -> String {
 }
 
 /// `image` as an OpenCV matrix borrowing its pixels (8-bit, one channel).
-pub(crate) fn grey_mat(image: &GrayImage) -> Result<BoxedRef<'_, Mat>, Error> {
+pub(crate) fn grey_mat(image: &GrayImage) -> Result<BoxedRef<'_, Mat>, DataError> {
     let (w, h) = image.dimensions();
     if w == 0 || h == 0 {
-        return Err(Error::invalid("image is empty"));
+        return Err(DataError::invalid("image is empty"));
     }
-    let rows = i32::try_from(h).map_err(|_| Error::invalid("image too tall for OpenCV"))?;
+    let rows = i32::try_from(h).map_err(|_| DataError::invalid("image too tall for OpenCV"))?;
     Mat::new_rows_cols_with_data(rows, w as i32, image.as_raw()).map_err(cv_err("Mat from image"))
 }

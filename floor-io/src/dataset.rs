@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use crate::Error;
+use crate::DataError;
 
 mod images;
 mod meta;
@@ -49,7 +49,7 @@ pub const ODOMETRY_FILE: &str = "odometry.tum";
 pub(crate) fn check_unique(
     path: &Path,
     items: impl Iterator<Item = (f64, usize)>,
-) -> Result<(), Error> {
+) -> Result<(), DataError> {
     let mut v: Vec<(f64, usize)> = items.collect();
     v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     for w in v.windows(2) {
@@ -59,7 +59,7 @@ pub(crate) fn check_unique(
             } else {
                 (w[1], w[0])
             };
-            return Err(Error::DuplicateTimestamp {
+            return Err(DataError::DuplicateTimestamp {
                 path: path.into(),
                 line: second.1,
                 first_line: first.1,

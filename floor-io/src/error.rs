@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 /// Line numbers are 1-based. Bad input is always one of these, never a panic.
 #[derive(Debug)]
 #[non_exhaustive]
-pub enum Error {
+pub enum DataError {
     /// A file or folder could not be opened, read, listed, written or renamed.
     Io {
         /// The file or folder.
@@ -155,7 +155,7 @@ pub enum Error {
     },
 }
 
-impl Error {
+impl DataError {
     /// The file the error is about, if any.
     pub fn path(&self) -> Option<&Path> {
         match self {
@@ -236,7 +236,7 @@ fn seconds(t: f64) -> String {
     }
 }
 
-impl fmt::Display for Error {
+impl fmt::Display for DataError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Io { path, source } => {
@@ -387,7 +387,7 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {
+impl std::error::Error for DataError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Self::Io { source, .. } => Some(source),
@@ -396,7 +396,7 @@ impl std::error::Error for Error {
     }
 }
 
-impl From<floor_graph::CameraError> for Error {
+impl From<floor_graph::CameraError> for DataError {
     fn from(e: floor_graph::CameraError) -> Self {
         Self::invalid(format!("camera: {e}"))
     }
@@ -408,7 +408,7 @@ mod tests {
 
     #[test]
     fn messages_name_the_file_and_what_to_do() {
-        let missing = Error::io(
+        let missing = DataError::io(
             "data/map/dataset.toml",
             std::io::Error::from(std::io::ErrorKind::NotFound),
         );
@@ -416,17 +416,17 @@ mod tests {
         assert!(text.starts_with("data/map/dataset.toml: "), "{text}");
         assert!(text.contains("data/map is not a dataset folder"), "{text}");
         assert!(text.contains("`floor synth`"), "{text}");
-        let other = Error::io(
+        let other = DataError::io(
             "data/map/images.csv",
             std::io::Error::from(std::io::ErrorKind::NotFound),
         );
         assert!(!other.to_string().contains("dataset folder"), "{other}");
-        let end = Error::parse("database.txt", 3, "a line of 9 numbers", "");
+        let end = DataError::parse("database.txt", 3, "a line of 9 numbers", "");
         assert_eq!(
             end.to_string(),
             "database.txt:3: expected a line of 9 numbers, found nothing"
         );
-        let twice = Error::DuplicateTimestamp {
+        let twice = DataError::DuplicateTimestamp {
             path: "images.csv".into(),
             line: 4,
             first_line: 2,
@@ -434,7 +434,7 @@ mod tests {
         };
         assert!(twice.to_string().contains("timestamp 0.3 s"), "{twice}");
         assert_eq!(
-            Error::invalid("photo is empty").to_string(),
+            DataError::invalid("photo is empty").to_string(),
             "photo is empty"
         );
     }

@@ -4,9 +4,9 @@ use std::path::Path;
 
 use image::{DynamicImage, GrayImage, ImageEncoder, ImageReader};
 
-use crate::Error;
+use crate::DataError;
 
-fn image_error(path: &Path, e: image::ImageError) -> Error {
+fn image_error(path: &Path, e: image::ImageError) -> DataError {
     match e {
         // Opening failed: an I/O error. Reading failed mid-file: a corrupt (truncated) image.
         image::ImageError::IoError(source)
@@ -15,9 +15,9 @@ fn image_error(path: &Path, e: image::ImageError) -> Error {
                 std::io::ErrorKind::NotFound | std::io::ErrorKind::PermissionDenied
             ) =>
         {
-            Error::io(path, source)
+            DataError::io(path, source)
         }
-        other => Error::Image {
+        other => DataError::Image {
             path: path.into(),
             reason: other.to_string(),
         },
@@ -41,9 +41,9 @@ pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// one wider or higher than [`MAX_IMAGE_SIDE`] before decoding it.
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be opened, [`Error::ImageTooLarge`] for a header past
-/// the limit, [`Error::Image`] when it cannot be decoded.
-pub fn load_grey(path: &Path) -> Result<GrayImage, Error> {
+/// [`DataError::Io`] when the file cannot be opened, [`DataError::ImageTooLarge`] for a header past
+/// the limit, [`DataError::Image`] when it cannot be decoded.
+pub fn load_grey(path: &Path) -> Result<GrayImage, DataError> {
     load_grey_within(path, (MAX_IMAGE_SIDE, MAX_IMAGE_SIDE))
 }
 
@@ -53,19 +53,19 @@ pub fn load_grey(path: &Path) -> Result<GrayImage, Error> {
 ///
 /// # Errors
 /// As [`load_grey`], with `limit` as the bound.
-pub fn load_grey_within(path: &Path, limit: (u32, u32)) -> Result<GrayImage, Error> {
+pub fn load_grey_within(path: &Path, limit: (u32, u32)) -> Result<GrayImage, DataError> {
     let found = image_size(path)?;
     if found.0 > limit.0 || found.1 > limit.1 {
-        return Err(Error::ImageTooLarge {
+        return Err(DataError::ImageTooLarge {
             path: path.into(),
             found,
             limit,
         });
     }
     let mut reader = ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
+        .map_err(|e| DataError::io(path, e))?
         .with_guessed_format()
-        .map_err(|e| Error::io(path, e))?;
+        .map_err(|e| DataError::io(path, e))?;
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(limit.0);
     limits.max_image_height = Some(limit.1);
@@ -81,11 +81,11 @@ pub fn load_grey_within(path: &Path, limit: (u32, u32)) -> Result<GrayImage, Err
 /// decoding (so a file that would decode to a huge image costs nothing).
 ///
 /// # Errors
-/// As [`load_grey`], and [`Error::ImageSize`] for another size.
-pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, Error> {
+/// As [`load_grey`], and [`DataError::ImageSize`] for another size.
+pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, DataError> {
     let found = image_size(path)?;
     if found != expected {
-        return Err(Error::ImageSize {
+        return Err(DataError::ImageSize {
             path: path.into(),
             expected,
             found,
@@ -94,7 +94,7 @@ pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, E
     let img = load_grey_within(path, expected)?;
     // The header said so, but a decoder could still disagree.
     if img.dimensions() != expected {
-        return Err(Error::ImageSize {
+        return Err(DataError::ImageSize {
             path: path.into(),
             expected,
             found: img.dimensions(),
@@ -107,15 +107,15 @@ pub fn load_grey_sized(path: &Path, expected: (u32, u32)) -> Result<GrayImage, E
 ///
 /// # Errors
 /// As [`load_grey`].
-pub fn image_size(path: &Path) -> Result<(u32, u32), Error> {
+pub fn image_size(path: &Path) -> Result<(u32, u32), DataError> {
     image::image_dimensions(path).map_err(|e| image_error(path, e))
 }
 
 /// Encodes an 8-bit grey image as PNG (fast deflate: synthetic floors hardly compress).
 ///
 /// # Errors
-/// [`Error::Image`] if encoding fails.
-pub fn encode_png(path: &Path, img: &GrayImage) -> Result<Vec<u8>, Error> {
+/// [`DataError::Image`] if encoding fails.
+pub fn encode_png(path: &Path, img: &GrayImage) -> Result<Vec<u8>, DataError> {
     encode_png_pixels(
         path,
         img.as_raw(),
@@ -129,7 +129,7 @@ fn encode_png_pixels(
     pixels: &[u8],
     (width, height): (u32, u32),
     colour: image::ExtendedColorType,
-) -> Result<Vec<u8>, Error> {
+) -> Result<Vec<u8>, DataError> {
     let mut bytes = Vec::with_capacity(pixels.len() + 1024);
     let enc = image::codecs::png::PngEncoder::new_with_quality(
         &mut bytes,
@@ -144,8 +144,8 @@ fn encode_png_pixels(
 /// Writes an 8-bit grey PNG atomically.
 ///
 /// # Errors
-/// [`Error::Io`] or [`Error::Image`] naming the file.
-pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), Error> {
+/// [`DataError::Io`] or [`DataError::Image`] naming the file.
+pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), DataError> {
     let bytes = encode_png(path, img)?;
     crate::atomic::write_bytes_atomic(path, &bytes)
 }
@@ -153,8 +153,8 @@ pub fn save_png(path: &Path, img: &GrayImage) -> Result<(), Error> {
 /// Writes an 8-bit RGB PNG atomically (pictures for people: mosaics, plots).
 ///
 /// # Errors
-/// [`Error::Io`] or [`Error::Image`] naming the file.
-pub fn save_rgb_png(path: &Path, img: &image::RgbImage) -> Result<(), Error> {
+/// [`DataError::Io`] or [`DataError::Image`] naming the file.
+pub fn save_rgb_png(path: &Path, img: &image::RgbImage) -> Result<(), DataError> {
     let bytes = encode_png_pixels(
         path,
         img.as_raw(),

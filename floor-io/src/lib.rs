@@ -19,7 +19,7 @@ pub mod tum;
 
 pub use atomic::{StagedDir, write_atomic, write_bytes_atomic};
 pub use dataset::{Dataset, DatasetMeta, DatasetWriter, FinishedDataset, FrameRecord};
-pub use error::Error;
+pub use error::DataError;
 pub use pose::{Camera, Pose2, wrap_angle};
 pub use source::{DatasetSource, FolderSource, Frame, FrameSource, list_images};
 

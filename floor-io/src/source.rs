@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use image::GrayImage;
 
-use crate::{Dataset, Error, Pose2};
+use crate::{DataError, Dataset, Pose2};
 
 /// One frame from a source.
 #[derive(Clone, Debug)]
@@ -26,7 +26,7 @@ pub struct Frame {
 pub trait FrameSource {
     /// The next frame, `None` at the end, `Some(Err(..))` for a frame that could not be read
     /// (the source may go on after it).
-    fn next_frame(&mut self) -> Option<Result<Frame, Error>>;
+    fn next_frame(&mut self) -> Option<Result<Frame, DataError>>;
 
     /// How many frames remain, if known.
     fn remaining(&self) -> Option<usize> {
@@ -53,7 +53,7 @@ impl DatasetSource {
     ///
     /// # Errors
     /// As [`Dataset::open`].
-    pub fn open(root: impl AsRef<Path>) -> Result<Self, Error> {
+    pub fn open(root: impl AsRef<Path>) -> Result<Self, DataError> {
         Ok(Self::new(Dataset::open(root)?))
     }
 
@@ -69,7 +69,7 @@ impl DatasetSource {
 }
 
 impl FrameSource for DatasetSource {
-    fn next_frame(&mut self) -> Option<Result<Frame, Error>> {
+    fn next_frame(&mut self) -> Option<Result<Frame, DataError>> {
         let i = self.next;
         let rec = self.dataset.frames().get(i)?;
         self.next += 1;
@@ -99,15 +99,15 @@ pub const IMAGE_EXTENSIONS: [&str; 5] = ["png", "jpg", "jpeg", "tif", "tiff"];
 /// `run/**/[0-9]*.tif`: `*`, `?`, `[...]` and `**` as a shell with `globstar` reads them).
 ///
 /// # Errors
-/// [`Error::Io`] if the folder cannot be listed or a match cannot be read;
-/// [`Error::InvalidArgument`] for a path that is neither a folder nor a valid pattern, or
+/// [`DataError::Io`] if the folder cannot be listed or a match cannot be read;
+/// [`DataError::InvalidArgument`] for a path that is neither a folder nor a valid pattern, or
 /// that names no image.
-pub fn list_images(spec: impl AsRef<Path>) -> Result<Vec<PathBuf>, Error> {
+pub fn list_images(spec: impl AsRef<Path>) -> Result<Vec<PathBuf>, DataError> {
     let spec = spec.as_ref();
     let mut files = Vec::new();
     if spec.is_dir() {
-        for entry in std::fs::read_dir(spec).map_err(|e| Error::io(spec, e))? {
-            let path = entry.map_err(|e| Error::io(spec, e))?.path();
+        for entry in std::fs::read_dir(spec).map_err(|e| DataError::io(spec, e))? {
+            let path = entry.map_err(|e| DataError::io(spec, e))?.path();
             let ext = path
                 .extension()
                 .map(|e| e.to_string_lossy().to_ascii_lowercase());
@@ -116,7 +116,7 @@ pub fn list_images(spec: impl AsRef<Path>) -> Result<Vec<PathBuf>, Error> {
             }
         }
         if files.is_empty() {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "{}: no image files ({}) in the folder",
                 spec.display(),
                 IMAGE_EXTENSIONS.join(", ")
@@ -124,27 +124,27 @@ pub fn list_images(spec: impl AsRef<Path>) -> Result<Vec<PathBuf>, Error> {
         }
     } else {
         let pattern = spec.to_str().ok_or_else(|| {
-            Error::invalid(format!("{}: a pattern must be UTF-8", spec.display()))
+            DataError::invalid(format!("{}: a pattern must be UTF-8", spec.display()))
         })?;
         if !pattern.contains(['*', '?', '[']) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "{pattern}: neither a folder nor a pattern with *, ? or [...]"
             )));
         }
         let matches = glob::glob(pattern).map_err(|e| {
-            Error::invalid(format!(
+            DataError::invalid(format!(
                 "{pattern}: bad pattern at character {}: {}",
                 e.pos, e.msg
             ))
         })?;
         for m in matches {
-            let path = m.map_err(|e| Error::io(e.path().to_path_buf(), e.into()))?;
+            let path = m.map_err(|e| DataError::io(e.path().to_path_buf(), e.into()))?;
             if path.is_file() {
                 files.push(path);
             }
         }
         if files.is_empty() {
-            return Err(Error::invalid(format!("{pattern}: no file matches")));
+            return Err(DataError::invalid(format!("{pattern}: no file matches")));
         }
     }
     files.sort();
@@ -165,19 +165,19 @@ impl FolderSource {
     /// The images [`list_images`] finds for `spec` (a folder or a glob pattern).
     ///
     /// # Errors
-    /// As [`list_images`]; [`Error::InvalidArgument`] for a rate that is not finite and
+    /// As [`list_images`]; [`DataError::InvalidArgument`] for a rate that is not finite and
     /// positive.
-    pub fn open(spec: impl AsRef<Path>, rate_hz: f64) -> Result<Self, Error> {
+    pub fn open(spec: impl AsRef<Path>, rate_hz: f64) -> Result<Self, DataError> {
         Self::from_files(list_images(spec)?, rate_hz)
     }
 
     /// These files, in this order.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a rate that is not finite and positive.
-    pub fn from_files(files: Vec<PathBuf>, rate_hz: f64) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] for a rate that is not finite and positive.
+    pub fn from_files(files: Vec<PathBuf>, rate_hz: f64) -> Result<Self, DataError> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "frame rate {rate_hz} Hz: must be finite and > 0"
             )));
         }
@@ -205,7 +205,7 @@ impl FolderSource {
 }
 
 impl FrameSource for FolderSource {
-    fn next_frame(&mut self) -> Option<Result<Frame, Error>> {
+    fn next_frame(&mut self) -> Option<Result<Frame, DataError>> {
         let i = self.next;
         let path = self.files.get(i)?;
         self.next += 1;

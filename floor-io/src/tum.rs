@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 /// One pose of a TUM file with the line it came from.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,9 +22,9 @@ pub const PLANAR_TOLERANCE: f64 = 1e-6;
 /// Parses the text of a TUM file. `path` is only used in errors.
 ///
 /// # Errors
-/// [`Error::Parse`] for a line without 8 numbers, a non-planar pose or a quaternion that is not
-/// unit length; [`Error::NonFinite`] for NaN or infinite fields.
-pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
+/// [`DataError::Parse`] for a line without 8 numbers, a non-planar pose or a quaternion that is not
+/// unit length; [`DataError::NonFinite`] for NaN or infinite fields.
+pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, DataError> {
     const FIELDS: [&str; 8] = ["timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw"];
     let mut out = Vec::new();
     for (i, raw) in text.lines().enumerate() {
@@ -37,7 +37,7 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
         let mut n = 0;
         for tok in content.split_whitespace() {
             if n == 8 {
-                return Err(Error::parse(
+                return Err(DataError::parse(
                     path,
                     line,
                     "8 numbers `timestamp tx ty tz qx qy qz qw`",
@@ -45,10 +45,10 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
                 ));
             }
             v[n] = tok.parse::<f64>().map_err(|_| {
-                Error::parse(path, line, format!("a number for `{}`", FIELDS[n]), tok)
+                DataError::parse(path, line, format!("a number for `{}`", FIELDS[n]), tok)
             })?;
             if !v[n].is_finite() {
-                return Err(Error::NonFinite {
+                return Err(DataError::NonFinite {
                     path: path.into(),
                     line,
                     field: FIELDS[n],
@@ -57,7 +57,7 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
             n += 1;
         }
         if n != 8 {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line,
                 "8 numbers `timestamp tx ty tz qx qy qz qw`",
@@ -67,7 +67,7 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
         let [t, x, y, z, qx, qy, qz, qw] = v;
         if z.abs() > PLANAR_TOLERANCE || qx.abs() > PLANAR_TOLERANCE || qy.abs() > PLANAR_TOLERANCE
         {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line,
                 "a planar pose (tz = qx = qy = 0)",
@@ -76,7 +76,7 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
         }
         let norm = (qz * qz + qw * qw).sqrt();
         if (norm - 1.0).abs() > 1e-3 {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line,
                 "a unit quaternion (qz^2 + qw^2 = 1)",
@@ -95,9 +95,9 @@ pub fn parse_tum(path: &Path, text: &str) -> Result<Vec<TumPose>, Error> {
 /// Reads and parses a TUM file.
 ///
 /// # Errors
-/// [`Error::Io`] if it cannot be read, else as [`parse_tum`].
-pub fn read_tum(path: &Path) -> Result<Vec<TumPose>, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+/// [`DataError::Io`] if it cannot be read, else as [`parse_tum`].
+pub fn read_tum(path: &Path) -> Result<Vec<TumPose>, DataError> {
+    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
     parse_tum(path, &text)
 }
 
@@ -119,8 +119,8 @@ pub fn write_tum_lines(
 /// Writes a TUM file atomically.
 ///
 /// # Errors
-/// [`Error::Io`] naming the file.
-pub fn write_tum(path: &Path, poses: &[(f64, Pose2)]) -> Result<(), Error> {
+/// [`DataError::Io`] naming the file.
+pub fn write_tum(path: &Path, poses: &[(f64, Pose2)]) -> Result<(), DataError> {
     crate::atomic::write_atomic(path, |w| write_tum_lines(w, poses.iter().copied()))
 }
 
@@ -166,7 +166,7 @@ mod tests {
         assert!(
             matches!(
                 e,
-                Error::NonFinite {
+                DataError::NonFinite {
                     field: "tx",
                     line: 1,
                     ..

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use floor_graph::{Camera, Lens, Mount};
 use floor_io::calib::{self, Board, CalibrateOptions, View};
 use floor_io::synth::{CameraSim, Chessboard, ProceduralFloor, TextureKind, calibration_views};
-use floor_io::{Error, GrayImage, Pose2};
+use floor_io::{DataError, GrayImage, Pose2};
 use rand_core::SeedableRng;
 
 const W: u32 = 404;
@@ -196,7 +196,7 @@ fn bad_input_is_refused() {
     assert_eq!(calib::find_corners(&bare, &cv_board()).unwrap(), None);
     let e =
         calib::floor_mount(Path::new("bare.png"), &bare, &lens(), &cv_board(), 0.0).unwrap_err();
-    assert!(matches!(e, Error::Calibration { .. }), "{e}");
+    assert!(matches!(e, DataError::Calibration { .. }), "{e}");
     assert!(e.to_string().contains("bare.png"), "{e}");
     // Too few frames.
     let e = calib::calibrate(

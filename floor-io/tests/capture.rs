@@ -8,7 +8,7 @@ use floor_io::synth::{
     AlteredFloor, CameraSim, Capture, Change, Floor, FrameCapture, ProceduralFloor, TextureKind,
     captured_truth, default_optics, frame_seed, render_dataset,
 };
-use floor_io::{Dataset, Error, GrayImage, Pose2};
+use floor_io::{DataError, Dataset, GrayImage, Pose2};
 use rand_core::SeedableRng;
 
 const HALF: Camera = Camera::HALF;
@@ -43,7 +43,7 @@ impl Floor for Dots {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         let t = self.texel_size();
         let k = -0.5 / (0.5e-3f64).powi(2);
         for (r, row) in out.chunks_mut(w).take(h).enumerate() {

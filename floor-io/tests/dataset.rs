@@ -6,8 +6,8 @@ use std::fs;
 use std::path::Path;
 
 use floor_io::{
-    Camera, Dataset, DatasetMeta, DatasetSource, DatasetWriter, Error, FolderSource, FrameSource,
-    GrayImage, Pose2,
+    Camera, DataError, Dataset, DatasetMeta, DatasetSource, DatasetWriter, FolderSource,
+    FrameSource, GrayImage, Pose2,
 };
 
 const CAM: Camera = Camera::ideal(8, 6, 0.001);
@@ -103,13 +103,13 @@ fn query_set_without_groundtruth() {
     // A map set needs the ground truth.
     let e = Dataset::open_map(dir.path()).unwrap_err();
     assert!(
-        matches!(&e, Error::Io { path, .. } if path.ends_with("groundtruth.tum")),
+        matches!(&e, DataError::Io { path, .. } if path.ends_with("groundtruth.tum")),
         "{e}"
     );
 }
 
 /// Writes a map set, applies `edit` to one file, and returns the error of opening it.
-fn broken(name: &str, file: &str, edit: impl FnOnce(&str) -> String) -> Error {
+fn broken(name: &str, file: &str, edit: impl FnOnce(&str) -> String) -> DataError {
     let dir = temp_dir::TempDir::new(name);
     write_map(dir.path());
     let p = dir.path().join(file);
@@ -118,7 +118,7 @@ fn broken(name: &str, file: &str, edit: impl FnOnce(&str) -> String) -> Error {
     Dataset::open_map(dir.path()).unwrap_err()
 }
 
-fn assert_at(e: &Error, file: &str, line: usize) {
+fn assert_at(e: &DataError, file: &str, line: usize) {
     assert!(e.path().is_some_and(|p| p.ends_with(file)), "{e}");
     assert_eq!(e.line(), Some(line), "{e}");
     let shown = e.to_string();
@@ -131,27 +131,27 @@ fn bad_dataset_toml() {
         t.replace("floor-dataset/1", "floor-dataset/9")
     });
     assert!(
-        matches!(&e, Error::UnknownFormat { found, .. } if found == "floor-dataset/9"),
+        matches!(&e, DataError::UnknownFormat { found, .. } if found == "floor-dataset/9"),
         "{e}"
     );
     assert_at(&e, "dataset.toml", 1);
     let e = broken("width", "dataset.toml", |t| {
         t.replace("width = 8", "width = \"eight\"")
     });
-    assert!(matches!(e, Error::Parse { .. }), "{e}");
+    assert!(matches!(e, DataError::Parse { .. }), "{e}");
     assert!(e.line().is_some_and(|l| l > 1), "{e}");
     let e = broken("mpp", "dataset.toml", |t| {
         t.replace("meters_per_pixel = 0.001", "meters_per_pixel = -1.0")
     });
-    assert!(matches!(e, Error::Parse { .. }), "{e}");
+    assert!(matches!(e, DataError::Parse { .. }), "{e}");
     let e = broken("nomm", "dataset.toml", |t| {
         t.replace("meters_per_pixel = 0.001", "")
     });
-    assert!(matches!(e, Error::Parse { .. }), "{e}");
+    assert!(matches!(e, DataError::Parse { .. }), "{e}");
     let dir = temp_dir::TempDir::new("nometa");
     let e = Dataset::open(dir.path()).unwrap_err();
     assert!(
-        matches!(&e, Error::Io { path, .. } if path.ends_with("dataset.toml")),
+        matches!(&e, DataError::Io { path, .. } if path.ends_with("dataset.toml")),
         "{e}"
     );
 }
@@ -172,7 +172,7 @@ fn bad_images_csv() {
     assert!(
         matches!(
             e,
-            Error::NonFinite {
+            DataError::NonFinite {
                 field: "timestamp",
                 ..
             }
@@ -186,14 +186,14 @@ fn bad_images_csv() {
     assert_at(&e, "images.csv", 3);
     let e = broken("dup", "images.csv", |t| t.replace("0.2,", "0.1000001,"));
     assert!(
-        matches!(e, Error::DuplicateTimestamp { first_line: 3, .. }),
+        matches!(e, DataError::DuplicateTimestamp { first_line: 3, .. }),
         "{e}"
     );
     assert_at(&e, "images.csv", 4);
     let e = broken("missing", "images.csv", |t| {
         t.replace("000002.png", "000009.png")
     });
-    assert!(matches!(e, Error::MissingImage { .. }), "{e}");
+    assert!(matches!(e, DataError::MissingImage { .. }), "{e}");
     assert_at(&e, "images.csv", 4);
 }
 
@@ -208,7 +208,7 @@ fn bad_groundtruth() {
     let e = broken("tuminf", "groundtruth.tum", |t| {
         format!("# comment\n{}", t.replacen("0.5", "inf", 1))
     });
-    assert!(matches!(e, Error::NonFinite { field: "tx", .. }), "{e}");
+    assert!(matches!(e, DataError::NonFinite { field: "tx", .. }), "{e}");
     assert_at(&e, "groundtruth.tum", 2);
     let e = broken("tumdup", "groundtruth.tum", |t| {
         format!("{t}0.2 0 0 0 0 0 0 1\n")
@@ -216,7 +216,7 @@ fn bad_groundtruth() {
     assert!(
         matches!(
             e,
-            Error::DuplicateTimestamp {
+            DataError::DuplicateTimestamp {
                 line: 4,
                 first_line: 3,
                 ..
@@ -228,7 +228,7 @@ fn bad_groundtruth() {
     let e = broken("nopose", "groundtruth.tum", |t| {
         t.lines().take(2).collect::<Vec<_>>().join("\n")
     });
-    assert!(matches!(e, Error::MissingPose { .. }), "{e}");
+    assert!(matches!(e, DataError::MissingPose { .. }), "{e}");
     assert_at(&e, "images.csv", 4);
     // A query set tolerates it.
     let dir = temp_dir::TempDir::new("partial");
@@ -250,7 +250,7 @@ fn bad_image_files() {
     fs::write(&p1, &bytes[..bytes.len() / 2]).unwrap();
     let e = ds.load_image(1).unwrap_err();
     assert!(
-        matches!(&e, Error::Image { path, .. } if path.ends_with("000001.png")),
+        matches!(&e, DataError::Image { path, .. } if path.ends_with("000001.png")),
         "{e}"
     );
     // Not an image at all.
@@ -264,7 +264,7 @@ fn bad_image_files() {
     assert!(
         matches!(
             e,
-            Error::ImageSize {
+            DataError::ImageSize {
                 expected: (8, 6),
                 found: (9, 6),
                 ..
@@ -351,13 +351,13 @@ fn writer_refuses_duplicate_timestamps_and_bad_sizes() {
     let mut w = DatasetWriter::create(dir.path(), DatasetMeta::new(CAM)).unwrap();
     assert!(matches!(
         w.add_frame(0.0, &GrayImage::new(3, 3), None),
-        Err(Error::ImageSize { .. })
+        Err(DataError::ImageSize { .. })
     ));
     w.add_frame(0.0, &img(0), None).unwrap();
     w.add_frame(0.0000005, &img(1), None).unwrap();
     assert!(matches!(
         w.finish(),
-        Err(Error::DuplicateTimestamp {
+        Err(DataError::DuplicateTimestamp {
             line: 3,
             first_line: 2,
             ..

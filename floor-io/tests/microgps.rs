@@ -6,7 +6,7 @@ use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 
 use floor_io::import::{MicroGpsOptions, PixelOrigin, import_microgps, parse_database};
-use floor_io::{Camera, Dataset, Error, GrayImage};
+use floor_io::{Camera, DataError, Dataset, GrayImage};
 
 const DB: &str = "\
 images/a.png
@@ -117,7 +117,7 @@ fn bad_lines_are_named() {
         );
     }
     let e = parse_database(p, "a.png\n1 0 0 0 1 0 0 NaN 1\n").unwrap_err();
-    assert!(matches!(e, Error::NonFinite { line: 2, .. }), "{e}");
+    assert!(matches!(e, DataError::NonFinite { line: 2, .. }), "{e}");
 }
 
 #[test]
@@ -180,7 +180,7 @@ fn imports_into_a_dataset_folder() {
     let e =
         import_microgps(&src.join("database.txt"), &dir.path().join("out2"), &opts).unwrap_err();
     assert!(
-        matches!(&e, Error::ImageSize { path, .. } if path.ends_with("b.png")),
+        matches!(&e, DataError::ImageSize { path, .. } if path.ends_with("b.png")),
         "{e}"
     );
 }

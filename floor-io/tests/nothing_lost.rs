@@ -8,7 +8,7 @@ use std::fs;
 use std::path::Path;
 
 use floor_io::import::{MicroGpsOptions, PixelOrigin, import_microgps};
-use floor_io::{Camera, Dataset, DatasetMeta, DatasetWriter, Error, GrayImage, Pose2};
+use floor_io::{Camera, DataError, Dataset, DatasetMeta, DatasetWriter, GrayImage, Pose2};
 use temp_dir::TempDir;
 
 const CAM: Camera = Camera::ideal(8, 6, 0.001);
@@ -76,7 +76,10 @@ fn a_write_stopped_part_way_leaves_the_old_dataset_whole() {
     let img = GrayImage::from_pixel(8, 6, image::Luma([1]));
     w.add_frame(0.0, &img, None).unwrap();
     w.add_frame(0.0, &img, None).unwrap();
-    assert!(matches!(w.finish(), Err(Error::DuplicateTimestamp { .. })));
+    assert!(matches!(
+        w.finish(),
+        Err(DataError::DuplicateTimestamp { .. })
+    ));
     assert_eq!(snapshot(&set), before);
     assert_eq!(hidden(tmp.path()), Vec::<String>::new());
 }
@@ -115,7 +118,7 @@ fn a_folder_with_other_files_is_not_replaced() {
     fs::write(out.join("notes.txt"), "mine").unwrap();
     let err = DatasetWriter::create(&out, DatasetMeta::new(CAM)).unwrap_err();
     assert!(
-        matches!(&err, Error::NotADatasetFolder { entry, .. } if entry == "notes.txt"),
+        matches!(&err, DataError::NotADatasetFolder { entry, .. } if entry == "notes.txt"),
         "{err}"
     );
     assert!(err.to_string().contains("home"), "{err}");
@@ -191,7 +194,7 @@ fn a_folder_mixed_by_an_older_writer_is_refused() {
     let ds = Dataset::open(&set).unwrap();
     let err = ds.verify_folder().unwrap_err();
     assert!(
-        matches!(&err, Error::UnlistedImages { listed: 3, found: 4, example, .. } if example == "images/000003.png"),
+        matches!(&err, DataError::UnlistedImages { listed: 3, found: 4, example, .. } if example == "images/000003.png"),
         "{err}"
     );
     assert!(err.to_string().contains("write the dataset again"), "{err}");
@@ -203,7 +206,7 @@ fn a_folder_mixed_by_an_older_writer_is_refused() {
         .unwrap();
     let err = Dataset::open(&set).unwrap().verify_folder().unwrap_err();
     assert!(
-        matches!(err, Error::ImageSize { found: (9, 6), .. }),
+        matches!(err, DataError::ImageSize { found: (9, 6), .. }),
         "{err}"
     );
 }
@@ -268,7 +271,7 @@ fn an_image_claiming_a_huge_size_is_refused_before_decoding() {
     assert!(
         matches!(
             &err,
-            Error::ImageTooLarge {
+            DataError::ImageTooLarge {
                 found: (40_000, 30_000),
                 limit: (16384, 16384),
                 ..
@@ -290,7 +293,7 @@ fn an_image_claiming_a_huge_size_is_refused_before_decoding() {
     assert!(
         matches!(
             &err,
-            Error::ImageSize {
+            DataError::ImageSize {
                 found: (800, 600),
                 expected: (8, 6),
                 ..

@@ -87,7 +87,7 @@ fn opencv_refuses_bad_settings_and_empty_images() {
     };
     assert!(matches!(
         OpenCvSift::new(bad),
-        Err(floor_io::Error::InvalidArgument { .. })
+        Err(floor_io::DataError::InvalidArgument { .. })
     ));
     let mut sift = OpenCvSift::new(OpenCvSiftConfig::default()).unwrap();
     let (mut k, mut d) = (Vec::new(), Vec::new());

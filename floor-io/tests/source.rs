@@ -3,7 +3,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use floor_io::{Error, FolderSource, FrameSource, GrayImage, list_images};
+use floor_io::{DataError, FolderSource, FrameSource, GrayImage, list_images};
 
 /// A folder under the system's temporary directory, removed at the end of the test.
 struct Scratch(PathBuf);
@@ -79,7 +79,7 @@ fn a_pattern_selects_files_across_folders() {
 #[test]
 fn nothing_to_play_is_refused_with_the_spec_named() {
     let dir = Scratch::new("refused");
-    let message = |r: Result<Vec<PathBuf>, Error>| r.unwrap_err().to_string();
+    let message = |r: Result<Vec<PathBuf>, DataError>| r.unwrap_err().to_string();
 
     let empty = message(list_images(&dir.0));
     assert!(empty.contains("no image files"), "{empty}");

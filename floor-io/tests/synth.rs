@@ -4,7 +4,7 @@ use std::f64::consts::PI;
 
 use floor_io::synth::path::{self, Area, PAPER_DENSITY};
 use floor_io::synth::{CameraSim, Floor, Motion, PhotoFloor, ProceduralFloor, TILE, TextureKind};
-use floor_io::{Camera, Error, GrayImage, Pose2};
+use floor_io::{Camera, DataError, GrayImage, Pose2};
 
 const HALF: Camera = Camera::HALF;
 
@@ -257,7 +257,7 @@ fn effects_change_what_they_should() {
     sim.effects.vignetting = 2.0;
     assert!(matches!(
         sim.render(&f, &pose, &mut rng(1)),
-        Err(Error::InvalidArgument { .. })
+        Err(DataError::InvalidArgument { .. })
     ));
     assert!(
         CameraSim::new(HALF)
@@ -297,10 +297,10 @@ fn photo_floor_follows_the_pixel_convention() {
     assert!(worst <= 3, "worst {worst} DN");
     // Refusing a photo too small for the area, and rendering off the photo.
     let e = f.check_covers([0.0, 0.0, 0.2, 0.2], &cam).unwrap_err();
-    assert!(matches!(e, Error::FloorTooSmall { .. }), "{e}");
+    assert!(matches!(e, DataError::FloorTooSmall { .. }), "{e}");
     f.check_covers([0.05, 0.03, 0.1, 0.07], &cam).unwrap();
     let off = CameraSim::new(cam).render(&f, &Pose2::new(0.0, 0.0, 0.0), &mut rng(1));
-    assert!(matches!(off, Err(Error::FloorTooSmall { .. })));
+    assert!(matches!(off, Err(DataError::FloorTooSmall { .. })));
 }
 
 #[test]

@@ -7,7 +7,7 @@ use core::fmt;
 #[non_exhaustive]
 pub enum SurveyError {
     /// A dataset file or image could not be read; the inner error names the file.
-    Io(floor_io::Error),
+    Io(floor_io::DataError),
     /// A configuration field is out of range.
     BadConfig(&'static str),
     /// Fewer than two frames were given.
@@ -55,8 +55,8 @@ impl std::error::Error for SurveyError {
     }
 }
 
-impl From<floor_io::Error> for SurveyError {
-    fn from(e: floor_io::Error) -> Self {
+impl From<floor_io::DataError> for SurveyError {
+    fn from(e: floor_io::DataError) -> Self {
         Self::Io(e)
     }
 }

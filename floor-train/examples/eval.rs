@@ -123,7 +123,7 @@ fn failures(
     floor: &Floor,
     queries: &Range<usize>,
     nodes: usize,
-) -> Result<(), floor_train::Error> {
+) -> Result<(), floor_train::TrainError> {
     let map: Vec<&Frame> = floor.map.iter().collect();
     let range = queries.start.min(floor.queries.len())..queries.end.min(floor.queries.len());
     let qs: Vec<&Frame> = floor.queries[range.clone()].iter().collect();

@@ -12,7 +12,7 @@ use floor_graph::ImageSize;
 use floor_io::{Camera, Dataset, Pose2};
 use rand_core::RngCore;
 
-use crate::Error;
+use crate::TrainError;
 use crate::features::{FeatureCache, ImageFeatures};
 
 /// One image: where the camera was and what SIFT found.
@@ -37,7 +37,7 @@ pub struct Floor {
     pub queries: Vec<Frame>,
 }
 
-fn frames(dataset: &Dataset, cache: &FeatureCache) -> Result<(Vec<Frame>, usize), Error> {
+fn frames(dataset: &Dataset, cache: &FeatureCache) -> Result<(Vec<Frame>, usize), TrainError> {
     let (features, fresh) = cache.load(dataset)?;
     let frames = features
         .into_iter()
@@ -52,8 +52,8 @@ impl Floor {
     /// Returns the floor and the number of images whose features had to be computed.
     ///
     /// # Errors
-    /// Dataset, image and SIFT errors; [`Error::Invalid`] if the sets' cameras differ.
-    pub fn open(root: &Path, cache: &FeatureCache) -> Result<(Self, usize), Error> {
+    /// Dataset, image and SIFT errors; [`TrainError::Invalid`] if the sets' cameras differ.
+    pub fn open(root: &Path, cache: &FeatureCache) -> Result<(Self, usize), TrainError> {
         let map_set = Dataset::open_map(root.join("map"))?;
         let camera = map_set.meta().camera;
         let (map, mut fresh) = frames(&map_set, cache)?;
@@ -61,7 +61,7 @@ impl Floor {
         let queries = if query_root.join("dataset.toml").exists() {
             let set = Dataset::open(&query_root)?;
             if set.meta().camera != camera {
-                return Err(Error::invalid(format!(
+                return Err(TrainError::invalid(format!(
                     "{}: query camera differs from the map camera",
                     root.display()
                 )));

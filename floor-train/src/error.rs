@@ -5,9 +5,9 @@ use std::fmt;
 /// What went wrong while preparing data, training or writing the model.
 #[derive(Debug)]
 #[non_exhaustive]
-pub enum Error {
+pub enum TrainError {
     /// Reading a dataset or an image failed.
-    Io(floor_io::Error),
+    Io(floor_io::DataError),
     /// A file of the trainer (feature cache, log, weights) could not be read or written.
     File {
         /// The file.
@@ -27,7 +27,7 @@ pub enum Error {
     Invalid(String),
 }
 
-impl Error {
+impl TrainError {
     pub(crate) fn invalid(msg: impl Into<String>) -> Self {
         Self::Invalid(msg.into())
     }
@@ -40,7 +40,7 @@ impl Error {
     }
 }
 
-impl fmt::Display for Error {
+impl fmt::Display for TrainError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Io(e) => write!(f, "dataset: {e}"),
@@ -54,7 +54,7 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {
+impl std::error::Error for TrainError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Self::Io(e) => Some(e),
@@ -64,27 +64,27 @@ impl std::error::Error for Error {
     }
 }
 
-impl From<floor_io::Error> for Error {
-    fn from(e: floor_io::Error) -> Self {
+impl From<floor_io::DataError> for TrainError {
+    fn from(e: floor_io::DataError) -> Self {
         Self::Io(e)
     }
 }
-impl From<floor_features::SiftError> for Error {
+impl From<floor_features::SiftError> for TrainError {
     fn from(e: floor_features::SiftError) -> Self {
         Self::Features(e)
     }
 }
-impl From<floor_graph::GraphError> for Error {
+impl From<floor_graph::GraphError> for TrainError {
     fn from(e: floor_graph::GraphError) -> Self {
         Self::Graph(e)
     }
 }
-impl From<floor_gcn::EmbedError> for Error {
+impl From<floor_gcn::EmbedError> for TrainError {
     fn from(e: floor_gcn::EmbedError) -> Self {
         Self::Gcn(e)
     }
 }
-impl From<floor_gcn::FormatError> for Error {
+impl From<floor_gcn::FormatError> for TrainError {
     fn from(e: floor_gcn::FormatError) -> Self {
         Self::Format(e)
     }

@@ -9,7 +9,7 @@ use floor_graph::Graph;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::Error;
+use crate::TrainError;
 use crate::data::{Floor, Frame};
 use crate::graph::{dense_graph, mean_descriptor};
 use crate::model::Model;
@@ -76,7 +76,7 @@ fn embed_weights<const N: usize, const W: usize>(
     weights: &Weights<'_>,
     floor: &Floor,
     frames: &[&Frame],
-) -> Result<Vec<Vec<f32>>, Error> {
+) -> Result<Vec<Vec<f32>>, TrainError> {
     let size = floor.image_size();
     frames
         .par_iter()
@@ -117,7 +117,9 @@ macro_rules! dispatch_weights {
             320 => arm!(320),
             384 => arm!(384),
             512 => arm!(512),
-            other => Err(Error::invalid(format!("unsupported graph size {other}"))),
+            other => Err(TrainError::invalid(format!(
+                "unsupported graph size {other}"
+            ))),
         }
     }};
 }
@@ -131,7 +133,7 @@ pub fn embed_frames(
     floor: &Floor,
     frames: &[&Frame],
     nodes: usize,
-) -> Result<Vec<Vec<f32>>, Error> {
+) -> Result<Vec<Vec<f32>>, TrainError> {
     let size = floor.image_size();
     match embedder {
         Embedder::Model(model) => {
@@ -180,7 +182,7 @@ pub fn floor_recall(
     floor: &Floor,
     queries: &Range<usize>,
     nodes: usize,
-) -> Result<Recall, Error> {
+) -> Result<Recall, TrainError> {
     let map: Vec<&Frame> = floor.map.iter().collect();
     let qs: Vec<&Frame> = floor
         .queries

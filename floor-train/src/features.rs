@@ -22,7 +22,7 @@ use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use floor_io::Dataset;
 use rayon::prelude::*;
 
-use crate::Error;
+use crate::TrainError;
 
 const MAGIC: [u8; 8] = *b"FTFCACHE";
 const VERSION: u32 = 1;
@@ -60,8 +60,8 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// Length and modification time (ns since the epoch) of a file: the freshness stamp.
-fn stamp(path: &Path) -> Result<(u64, u64), Error> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::file(path, e))?;
+fn stamp(path: &Path) -> Result<(u64, u64), TrainError> {
+    let meta = std::fs::metadata(path).map_err(|e| TrainError::file(path, e))?;
     let mtime = meta
         .modified()
         .ok()
@@ -102,8 +102,8 @@ impl FeatureCache {
     /// had to be computed.
     ///
     /// # Errors
-    /// Image loading or SIFT errors; [`Error::File`] if the cache cannot be written.
-    pub fn load(&self, dataset: &Dataset) -> Result<(Vec<ImageFeatures>, usize), Error> {
+    /// Image loading or SIFT errors; [`TrainError::File`] if the cache cannot be written.
+    pub fn load(&self, dataset: &Dataset) -> Result<(Vec<ImageFeatures>, usize), TrainError> {
         let file = self.file_for(dataset.root());
         // A cache that cannot be read (first run, damaged, another version) is computed again.
         let mut cached = read_cache(&file).unwrap_or_default();
@@ -112,7 +112,7 @@ impl FeatureCache {
         for i in 0..frames.len() {
             let path = dataset
                 .image_path(i)
-                .ok_or_else(|| Error::invalid("frame index out of range"))?;
+                .ok_or_else(|| TrainError::invalid("frame index out of range"))?;
             stamps.push(stamp(&path)?);
         }
         let missing: Vec<usize> = (0..frames.len())
@@ -123,12 +123,12 @@ impl FeatureCache {
             })
             .collect();
         let config = self.sift;
-        let computed: Vec<Result<(usize, ImageFeatures), Error>> = missing
+        let computed: Vec<Result<(usize, ImageFeatures), TrainError>> = missing
             .par_iter()
             .map_init(
                 || Sift::new(config),
                 |sift, &i| {
-                    let sift = sift.as_mut().map_err(|e| Error::Features(*e))?;
+                    let sift = sift.as_mut().map_err(|e| TrainError::Features(*e))?;
                     let image = dataset.load_image(i)?;
                     let (w, h) = image.dimensions();
                     let view = ImageView::new(image.as_raw().as_slice(), w, h, w as usize)?;
@@ -282,11 +282,11 @@ fn emit_cache(map: &HashMap<String, Entry>, out: &mut [u8]) -> Result<(), Short>
     Ok(())
 }
 
-fn write_cache(path: &Path, map: &HashMap<String, Entry>) -> Result<(), Error> {
+fn write_cache(path: &Path, map: &HashMap<String, Entry>) -> Result<(), TrainError> {
     let mut out = vec![0; cache_len(map)];
-    emit_cache(map, &mut out).map_err(|e| Error::invalid(format!("feature cache: {e}")))?;
+    emit_cache(map, &mut out).map_err(|e| TrainError::invalid(format!("feature cache: {e}")))?;
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::file(dir, e))?;
     }
     floor_io::write_bytes_atomic(path, &out)?;
     Ok(())

@@ -8,7 +8,7 @@ use faer::Mat;
 use floor_graph::{EdgeWeight, Graph, ImageSize, Keypoint, NormalizedAdjacency};
 use rand_core::RngCore;
 
-use crate::Error;
+use crate::TrainError;
 use crate::features::ImageFeatures;
 
 /// Graph capacities the trainer supports (those of the paper's sweep, and a few more).
@@ -125,7 +125,7 @@ macro_rules! with_graph {
             384 => arm!(384),
             512 => arm!(512),
             other => {
-                return Err(Error::invalid(format!(
+                return Err(TrainError::invalid(format!(
                     "unsupported graph size {other}; use one of {SUPPORTED_NODES:?}"
                 )));
             }
@@ -137,7 +137,7 @@ fn dense<const N: usize>(
     g: &Graph<N>,
     edge: EdgeWeight,
     input_scale: f32,
-) -> Result<DenseGraph, Error> {
+) -> Result<DenseGraph, TrainError> {
     let n = g.len();
     let adjacency = NormalizedAdjacency::new(g, edge)?;
     let mut full = vec![0.0f32; N * N];
@@ -153,7 +153,7 @@ fn dense<const N: usize>(
 /// The dense graph of the `nodes` strongest of `f`'s keypoints.
 ///
 /// # Errors
-/// [`Error::Graph`] for fewer than 3 keypoints or bad edge parameters; [`Error::Invalid`] for an
+/// [`TrainError::Graph`] for fewer than 3 keypoints or bad edge parameters; [`TrainError::Invalid`] for an
 /// unsupported `nodes`.
 pub fn dense_graph(
     f: &ImageFeatures,
@@ -161,7 +161,7 @@ pub fn dense_graph(
     nodes: usize,
     edge: EdgeWeight,
     input_scale: f32,
-) -> Result<DenseGraph, Error> {
+) -> Result<DenseGraph, TrainError> {
     with_graph!(nodes, size, &f.keypoints, &f.descriptors, |g| dense(
         &g,
         edge,
@@ -178,7 +178,7 @@ pub fn mean_descriptor(
     f: &ImageFeatures,
     size: ImageSize,
     nodes: usize,
-) -> Result<Vec<f32>, Error> {
+) -> Result<Vec<f32>, TrainError> {
     with_graph!(nodes, size, &f.keypoints, &f.descriptors, |g| {
         let mut m = vec![0.0f32; floor_graph::DESCRIPTOR_LEN];
         for d in g.descriptors() {

@@ -12,6 +12,6 @@ pub mod model;
 mod options;
 mod run;
 
-pub use error::Error;
+pub use error::TrainError;
 pub use options::{EdgeKind, LossKind, SiftMode, TrainOptions, default_cache_dir};
 pub use run::{EpochLog, Summary, run, validate};

@@ -11,7 +11,7 @@ use floor_gcn::{Activation, ModelConfig, Output, Pooling};
 use floor_graph::EdgeWeight;
 use serde::{Serialize, Serializer};
 
-use crate::Error;
+use crate::TrainError;
 use crate::data::Level;
 use crate::graph::Augment;
 
@@ -211,8 +211,8 @@ impl TrainOptions {
     /// Refuses options out of range, naming the option (as `floor train` spells it).
     ///
     /// # Errors
-    /// [`Error::Invalid`] for the first bad option.
-    pub fn check(&self) -> Result<(), Error> {
+    /// [`TrainError::Invalid`] for the first bad option.
+    pub fn check(&self) -> Result<(), TrainError> {
         let positive = [
             ("--sigma", self.sigma),
             ("--margin", self.margin),
@@ -222,13 +222,13 @@ impl TrainOptions {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(format!(
+                return Err(TrainError::invalid(format!(
                     "{name} must be finite and positive, got {v}"
                 )));
             }
         }
         if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return Err(Error::invalid(format!(
+            return Err(TrainError::invalid(format!(
                 "--weight-decay must be finite and at least 0, got {}",
                 self.weight_decay
             )));
@@ -241,31 +241,31 @@ impl TrainOptions {
         ];
         for (name, v) in fractions {
             if !(0.0..=1.0).contains(&v) {
-                return Err(Error::invalid(format!(
+                return Err(TrainError::invalid(format!(
                     "{name} must be from 0 to 1, got {v}"
                 )));
             }
         }
         if !(self.crop_min > 0.0 && self.crop_min <= 1.0) {
-            return Err(Error::invalid(format!(
+            return Err(TrainError::invalid(format!(
                 "--crop-min must be greater than 0 and at most 1, got {}",
                 self.crop_min
             )));
         }
         if !(self.time_limit.is_finite() && self.time_limit > 0.0) {
-            return Err(Error::invalid(format!(
+            return Err(TrainError::invalid(format!(
                 "--time-limit must be finite and positive, got {}",
                 self.time_limit
             )));
         }
         if !crate::eval::RECALL_KS.contains(&self.stop_k) {
-            return Err(Error::invalid("--stop-k must be 1, 3, 5 or 15"));
+            return Err(TrainError::invalid("--stop-k must be 1, 3, 5 or 15"));
         }
         if self.batch == 0 {
-            return Err(Error::invalid("--batch must be at least 1"));
+            return Err(TrainError::invalid("--batch must be at least 1"));
         }
         if self.data.is_empty() {
-            return Err(Error::invalid("no training floor (--data)"));
+            return Err(TrainError::invalid("no training floor (--data)"));
         }
         Ok(())
     }
@@ -275,8 +275,8 @@ impl TrainOptions {
     /// The model configuration these options describe.
     ///
     /// # Errors
-    /// [`Error::Format`] for bad widths or edge parameters.
-    pub fn model_config(&self) -> Result<ModelConfig, Error> {
+    /// [`TrainError::Format`] for bad widths or edge parameters.
+    pub fn model_config(&self) -> Result<ModelConfig, TrainError> {
         let mut widths = vec![floor_graph::DESCRIPTOR_LEN];
         widths.extend(&self.widths);
         let mut c = ModelConfig::with_widths(&widths)?;
@@ -291,7 +291,7 @@ impl TrainOptions {
         c.pooling = self.pooling;
         c.output = self.output;
         c.activation = self.activation;
-        c.trained_nodes = u32::try_from(self.nodes).map_err(|_| Error::invalid("--nodes"))?;
+        c.trained_nodes = u32::try_from(self.nodes).map_err(|_| TrainError::invalid("--nodes"))?;
         c.validate()?;
         Ok(c)
     }

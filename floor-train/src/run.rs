@@ -10,7 +10,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::Error;
+use crate::TrainError;
 use crate::adam::AdamW;
 use crate::data::{Anchor, Floor, FrameRef, Level, PairRules, anchors, sample_pair};
 use crate::eval::{Embedder, Recall, floor_recall};
@@ -84,7 +84,7 @@ fn open_floors(
     paths: &[PathBuf],
     cache: &FeatureCache,
     bar: &ProgressBar,
-) -> Result<(Vec<Floor>, usize), Error> {
+) -> Result<(Vec<Floor>, usize), TrainError> {
     let mut floors = Vec::new();
     let mut fresh = 0;
     for p in paths {
@@ -127,7 +127,7 @@ fn anchor_step(
     mined: Option<&Mined>,
     args: &TrainOptions,
     seed: u64,
-) -> Result<Item, Error> {
+) -> Result<Item, TrainError> {
     let mut rng = Pcg64::seed_from_u64(seed);
     let (p, n) = sample_pair(anchor, level, &mut rng);
     let (p, negs) = match mined {
@@ -138,7 +138,7 @@ fn anchor_step(
     let size = floor.image_size();
     let aug = args.augment();
     let c = model.config;
-    let build = |f: &crate::data::Frame, rng: &mut Pcg64| -> Result<DenseGraph, Error> {
+    let build = |f: &crate::data::Frame, rng: &mut Pcg64| -> Result<DenseGraph, TrainError> {
         if aug.is_none() {
             dense_graph(&f.features, size, args.nodes, c.edge_weight, c.input_scale)
         } else {
@@ -240,7 +240,7 @@ fn mine(
     floors: &[Floor],
     anchor_list: &[Anchor],
     args: &TrainOptions,
-) -> Result<Vec<Mined>, Error> {
+) -> Result<Vec<Mined>, TrainError> {
     let maps = floors
         .iter()
         .map(|f| {
@@ -300,7 +300,7 @@ pub fn validate(
     floors: &[Floor],
     range: &Range<usize>,
     nodes: usize,
-) -> Result<Recall, Error> {
+) -> Result<Recall, TrainError> {
     let parts = floors
         .iter()
         .map(|f| floor_recall(embedder, f, range, nodes))
@@ -318,18 +318,18 @@ fn better(a: &Recall, b: &Recall, k: usize) -> bool {
 ///
 /// # Errors
 /// Bad options, unreadable datasets, SIFT or graph errors, unwritable outputs.
-pub fn run(args: &TrainOptions) -> Result<Summary, Error> {
+pub fn run(args: &TrainOptions) -> Result<Summary, TrainError> {
     if args.threads > 0 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(args.threads)
             .build()
-            .map_err(|e| Error::invalid(format!("thread pool: {e}")))?;
+            .map_err(|e| TrainError::invalid(format!("thread pool: {e}")))?;
         return pool.install(|| run_inner(args));
     }
     run_inner(args)
 }
 
-fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
+fn run_inner(args: &TrainOptions) -> Result<Summary, TrainError> {
     args.check()?;
     let config = args.model_config()?;
     let loadavg_start = loadavg();
@@ -362,7 +362,7 @@ fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
         anchor_list.retain(|a| a.frame.query);
     }
     if anchor_list.is_empty() {
-        return Err(Error::invalid(
+        return Err(TrainError::invalid(
             "no training anchors: no frame has both a positive and a negative; give floors with \
              more map images (a larger --area in floor synth) or query frames in --train-queries",
         ));
@@ -409,7 +409,7 @@ fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
         };
         for chunk in order.chunks(args.batch) {
             let seeds: Vec<(usize, u64)> = chunk.iter().map(|&a| (a, rng.next_u64())).collect();
-            let items: Vec<Result<Item, Error>> = seeds
+            let items: Vec<Result<Item, TrainError>> = seeds
                 .par_iter()
                 .map(|&(a, s)| {
                     let m = mined.as_ref().map(|m| &m[a]);
@@ -491,7 +491,7 @@ fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
 
     let bytes = best.2.to_fgcn()?;
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::file(dir, e))?;
     }
     floor_io::write_bytes_atomic(&args.out, &bytes)?;
     let log_path = args
@@ -519,7 +519,7 @@ fn run_inner(args: &TrainOptions) -> Result<Summary, Error> {
         epochs: &epochs,
     };
     let text =
-        serde_json::to_string_pretty(&log).map_err(|e| Error::invalid(format!("log: {e}")))?;
+        serde_json::to_string_pretty(&log).map_err(|e| TrainError::invalid(format!("log: {e}")))?;
     floor_io::write_bytes_atomic(&log_path, text.as_bytes())?;
     Ok(summary)
 }

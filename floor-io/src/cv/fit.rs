@@ -6,7 +6,7 @@ use ::opencv::core::{self as cvcore, Mat, Point2d, Vector};
 use ::opencv::prelude::*;
 
 use super::cv_err;
-use crate::Error;
+use crate::DataError;
 
 /// A 2-D transform fitted by OpenCV, as a 3x3 matrix mapping `src` to `dst` (the last row is
 /// `[0, 0, 1]` for `estimateAffinePartial2D`).
@@ -57,19 +57,19 @@ fn points(p: &[[f64; 2]]) -> Vector<Point2d> {
     p.iter().map(|q| Point2d::new(q[0], q[1])).collect()
 }
 
-fn check_pairs(src: &[[f64; 2]], dst: &[[f64; 2]], minimum: usize) -> Result<(), Error> {
+fn check_pairs(src: &[[f64; 2]], dst: &[[f64; 2]], minimum: usize) -> Result<(), DataError> {
     if src.len() != dst.len() {
-        return Err(Error::invalid(format!(
+        return Err(DataError::invalid(format!(
             "{} source points but {} destination points",
             src.len(),
             dst.len()
         )));
     }
     if src.iter().chain(dst).flatten().any(|v| !v.is_finite()) {
-        return Err(Error::invalid("points must be finite"));
+        return Err(DataError::invalid("points must be finite"));
     }
     if src.len() < minimum {
-        return Err(Error::invalid(format!(
+        return Err(DataError::invalid(format!(
             "{} pairs given, at least {minimum} needed",
             src.len()
         )));
@@ -77,12 +77,12 @@ fn check_pairs(src: &[[f64; 2]], dst: &[[f64; 2]], minimum: usize) -> Result<(),
     Ok(())
 }
 
-fn fit_from(m: &Mat, mask: &Mat, rows: usize) -> Result<Option<CvFit>, Error> {
+fn fit_from(m: &Mat, mask: &Mat, rows: usize) -> Result<Option<CvFit>, DataError> {
     if m.empty() {
         return Ok(None);
     }
     if m.rows() as usize != rows || m.cols() != 3 || m.typ() != cvcore::CV_64F {
-        return Err(Error::OpenCv {
+        return Err(DataError::OpenCv {
             operation: "robust fit".into(),
             message: format!("model is {}x{} of type {}", m.rows(), m.cols(), m.typ()),
         });
@@ -103,13 +103,13 @@ fn fit_from(m: &Mat, mask: &Mat, rows: usize) -> Result<Option<CvFit>, Error> {
 /// Levenberg-Marquardt), mapping `src[i]` to `dst[i]`. `None` when OpenCV finds no model.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for slices of different length, fewer than 2 pairs or
-/// non-finite points; [`Error::OpenCv`] if OpenCV throws.
+/// [`DataError::InvalidArgument`] for slices of different length, fewer than 2 pairs or
+/// non-finite points; [`DataError::OpenCv`] if OpenCV throws.
 pub fn estimate_affine_partial_2d(
     src: &[[f64; 2]],
     dst: &[[f64; 2]],
     ransac: &CvRansac,
-) -> Result<Option<CvFit>, Error> {
+) -> Result<Option<CvFit>, DataError> {
     check_pairs(src, dst, 2)?;
     let mut mask = Mat::default();
     let m = calib3d::estimate_affine_partial_2d(
@@ -130,13 +130,13 @@ pub fn estimate_affine_partial_2d(
 /// finds no model.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for slices of different length, fewer than 4 pairs or
-/// non-finite points; [`Error::OpenCv`] if OpenCV throws.
+/// [`DataError::InvalidArgument`] for slices of different length, fewer than 4 pairs or
+/// non-finite points; [`DataError::OpenCv`] if OpenCV throws.
 pub fn find_homography(
     src: &[[f64; 2]],
     dst: &[[f64; 2]],
     ransac: &CvRansac,
-) -> Result<Option<CvFit>, Error> {
+) -> Result<Option<CvFit>, DataError> {
     check_pairs(src, dst, 4)?;
     let mut mask = Mat::default();
     let iterations = i32::try_from(ransac.max_iterations).unwrap_or(i32::MAX);

@@ -6,7 +6,7 @@ use ::opencv::prelude::*;
 use floor_graph::{DESCRIPTOR_LEN, Descriptor};
 
 use super::cv_err;
-use crate::Error;
+use crate::DataError;
 
 /// One match of [`ratio_match`]: indices into the query and train descriptors, and the L2
 /// distance between them.
@@ -35,20 +35,22 @@ fn descriptor_floats(descriptors: &[Descriptor]) -> Vec<f32> {
 /// an empty side gives no matches.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a `ratio` outside `(0, 1]` or more descriptors than
-/// `i32` rows; [`Error::OpenCv`] if OpenCV throws.
+/// [`DataError::InvalidArgument`] for a `ratio` outside `(0, 1]` or more descriptors than
+/// `i32` rows; [`DataError::OpenCv`] if OpenCV throws.
 pub fn ratio_match(
     query: &[Descriptor],
     train: &[Descriptor],
     ratio: f32,
-) -> Result<Vec<CvMatch>, Error> {
+) -> Result<Vec<CvMatch>, DataError> {
     if !(ratio > 0.0 && ratio <= 1.0) {
-        return Err(Error::invalid("the ratio test's ratio must be in (0, 1]"));
+        return Err(DataError::invalid(
+            "the ratio test's ratio must be in (0, 1]",
+        ));
     }
     if query.is_empty() || train.len() < 2 {
         return Ok(Vec::new());
     }
-    let rows = |n: usize| i32::try_from(n).map_err(|_| Error::invalid("too many descriptors"));
+    let rows = |n: usize| i32::try_from(n).map_err(|_| DataError::invalid("too many descriptors"));
     let (q, t) = (descriptor_floats(query), descriptor_floats(train));
     let cols = DESCRIPTOR_LEN as i32;
     let qm = Mat::new_rows_cols_with_data(rows(query.len())?, cols, &q)

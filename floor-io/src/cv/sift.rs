@@ -7,7 +7,7 @@ use floor_graph::{DESCRIPTOR_LEN, Descriptor, Keypoint};
 use image::GrayImage;
 
 use super::{cv_err, grey_mat};
-use crate::Error;
+use crate::DataError;
 
 /// Settings of OpenCV's `SIFT::create`, with OpenCV's defaults except `nfeatures`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,24 +58,24 @@ impl OpenCvSift {
     /// Creates the detector.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for non-finite or non-positive thresholds or sigma, or a
-    /// count beyond `i32`; [`Error::OpenCv`] if OpenCV refuses.
-    pub fn new(config: OpenCvSiftConfig) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] for non-finite or non-positive thresholds or sigma, or a
+    /// count beyond `i32`; [`DataError::OpenCv`] if OpenCV refuses.
+    pub fn new(config: OpenCvSiftConfig) -> Result<Self, DataError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !(positive(config.contrast_threshold)
             && positive(config.edge_threshold)
             && positive(config.sigma))
         {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "SIFT contrast threshold, edge threshold and sigma must be finite and > 0",
             ));
         }
         let nfeatures = i32::try_from(config.nfeatures)
-            .map_err(|_| Error::invalid("SIFT nfeatures must fit in i32"))?;
+            .map_err(|_| DataError::invalid("SIFT nfeatures must fit in i32"))?;
         let layers = i32::try_from(config.octave_layers)
             .ok()
             .filter(|&l| l >= 1)
-            .ok_or_else(|| Error::invalid("SIFT octave layers must be at least 1"))?;
+            .ok_or_else(|| DataError::invalid("SIFT octave layers must be at least 1"))?;
         let inner = SIFT::create(
             nfeatures,
             layers,
@@ -96,14 +96,14 @@ impl OpenCvSift {
     /// descriptors (whole numbers in 0..=255) become bytes.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for an empty image; [`Error::OpenCv`] if OpenCV fails or
+    /// [`DataError::InvalidArgument`] for an empty image; [`DataError::OpenCv`] if OpenCV fails or
     /// returns descriptors of an unexpected shape.
     pub fn detect_and_compute(
         &mut self,
         image: &GrayImage,
         keypoints: &mut Vec<Keypoint>,
         descriptors: &mut Vec<Descriptor>,
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         keypoints.clear();
         descriptors.clear();
         let mat = grey_mat(image)?;
@@ -125,7 +125,7 @@ impl OpenCvSift {
             || d.cols() as usize != DESCRIPTOR_LEN
             || d.typ() != cvcore::CV_32F
         {
-            return Err(Error::OpenCv {
+            return Err(DataError::OpenCv {
                 operation: "SIFT::detectAndCompute".into(),
                 message: format!(
                     "descriptors are {}x{} of type {}, expected {n}x{DESCRIPTOR_LEN} CV_32F",

@@ -9,7 +9,7 @@ use ::opencv::videoio::{self, VideoCapture};
 use image::GrayImage;
 
 use super::cv_err;
-use crate::Error;
+use crate::DataError;
 use crate::source::{Frame, FrameSource};
 
 /// Frames from a video file or a camera device through OpenCV's `VideoCapture`, converted
@@ -44,11 +44,11 @@ impl VideoSource {
     /// Opens a video file (any container and codec this OpenCV build can decode).
     ///
     /// # Errors
-    /// [`Error::Io`] if the file does not exist; [`Error::OpenCv`] if OpenCV cannot open it.
-    pub fn open_file(path: impl AsRef<Path>) -> Result<Self, Error> {
+    /// [`DataError::Io`] if the file does not exist; [`DataError::OpenCv`] if OpenCV cannot open it.
+    pub fn open_file(path: impl AsRef<Path>) -> Result<Self, DataError> {
         let path = path.as_ref();
         if let Err(e) = std::fs::metadata(path) {
-            return Err(Error::io(path, e));
+            return Err(DataError::io(path, e));
         }
         let name = path.display().to_string();
         let operation = format!("open video {name}");
@@ -60,8 +60,8 @@ impl VideoSource {
     /// Opens camera device `index` (`/dev/video<index>` on Linux, through V4L2 there).
     ///
     /// # Errors
-    /// [`Error::OpenCv`] if there is no such device or it cannot be opened.
-    pub fn open_device(index: u32) -> Result<Self, Error> {
+    /// [`DataError::OpenCv`] if there is no such device or it cannot be opened.
+    pub fn open_device(index: u32) -> Result<Self, DataError> {
         let api = if cfg!(target_os = "linux") {
             videoio::CAP_V4L2
         } else {
@@ -69,7 +69,7 @@ impl VideoSource {
         };
         let name = format!("camera device {index}");
         let operation = format!("open {name}");
-        let i = i32::try_from(index).map_err(|_| Error::invalid("device index too large"))?;
+        let i = i32::try_from(index).map_err(|_| DataError::invalid("device index too large"))?;
         let capture = VideoCapture::new(i, api).map_err(cv_err(&operation))?;
         Self::from_capture(capture, name, operation)
     }
@@ -78,7 +78,7 @@ impl VideoSource {
     ///
     /// # Errors
     /// As [`VideoSource::open_file`] and [`VideoSource::open_device`].
-    pub fn open(spec: &str) -> Result<Self, Error> {
+    pub fn open(spec: &str) -> Result<Self, DataError> {
         let device = spec
             .strip_prefix("/dev/video")
             .unwrap_or(spec)
@@ -90,9 +90,13 @@ impl VideoSource {
         }
     }
 
-    fn from_capture(capture: VideoCapture, name: String, operation: String) -> Result<Self, Error> {
+    fn from_capture(
+        capture: VideoCapture,
+        name: String,
+        operation: String,
+    ) -> Result<Self, DataError> {
         if !capture.is_opened().map_err(cv_err(&operation))? {
-            return Err(Error::OpenCv {
+            return Err(DataError::OpenCv {
                 operation,
                 message: "no backend could open it".into(),
             });
@@ -123,7 +127,7 @@ impl VideoSource {
         self.rate_hz
     }
 
-    fn read(&mut self) -> Result<Option<Frame>, Error> {
+    fn read(&mut self) -> Result<Option<Frame>, DataError> {
         let index = self.index;
         let what = || format!("read frame {index} of {}", self.name);
         if !self.capture.read(&mut self.mat).map_err(cv_err(what()))? || self.mat.empty() {
@@ -138,7 +142,7 @@ impl VideoSource {
             3 => Some(imgproc::COLOR_BGR2GRAY),
             4 => Some(imgproc::COLOR_BGRA2GRAY),
             c => {
-                return Err(Error::OpenCv {
+                return Err(DataError::OpenCv {
                     operation: what(),
                     message: format!("frame has {c} channels, expected 1, 3 or 4"),
                 });
@@ -160,7 +164,7 @@ impl VideoSource {
                 out
             }
             d => {
-                return Err(Error::OpenCv {
+                return Err(DataError::OpenCv {
                     operation: what(),
                     message: format!("frame depth {d} is not 8 or 16 bit"),
                 });
@@ -169,7 +173,7 @@ impl VideoSource {
         let (w, h) = (grey.cols() as u32, grey.rows() as u32);
         if let Some(size) = self.size {
             if size != (w, h) {
-                return Err(Error::OpenCv {
+                return Err(DataError::OpenCv {
                     operation: what(),
                     message: format!(
                         "frame is {w}x{h} px, the stream's first frame was {}x{}",
@@ -181,7 +185,7 @@ impl VideoSource {
             self.size = Some((w, h));
         }
         let bytes = grey.data_bytes().map_err(cv_err(what()))?.to_vec();
-        let image = GrayImage::from_raw(w, h, bytes).ok_or_else(|| Error::OpenCv {
+        let image = GrayImage::from_raw(w, h, bytes).ok_or_else(|| DataError::OpenCv {
             operation: what(),
             message: "frame buffer has the wrong size".into(),
         })?;
@@ -202,7 +206,7 @@ impl VideoSource {
 }
 
 impl FrameSource for VideoSource {
-    fn next_frame(&mut self) -> Option<Result<Frame, Error>> {
+    fn next_frame(&mut self) -> Option<Result<Frame, DataError>> {
         self.read().transpose()
     }
 

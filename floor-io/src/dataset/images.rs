@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::{Component, Path};
 
 use super::check_unique;
-use crate::Error;
+use crate::DataError;
 
 /// One row of `images.csv`.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,10 +28,10 @@ pub(crate) fn is_relative_inside(p: &str) -> bool {
 /// Parses `images.csv` (header `timestamp,image`). `path` is only used in errors.
 ///
 /// # Errors
-/// [`Error::Parse`] for a wrong header, a row without two fields, a bad timestamp or an image
-/// path that is absolute or leaves the folder; [`Error::NonFinite`];
-/// [`Error::DuplicateTimestamp`].
-pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, Error> {
+/// [`DataError::Parse`] for a wrong header, a row without two fields, a bad timestamp or an image
+/// path that is absolute or leaves the folder; [`DataError::NonFinite`];
+/// [`DataError::DuplicateTimestamp`].
+pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, DataError> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
@@ -42,13 +42,13 @@ pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, Error>
     for rec in reader.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map_or(1, |p| p.line() as usize);
-            Error::parse(path, line, "a CSV row", &e.to_string())
+            DataError::parse(path, line, "a CSV row", &e.to_string())
         })?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
         let joined = rec.iter().collect::<Vec<_>>().join(",");
         if !header_seen {
             if rec.len() != 2 || &rec[0] != "timestamp" || &rec[1] != "image" {
-                return Err(Error::parse(
+                return Err(DataError::parse(
                     path,
                     line,
                     "the header `timestamp,image`",
@@ -62,7 +62,7 @@ pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, Error>
             continue;
         }
         if rec.len() != 2 {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line,
                 "2 fields `timestamp,image`",
@@ -71,16 +71,16 @@ pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, Error>
         }
         let timestamp: f64 = rec[0]
             .parse()
-            .map_err(|_| Error::parse(path, line, "a timestamp in seconds", &rec[0]))?;
+            .map_err(|_| DataError::parse(path, line, "a timestamp in seconds", &rec[0]))?;
         if !timestamp.is_finite() {
-            return Err(Error::NonFinite {
+            return Err(DataError::NonFinite {
                 path: path.into(),
                 line,
                 field: "timestamp",
             });
         }
         if !is_relative_inside(&rec[1]) {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line,
                 "an image path relative to the dataset folder",
@@ -94,7 +94,12 @@ pub fn parse_images_csv(path: &Path, text: &str) -> Result<Vec<ImageRow>, Error>
         });
     }
     if !header_seen {
-        return Err(Error::parse(path, 1, "the header `timestamp,image`", ""));
+        return Err(DataError::parse(
+            path,
+            1,
+            "the header `timestamp,image`",
+            "",
+        ));
     }
     check_unique(path, rows.iter().map(|r| (r.timestamp, r.line)))?;
     Ok(rows)

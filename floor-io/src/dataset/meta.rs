@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::FORMAT;
-use crate::{Camera, Error, Pose2};
+use crate::{Camera, DataError, Pose2};
 use floor_graph::{Lens, Mount};
 
 /// What `dataset.toml` says: the camera and its mount on the robot.
@@ -96,9 +96,9 @@ fn line_of_key(text: &str, key: &str) -> usize {
 /// Parses the text of `dataset.toml`. `path` is only used in errors.
 ///
 /// # Errors
-/// [`Error::UnknownFormat`] for another `format`; [`Error::Parse`] for TOML errors, missing
-/// keys and out-of-range values; [`Error::NonFinite`] for a non-finite scale or mount.
-pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
+/// [`DataError::UnknownFormat`] for another `format`; [`DataError::Parse`] for TOML errors, missing
+/// keys and out-of-range values; [`DataError::NonFinite`] for a non-finite scale or mount.
+pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, DataError> {
     // The format is checked first, so a future format gets the right message.
     if let Ok(table) = text.parse::<toml::Table>() {
         match table.get("format") {
@@ -107,14 +107,14 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
                 let found = other
                     .as_str()
                     .map_or_else(|| other.to_string(), str::to_owned);
-                return Err(Error::UnknownFormat {
+                return Err(DataError::UnknownFormat {
                     path: path.into(),
                     line: line_of_key(text, "format"),
                     found,
                 });
             }
             None => {
-                return Err(Error::parse(
+                return Err(DataError::parse(
                     path,
                     1,
                     format!("a key `format = \"{FORMAT}\"`"),
@@ -126,7 +126,7 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
     let raw: MetaToml = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| line_of_offset(text, s.start));
         let found = text.lines().nth(line - 1).unwrap_or("").trim();
-        Error::parse(
+        DataError::parse(
             path,
             line,
             format!("valid dataset.toml ({})", e.message()),
@@ -136,7 +136,7 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
     let c = &raw.camera;
     for (key, value) in [("width", c.width), ("height", c.height)] {
         if value == 0 {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line_of_key(text, key),
                 format!("camera {key} of at least 1 px"),
@@ -145,14 +145,14 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
         }
     }
     if !c.meters_per_pixel.is_finite() {
-        return Err(Error::NonFinite {
+        return Err(DataError::NonFinite {
             path: path.into(),
             line: line_of_key(text, "meters_per_pixel"),
             field: "meters_per_pixel",
         });
     }
     if c.meters_per_pixel <= 0.0 {
-        return Err(Error::parse(
+        return Err(DataError::parse(
             path,
             line_of_key(text, "meters_per_pixel"),
             "meters_per_pixel > 0",
@@ -172,7 +172,7 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
             ];
             for (field, v) in fields {
                 if !v.is_finite() {
-                    return Err(Error::NonFinite {
+                    return Err(DataError::NonFinite {
                         path: path.into(),
                         line: line_of_key(text, field),
                         field,
@@ -191,14 +191,18 @@ pub fn parse_meta(path: &Path, text: &str) -> Result<DatasetMeta, Error> {
 }
 
 /// The lens and the mount's height, roll and pitch, checked against the scale.
-fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens, Mount)>, Error> {
+fn parse_optics(
+    path: &Path,
+    text: &str,
+    c: &CameraToml,
+) -> Result<Option<(Lens, Mount)>, DataError> {
     let tilted = c
         .mount
         .as_ref()
         .is_some_and(|m| m.roll != 0.0 || m.pitch != 0.0 || m.height.is_some());
     let Some(l) = &c.lens else {
         if tilted {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line_of_key(text, "height").max(line_of_key(text, "roll")),
                 "a [camera.lens] section with the mount's height, roll or pitch",
@@ -221,7 +225,7 @@ fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens,
     ];
     for (field, v) in fields {
         if !v.is_finite() {
-            return Err(Error::NonFinite {
+            return Err(DataError::NonFinite {
                 path: path.into(),
                 line: line_of_key(text, field),
                 field,
@@ -240,7 +244,7 @@ fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens,
         pitch: m.map_or(0.0, |m| m.pitch),
     };
     let camera = Camera::real(c.width, c.height, lens, mount).map_err(|e| {
-        Error::parse(
+        DataError::parse(
             path,
             line_of_key(text, "fx"),
             e.to_string(),
@@ -249,7 +253,7 @@ fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens,
     })?;
     let relative = (camera.metres_per_pixel - c.meters_per_pixel).abs() / c.meters_per_pixel;
     if relative > SCALE_TOLERANCE {
-        return Err(Error::parse(
+        return Err(DataError::parse(
             path,
             line_of_key(text, "meters_per_pixel"),
             format!(
@@ -265,9 +269,9 @@ fn parse_optics(path: &Path, text: &str, c: &CameraToml) -> Result<Option<(Lens,
 /// Reads `dataset.toml`.
 ///
 /// # Errors
-/// [`Error::Io`] if it cannot be read, else as [`parse_meta`].
-pub fn read_meta(path: &Path) -> Result<DatasetMeta, Error> {
-    let text = fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+/// [`DataError::Io`] if it cannot be read, else as [`parse_meta`].
+pub fn read_meta(path: &Path) -> Result<DatasetMeta, DataError> {
+    let text = fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
     parse_meta(path, &text)
 }
 

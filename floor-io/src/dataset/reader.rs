@@ -12,7 +12,7 @@ use super::{
     GROUNDTRUTH_FILE, IMAGES_DIR, IMAGES_FILE, META_FILE, TIMESTAMP_TOLERANCE, check_unique,
 };
 use crate::tum::{TumPose, read_tum};
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 /// One frame of a dataset: an image row joined with its pose.
 #[derive(Clone, Debug, PartialEq)]
@@ -51,24 +51,24 @@ impl Dataset {
     /// [`verify_images`](Self::verify_images)).
     ///
     /// # Errors
-    /// Any [`Error`] about `dataset.toml`, `images.csv`, `groundtruth.tum` or a missing image.
-    pub fn open(root: impl AsRef<Path>) -> Result<Self, Error> {
+    /// Any [`DataError`] about `dataset.toml`, `images.csv`, `groundtruth.tum` or a missing image.
+    pub fn open(root: impl AsRef<Path>) -> Result<Self, DataError> {
         Self::open_inner(root.as_ref(), false)
     }
 
     /// Opens a map set: `groundtruth.tum` is required and every image needs a pose.
     ///
     /// # Errors
-    /// As [`open`](Self::open), plus [`Error::Io`] for a missing `groundtruth.tum` and
-    /// [`Error::MissingPose`] for an image without a pose.
-    pub fn open_map(root: impl AsRef<Path>) -> Result<Self, Error> {
+    /// As [`open`](Self::open), plus [`DataError::Io`] for a missing `groundtruth.tum` and
+    /// [`DataError::MissingPose`] for an image without a pose.
+    pub fn open_map(root: impl AsRef<Path>) -> Result<Self, DataError> {
         Self::open_inner(root.as_ref(), true)
     }
 
-    fn open_inner(root: &Path, map: bool) -> Result<Self, Error> {
+    fn open_inner(root: &Path, map: bool) -> Result<Self, DataError> {
         let meta = read_meta(&root.join(META_FILE))?;
         let csv_path = root.join(IMAGES_FILE);
-        let text = fs::read_to_string(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
+        let text = fs::read_to_string(&csv_path).map_err(|e| DataError::io(&csv_path, e))?;
         let rows = parse_images_csv(&csv_path, &text)?;
         let gt_path = root.join(GROUNDTRUTH_FILE);
         let poses = if map || gt_path.exists() {
@@ -82,7 +82,7 @@ impl Dataset {
         let mut frames = Vec::with_capacity(rows.len());
         for row in rows {
             if !root.join(&row.image).is_file() {
-                return Err(Error::MissingImage {
+                return Err(DataError::MissingImage {
                     path: csv_path.clone(),
                     line: row.line,
                     image: row.image,
@@ -90,7 +90,7 @@ impl Dataset {
             }
             let pose = poses.as_deref().and_then(|p| find_pose(p, row.timestamp));
             if map && pose.is_none() {
-                return Err(Error::MissingPose {
+                return Err(DataError::MissingPose {
                     path: csv_path.clone(),
                     line: row.line,
                     timestamp: row.timestamp,
@@ -154,12 +154,12 @@ impl Dataset {
     /// Loads frame `i`'s image as 8-bit grey and checks its size against the camera.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for `i` out of range; [`Error::Io`], [`Error::Image`],
-    /// [`Error::ImageSize`] naming the image file.
-    pub fn load_image(&self, i: usize) -> Result<GrayImage, Error> {
+    /// [`DataError::InvalidArgument`] for `i` out of range; [`DataError::Io`], [`DataError::Image`],
+    /// [`DataError::ImageSize`] naming the image file.
+    pub fn load_image(&self, i: usize) -> Result<GrayImage, DataError> {
         let path = self
             .image_path(i)
-            .ok_or_else(|| Error::invalid(format!("frame index {i} >= {}", self.len())))?;
+            .ok_or_else(|| DataError::invalid(format!("frame index {i} >= {}", self.len())))?;
         crate::image::load_grey_sized(&path, (self.meta.camera.width, self.meta.camera.height))
     }
 
@@ -172,8 +172,8 @@ impl Dataset {
     /// after them) passes.
     ///
     /// # Errors
-    /// [`Error::UnlistedImages`]; as [`verify_images`](Self::verify_images).
-    pub fn verify_folder(&self) -> Result<(), Error> {
+    /// [`DataError::UnlistedImages`]; as [`verify_images`](Self::verify_images).
+    pub fn verify_folder(&self) -> Result<(), DataError> {
         let dir = self.root.join(IMAGES_DIR);
         if let Ok(entries) = fs::read_dir(&dir) {
             let listed: std::collections::HashSet<&str> = self
@@ -184,7 +184,7 @@ impl Dataset {
             let mut found = 0;
             let mut example = None;
             for entry in entries {
-                let name = entry.map_err(|e| Error::io(&dir, e))?.file_name();
+                let name = entry.map_err(|e| DataError::io(&dir, e))?.file_name();
                 let name = name.to_string_lossy();
                 let writer_named = name.len() == 10
                     && name.ends_with(".png")
@@ -199,7 +199,7 @@ impl Dataset {
             if let Some(example) = example
                 && self.an_image_is_newer_than_the_index()
             {
-                return Err(Error::UnlistedImages {
+                return Err(DataError::UnlistedImages {
                     path: dir,
                     listed: listed.len(),
                     found,
@@ -225,14 +225,14 @@ impl Dataset {
     /// Reads every image's header and checks its size (cheaper than decoding them all).
     ///
     /// # Errors
-    /// The first [`Error::Image`] or [`Error::ImageSize`].
-    pub fn verify_images(&self) -> Result<(), Error> {
+    /// The first [`DataError::Image`] or [`DataError::ImageSize`].
+    pub fn verify_images(&self) -> Result<(), DataError> {
         let expected = (self.meta.camera.width, self.meta.camera.height);
         for f in &self.frames {
             let path = self.root.join(&f.image);
             let found = crate::image::image_size(&path)?;
             if found != expected {
-                return Err(Error::ImageSize {
+                return Err(DataError::ImageSize {
                     path,
                     expected,
                     found,

@@ -11,7 +11,7 @@ use super::reader::{Dataset, FrameRecord};
 use super::{DATASET_ENTRIES, GROUNDTRUTH_FILE, IMAGES_DIR, IMAGES_FILE, META_FILE, check_unique};
 use crate::atomic::StagedDir;
 use crate::tum::write_tum;
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 /// Writes a dataset folder: images as they come (from any thread), then the text files,
 /// all into a hidden sibling folder that replaces the target only when it is complete.
@@ -30,7 +30,7 @@ pub struct DatasetWriter {
 }
 
 /// Refuses an existing `root` that holds anything a dataset folder does not.
-fn check_replaceable(root: &Path) -> Result<(), Error> {
+fn check_replaceable(root: &Path) -> Result<(), DataError> {
     let entries = match fs::read_dir(root) {
         Ok(entries) => entries,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -38,10 +38,10 @@ fn check_replaceable(root: &Path) -> Result<(), Error> {
         Err(_) => return Ok(()),
     };
     for entry in entries {
-        let entry = entry.map_err(|e| Error::io(root, e))?;
+        let entry = entry.map_err(|e| DataError::io(root, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         if !DATASET_ENTRIES.contains(&name.as_str()) {
-            return Err(Error::NotADatasetFolder {
+            return Err(DataError::NotADatasetFolder {
                 path: root.to_owned(),
                 entry: name,
             });
@@ -55,19 +55,19 @@ impl DatasetWriter {
     /// `root`'s parent folders). `root` itself is not touched until the commit.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a bad camera or a `root` that is a file;
-    /// [`Error::NotADatasetFolder`] for a `root` holding other files; [`Error::Io`] if a
+    /// [`DataError::InvalidArgument`] for a bad camera or a `root` that is a file;
+    /// [`DataError::NotADatasetFolder`] for a `root` holding other files; [`DataError::Io`] if a
     /// folder cannot be made.
-    pub fn create(root: impl AsRef<Path>, meta: DatasetMeta) -> Result<Self, Error> {
+    pub fn create(root: impl AsRef<Path>, meta: DatasetMeta) -> Result<Self, DataError> {
         meta.camera.validate()?;
         if !meta.mount.is_finite() {
-            return Err(Error::invalid("camera mount must be finite"));
+            return Err(DataError::invalid("camera mount must be finite"));
         }
         let root = root.as_ref();
         check_replaceable(root)?;
         let staged = StagedDir::create(root)?;
         let images = staged.path().join(IMAGES_DIR);
-        fs::create_dir_all(&images).map_err(|e| Error::io(&images, e))?;
+        fs::create_dir_all(&images).map_err(|e| DataError::io(&images, e))?;
         Ok(Self {
             staged,
             meta,
@@ -94,19 +94,19 @@ impl DatasetWriter {
     /// to disk; callable from many threads at once.
     ///
     /// # Errors
-    /// [`Error::ImageSize`] if the image does not match the camera; [`Error::Io`].
-    pub fn save_image(&self, rel: &str, img: &GrayImage) -> Result<(), Error> {
+    /// [`DataError::ImageSize`] if the image does not match the camera; [`DataError::Io`].
+    pub fn save_image(&self, rel: &str, img: &GrayImage) -> Result<(), DataError> {
         let path = self.root().join(rel);
         let expected = (self.meta.camera.width, self.meta.camera.height);
         if img.dimensions() != expected {
-            return Err(Error::ImageSize {
+            return Err(DataError::ImageSize {
                 path,
                 expected,
                 found: img.dimensions(),
             });
         }
         if !is_relative_inside(rel) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "image path {rel:?} must be relative to the dataset folder"
             )));
         }
@@ -123,7 +123,7 @@ impl DatasetWriter {
             dir.push(part);
             match fs::create_dir(&dir) {
                 Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
-                    return Err(Error::io(&dir, e));
+                    return Err(DataError::io(&dir, e));
                 }
                 _ => {}
             }
@@ -135,10 +135,15 @@ impl DatasetWriter {
     /// Records a frame whose image is (or will be) at `rel`. `pose` is `base_link` in `map`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-finite timestamp or pose.
-    pub fn push(&mut self, timestamp: f64, rel: &str, pose: Option<Pose2>) -> Result<(), Error> {
+    /// [`DataError::InvalidArgument`] for a non-finite timestamp or pose.
+    pub fn push(
+        &mut self,
+        timestamp: f64,
+        rel: &str,
+        pose: Option<Pose2>,
+    ) -> Result<(), DataError> {
         if !timestamp.is_finite() || pose.is_some_and(|p| !p.is_finite()) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "frame {rel:?}: timestamp and pose must be finite"
             )));
         }
@@ -160,7 +165,7 @@ impl DatasetWriter {
         timestamp: f64,
         img: &GrayImage,
         pose: Option<Pose2>,
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         let rel = Self::image_name(self.records.len());
         self.save_image(&rel, img)?;
         self.push(timestamp, &rel, pose)
@@ -172,7 +177,7 @@ impl DatasetWriter {
     /// # Errors
     /// As [`finish_uncommitted`](Self::finish_uncommitted) and
     /// [`FinishedDataset::commit`].
-    pub fn finish(self) -> Result<Dataset, Error> {
+    pub fn finish(self) -> Result<Dataset, DataError> {
         self.finish_uncommitted()?.commit()
     }
 
@@ -180,9 +185,9 @@ impl DatasetWriter {
     /// puts several outputs in place together, or adds files first.
     ///
     /// # Errors
-    /// [`Error::DuplicateTimestamp`] (naming `images.csv` and 1-based frame numbers) if two
-    /// frames share a timestamp; [`Error::Io`]; anything [`Dataset::open`] finds.
-    pub fn finish_uncommitted(self) -> Result<FinishedDataset, Error> {
+    /// [`DataError::DuplicateTimestamp`] (naming `images.csv` and 1-based frame numbers) if two
+    /// frames share a timestamp; [`DataError::Io`]; anything [`Dataset::open`] finds.
+    pub fn finish_uncommitted(self) -> Result<FinishedDataset, DataError> {
         let dir = self.staged.path();
         let csv_path = dir.join(IMAGES_FILE);
         check_unique(
@@ -236,8 +241,8 @@ impl FinishedDataset {
     /// Puts the folder in place, replacing an existing one whole, and opens it there.
     ///
     /// # Errors
-    /// [`Error::Io`] (the target is then as it was); anything [`Dataset::open`] finds.
-    pub fn commit(self) -> Result<Dataset, Error> {
+    /// [`DataError::Io`] (the target is then as it was); anything [`Dataset::open`] finds.
+    pub fn commit(self) -> Result<Dataset, DataError> {
         let target = self.staged.target().to_owned();
         self.staged.commit()?;
         Dataset::open(target)

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::{Camera, DatasetMeta, DatasetWriter, Error, Pose2};
+use crate::{Camera, DataError, DatasetMeta, DatasetWriter, Pose2};
 
 /// Which image pixel coordinates the transform expects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -40,15 +40,15 @@ impl PixelOrigin {
 }
 
 impl std::str::FromStr for PixelOrigin {
-    type Err = Error;
+    type Err = DataError;
 
-    fn from_str(s: &str) -> Result<Self, Error> {
+    fn from_str(s: &str) -> Result<Self, DataError> {
         match s {
             "top-left-pixel" => Ok(Self::TopLeftPixel),
             "top-left-corner" => Ok(Self::TopLeftCorner),
             "one-based" => Ok(Self::OneBased),
             "centre" | "center" => Ok(Self::Centre),
-            _ => Err(Error::invalid(format!(
+            _ => Err(DataError::invalid(format!(
                 "pixel origin {s:?}: expected top-left-pixel, top-left-corner, one-based or centre"
             ))),
         }
@@ -110,10 +110,10 @@ fn mirrored(m: &[f64; 9]) -> bool {
 /// entries. Blank lines are ignored; numbers may be separated by spaces, tabs or commas.
 ///
 /// # Errors
-/// [`Error::Parse`] naming the line for a missing or malformed transform line, or a
+/// [`DataError::Parse`] naming the line for a missing or malformed transform line, or a
 /// transform that mirrors the image;
-/// [`Error::NonFinite`] for NaN or infinite numbers.
-pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, usize), Error> {
+/// [`DataError::NonFinite`] for NaN or infinite numbers.
+pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, usize), DataError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -127,7 +127,7 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
             None => (false, image),
         };
         let Some((mline, mtext)) = lines.next() else {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 line + 1,
                 "a line of 9 numbers (3x3 transform) after the image path",
@@ -142,7 +142,7 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
             .filter(|t| !t.is_empty())
         {
             if n == 9 {
-                return Err(Error::parse(
+                return Err(DataError::parse(
                     path,
                     mline,
                     "exactly 9 numbers (row-major 3x3 transform)",
@@ -150,10 +150,10 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
                 ));
             }
             m[n] = tok.parse().map_err(|_| {
-                Error::parse(path, mline, "9 numbers (row-major 3x3 transform)", mtext)
+                DataError::parse(path, mline, "9 numbers (row-major 3x3 transform)", mtext)
             })?;
             if !m[n].is_finite() {
-                return Err(Error::NonFinite {
+                return Err(DataError::NonFinite {
                     path: path.into(),
                     line: mline,
                     field: "transform",
@@ -162,7 +162,7 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
             n += 1;
         }
         if n != 9 {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 mline,
                 "exactly 9 numbers (row-major 3x3 transform)",
@@ -174,7 +174,7 @@ pub fn parse_database(path: &Path, text: &str) -> Result<(Vec<MicroGpsEntry>, us
             continue;
         }
         if mirrored(&m) {
-            return Err(Error::parse(
+            return Err(DataError::parse(
                 path,
                 mline,
                 "a transform that turns and moves the image, not one that mirrors it (its \
@@ -222,30 +222,35 @@ pub struct MicroGpsSummary {
 /// times the median transform scale) in `dataset.toml`.
 ///
 /// # Errors
-/// Any parse error, [`Error::Io`] / [`Error::Image`] for the images, [`Error::ImageSize`] for
-/// an image whose size differs from the first, [`Error::Parse`] for a degenerate transform.
+/// Any parse error, [`DataError::Io`] / [`DataError::Image`] for the images, [`DataError::ImageSize`] for
+/// an image whose size differs from the first, [`DataError::Parse`] for a degenerate transform.
 pub fn import_microgps(
     database: &Path,
     out: &Path,
     opts: &MicroGpsOptions,
-) -> Result<MicroGpsSummary, Error> {
+) -> Result<MicroGpsSummary, DataError> {
     if !(opts.mm_per_px.is_finite() && opts.mm_per_px > 0.0) {
-        return Err(Error::invalid("--mm-per-px must be finite and > 0"));
+        return Err(DataError::invalid("--mm-per-px must be finite and > 0"));
     }
     if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0) {
-        return Err(Error::invalid("rate must be finite and > 0 Hz"));
+        return Err(DataError::invalid("rate must be finite and > 0 Hz"));
     }
-    let text = std::fs::read_to_string(database).map_err(|e| Error::io(database, e))?;
+    let text = std::fs::read_to_string(database).map_err(|e| DataError::io(database, e))?;
     let (entries, skipped) = parse_database(database, &text)?;
     let base = database.parent().map_or_else(PathBuf::new, Path::to_owned);
     let Some(first) = entries.first() else {
-        return Err(Error::parse(database, 1, "at least one reliable entry", ""));
+        return Err(DataError::parse(
+            database,
+            1,
+            "at least one reliable entry",
+            "",
+        ));
     };
     let first_path = base.join(&first.image);
     let (w, h) = crate::image::image_size(&first_path)?;
     let side = crate::image::MAX_IMAGE_SIDE;
     if w > side || h > side {
-        return Err(Error::ImageTooLarge {
+        return Err(DataError::ImageTooLarge {
             path: first_path,
             found: (w, h),
             limit: (side, side),
@@ -254,7 +259,7 @@ pub fn import_microgps(
     let mut poses = Vec::with_capacity(entries.len());
     for e in &entries {
         let (pose, scale) = e.pose(w, h, opts.origin, opts.mm_per_px).ok_or_else(|| {
-            Error::parse(
+            DataError::parse(
                 database,
                 e.line + 1,
                 "a non-degenerate transform",

@@ -2,7 +2,7 @@
 
 use super::Floor;
 use super::noise::{HashStream, fbm, gradient_noise, hash_cell};
-use crate::Error;
+use crate::DataError;
 
 /// What changed in one altered cell of an [`AlteredFloor`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -175,9 +175,9 @@ impl<F: Floor> Floor for AlteredFloor<F> {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         if !(self.fraction.is_finite() && (0.0..=1.0).contains(&self.fraction)) {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "altered floor: fraction {} must be in [0, 1]",
                 self.fraction
             )));

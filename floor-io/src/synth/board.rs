@@ -5,7 +5,7 @@ use floor_graph::{Camera, Lens, Mount};
 use rand_core::SeedableRng;
 
 use super::Floor;
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 /// A chessboard of `corners[0] + 1` by `corners[1] + 1` squares of side `square` metres lying
 /// on a white floor, its lower-left corner at `origin` (rounded to the texel grid): the pattern OpenCV's
@@ -35,9 +35,9 @@ impl Chessboard {
     /// square, black 0.1 and white 0.9.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for fewer than 2 inner corners either way, or a square or
+    /// [`DataError::InvalidArgument`] for fewer than 2 inner corners either way, or a square or
     /// origin that is not finite (and the square positive).
-    pub fn new(corners: [u32; 2], square: f64, origin: [f64; 2]) -> Result<Self, Error> {
+    pub fn new(corners: [u32; 2], square: f64, origin: [f64; 2]) -> Result<Self, DataError> {
         let board = Self {
             corners,
             square,
@@ -50,7 +50,7 @@ impl Chessboard {
         Ok(board)
     }
 
-    fn validate(&self) -> Result<(), Error> {
+    fn validate(&self) -> Result<(), DataError> {
         let ok = self.corners.iter().all(|&c| (2..=1000).contains(&c))
             && self.square.is_finite()
             && self.square > 0.0
@@ -61,7 +61,7 @@ impl Chessboard {
         if ok {
             Ok(())
         } else {
-            Err(Error::invalid(
+            Err(DataError::invalid(
                 "chessboard: 2..1000 inner corners each way, a finite square > 0, a finite \
                  origin, 1..1000 texels per square, brightness in [0, 1]",
             ))
@@ -139,9 +139,9 @@ impl Floor for Chessboard {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         if out.len() < w.saturating_mul(h) {
-            return Err(Error::invalid("texel buffer shorter than the window"));
+            return Err(DataError::invalid("texel buffer shorter than the window"));
         }
         self.validate()?;
         // Texel (ix, iy) of the floor is texel (ix - ox, iy - oy) of the board.
@@ -214,7 +214,7 @@ impl Chessboard {
 /// `board` through `lens`, drawn from a PCG64 seeded with `seed`.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad camera or tilt range, or when 1000 draws in a row
+/// [`DataError::InvalidArgument`] for a bad camera or tilt range, or when 1000 draws in a row
 /// do not see the whole board (a board too large for the camera).
 pub fn calibration_views(
     board: &Chessboard,
@@ -224,14 +224,14 @@ pub fn calibration_views(
     tilt_deg: [f64; 2],
     n: usize,
     seed: u64,
-) -> Result<Vec<(Mount, Pose2)>, Error> {
+) -> Result<Vec<(Mount, Pose2)>, DataError> {
     if !(tilt_deg[0].is_finite()
         && tilt_deg[1].is_finite()
         && 0.0 <= tilt_deg[0]
         && tilt_deg[0] <= tilt_deg[1]
         && tilt_deg[1] < 44.0)
     {
-        return Err(Error::invalid(
+        return Err(DataError::invalid(
             "calibration tilts: 0 <= min <= max < 44 degrees",
         ));
     }
@@ -248,7 +248,7 @@ pub fn calibration_views(
             pitch: tilt * dir.sin(),
         };
         let camera = Camera::real(width, height_px, *lens, mount)
-            .map_err(|e| Error::invalid(format!("calibration camera: {e}")))?;
+            .map_err(|e| DataError::invalid(format!("calibration camera: {e}")))?;
         let aim = [
             lens.cx + 0.25 * f64::from(width) * (2.0 * uniform() - 1.0),
             lens.cy + 0.25 * f64::from(height_px) * (2.0 * uniform() - 1.0),
@@ -262,7 +262,7 @@ pub fn calibration_views(
             _ => {
                 misses += 1;
                 if misses >= 1000 {
-                    return Err(Error::invalid(
+                    return Err(DataError::invalid(
                         "calibration views: 1000 draws in a row do not see the whole board",
                     ));
                 }

@@ -16,7 +16,7 @@ use rand_core::RngCore;
 use super::{Capture, Floor, FrameCapture};
 use floor_graph::{Camera, Lens, Mount};
 
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 mod effects;
 mod real;
@@ -38,13 +38,13 @@ struct Window {
 
 impl Window {
     /// The window covering texel coordinates `lo ..= hi` (texel centres at integers).
-    fn read(floor: &dyn Floor, lo: [f64; 2], hi: [f64; 2]) -> Result<Self, Error> {
+    fn read(floor: &dyn Floor, lo: [f64; 2], hi: [f64; 2]) -> Result<Self, DataError> {
         let ix0 = lo[0].floor() as i64 - 1;
         let iy0 = lo[1].floor() as i64 - 1;
         let w = (hi[0].ceil() as i64 + 2 - ix0) as usize;
         let h = (hi[1].ceil() as i64 + 2 - iy0) as usize;
         if w.saturating_mul(h) > 400_000_000 {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "camera footprint covers more than 4e8 texels",
             ));
         }
@@ -115,7 +115,7 @@ impl CameraSim {
         floor: &dyn Floor,
         pose: &Pose2,
         margin: usize,
-    ) -> Result<(Vec<f32>, usize, usize), Error> {
+    ) -> Result<(Vec<f32>, usize, usize), DataError> {
         let cam = &self.camera;
         let (w, h) = (
             cam.width as usize + 2 * margin,
@@ -190,7 +190,7 @@ impl CameraSim {
         margin: usize,
         (lens, mount): (Lens, Mount),
         texel: f64,
-    ) -> Result<RealOffsets, Error> {
+    ) -> Result<RealOffsets, DataError> {
         let cam = &self.camera;
         let (w, h) = (
             cam.width as usize + 2 * margin,
@@ -210,7 +210,7 @@ impl CameraSim {
         };
         padded
             .validate()
-            .map_err(|e| Error::invalid(format!("camera: {e}")))?;
+            .map_err(|e| DataError::invalid(format!("camera: {e}")))?;
         let n = self.samples(texel);
         let distorted = [lens.k1, lens.k2, lens.p1, lens.p2, lens.k3]
             .iter()
@@ -233,7 +233,7 @@ impl CameraSim {
         floor: &dyn Floor,
         pose: &Pose2,
         real: &RealOffsets,
-    ) -> Result<(Vec<f32>, usize, usize), Error> {
+    ) -> Result<(Vec<f32>, usize, usize), DataError> {
         let (w, h, n) = (real.w, real.h, real.n);
         let t = floor.texel_size();
         // Camera floor offset -> texel units of the floor (texel centres at integers).
@@ -262,13 +262,17 @@ impl CameraSim {
     /// offset and noise.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for bad effects; [`Error::FloorTooSmall`] if the floor does
+    /// [`DataError::InvalidArgument`] for bad effects; [`DataError::FloorTooSmall`] if the floor does
     /// not cover the footprint.
-    pub fn render_irradiance(&self, floor: &dyn Floor, pose: &Pose2) -> Result<Vec<f32>, Error> {
+    pub fn render_irradiance(
+        &self,
+        floor: &dyn Floor,
+        pose: &Pose2,
+    ) -> Result<Vec<f32>, DataError> {
         self.camera.validate()?;
         self.effects.validate()?;
         if !pose.is_finite() {
-            return Err(Error::invalid("camera pose must be finite"));
+            return Err(DataError::invalid("camera pose must be finite"));
         }
         let sigma = self.effects.defocus_sigma_px;
         let margin = if sigma > 0.0 {
@@ -293,7 +297,7 @@ impl CameraSim {
             }
         }
         let Some((mut img, w, h)) = sum else {
-            return Err(Error::invalid("no exposure samples"));
+            return Err(DataError::invalid("no exposure samples"));
         };
         let k = 1.0 / poses.len() as f32;
         img.iter_mut().for_each(|v| *v *= k);
@@ -342,7 +346,7 @@ impl CameraSim {
         floor: &dyn Floor,
         pose: &Pose2,
         rng: &mut dyn RngCore,
-    ) -> Result<GrayImage, Error> {
+    ) -> Result<GrayImage, DataError> {
         let img = self.render_irradiance(floor, pose)?;
         self.effects.expose(&self.camera, img, rng)
     }
@@ -366,7 +370,7 @@ impl CameraSim {
         pose: &Pose2,
         capture: &FrameCapture,
         rng: &mut dyn RngCore,
-    ) -> Result<(GrayImage, Pose2), Error> {
+    ) -> Result<(GrayImage, Pose2), DataError> {
         capture.validate()?;
         let sim = self.perturbed(capture, pose);
         let mut img = sim.render_irradiance(floor, pose)?;

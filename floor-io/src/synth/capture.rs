@@ -18,7 +18,7 @@ use floor_graph::{Camera, Lens, Mount};
 use image::GrayImage;
 
 use super::noise::{HashStream, gradient_noise, mix64};
-use crate::{Error, Pose2};
+use crate::{DataError, Pose2};
 
 /// Focal length, in image widths, of the pinhole a lens-less set is rendered through when
 /// its frames are tilted or raised: 1.2 x width, principal point at the image centre.
@@ -94,13 +94,13 @@ impl Capture {
     /// Checks every range.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] naming the first value out of range and its range.
-    pub fn validate(&self) -> Result<(), Error> {
+    /// [`DataError::InvalidArgument`] naming the first value out of range and its range.
+    pub fn validate(&self) -> Result<(), DataError> {
         let check = |key: &str, v: f64, ok: bool, range: &str| {
             if v.is_finite() && ok {
                 Ok(())
             } else {
-                Err(Error::invalid(format!(
+                Err(DataError::invalid(format!(
                     "capture {key}={v}: expected {range}"
                 )))
             }
@@ -140,7 +140,7 @@ impl Capture {
         if let Some((lo, hi)) = self.jpeg
             && !(1 <= lo && lo <= hi && hi <= 100)
         {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "capture jpeg={lo}-{hi}: expected qualities LO-HI with 1 <= LO <= HI <= 100"
             )));
         }
@@ -229,18 +229,18 @@ const SPEC_KEYS: &str = "tilt=DEG (< 10), height=FRACTION (< 0.2), blur=PX (<= 5
      debris=FRACTION (< 0.9), or a preset: none, moderate";
 
 impl FromStr for Capture {
-    type Err = Error;
+    type Err = DataError;
 
     /// Reads a spec: comma-separated `key=value` items and presets (`none`, `moderate`),
     /// applied left to right, e.g. `moderate,blur=5` or `tilt=1.5,jpeg=55-95`. Keys not named
     /// are 0 (off) unless a preset set them.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] naming the item, and the key's accepted range.
-    fn from_str(spec: &str) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] naming the item, and the key's accepted range.
+    fn from_str(spec: &str) -> Result<Self, DataError> {
         let mut c = Self::NONE;
         if spec.trim().is_empty() {
-            return Err(Error::invalid(format!(
+            return Err(DataError::invalid(format!(
                 "capture spec is empty: expected comma-separated {SPEC_KEYS}"
             )));
         }
@@ -250,7 +250,7 @@ impl FromStr for Capture {
                     "none" => Self::NONE,
                     "moderate" => Self::MODERATE,
                     _ => {
-                        return Err(Error::invalid(format!(
+                        return Err(DataError::invalid(format!(
                             "capture spec item {item:?}: expected {SPEC_KEYS}"
                         )));
                     }
@@ -264,7 +264,7 @@ impl FromStr for Capture {
                     .ok()
                     .filter(|v| v.is_finite())
                     .ok_or_else(|| {
-                        Error::invalid(format!("capture {key}={value:?}: expected {range}"))
+                        DataError::invalid(format!("capture {key}={value:?}: expected {range}"))
                     })
             };
             match key {
@@ -276,7 +276,7 @@ impl FromStr for Capture {
                 "debris" => c.debris = number("a fraction in [0, 0.9)")?,
                 "jpeg" => {
                     let bad = || {
-                        Error::invalid(format!(
+                        DataError::invalid(format!(
                             "capture jpeg={value:?}: expected a quality Q or a range LO-HI, \
                              1 <= LO <= HI <= 100, or \"off\""
                         ))
@@ -294,7 +294,7 @@ impl FromStr for Capture {
                     };
                 }
                 _ => {
-                    return Err(Error::invalid(format!(
+                    return Err(DataError::invalid(format!(
                         "capture key {key:?} unknown: expected {SPEC_KEYS}"
                     )));
                 }
@@ -367,7 +367,7 @@ impl FrameCapture {
         }
     }
 
-    pub(crate) fn validate(&self) -> Result<(), Error> {
+    pub(crate) fn validate(&self) -> Result<(), DataError> {
         let finite = [
             self.roll,
             self.pitch,
@@ -391,7 +391,7 @@ impl FrameCapture {
             || !(0.0..0.95).contains(&self.debris)
             || self.jpeg_quality.is_some_and(|q| !(1..=100).contains(&q))
         {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "frame capture: values must be finite, height change > -0.5, |gradient| < 1, \
                  spot radius > 0, debris in [0, 0.95), JPEG quality 1..=100",
             ));
@@ -431,16 +431,16 @@ impl FrameCapture {
     }
 
     /// JPEG-compresses an 8-bit frame at this frame's quality, if any, and decodes it back.
-    pub(crate) fn apply_jpeg(&self, img: GrayImage) -> Result<GrayImage, Error> {
+    pub(crate) fn apply_jpeg(&self, img: GrayImage) -> Result<GrayImage, DataError> {
         let Some(q) = self.jpeg_quality else {
             return Ok(img);
         };
         let mut buf = Vec::new();
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q)
             .encode_image(&img)
-            .map_err(|e| Error::invalid(format!("JPEG encoding at quality {q}: {e}")))?;
+            .map_err(|e| DataError::invalid(format!("JPEG encoding at quality {q}: {e}")))?;
         let decoded = image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg)
-            .map_err(|e| Error::invalid(format!("JPEG decoding: {e}")))?;
+            .map_err(|e| DataError::invalid(format!("JPEG decoding: {e}")))?;
         Ok(decoded.to_luma8())
     }
 }
@@ -555,13 +555,19 @@ pub fn default_optics(width: u32, height: u32, metres_per_pixel: f64) -> (Lens, 
 /// one pixel.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] where a camera model does not invert near the reference pixel.
-pub fn captured_truth(nominal: &Camera, perturbed: &Camera, pose: &Pose2) -> Result<Pose2, Error> {
+/// [`DataError::InvalidArgument`] where a camera model does not invert near the reference pixel.
+pub fn captured_truth(
+    nominal: &Camera,
+    perturbed: &Camera,
+    pose: &Pose2,
+) -> Result<Pose2, DataError> {
     let g = |q: [f64; 2]| {
         nominal
             .floor_to_pixel(q)
             .and_then(|uv| perturbed.pixel_to_floor(uv))
-            .ok_or_else(|| Error::invalid("capture: the camera does not see its reference pixel"))
+            .ok_or_else(|| {
+                DataError::invalid("capture: the camera does not see its reference pixel")
+            })
     };
     let o = g([0.0, 0.0])?;
     let s = nominal.metres_per_pixel;

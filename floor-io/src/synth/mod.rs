@@ -32,7 +32,7 @@ pub use photo::PhotoFloor;
 pub use texture::{DEFAULT_CACHE_BYTES, ProceduralFloor, TILE, TextureKind};
 
 use crate::dataset::FinishedDataset;
-use crate::{Dataset, DatasetMeta, DatasetWriter, Error, Pose2};
+use crate::{DataError, Dataset, DatasetMeta, DatasetWriter, Pose2};
 
 /// A floor as a raster of square texels.
 ///
@@ -50,8 +50,8 @@ pub trait Floor: Send + Sync {
     /// go up in world `y`) with the texels `[ix0, ix0 + w) x [iy0, iy0 + h)`.
     ///
     /// # Errors
-    /// [`Error::FloorTooSmall`] if the window leaves a bounded floor;
-    /// [`Error::InvalidArgument`] if `out` is shorter than `w * h`.
+    /// [`DataError::FloorTooSmall`] if the window leaves a bounded floor;
+    /// [`DataError::InvalidArgument`] if `out` is shorter than `w * h`.
     fn read_texels(
         &self,
         ix0: i64,
@@ -59,7 +59,7 @@ pub trait Floor: Send + Sync {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error>;
+    ) -> Result<(), DataError>;
 }
 
 /// A floor with a featureless strip across it (tape, a drain cover): every texel whose centre
@@ -92,7 +92,7 @@ impl<F: Floor> Floor for FeaturelessStrip<F> {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         self.floor.read_texels(ix0, iy0, w, h, out)?;
         let t = self.texel_size();
         for row in out.chunks_mut(w.max(1)).take(h) {
@@ -123,7 +123,7 @@ impl<F: Floor + ?Sized> Floor for &F {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         (**self).read_texels(ix0, iy0, w, h, out)
     }
 }
@@ -144,7 +144,7 @@ impl<F: Floor + ?Sized> Floor for Box<F> {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         (**self).read_texels(ix0, iy0, w, h, out)
     }
 }
@@ -160,7 +160,7 @@ pub fn frame_seed(seed: u64, index: usize) -> u64 {
 /// `progress` is called once per frame written, from any thread.
 ///
 /// # Errors
-/// The first rendering or writing error; [`Error::DuplicateTimestamp`] for repeated times.
+/// The first rendering or writing error; [`DataError::DuplicateTimestamp`] for repeated times.
 pub fn render_dataset(
     dir: &Path,
     sim: &CameraSim,
@@ -169,7 +169,7 @@ pub fn render_dataset(
     mount: Pose2,
     seed: u64,
     progress: &(dyn Fn() + Sync),
-) -> Result<Dataset, Error> {
+) -> Result<Dataset, DataError> {
     let frames: Vec<(f64, Pose2, Option<Motion>)> = frames
         .iter()
         .map(|&(t, p)| (t, p, sim.effects.motion))
@@ -190,7 +190,7 @@ pub fn render_dataset_moving(
     mount: Pose2,
     seed: u64,
     progress: &(dyn Fn() + Sync),
-) -> Result<Dataset, Error> {
+) -> Result<Dataset, DataError> {
     render_frames(dir, sim, floor, frames, mount, seed, progress, true)
 }
 
@@ -207,7 +207,7 @@ pub fn render_survey(
     mount: Pose2,
     seed: u64,
     progress: &(dyn Fn() + Sync),
-) -> Result<Dataset, Error> {
+) -> Result<Dataset, DataError> {
     render_frames(dir, sim, floor, frames, mount, seed, progress, false)
 }
 
@@ -221,7 +221,7 @@ fn render_frames(
     seed: u64,
     progress: &(dyn Fn() + Sync),
     with_truth: bool,
-) -> Result<Dataset, Error> {
+) -> Result<Dataset, DataError> {
     render_captured_frames(dir, sim, floor, frames, mount, seed, with_truth, progress)
         .map(|(dataset, _)| dataset)
 }
@@ -244,7 +244,7 @@ pub fn render_captured_frames(
     seed: u64,
     with_truth: bool,
     progress: &(dyn Fn() + Sync),
-) -> Result<(Dataset, Vec<Pose2>), Error> {
+) -> Result<(Dataset, Vec<Pose2>), DataError> {
     let (finished, truths) = render_captured_frames_uncommitted(
         dir, sim, floor, frames, mount, seed, with_truth, progress,
     )?;
@@ -266,7 +266,7 @@ pub fn render_captured_frames_uncommitted(
     seed: u64,
     with_truth: bool,
     progress: &(dyn Fn() + Sync),
-) -> Result<(FinishedDataset, Vec<Pose2>), Error> {
+) -> Result<(FinishedDataset, Vec<Pose2>), DataError> {
     sim.capture.validate()?;
     let meta = DatasetMeta {
         mount,
@@ -285,9 +285,9 @@ pub fn render_captured_frames_uncommitted(
             let (img, truth) = sim.render_captured(floor, pose, &capture, &mut rng)?;
             writer.save_image(&DatasetWriter::image_name(i), &img)?;
             progress();
-            Ok::<Pose2, Error>(truth)
+            Ok::<Pose2, DataError>(truth)
         })
-        .collect::<Result<Vec<Pose2>, Error>>()?;
+        .collect::<Result<Vec<Pose2>, DataError>>()?;
     for (i, ((t, _, _), truth)) in frames.iter().zip(&truths).enumerate() {
         let name = DatasetWriter::image_name(i);
         writer.push(*t, &name, with_truth.then(|| meta.base_pose(truth)))?;

@@ -5,7 +5,7 @@ use core::f64::consts::PI;
 use floor_graph::random::unit_f64;
 use rand_core::RngCore;
 
-use crate::{Error, Pose2, wrap_angle};
+use crate::{DataError, Pose2, wrap_angle};
 
 /// The paper's mapping density, images per square metre.
 pub const PAPER_DENSITY: f64 = 2232.0;
@@ -44,7 +44,7 @@ impl Area {
         [self.x0, self.y0, self.x1, self.y1]
     }
 
-    fn validate(&self) -> Result<(), Error> {
+    fn validate(&self) -> Result<(), DataError> {
         let ok = [self.x0, self.y0, self.x1, self.y1]
             .iter()
             .all(|v| v.is_finite())
@@ -53,7 +53,7 @@ impl Area {
         if ok {
             Ok(())
         } else {
-            Err(Error::invalid(
+            Err(DataError::invalid(
                 "area must be finite with x1 > x0 and y1 > y0",
             ))
         }
@@ -71,8 +71,8 @@ pub fn spacing_for_density(density: f64) -> f64 {
 /// rows, pi on odd rows.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad area or spacing, or more than 10^8 poses.
-pub fn zigzag(area: &Area, spacing: f64) -> Result<Vec<Pose2>, Error> {
+/// [`DataError::InvalidArgument`] for a bad area or spacing, or more than 10^8 poses.
+pub fn zigzag(area: &Area, spacing: f64) -> Result<Vec<Pose2>, DataError> {
     let (nx, ny) = zigzag_grid(area, spacing)?;
     let [w, h] = area.size();
     let (dx, dy) = (w / nx as f64, h / ny as f64);
@@ -95,20 +95,20 @@ pub fn zigzag(area: &Area, spacing: f64) -> Result<Vec<Pose2>, Error> {
 ///
 /// # Errors
 /// As [`zigzag`].
-pub fn zigzag_len(area: &Area, spacing: f64) -> Result<usize, Error> {
+pub fn zigzag_len(area: &Area, spacing: f64) -> Result<usize, DataError> {
     zigzag_grid(area, spacing).map(|(nx, ny)| nx * ny)
 }
 
-fn zigzag_grid(area: &Area, spacing: f64) -> Result<(usize, usize), Error> {
+fn zigzag_grid(area: &Area, spacing: f64) -> Result<(usize, usize), DataError> {
     area.validate()?;
     if !(spacing.is_finite() && spacing > 0.0) {
-        return Err(Error::invalid("spacing must be finite and > 0"));
+        return Err(DataError::invalid("spacing must be finite and > 0"));
     }
     let [w, h] = area.size();
     let nx = ((w / spacing).round() as usize).max(1);
     let ny = ((h / spacing).round() as usize).max(1);
     if nx.saturating_mul(ny) > 100_000_000 {
-        return Err(Error::invalid("more than 10^8 mapping poses"));
+        return Err(DataError::invalid("more than 10^8 mapping poses"));
     }
     Ok((nx, ny))
 }
@@ -116,8 +116,8 @@ fn zigzag_grid(area: &Area, spacing: f64) -> Result<(usize, usize), Error> {
 /// `n` poses uniform in the area with yaw uniform in `[-pi, pi)` (kidnapped-robot queries).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad area.
-pub fn random_poses(area: &Area, n: usize, rng: &mut dyn RngCore) -> Result<Vec<Pose2>, Error> {
+/// [`DataError::InvalidArgument`] for a bad area.
+pub fn random_poses(area: &Area, n: usize, rng: &mut dyn RngCore) -> Result<Vec<Pose2>, DataError> {
     area.validate()?;
     Ok((0..n)
         .map(|_| {
@@ -134,11 +134,11 @@ pub fn random_poses(area: &Area, n: usize, rng: &mut dyn RngCore) -> Result<Vec<
 /// and columns, so no frame is a map image.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad area, `lanes == 0` or `n == 0`.
-pub fn paper_test_drive(area: &Area, lanes: usize, n: usize) -> Result<Vec<Pose2>, Error> {
+/// [`DataError::InvalidArgument`] for a bad area, `lanes == 0` or `n == 0`.
+pub fn paper_test_drive(area: &Area, lanes: usize, n: usize) -> Result<Vec<Pose2>, DataError> {
     area.validate()?;
     if lanes == 0 || n == 0 {
-        return Err(Error::invalid(
+        return Err(DataError::invalid(
             "the test drive needs at least one lane and one frame",
         ));
     }
@@ -205,23 +205,23 @@ pub fn timestamps(n: usize, rate_hz: f64, start: f64) -> Vec<f64> {
 /// Returns `(timestamp, pose)` pairs starting at time 0.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad area, speed, rate or duration, or over 10^8 frames.
+/// [`DataError::InvalidArgument`] for a bad area, speed, rate or duration, or over 10^8 frames.
 pub fn smooth_trajectory(
     area: &Area,
     duration: f64,
     rate_hz: f64,
     speed: f64,
     rng: &mut dyn RngCore,
-) -> Result<Vec<(f64, Pose2)>, Error> {
+) -> Result<Vec<(f64, Pose2)>, DataError> {
     area.validate()?;
     for (name, v) in [("duration", duration), ("rate", rate_hz), ("speed", speed)] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(Error::invalid(format!("{name} must be finite and > 0")));
+            return Err(DataError::invalid(format!("{name} must be finite and > 0")));
         }
     }
     let frames = (duration * rate_hz).floor() as usize + 1;
     if frames > 100_000_000 {
-        return Err(Error::invalid("more than 10^8 trajectory frames"));
+        return Err(DataError::invalid("more than 10^8 trajectory frames"));
     }
     let [w, h] = area.size();
     let r_min = (0.1 * w.min(h)).min(0.05);
@@ -300,8 +300,8 @@ impl Default for SurveyDrive {
 /// camera pose with the distance driven to it.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad area or drive, or more than 10^8 frames.
-pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Error> {
+/// [`DataError::InvalidArgument`] for a bad area or drive, or more than 10^8 frames.
+pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, DataError> {
     area.validate()?;
     let positive = [drive.lane, drive.step, drive.wobble_period]
         .iter()
@@ -310,7 +310,7 @@ pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Err
         .iter()
         .all(|v| v.is_finite() && *v >= 0.0);
     if !(positive && non_negative) {
-        return Err(Error::invalid(
+        return Err(DataError::invalid(
             "survey lane, step and wobble period must be finite and > 0, wobble and wander >= 0",
         ));
     }
@@ -322,7 +322,7 @@ pub fn survey(area: &Area, drive: &SurveyDrive) -> Result<Vec<(f64, Pose2)>, Err
     let intervals = ((PI * r / drive.step).round() as usize).max(1);
     let per_turn = intervals - 1;
     if lanes.saturating_mul(per_lane + per_turn) > 100_000_000 {
-        return Err(Error::invalid("more than 10^8 survey frames"));
+        return Err(DataError::invalid("more than 10^8 survey frames"));
     }
     let phase = |s: f64| (2.0 * PI * s / drive.wobble_period).sin();
     let mut out = Vec::with_capacity(lanes * (per_lane + per_turn));

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::Floor;
-use crate::{Camera, Error};
+use crate::{Camera, DataError};
 
 /// A floor that is one grey image: pixel `(i, j)` (column, row from the top) is the texel
 /// whose centre lies at `((i + 0.5) t, (H - 1 - j + 0.5) t)` metres, so the photo's
@@ -23,8 +23,8 @@ impl PhotoFloor {
     /// photo pixel.
     ///
     /// # Errors
-    /// [`Error::Io`] or [`Error::Image`] for the file; [`Error::InvalidArgument`] for a bad scale.
-    pub fn open(path: &Path, metres_per_pixel: f64) -> Result<Self, Error> {
+    /// [`DataError::Io`] or [`DataError::Image`] for the file; [`DataError::InvalidArgument`] for a bad scale.
+    pub fn open(path: &Path, metres_per_pixel: f64) -> Result<Self, DataError> {
         let img = crate::image::load_grey(path)?;
         let mut floor = Self::from_image(&img, metres_per_pixel)?;
         floor.path = Some(path.to_owned());
@@ -34,16 +34,16 @@ impl PhotoFloor {
     /// A floor from an image in memory.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-positive or non-finite scale or an empty image.
-    pub fn from_image(img: &image::GrayImage, metres_per_pixel: f64) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] for a non-positive or non-finite scale or an empty image.
+    pub fn from_image(img: &image::GrayImage, metres_per_pixel: f64) -> Result<Self, DataError> {
         if !(metres_per_pixel.is_finite() && metres_per_pixel > 0.0) {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "photo meters per pixel must be finite and > 0",
             ));
         }
         let (w, h) = (img.width() as usize, img.height() as usize);
         if w == 0 || h == 0 {
-            return Err(Error::invalid("photo is empty"));
+            return Err(DataError::invalid("photo is empty"));
         }
         let mut data = vec![0f32; w * h];
         for (j, row) in img.as_raw().chunks_exact(w).enumerate() {
@@ -75,8 +75,8 @@ impl PhotoFloor {
     /// sees only photo, with a margin for the renderer's filters.
     ///
     /// # Errors
-    /// [`Error::FloorTooSmall`] naming the photo, the region needed and the region it covers.
-    pub fn check_covers(&self, area: [f64; 4], camera: &Camera) -> Result<(), Error> {
+    /// [`DataError::FloorTooSmall`] naming the photo, the region needed and the region it covers.
+    pub fn check_covers(&self, area: [f64; 4], camera: &Camera) -> Result<(), DataError> {
         let [fw, fh] = camera.footprint();
         let reach = 0.5 * fw.hypot(fh) + 4.0 * camera.metres_per_pixel + 2.0 * self.texel;
         let needed = [
@@ -88,7 +88,7 @@ impl PhotoFloor {
         let have = self.extent();
         if needed[0] < have[0] || needed[1] < have[1] || needed[2] > have[2] || needed[3] > have[3]
         {
-            return Err(Error::FloorTooSmall {
+            return Err(DataError::FloorTooSmall {
                 path: self.path.clone(),
                 needed,
                 available: have,
@@ -114,14 +114,14 @@ impl Floor for PhotoFloor {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         let inside = ix0 >= 0
             && iy0 >= 0
             && ix0 as usize + w <= self.width
             && iy0 as usize + h <= self.height;
         if !inside || out.len() < w * h {
             let t = self.texel;
-            return Err(Error::FloorTooSmall {
+            return Err(DataError::FloorTooSmall {
                 path: self.path.clone(),
                 needed: [
                     ix0 as f64 * t,

@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use super::Floor;
-use crate::Error;
+use crate::DataError;
 
 mod grain;
 mod recipe;
@@ -86,15 +86,15 @@ impl fmt::Display for TextureKind {
 }
 
 impl FromStr for TextureKind {
-    type Err = Error;
+    type Err = DataError;
 
-    fn from_str(s: &str) -> Result<Self, Error> {
+    fn from_str(s: &str) -> Result<Self, DataError> {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
                 let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
-                Error::invalid(format!(
+                DataError::invalid(format!(
                     "texture kind {s:?}: expected one of {}",
                     names.join(", ")
                 ))
@@ -137,10 +137,12 @@ impl ProceduralFloor {
     /// texels it covers).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] unless `texel` is finite and between 1 um and 1 mm.
-    pub fn new(kind: TextureKind, seed: u64, texel: f64) -> Result<Self, Error> {
+    /// [`DataError::InvalidArgument`] unless `texel` is finite and between 1 um and 1 mm.
+    pub fn new(kind: TextureKind, seed: u64, texel: f64) -> Result<Self, DataError> {
         if !(texel.is_finite() && (1e-6..=1e-3).contains(&texel)) {
-            return Err(Error::invalid("texel size must be between 1e-6 and 1e-3 m"));
+            return Err(DataError::invalid(
+                "texel size must be between 1e-6 and 1e-3 m",
+            ));
         }
         Ok(Self {
             kind,
@@ -216,9 +218,9 @@ impl Floor for ProceduralFloor {
         w: usize,
         h: usize,
         out: &mut [f32],
-    ) -> Result<(), Error> {
+    ) -> Result<(), DataError> {
         if out.len() < w * h {
-            return Err(Error::invalid("texel buffer smaller than w * h"));
+            return Err(DataError::invalid("texel buffer smaller than w * h"));
         }
         let t = TILE as i64;
         let (ix1, iy1) = (ix0 + w as i64, iy0 + h as i64);

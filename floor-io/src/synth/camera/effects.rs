@@ -7,7 +7,7 @@ use rand_core::RngCore;
 use floor_graph::Camera;
 use floor_graph::random::{unit_f64, unit_f64_nonzero};
 
-use crate::Error;
+use crate::DataError;
 
 /// Motion during the exposure, for motion blur.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,7 +55,7 @@ impl Default for Effects {
 }
 
 impl Effects {
-    pub(super) fn validate(&self) -> Result<(), Error> {
+    pub(super) fn validate(&self) -> Result<(), DataError> {
         let finite = [
             self.defocus_sigma_px,
             self.gain,
@@ -80,7 +80,7 @@ impl Effects {
             || self.shot_noise < 0.0
             || !(0.0..=1.0).contains(&self.vignetting)
         {
-            return Err(Error::invalid(
+            return Err(DataError::invalid(
                 "camera effects: values must be finite, blur 0..50 px, noise >= 0, vignetting 0..1, exposure >= 0",
             ));
         }
@@ -94,7 +94,7 @@ impl Effects {
         camera: &Camera,
         mut img: Vec<f32>,
         rng: &mut dyn RngCore,
-    ) -> Result<GrayImage, Error> {
+    ) -> Result<GrayImage, DataError> {
         let e = self;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let [cu, cv] = camera.centre();
@@ -118,7 +118,7 @@ impl Effects {
         }
         img.clear();
         GrayImage::from_raw(camera.width, camera.height, bytes)
-            .ok_or_else(|| Error::invalid("frame buffer size"))
+            .ok_or_else(|| DataError::invalid("frame buffer size"))
     }
 }
 

@@ -4,7 +4,7 @@
 
 use floor_graph::{Camera, Lens, Mount};
 
-use crate::Error;
+use crate::DataError;
 
 /// Grid spacing, pixels, of [`RealMap::Grid`].
 pub(super) const GRID_STEP: usize = 8;
@@ -345,7 +345,7 @@ pub(super) fn real_exact(
     w: usize,
     h: usize,
     n: usize,
-) -> Result<RealOffsets, Error> {
+) -> Result<RealOffsets, DataError> {
     let mut offsets = Vec::with_capacity(w * h * n * n);
     for v in 0..h {
         for j in 0..n {
@@ -354,7 +354,7 @@ pub(super) fn real_exact(
                 for i in 0..n {
                     let uu = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
                     let p = padded.pixel_to_floor([uu, vv]).ok_or_else(|| {
-                        Error::invalid(format!(
+                        DataError::invalid(format!(
                             "camera: the lens model does not invert at pixel ({uu:.1}, {vv:.1})"
                         ))
                     })?;
