@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod common;
-use common::{TempDir, ok};
+use common::{TempDir, copy_dir, fast_map, ok, synth_floor};
 
 /// [`common::fails`], and the refusal must not be a panic.
 fn fails(args: &[&str]) -> String {
@@ -14,47 +14,12 @@ fn fails(args: &[&str]) -> String {
     stderr
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.file_type().unwrap().is_dir() {
-            copy_dir(&entry.path(), &target);
-        } else {
-            std::fs::copy(entry.path(), target).unwrap();
-        }
-    }
-}
-
 #[test]
 fn both_pipelines_localize_and_bad_input_is_refused() {
     let dir = TempDir::new("baseline");
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
-        "0.05",
-        "--texture",
-        "asphalt",
-        "--queries",
-        "6",
-        "--quiet",
-    ]);
+    let root = synth_floor(&dir, "0.05", &["--texture", "asphalt", "--queries", "6"]);
     let (map_set, query) = (format!("{root}/map"), format!("{root}/query"));
-    let map = dir.join("floor.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &map_set,
-        "--out",
-        &map,
-        "--fast",
-        "--quiet",
-    ]);
+    let map = fast_map(&dir, &root);
     let (json, csv) = (dir.join("baseline.json"), dir.join("frames.csv"));
     let base = [
         "baseline",

@@ -1,27 +1,10 @@
 //! `floor synth`'s capture effects and floor changes, end to end on a tiny area.
 
-use clap::Parser;
-use floor_io::Dataset;
+mod common;
 
-fn synth(out: &std::path::Path, extra: &[&str]) -> Result<(), floor_cli::CliError> {
-    let out = out.to_string_lossy().into_owned();
-    let mut argv = vec![
-        "floor",
-        "synth",
-        "--out",
-        &out,
-        "--half",
-        "--area",
-        "0.05x0.03",
-        "--texture",
-        "asphalt",
-        "--queries",
-        "3",
-        "--quiet",
-    ];
-    argv.extend_from_slice(extra);
-    floor_cli::run(floor_cli::Cli::try_parse_from(argv)?).map(|_| ())
-}
+use clap::Parser;
+use common::synth_in_process as synth;
+use floor_io::Dataset;
 
 #[test]
 fn capture_effects_are_per_set_and_keep_the_truth_exact() {

@@ -4,35 +4,13 @@
 use std::path::Path;
 
 mod common;
-use common::{TempDir, fails, floor, ok};
+use common::{TempDir, fails, fast_map, floor, map_floor, ok, synth_floor};
 
 #[test]
 fn synth_map_locate_eval_on_a_tiny_floor() {
     let dir = TempDir::new("pipeline");
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
-        "0.05",
-        "--texture",
-        "asphalt",
-        "--queries",
-        "6",
-        "--quiet",
-    ]);
-    let map = dir.join("floor.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--out",
-        &map,
-        "--fast",
-        "--quiet",
-    ]);
+    let root = synth_floor(&dir, "0.05", &["--texture", "asphalt", "--queries", "6"]);
+    let map = fast_map(&dir, &root);
     assert!(Path::new(&map).metadata().unwrap().len() > 1000);
     let run = dir.join("run");
     ok(&[
@@ -162,25 +140,23 @@ fn synth_map_locate_eval_on_a_tiny_floor() {
 
     // Feature voting and re-ranking against a map with compressed keypoints and cells.
     let small = dir.join("small.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--out",
+    map_floor(
+        &root,
         &small,
-        "--fast",
-        "--quiet",
-        "--compress",
-        "24",
-        "--keep-keypoints",
-        "128",
-        "--vote-dims",
-        "8",
-        "--repeat-radius",
-        "2",
-        "--cells",
-        "0.02",
-    ]);
+        &[
+            "--fast",
+            "--compress",
+            "24",
+            "--keep-keypoints",
+            "128",
+            "--vote-dims",
+            "8",
+            "--repeat-radius",
+            "2",
+            "--cells",
+            "0.02",
+        ],
+    );
     // A repeatability radius must be positive.
     let err = fails(&[
         "map",
@@ -296,27 +272,23 @@ fn model_show_lists_options_and_tensors() {
 #[test]
 fn survey_map_locate_without_ground_truth() {
     let dir = TempDir::new("survey");
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
+    let root = synth_floor(
+        &dir,
         "0.1x0.05",
-        "--survey",
-        "--queries",
-        "12",
-        "--read-noise",
-        "0.004",
-        "--defocus-px",
-        "0.3",
-        "--exposure",
-        "0.0005",
-        "--speed",
-        "0.3",
-        "--quiet",
-    ]);
+        &[
+            "--survey",
+            "--queries",
+            "12",
+            "--read-noise",
+            "0.004",
+            "--defocus-px",
+            "0.3",
+            "--exposure",
+            "0.0005",
+            "--speed",
+            "0.3",
+        ],
+    );
     let survey = format!("{root}/survey");
     assert!(!Path::new(&survey).join("groundtruth.tum").exists());
     let (map, poses, report) = (
@@ -475,14 +447,7 @@ fn a_calibrated_lens_costs_nothing_and_an_uncalibrated_one_shows() {
         let toml = std::fs::read_to_string(format!("{root}/map/dataset.toml")).unwrap();
         assert_eq!(toml.contains("[camera.lens]"), !hide, "{toml}");
         let map = format!("{root}/m.fmap");
-        ok(&[
-            "map",
-            "--dataset",
-            &format!("{root}/map"),
-            "--out",
-            &map,
-            "--quiet",
-        ]);
+        map_floor(&root, &map, &[]);
         let eval = ok(&[
             "eval",
             "--map",
@@ -518,14 +483,7 @@ fn a_query_camera_a_few_per_cent_off_the_map_still_localizes() {
         ok(&args);
     }
     let map = dir.join("m.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{map_set}/map"),
-        "--out",
-        &map,
-        "--quiet",
-    ]);
+    map_floor(&map_set, &map, &[]);
     let near_query = format!("{near}/query");
     let eval = ok(&[
         "eval",
@@ -553,34 +511,21 @@ fn a_query_camera_a_few_per_cent_off_the_map_still_localizes() {
 #[test]
 fn the_papers_pipeline_runs_against_a_map_of_its_own_model() {
     let dir = TempDir::new("paper");
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
+    let root = synth_floor(
+        &dir,
         "0.08",
-        "--texture",
-        "epoxy",
-        "--queries",
-        "8",
-        "--query-path",
-        "zigzag",
-        "--quiet",
-    ]);
+        &[
+            "--texture",
+            "epoxy",
+            "--queries",
+            "8",
+            "--query-path",
+            "zigzag",
+        ],
+    );
     let map = dir.join("paper.fmap");
     let query = format!("{root}/query");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--paper",
-        "--fast",
-        "--out",
-        &map,
-        "--quiet",
-    ]);
+    map_floor(&root, &map, &["--paper", "--fast"]);
     let run = dir.join("run");
     let json = ok(&[
         "eval",

@@ -10,53 +10,18 @@ mod common;
 
 use std::path::Path;
 use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::{TempDir, fails, floor, ok};
+use common::{TempDir, copy_dir, fails, fast_map, floor, map_floor, ok, synth_floor, wait_until};
 
 /// Exit code of a run that went through but could not read some frames.
 const SOME_FRAMES_UNREADABLE: i32 = 3;
 
 /// A small floor (`root/map`, `root/query` with 12 frames) and its fast map.
 fn setup(dir: &TempDir) -> (String, String) {
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
-        "0.05",
-        "--queries",
-        "12",
-        "--seed",
-        "3",
-        "--quiet",
-    ]);
-    let map = dir.join("floor.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--out",
-        &map,
-        "--fast",
-        "--quiet",
-    ]);
+    let root = synth_floor(dir, "0.05", &["--queries", "12", "--seed", "3"]);
+    let map = fast_map(dir, &root);
     (root, map)
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
 }
 
 /// `images.csv` of a dataset: its header and rows.
@@ -771,17 +736,7 @@ fn refusals_name_the_input_and_what_to_do() {
         );
     }
     let other_map = dir.join("other.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--model",
-        &other,
-        "--out",
-        &other_map,
-        "--fast",
-        "--quiet",
-    ]);
+    map_floor(&root, &other_map, &["--model", &other, "--fast"]);
     call(
         locate(&other_map, &["--fast"]),
         1,
@@ -994,14 +949,7 @@ fn a_map_in_the_other_sift_mode_is_refused() {
         "--quiet",
     ]);
     let map = dir.join("floor.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--out",
-        &map,
-        "--quiet",
-    ]);
+    map_floor(&root, &map, &[]);
     let run = dir.join("run");
     let query = format!("{root}/query");
     let out = floor(&[
@@ -1043,21 +991,6 @@ fn a_map_in_the_other_sift_mode_is_refused() {
         "--quiet",
     ]);
     assert!(frames(Path::new(&run)).iter().any(|r| &r[2] == "ok"));
-}
-
-/// Waits until `ready()` or the child ends; false if it ended first.
-fn wait_until(child: &mut std::process::Child, ready: impl Fn() -> bool) -> bool {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(300) {
-        if ready() {
-            return true;
-        }
-        if child.try_wait().unwrap().is_some() {
-            return false;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    false
 }
 
 /// Rows in the hidden folder a run is being written to, if there is one.
@@ -1127,7 +1060,9 @@ fn ctrl_c_during_locate_keeps_the_earlier_run_and_the_frames_done() {
         .spawn()
         .unwrap();
     assert!(
-        wait_until(&mut child, || staged_rows(&dir.0, "run") >= 3),
+        wait_until(&mut child, Duration::from_secs(300), || {
+            staged_rows(&dir.0, "run") >= 3
+        }),
         "the run is written as it goes, into a hidden folder beside RUN"
     );
     // The earlier run is still in place while the new one is written.

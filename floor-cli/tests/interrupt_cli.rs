@@ -6,9 +6,9 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::TempDir;
+use common::{TempDir, wait_until};
 
 /// Every hidden (dot) file or folder under `dir`.
 fn hidden_under(dir: &Path) -> Vec<String> {
@@ -26,21 +26,6 @@ fn hidden_under(dir: &Path) -> Vec<String> {
         }
     }
     found
-}
-
-/// Waits until `ready()` or the child ends; false if it ended first.
-fn wait_until(child: &mut Child, ready: impl Fn() -> bool) -> bool {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(120) {
-        if ready() {
-            return true;
-        }
-        if child.try_wait().unwrap().is_some() {
-            return false;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    false
 }
 
 fn interrupt(child: &mut Child) -> ExitStatus {
@@ -117,7 +102,9 @@ fn ctrl_c_during_synth_over_an_earlier_output_keeps_it_whole() {
         .spawn()
         .unwrap();
     assert!(
-        wait_until(&mut child, || staged_map_images(&out) >= 3),
+        wait_until(&mut child, Duration::from_secs(120), || {
+            staged_map_images(&out) >= 3
+        }),
         "synth ended before it was interrupted"
     );
     let status = interrupt(&mut child);

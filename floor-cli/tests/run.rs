@@ -2,39 +2,26 @@
 //! run files written as it goes, JSON lines and the rosbag2 output.
 
 mod common;
-use common::{TempDir, fails, ok};
+use common::{TempDir, fails, fast_map, ok, synth_floor};
 
 #[test]
 fn a_tracked_trajectory_with_a_kidnap() {
     let dir = TempDir::new("run");
-    let root = dir.join("floor");
-    ok(&[
-        "synth",
-        "--out",
-        &root,
-        "--half",
-        "--area",
+    let root = synth_floor(
+        &dir,
         "0.08",
-        "--queries",
-        "40",
-        "--query-path",
-        "trajectory",
-        "--speed",
-        "0.1",
-        "--seed",
-        "5",
-        "--quiet",
-    ]);
-    let map = dir.join("floor.fmap");
-    ok(&[
-        "map",
-        "--dataset",
-        &format!("{root}/map"),
-        "--out",
-        &map,
-        "--fast",
-        "--quiet",
-    ]);
+        &[
+            "--queries",
+            "40",
+            "--query-path",
+            "trajectory",
+            "--speed",
+            "0.1",
+            "--seed",
+            "5",
+        ],
+    );
+    let map = fast_map(&dir, &root);
     // The trajectory's frames, then its first frames again: a jump back in place, not in time.
     let seq = dir.path("seq");
     std::fs::create_dir_all(&seq).unwrap();

@@ -1,5 +1,7 @@
 //! `floor synth` end to end on a tiny area.
 
+mod common;
+
 use clap::Parser;
 use floor_io::Dataset;
 
@@ -7,29 +9,18 @@ use floor_io::Dataset;
 fn synth_writes_a_map_and_a_query_set() {
     let dir = std::env::temp_dir().join(format!("floor-cli-test-synth-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = dir.to_string_lossy().into_owned();
-    let cli = floor_cli::Cli::try_parse_from([
-        "floor",
-        "synth",
-        "--out",
-        &out,
-        "--half",
-        "--area",
-        "0.05x0.03",
-        "--texture",
-        "asphalt",
-        "--queries",
-        "3",
-        "--query-path",
-        "trajectory",
-        "--read-noise",
-        "0.01",
-        "--exposure",
-        "0.002",
-        "--quiet",
-    ])
+    common::synth_in_process(
+        &dir,
+        &[
+            "--query-path",
+            "trajectory",
+            "--read-noise",
+            "0.01",
+            "--exposure",
+            "0.002",
+        ],
+    )
     .unwrap();
-    floor_cli::run(cli).unwrap();
     let map = Dataset::open_map(dir.join("map")).unwrap();
     // round(0.05 * sqrt(2232)) x round(0.03 * sqrt(2232)) = 2 x 1 cells.
     assert_eq!(map.len(), 2);
