@@ -9,14 +9,14 @@ use std::time::Instant;
 
 use clap::{Args, Parser};
 use floor_io::Dataset;
-use floor_io::synth::Capture;
+use floor_io::synth::{Capture, TextureKind};
 
 use crate::eval::{Report, align_results, map_alignment, report};
 use crate::frontend::FeatureArgs;
 use crate::localizing::{FrameResult, LocateArgs, localize_dataset};
 use crate::map::{MapFrames, SurveyArgs, build_survey_map, map_frames};
 use crate::mapping::{MapOptions, build_map, ground_truth_frames};
-use crate::synth::{Texture, parse_capture};
+use crate::synth::parse_capture;
 use crate::weights::Model;
 use crate::{Cli, CliError, Command};
 
@@ -33,8 +33,8 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 100)]
     pub queries: usize,
     /// Floor kind.
-    #[arg(long, value_enum, default_value_t = Texture::Asphalt)]
-    pub texture: Texture,
+    #[arg(long, default_value = "asphalt", value_parser = crate::choice::choice::<TextureKind>())]
+    pub texture: TextureKind,
     /// The paper's camera (808x608 at 0.135 mm/px) instead of the half preset.
     #[arg(long)]
     pub full: bool,
@@ -73,7 +73,7 @@ fn synthesise(
     let area = args.area.to_string();
     let queries = queries.to_string();
     let seed = args.seed.to_string();
-    let texture = format!("{:?}", args.texture).to_lowercase();
+    let texture = args.texture.to_string();
     let capture = args.capture.to_string();
     let mut argv = vec![
         "floor",
@@ -190,7 +190,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         None => std::env::temp_dir().join(format!("floor-demo-{}", std::process::id())),
     };
     crate::outputs::check(&[], &[crate::outputs::Output::Folder("--out", &root)])?;
-    let texture = format!("{:?}", args.texture).to_lowercase();
+    let texture = args.texture.to_string();
     eprintln!(
         "1/4 rendering a survey drive and {} query frames over a {texture} floor of {} m x {} m (capture {}) in {}",
         args.queries,

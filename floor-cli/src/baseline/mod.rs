@@ -143,8 +143,9 @@ pub fn evaluate(
     check_inputs(args, &dataset)?;
     let map_dataset = Dataset::open(&args.map_dataset)?;
     let map_bytes = read_map("--map", &args.map)?;
-    let map = Map::parse(&map_bytes)
-        .map_err(|e| crate::map_file::map_file_error(&format!("--map {}", args.map.display()), e))?;
+    let map = Map::parse(&map_bytes).map_err(|e| {
+        crate::map_file::map_file_error(&format!("--map {}", args.map.display()), e)
+    })?;
     check_camera(&map, map_dataset.meta().camera, 0.0)
         .map_err(|e| format!("{}: {e}", args.map_dataset.display()))?;
     check_camera(&map, dataset.meta().camera, QUERY_SCALE_TOLERANCE)

@@ -8,9 +8,9 @@ use serde::Serialize;
 
 use super::NeighbourSource;
 use crate::CliError;
+use crate::eval::{Report, errors, report};
 use crate::localizing::FrameResult;
 use crate::stats::quantile;
-use crate::eval::{Report, errors, report};
 
 /// The figures of one pipeline: `floor eval`'s report plus the tail of the error
 /// distribution and the time per frame.

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use clap::Args;
 use floor_graph::{Lens, Mount};
 use floor_io::Camera;
-use floor_io::synth::{Capture, PAPER_DENSITY};
+use floor_io::synth::{Capture, PAPER_DENSITY, TextureKind};
 
-use super::{QueryPath, Texture};
+use super::QueryPath;
 use crate::CliError;
 
 /// Arguments of `floor synth`.
@@ -21,8 +21,8 @@ pub struct SynthArgs {
     #[arg(long, default_value = "1.0", value_parser = parse_area)]
     pub area: (f64, f64),
     /// Procedural floor kind (ignored with `--photo`).
-    #[arg(long, value_enum, default_value_t = Texture::Epoxy)]
-    pub texture: Texture,
+    #[arg(long, default_value = "epoxy", value_parser = crate::choice::choice::<TextureKind>())]
+    pub texture: TextureKind,
     /// Use this photo or mosaic as the floor instead (its bottom-left corner at the origin).
     #[arg(long)]
     pub photo: Option<PathBuf>,

@@ -14,7 +14,7 @@ mod write;
 
 use clap::ValueEnum;
 use floor_io::synth::path::{self, Area};
-use floor_io::synth::{AlteredFloor, CameraSim, Floor, PhotoFloor, ProceduralFloor, TextureKind};
+use floor_io::synth::{AlteredFloor, CameraSim, Floor, PhotoFloor, ProceduralFloor};
 
 pub use args::{SynthArgs, parse_capture};
 pub use size::{MEMORY_FIXED, MEMORY_PER_FRAME, PNG_BYTES_PER_PIXEL};
@@ -23,39 +23,6 @@ use crate::CliError;
 use map_set::{render_map, render_survey};
 use query_set::render_queries;
 use write::commit_all;
-
-/// Floor texture kinds on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Texture {
-    /// Speckled epoxy.
-    Epoxy,
-    /// Concrete.
-    Concrete,
-    /// Asphalt-like.
-    Asphalt,
-    /// Terrazzo.
-    Terrazzo,
-    /// Granite tile.
-    Granite,
-    /// Speckled rubber.
-    Rubber,
-    /// Marbled sheet vinyl.
-    Vinyl,
-}
-
-impl From<Texture> for TextureKind {
-    fn from(t: Texture) -> Self {
-        match t {
-            Texture::Epoxy => Self::Epoxy,
-            Texture::Concrete => Self::Concrete,
-            Texture::Asphalt => Self::Asphalt,
-            Texture::Terrazzo => Self::Terrazzo,
-            Texture::Granite => Self::Granite,
-            Texture::Rubber => Self::Rubber,
-            Texture::Vinyl => Self::Vinyl,
-        }
-    }
-}
 
 /// How query poses are chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -91,7 +58,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         }
         None => {
             let texel = args.texel.unwrap_or(camera.metres_per_pixel / 2.0);
-            Box::new(ProceduralFloor::new(args.texture.into(), args.seed, texel)?)
+            Box::new(ProceduralFloor::new(args.texture, args.seed, texel)?)
         }
     };
     let floor: Box<dyn Floor> = match args.strip {

@@ -13,7 +13,6 @@
 
 use std::collections::{HashMap, VecDeque};
 use std::fmt;
-use std::str::FromStr;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -64,43 +63,17 @@ impl TextureKind {
         Self::Rubber,
         Self::Vinyl,
     ];
-
-    /// The name used on the command line and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Epoxy => "epoxy",
-            Self::Concrete => "concrete",
-            Self::Asphalt => "asphalt",
-            Self::Terrazzo => "terrazzo",
-            Self::Granite => "granite",
-            Self::Rubber => "rubber",
-            Self::Vinyl => "vinyl",
-        }
-    }
 }
 
-impl fmt::Display for TextureKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for TextureKind {
-    type Err = DataError;
-
-    fn from_str(s: &str) -> Result<Self, DataError> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
-                DataError::invalid(format!(
-                    "texture kind {s:?}: expected one of {}",
-                    names.join(", ")
-                ))
-            })
-    }
-}
+floor_graph::named_enum!(TextureKind, "texture kind", [
+    Epoxy => "epoxy",
+    Concrete => "concrete",
+    Asphalt => "asphalt",
+    Terrazzo => "terrazzo",
+    Granite => "granite",
+    Rubber => "rubber",
+    Vinyl => "vinyl",
+]);
 
 struct Cache {
     tiles: HashMap<(i64, i64), Arc<Vec<u16>>>,
