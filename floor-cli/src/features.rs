@@ -29,8 +29,10 @@ pub struct FeaturesArgs {
 pub fn run(args: &FeaturesArgs) -> Result<(), CliError> {
     let image = floor_io::image::load_grey(&args.image)?;
     let mut sift = args.features.sift(args.n)?;
-    let (keypoints, descriptors) =
-        features(&mut sift, &image, None).map_err(|e| format!("{}: {e}", args.image.display()))?;
+    let floor_features::Features {
+        keypoints,
+        descriptors,
+    } = features(&mut sift, &image, None).map_err(|e| format!("{}: {e}", args.image.display()))?;
     let list: Vec<_> = keypoints
         .iter()
         .zip(&descriptors)

@@ -32,8 +32,8 @@ impl FeatureArgs {
     }
 }
 
-/// Keypoints and descriptors of one image.
-pub type Features = (Vec<Keypoint>, Vec<Descriptor>);
+/// Keypoints and descriptors of one image, index for index (floor-features' type).
+pub use floor_features::Features;
 
 /// Runs SIFT on a grey image.
 ///
@@ -64,7 +64,10 @@ pub fn features_at(
     sift.detect_and_compute(view, &mut keypoints, &mut descriptors)?;
     let target = metres_per_pixel.zip(camera);
     match target.filter(|(s, c)| c.optics.is_some() || *s != c.metres_per_pixel) {
-        None => Ok((keypoints, descriptors)),
+        None => Ok(Features {
+            keypoints,
+            descriptors,
+        }),
         Some((s, camera)) => Ok(rectify(camera, s, &keypoints, &descriptors)),
     }
 }
@@ -80,7 +83,10 @@ pub fn rectify(
 ) -> Features {
     let (mut k, mut d) = (keypoints.to_vec(), descriptors.to_vec());
     floor_loc::rectify_in_place(camera, metres_per_pixel, &mut k, &mut d);
-    (k, d)
+    Features {
+        keypoints: k,
+        descriptors: d,
+    }
 }
 
 /// The graph of the `N` strongest keypoints.
@@ -89,12 +95,12 @@ pub fn rectify(
 /// Fewer than 3 usable keypoints, or keypoints off the image.
 pub fn graph<const N: usize>(
     size: (u32, u32),
-    (keypoints, descriptors): &Features,
+    features: &Features,
 ) -> Result<Box<Graph<N>>, CliError> {
     Ok(Box::new(Graph::from_features(
         ImageSize::new(size.0, size.1),
-        keypoints,
-        descriptors,
+        &features.keypoints,
+        &features.descriptors,
     )?))
 }
 

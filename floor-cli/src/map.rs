@@ -325,10 +325,11 @@ pub fn build_survey_map<const N: usize>(
     let [cu, cv] = camera.centre();
     // Rectified pixel -> offset from the centre (+y up) -> the floor's offset -> the ideal
     // camera's pixel; strongest first as before.
-    let correct = |i: usize, (keypoints, descriptors): Features| -> Features {
-        keypoints
+    let correct = |i: usize, features: Features| -> Features {
+        let (keypoints, descriptors) = features
+            .keypoints
             .iter()
-            .zip(&descriptors)
+            .zip(&features.descriptors)
             .filter_map(|(k, d)| {
                 let r = [f64::from(k.x) - cu, cv - f64::from(k.y)];
                 let h = survey.corrected(i, r)?;
@@ -339,7 +340,11 @@ pub fn build_survey_map<const N: usize>(
                     (k, *d)
                 })
             })
-            .unzip()
+            .unzip();
+        Features {
+            keypoints,
+            descriptors,
+        }
     };
     build_map_corrected::<N>(
         old,

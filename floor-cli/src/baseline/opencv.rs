@@ -150,7 +150,10 @@ impl CvFront {
         if camera.optics.is_some() || camera.metres_per_pixel != self.scale {
             return Ok(rectify(camera, self.scale, &keypoints, &descriptors));
         }
-        Ok((keypoints, descriptors))
+        Ok(Features {
+            keypoints,
+            descriptors,
+        })
     }
 }
 
@@ -164,14 +167,15 @@ fn locate_cv(
     let ransac = CvRansac::default();
     let mut found = Vec::with_capacity(neighbours.len());
     for (pose, feats) in neighbours {
-        let matches = cv::ratio_match(&query.1, &feats.1, args.ratio)?;
+        let matches = cv::ratio_match(&query.descriptors, &feats.descriptors, args.ratio)?;
         if matches.len() < 2 {
             continue;
         }
         let mut src = Vec::with_capacity(matches.len());
         let mut dst = Vec::with_capacity(matches.len());
         for m in &matches {
-            let (Some(q), Some(t)) = (query.0.get(m.query), feats.0.get(m.train)) else {
+            let (Some(q), Some(t)) = (query.keypoints.get(m.query), feats.keypoints.get(m.train))
+            else {
                 continue;
             };
             src.push([f64::from(q.x), f64::from(q.y)]);
