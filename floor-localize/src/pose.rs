@@ -6,7 +6,7 @@ use core::mem::size_of;
 use floor_db::{Map, Projector};
 use floor_graph::{Descriptor, Graph, Keypoint};
 use floor_pose::{
-    Camera, Candidate, ErrorKind, Features, Guide, HomographyEstimator, ModelKind, Pose2,
+    Camera, Candidate, ErrorKind, FeaturesRef, Guide, HomographyEstimator, ModelKind, Pose2,
     RigidEstimator, SimilarityEstimator, candidate, fit_neighbour, fit_neighbour_auto, fuse,
 };
 use heapless::Vec as HVec;
@@ -98,7 +98,8 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         }
         _ => graph.descriptors(),
     };
-    let query = Features::new(graph.keypoints(), query_descriptors).map_err(LocalizeError::Pose)?;
+    let query =
+        FeaturesRef::new(graph.keypoints(), query_descriptors).map_err(LocalizeError::Pose)?;
     let mut found: HVec<(u32, Candidate), MAX_NEIGHBOURS> = HVec::new();
     for &image in images {
         let index = image as usize;
@@ -126,7 +127,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
             }
         }
         let neighbour =
-            Features::new(&keypoints[..n], &descriptors[..n]).map_err(LocalizeError::Pose)?;
+            FeaturesRef::new(&keypoints[..n], &descriptors[..n]).map_err(LocalizeError::Pose)?;
         let pose = Pose2::new(p[0], p[1], p[2]);
         let guide =
             prediction.and_then(|q| guide(&camera, &q.camera_pose, &pose, q.radius_px(&camera)));
@@ -247,8 +248,8 @@ fn dominant_model(found: &[(u32, Candidate)]) -> ModelKind {
 
 fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
     estimator: &E,
-    query: &Features<'_>,
-    neighbour: &Features<'_>,
+    query: &FeaturesRef<'_>,
+    neighbour: &FeaturesRef<'_>,
     guide: Option<&Guide>,
     config: &Config,
     rng: &mut R,

@@ -8,7 +8,7 @@ use std::hint::black_box;
 
 use floor_bench_support::{benching, median_cpu_ns};
 use floor_pose::{
-    Correspondence, Estimator, Features, FusionConfig, HomographyEstimator, MatchConfig,
+    Correspondence, Estimator, FeaturesRef, FusionConfig, HomographyEstimator, MatchConfig,
     RansacConfig, RigidEstimator, SimilarityEstimator, correspondences, fit_neighbour, fuse,
     match_descriptors, ransac,
 };
@@ -20,8 +20,8 @@ mod data;
 
 fn neighbour<E: Estimator>(name: &str, estimator: &E) {
     let ((qk, qd), (nk, nd)) = data::views();
-    let q = Features::new(&qk, &qd).unwrap();
-    let n = Features::new(&nk, &nd).unwrap();
+    let q = FeaturesRef::new(&qk, &qd).unwrap();
+    let n = FeaturesRef::new(&nk, &nd).unwrap();
     let mut rng = Pcg64::seed_from_u64(1);
     let cfg = RansacConfig::default();
     let matches = match_descriptors::<256>(&qd, &nd, &MatchConfig::default()).unwrap();

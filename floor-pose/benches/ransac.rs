@@ -5,7 +5,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use floor_pose::{
-    AutoConfig, Correspondence, Estimator, Features, HomographyEstimator, MatchConfig,
+    AutoConfig, Correspondence, Estimator, FeaturesRef, HomographyEstimator, MatchConfig,
     RansacConfig, RigidEstimator, SimilarityEstimator, correspondences, fit_auto, fit_neighbour,
     match_descriptors, ransac,
 };
@@ -17,8 +17,8 @@ mod data;
 
 fn one<E: Estimator>(c: &mut Criterion, name: &str, estimator: &E) {
     let ((qk, qd), (nk, nd)) = data::views();
-    let q = Features::new(&qk, &qd).unwrap();
-    let n = Features::new(&nk, &nd).unwrap();
+    let q = FeaturesRef::new(&qk, &qd).unwrap();
+    let n = FeaturesRef::new(&nk, &nd).unwrap();
     let cfg = RansacConfig::default();
     let matches = match_descriptors::<256>(&qd, &nd, &MatchConfig::default()).unwrap();
     let pairs: heapless::Vec<Correspondence, 256> = correspondences(&qk, &nk, &matches).unwrap();

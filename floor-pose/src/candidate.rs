@@ -146,16 +146,17 @@ pub fn correspondences_into<const N: usize>(
     Ok(())
 }
 
-/// One side of a match: an image's keypoints and their descriptors, index for index.
+/// One side of a match: an image's keypoints and their descriptors, index for index,
+/// borrowed (floor-features' `Features` owns such a pair).
 #[derive(Clone, Copy, Debug)]
-pub struct Features<'a> {
+pub struct FeaturesRef<'a> {
     /// Keypoints, pixels.
     pub keypoints: &'a [Keypoint],
     /// Descriptors, one per keypoint.
     pub descriptors: &'a [Descriptor],
 }
 
-impl<'a> Features<'a> {
+impl<'a> FeaturesRef<'a> {
     /// Pairs keypoints with their descriptors.
     ///
     /// # Errors
@@ -186,15 +187,15 @@ impl<'a> Features<'a> {
 ///
 /// Everything [`match_descriptors`](crate::match_descriptors) (or [`match_guided_into`]), [`correspondences`] and
 /// [`ransac`] return, plus
-/// [`PoseError::LengthMismatch`] if a [`Features`] was built by hand with unequal slices.
+/// [`PoseError::LengthMismatch`] if a [`FeaturesRef`] was built by hand with unequal slices.
 ///
 /// Its matches and correspondences (`44 N` bytes) live in its own frame; out of line, so that
 /// a caller that fits several estimators holds one such frame at a time, not one per estimator.
 #[inline(never)]
 pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
     estimator: &E,
-    query: &Features<'_>,
-    neighbour: &Features<'_>,
+    query: &FeaturesRef<'_>,
+    neighbour: &FeaturesRef<'_>,
     matching: &MatchConfig,
     guide: Option<&Guide>,
     config: &RansacConfig,
@@ -214,8 +215,8 @@ pub fn fit_neighbour<E: Estimator, R: RngCore, const N: usize>(
 #[inline(never)]
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each its own value
 pub fn fit_neighbour_auto<R: RngCore, const N: usize>(
-    query: &Features<'_>,
-    neighbour: &Features<'_>,
+    query: &FeaturesRef<'_>,
+    neighbour: &FeaturesRef<'_>,
     matching: &MatchConfig,
     guide: Option<&Guide>,
     auto: &AutoConfig,
@@ -231,14 +232,14 @@ pub fn fit_neighbour_auto<R: RngCore, const N: usize>(
 /// The matched pixel pairs of `query` and `neighbour` into `pairs` (guided, when a guide is
 /// given); the matches live in this frame only.
 fn neighbour_pairs<const N: usize>(
-    query: &Features<'_>,
-    neighbour: &Features<'_>,
+    query: &FeaturesRef<'_>,
+    neighbour: &FeaturesRef<'_>,
     matching: &MatchConfig,
     guide: Option<&Guide>,
     pairs: &mut Vec<Correspondence, N>,
 ) -> Result<(), PoseError> {
     for f in [query, neighbour] {
-        Features::new(f.keypoints, f.descriptors)?;
+        FeaturesRef::new(f.keypoints, f.descriptors)?;
     }
     let mut matches = Vec::<Match, N>::new();
     match guide {

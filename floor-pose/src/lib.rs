@@ -34,7 +34,7 @@ pub mod transform;
 
 pub use auto::{AutoConfig, ModelKind, fit_auto};
 pub use candidate::{
-    Candidate, Features, candidate, correspondences, correspondences_into, fit_neighbour,
+    Candidate, FeaturesRef, candidate, correspondences, correspondences_into, fit_neighbour,
     fit_neighbour_auto,
 };
 pub use dbscan::{Clustering, dbscan};

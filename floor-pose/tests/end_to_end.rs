@@ -103,8 +103,8 @@ fn full_stage(noise_px: f64, seed: u64) -> (Pose2, Estimate, Estimate) {
         (&floor, neighbours[2]),
     ] {
         let (nk, nd) = f.view(&mut r, &pose, noise_px, 4, 256);
-        let q = Features::new(&qk, &qd).unwrap();
-        let n = Features::new(&nk, &nd).unwrap();
+        let q = FeaturesRef::new(&qk, &qd).unwrap();
+        let n = FeaturesRef::new(&nk, &nd).unwrap();
         match fit_neighbour::<_, _, 256>(
             &estimator,
             &q,
