@@ -91,6 +91,11 @@ pub struct LocateArgs {
     /// `--paper`).
     #[arg(long, value_parser = floor_io::flags::positive::<f64>)]
     pub cluster_mm: Option<f64>,
+    /// Localize against the map's landmarks (a map built with `floor map --landmarks`): the
+    /// frame's keypoints matched to landmarks in floor coordinates and the pose fitted to
+    /// them in one step, instead of retrieving map images.
+    #[arg(long, conflicts_with_all = ["baseline", "paper", "retrieval", "rerank", "probes"])]
+    pub landmarks: bool,
     /// RANSAC seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -115,6 +120,7 @@ impl LocateArgs {
             baseline: false,
             paper: false,
             cluster_mm: None,
+            landmarks: false,
             seed: 1,
             features,
         }
@@ -184,6 +190,9 @@ impl LocateArgs {
     pub fn describe(&self) -> String {
         if self.baseline {
             return "baseline (paper)".to_owned();
+        }
+        if self.landmarks {
+            return "landmarks".to_owned();
         }
         let c = self.config();
         if self.paper {
@@ -302,6 +311,7 @@ impl LocateArgs {
             seed: self.seed,
             time_embedding: true,
             scale_tolerance: QUERY_SCALE_TOLERANCE,
+            landmarks: self.landmarks.then(floor_localize::LandmarkConfig::default),
         }
     }
 }

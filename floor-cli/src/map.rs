@@ -475,5 +475,23 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
         t.elapsed().as_secs_f64(),
         model.name
     );
+    if let Ok(map) = floor_db::Map::parse(&bytes)
+        && let Some(landmarks) = map.landmarks()
+    {
+        let section = |wanted: floor_graph::container::Tag| {
+            map.sections()
+                .filter(|&(t, _)| t == wanted)
+                .map(|(_, len)| len)
+                .sum::<usize>()
+        };
+        let landmark_bytes = section(floor_db::tag::LMRK) + section(floor_db::tag::LCEL);
+        eprintln!(
+            "  {} landmarks in {} bytes ({:.1} per landmark, {:.1} per image)",
+            landmarks.len(),
+            landmark_bytes,
+            landmark_bytes as f64 / landmarks.len().max(1) as f64,
+            landmarks.len() as f64 / images.max(1) as f64
+        );
+    }
     Ok(())
 }

@@ -63,6 +63,16 @@ pub struct MapOptions {
     /// Inverted-file index with this many lists (large maps; `--probes` at query time).
     #[arg(long)]
     pub ivf: Option<usize>,
+    /// Add the landmark map (`floor eval --landmarks`): the keypoints that several images
+    /// see of the same floor feature merged into one landmark in floor coordinates.
+    #[arg(long)]
+    pub landmarks: bool,
+    /// PCA code bytes per landmark.
+    #[arg(long, default_value_t = 16)]
+    pub landmark_dims: usize,
+    /// Fewest map images that must see a feature for it to become a landmark.
+    #[arg(long, default_value_t = 3)]
+    pub landmark_min_seen: usize,
 }
 
 impl Default for MapOptions {
@@ -77,6 +87,9 @@ impl Default for MapOptions {
             repeat_radius: 1.5,
             cells: None,
             ivf: None,
+            landmarks: false,
+            landmark_dims: 16,
+            landmark_min_seen: 3,
         }
     }
 }
@@ -126,6 +139,18 @@ impl MapOptions {
             builder
                 .spatial_cells(side)
                 .map_err(flags(format!("--cells {}", floor_io::flags::show(side))))?;
+        }
+        if self.landmarks {
+            builder
+                .landmarks(floor_db::LandmarkOptions {
+                    dims: self.landmark_dims,
+                    min_seen: self.landmark_min_seen,
+                    ..floor_db::LandmarkOptions::default()
+                })
+                .map_err(flags(format!(
+                    "--landmark-dims {} --landmark-min-seen {}",
+                    self.landmark_dims, self.landmark_min_seen
+                )))?;
         }
         if let Some(lists) = self.ivf {
             builder

@@ -23,16 +23,21 @@ mod search;
 mod section;
 
 #[cfg(feature = "alloc")]
-pub use build::{CompressOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
+pub use build::{
+    CompressOptions, LandmarkOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions,
+};
 pub use error::MapError;
 pub use fmap::{FORMAT, Quantization, VERSION_MINOR, tag};
 pub use limits::{MAX_K, MAX_PROBES};
 pub use map::Map;
 pub use search::exact::{Hit, search_exact};
 pub use search::ivf::RERANK;
+pub use search::kd::{KdHit, MAX_NEIGHBOURS as MAX_KD_NEIGHBOURS};
 pub use search::vote::{MAX_VOTE_NEIGHBOURS, VoteHit};
 pub use section::cells::Cells;
 pub use section::ivf::InvertedFile;
+pub use section::kd::KdTree;
 pub use section::keypoints::ImageKeypoints;
+pub use section::landmarks::{Landmark, Landmarks};
 pub use section::pca::{MAX_PCA_DIMS, Pca, Projector};
 pub use section::vote::VoteIndex;

@@ -16,6 +16,7 @@ use crate::section::embeddings::Embeddings;
 use crate::section::info::{CAMR_LEN, INFO_LEN, Info, parse_camera};
 use crate::section::ivf::{InvertedFile, Layout};
 use crate::section::keypoints::{ImageKeypoints, Keypoints};
+use crate::section::landmarks::Landmarks;
 use crate::section::pca::Pca;
 use crate::section::poses::Poses;
 use crate::section::vote::VoteIndex;
@@ -37,6 +38,7 @@ pub struct Map<'a> {
     vote: Option<VoteIndex<'a>>,
     cells: Option<Cells<'a>>,
     ivf: Option<InvertedFile<'a>>,
+    landmarks: Option<Landmarks<'a>>,
 }
 
 /// The error for a section that another needs and the file lacks.
@@ -103,6 +105,21 @@ impl<'a> Map<'a> {
             None => None,
         };
 
+        let landmarks = match (container.section(tag::LMRK), container.section(tag::LCEL)) {
+            (Some(body), Some(cells)) => {
+                let pca_dims = pca_dims.ok_or(missing(tag::PCAB))?;
+                Some(Landmarks::parse(
+                    tag::LMRK,
+                    body,
+                    (tag::LCEL, cells),
+                    pca_dims,
+                )?)
+            }
+            (Some(_), None) => return Err(missing(tag::LCEL)),
+            (None, Some(_)) => return Err(missing(tag::LMRK)),
+            (None, None) => None,
+        };
+
         poses.validate()?;
         keypoints.validate(&info, &camera)?;
         Ok(Self {
@@ -117,6 +134,7 @@ impl<'a> Map<'a> {
             vote,
             cells,
             ivf,
+            landmarks,
         })
     }
 
@@ -219,6 +237,10 @@ impl<'a> Map<'a> {
     /// The spatial cells, if the map has them.
     pub const fn cells(&self) -> Option<&Cells<'a>> {
         self.cells.as_ref()
+    }
+    /// The landmarks, if the map has them.
+    pub const fn landmarks(&self) -> Option<&Landmarks<'a>> {
+        self.landmarks.as_ref()
     }
     /// The inverted file, if the map has one.
     pub const fn inverted_file(&self) -> Option<&InvertedFile<'a>> {

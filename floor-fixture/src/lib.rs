@@ -68,7 +68,10 @@ impl Floor {
     /// [`BORDER_PX`] inside the image, strongest first, by the pixel convention of
     /// docs/ARCHITECTURE.md ("Pixels and the ideal camera")
     /// `[u - cu, -(v - cv)] = R(-yaw) (p - t) / s`. Each coordinate is offset by up to
-    /// `noise_px` (two draws per feature, seen or not, also when `noise_px` is 0).
+    /// `noise_px` (two draws per feature, seen or not, also when `noise_px` is 0). Each
+    /// feature has a fixed orientation on the floor ([`Floor::orientation`]), which the
+    /// keypoint's angle gives in the frame (`yaw - orientation`), and a size of
+    /// [`KEYPOINT_SIZE_PX`].
     pub fn view(
         &self,
         camera: &Camera,
@@ -82,7 +85,7 @@ impl Floor {
         let mpp = camera.metres_per_pixel;
         let (s, c) = pose[2].sin_cos();
         let mut seen: Vec<(Keypoint, Descriptor)> = Vec::new();
-        for (p, d, r) in &self.points {
+        for (i, (p, d, r)) in self.points.iter().enumerate() {
             let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
             let a = (c * dx + s * dy) / mpp;
             let b = (-s * dx + c * dy) / mpp;
@@ -90,7 +93,13 @@ impl Floor {
             let v = cv - b + noise_px * (2.0 * unit(rng) - 1.0);
             let inside = u >= BORDER_PX && v >= BORDER_PX;
             if inside && u <= w - 1.0 - BORDER_PX && v <= h - 1.0 - BORDER_PX {
-                seen.push((Keypoint::at(u as f32, v as f32, *r), *d));
+                let angle = (pose[2] - Self::orientation(i)).rem_euclid(std::f64::consts::TAU);
+                let keypoint = Keypoint {
+                    size: KEYPOINT_SIZE_PX,
+                    angle: angle as f32,
+                    ..Keypoint::at(u as f32, v as f32, *r)
+                };
+                seen.push((keypoint, *d));
             }
         }
         seen.sort_by(|a, b| b.0.response.total_cmp(&a.0.response));
@@ -98,6 +107,19 @@ impl Floor {
         seen.into_iter().unzip()
     }
 }
+
+impl Floor {
+    /// The orientation on the floor (map frame, radians) of feature `i`: spread evenly by the
+    /// golden angle, drawn from no generator (so that the floors and maps of a seed are what
+    /// they were before features had one).
+    pub fn orientation(i: usize) -> f64 {
+        let golden = 0.618_033_988_749_894_9;
+        ((i as f64 * golden).fract()) * std::f64::consts::TAU
+    }
+}
+
+/// The size (diameter) of every keypoint of a [`Floor`], pixels.
+pub const KEYPOINT_SIZE_PX: f32 = 4.0;
 
 /// A weights file of the paper's widths with Glorot weights drawn from `rng`: Gaussian edges
 /// (sigma 0.1), mean pooling, L2-normalised output.

@@ -8,7 +8,10 @@ use floor_db::Map;
 use floor_features::{ImageView, Sift, SiftConfig, SiftError};
 use floor_gcn::Weights;
 use floor_graph::{Camera, Descriptor, GraphError, ImageSize, Keypoint, Pose2};
-use floor_localize::{Config, Fix, Localizer, Prediction, Prior, Status, Strategy};
+use floor_localize::{
+    Config, Fix, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, Localizer, Prediction, Prior,
+    Status, Strategy,
+};
 use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -39,6 +42,11 @@ pub struct Options {
     pub time_embedding: bool,
     /// The relative scale difference between the query camera and the map accepted.
     pub scale_tolerance: f64,
+    /// Localize against the map's landmarks ([`LandmarkLocalizer`]) instead of its images:
+    /// the global search matches keypoints to landmarks directly, tracking matches the
+    /// landmarks in the predicted view. The map must have landmarks (`floor map
+    /// --landmarks`); `config` still gives the pose stage.
+    pub landmarks: Option<LandmarkConfig>,
 }
 
 impl Default for Options {
@@ -51,6 +59,7 @@ impl Default for Options {
             seed: 1,
             time_embedding: false,
             scale_tolerance: SCALE_TOLERANCE,
+            landmarks: None,
         }
     }
 }
@@ -75,6 +84,7 @@ impl Default for Options {
 /// ```
 pub struct FrameLocalizer<'a> {
     engine: AnyEngine<'a>,
+    landmarks: Option<(LandmarkLocalizer<'a>, Box<LandmarkScratch>)>,
     weights: Weights<'a>,
     map: Map<'a>,
     sift: Sift,
@@ -133,6 +143,13 @@ impl<'a> FrameLocalizer<'a> {
             localizer = Localizer::new(weights, map, config).map_err(Error::Localize)?;
         }
         let engine = AnyEngine::new(nodes, localizer).ok_or(Error::Nodes(nodes))?;
+        let landmarks = match options.landmarks {
+            Some(landmark) => Some((
+                LandmarkLocalizer::new(map, options.config, landmark).map_err(Error::Localize)?,
+                Box::new(LandmarkScratch::new()),
+            )),
+            None => None,
+        };
         let config = if options.fast {
             SiftConfig::fast()
         } else {
@@ -149,6 +166,7 @@ impl<'a> FrameLocalizer<'a> {
         );
         Ok(Self {
             engine,
+            landmarks,
             weights,
             map,
             sift,
@@ -230,6 +248,9 @@ impl<'a> FrameLocalizer<'a> {
             return Located::failed(failure, 0, timings);
         }
         let keypoints = self.keypoints.len();
+        if self.landmarks.is_some() {
+            return self.run_landmarks(accept, first, prediction, timings);
+        }
         let t = Instant::now();
         let size = ImageSize::new(self.camera.width, self.camera.height);
         let graph = self
@@ -285,6 +306,69 @@ impl<'a> FrameLocalizer<'a> {
             }
         }
         timings.locate_s = t.elapsed().as_secs_f64();
+        self.answer(answer, keypoints, timings)
+    }
+
+    /// [`run`](Self::run) against the map's landmarks: tracked from the prediction when there
+    /// is one, else (or when tracking fails or `accept` refuses) the global search.
+    fn run_landmarks(
+        &mut self,
+        accept: impl Fn(&Fix) -> Option<bool>,
+        first: Option<(Search, Prior)>,
+        prediction: Option<&Prediction>,
+        mut timings: Timings,
+    ) -> Located {
+        let keypoints = self.keypoints.len();
+        let Some((localizer, scratch)) = &mut self.landmarks else {
+            return Located::failed(
+                Failure::BadInput("no landmarks".to_owned()),
+                keypoints,
+                timings,
+            );
+        };
+        // Strongest first, ties in detection order.
+        let t = Instant::now();
+        let mut order: Vec<usize> = (0..keypoints).collect();
+        order.sort_by(|&a, &b| {
+            self.keypoints[b]
+                .response
+                .total_cmp(&self.keypoints[a].response)
+        });
+        let sorted_keypoints: Vec<Keypoint> = order.iter().map(|&i| self.keypoints[i]).collect();
+        let sorted_descriptors: Vec<Descriptor> =
+            order.iter().map(|&i| self.descriptors[i]).collect();
+        timings.graph_s = t.elapsed().as_secs_f64();
+        let frame = floor_localize::Frame {
+            image: ImageSize::new(self.camera.width, self.camera.height),
+            keypoints: &sorted_keypoints,
+            descriptors: &sorted_descriptors,
+        };
+        let t = Instant::now();
+        let mut answer = None;
+        if let (Some((Search::Tracked, _)), Some(prediction)) = (first, prediction) {
+            let fix = localizer.track(&frame, prediction, scratch, &mut self.rng);
+            let kept = matches!(&fix, Ok(f) if f.status.is_ok() && accept(f).unwrap_or(true));
+            answer = Some((Search::Tracked, fix));
+            if !kept {
+                log::debug!("tracking against the landmarks failed; searching the whole map");
+                answer = None;
+            }
+        }
+        if answer.is_none() {
+            let fix = localizer.locate(&frame, scratch, &mut self.rng);
+            answer = Some((Search::Global, fix));
+        }
+        timings.locate_s = t.elapsed().as_secs_f64();
+        self.answer(answer, keypoints, timings)
+    }
+
+    /// The [`Located`] of the last search's answer.
+    fn answer(
+        &self,
+        answer: Option<(Search, Result<Fix, floor_localize::LocalizeError>)>,
+        keypoints: usize,
+        timings: Timings,
+    ) -> Located {
         let Some((search, fix)) = answer else {
             return Located::failed(
                 Failure::BadInput("no search ran".to_owned()),

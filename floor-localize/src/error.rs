@@ -38,6 +38,11 @@ pub enum LocalizeError {
     },
     /// The map has no images.
     EmptyMap,
+    /// A parameter of the configuration is out of range.
+    BadParameter {
+        /// The parameter.
+        name: &'static str,
+    },
     /// `k` is zero or above [`MAX_NEIGHBOURS`](crate::MAX_NEIGHBOURS).
     BadK {
         /// The `k` asked for.
@@ -63,6 +68,7 @@ impl fmt::Display for LocalizeError {
                 "the model gives {model}-value embeddings, the map holds {map}-value ones"
             ),
             Self::EmptyMap => f.write_str("the map has no images"),
+            Self::BadParameter { name } => write!(f, "{name} out of range"),
             // `MAX_NEIGHBOURS` is floor-db's `MAX_K`.
             Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", floor_db::MAX_K),
         }

@@ -13,6 +13,7 @@
 // The pipeline, in the order a frame goes through it (see the README's module map).
 mod arena;
 mod error;
+mod landmark;
 mod localizer;
 mod pose;
 mod retrieval;
@@ -21,6 +22,10 @@ mod vocabulary;
 
 pub use error::LocalizeError;
 pub use floor_graph::names::ParseNameError;
+pub use landmark::{
+    Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, MAX_CORRESPONDENCES,
+    MAX_FRAME_KEYPOINTS, MAX_VIEW,
+};
 pub use localizer::{BaselineLocalizer, Localizer};
 pub use retrieval::Retrieval;
 pub use retrieval::baseline::BaselineScan;

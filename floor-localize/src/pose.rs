@@ -131,46 +131,15 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let pose = Pose2::new(p[0], p[1], p[2]);
         let guide =
             prediction.and_then(|q| guide(&camera, &q.camera_pose, &pose, q.radius_px(&camera)));
-        let guide = guide.as_ref();
-        let with_kind = |kind: ModelKind| move |c: Candidate| Candidate { model: kind, ..c };
-        let fit = match config.estimator {
-            EstimatorKind::Auto => {
-                let side = f64::from(camera.width.max(camera.height));
-                fit_neighbour_auto::<_, N>(
-                    &query,
-                    &neighbour,
-                    &config.matching,
-                    guide,
-                    &config.auto,
-                    &config.ransac,
-                    side,
-                    rng,
-                )
-                .and_then(|(fit, kind)| {
-                    candidate(&fit, &camera, &pose, &camera).map(with_kind(kind))
-                })
-            }
-            EstimatorKind::Rigid => {
-                fit_candidate::<_, _, N>(&RigidEstimator, &query, &neighbour, guide, config, rng)
-                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
-            }
-            EstimatorKind::Similarity => {
-                let estimator = SimilarityEstimator::new(0.9, 1.1).map_err(LocalizeError::Pose)?;
-                fit_candidate::<_, _, N>(&estimator, &query, &neighbour, guide, config, rng)
-                    .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
-                    .map(with_kind(ModelKind::Similarity))
-            }
-            EstimatorKind::Homography => fit_candidate::<_, _, N>(
-                &HomographyEstimator,
-                &query,
-                &neighbour,
-                guide,
-                config,
-                rng,
-            )
-            .and_then(|fit| candidate(&fit, &camera, &pose, &camera))
-            .map(with_kind(ModelKind::Homography)),
-        };
+        let fit = fit_against::<N, R>(
+            &query,
+            &neighbour,
+            &pose,
+            guide.as_ref(),
+            config,
+            &camera,
+            rng,
+        );
         match fit {
             // Capacity is MAX_NEIGHBOURS, the most images retrieved.
             Ok(c) => {
@@ -181,6 +150,52 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         }
     }
     Ok(found)
+}
+
+/// Matches `query` against `neighbour` (the keypoints of a map image at `pose`, or the
+/// landmarks seen from a hypothesis at `pose`, in that camera's pixels), fits the configured
+/// model robustly and turns the fit into a pose candidate.
+pub(crate) fn fit_against<const N: usize, R: RngCore>(
+    query: &FeaturesRef<'_>,
+    neighbour: &FeaturesRef<'_>,
+    pose: &Pose2,
+    guide: Option<&Guide>,
+    config: &Config,
+    camera: &Camera,
+    rng: &mut R,
+) -> Result<Candidate, floor_pose::PoseError> {
+    let with_kind = |kind: ModelKind| move |c: Candidate| Candidate { model: kind, ..c };
+    match config.estimator {
+        EstimatorKind::Auto => {
+            let side = f64::from(camera.width.max(camera.height));
+            fit_neighbour_auto::<_, N>(
+                query,
+                neighbour,
+                &config.matching,
+                guide,
+                &config.auto,
+                &config.ransac,
+                side,
+                rng,
+            )
+            .and_then(|(fit, kind)| candidate(&fit, camera, pose, camera).map(with_kind(kind)))
+        }
+        EstimatorKind::Rigid => {
+            fit_candidate::<_, _, N>(&RigidEstimator, query, neighbour, guide, config, rng)
+                .and_then(|fit| candidate(&fit, camera, pose, camera))
+        }
+        EstimatorKind::Similarity => {
+            let estimator = SimilarityEstimator::new(0.9, 1.1)?;
+            fit_candidate::<_, _, N>(&estimator, query, neighbour, guide, config, rng)
+                .and_then(|fit| candidate(&fit, camera, pose, camera))
+                .map(with_kind(ModelKind::Similarity))
+        }
+        EstimatorKind::Homography => {
+            fit_candidate::<_, _, N>(&HomographyEstimator, query, neighbour, guide, config, rng)
+                .and_then(|fit| candidate(&fit, camera, pose, camera))
+                .map(with_kind(ModelKind::Homography))
+        }
+    }
 }
 
 /// Keeps the `k` candidates with most inliers (stable: ties keep the retrieval order).

@@ -2,6 +2,7 @@
 //! optional sections need ([`train`]: the descriptor PCA, the k-means lists, the kd-tree) and
 //! writes every section through its module's writer under [`section`](crate::section).
 
+mod landmarks;
 mod options;
 mod select;
 pub(crate) mod train;
@@ -12,7 +13,9 @@ use alloc::vec::Vec;
 use floor_graph::container::{Tag, Writer, encoded_len};
 use floor_graph::{Camera, Descriptor, Pose2};
 
-pub use options::{CompressOptions, MapImage, REPEAT_DISTANCE, Selection, VoteOptions};
+pub use options::{
+    CompressOptions, LandmarkOptions, MapImage, REPEAT_DISTANCE, Selection, VoteOptions,
+};
 
 use crate::MapError;
 use crate::fmap::{FORMAT, Quantization, VERSION_MINOR, tag};
@@ -20,7 +23,7 @@ use crate::section::info::{self, Info, MAX_DIM};
 use crate::section::ivf::{self, Layout, MAX_LISTS};
 use crate::section::keypoints::{self, DESC_LEN};
 use crate::section::pca::{self, MAX_PCA_DIMS};
-use crate::section::{cells, embeddings, poses, vote};
+use crate::section::{cells, embeddings, landmarks as landmark_section, poses, vote};
 use train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
 
 /// Collects mapped images and writes a `.fmap` file.
@@ -37,11 +40,14 @@ pub struct MapBuilder {
     offsets: Vec<u32>,
     positions: Vec<[f32; 2]>,
     responses: Vec<f32>,
+    angles: Vec<f32>,
+    sizes: Vec<f32>,
     descriptors: Vec<Descriptor>,
     vote: Option<VoteOptions>,
     compress: Option<CompressOptions>,
     cell_side: Option<f64>,
     ivf: Option<(usize, u64, Layout)>,
+    landmarks: Option<LandmarkOptions>,
 }
 
 impl MapBuilder {
@@ -86,11 +92,14 @@ impl MapBuilder {
             offsets: vec![0],
             positions: Vec::new(),
             responses: Vec::new(),
+            angles: Vec::new(),
+            sizes: Vec::new(),
             descriptors: Vec::new(),
             vote: None,
             compress: None,
             cell_side: None,
             ivf: None,
+            landmarks: None,
         })
     }
 
@@ -203,6 +212,33 @@ impl MapBuilder {
         Ok(self)
     }
 
+    /// Also write the landmark map (sections `lmrk`, `lcel`, and the PCA basis its codes
+    /// need): the stored keypoints that several images see of the same floor feature merged
+    /// into one landmark in floor coordinates, for localization against the floor directly.
+    /// The images' poses must be the map's (ground truth or a survey's adjustment).
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] for `dims` outside `1..=MAX_PCA_DIMS`, `min_seen` or `leaf`
+    /// zero, or a radius, angle or cell side that is not finite and positive.
+    pub fn landmarks(&mut self, options: LandmarkOptions) -> Result<&mut Self, MapError> {
+        let bad = |what| Err(MapError::BadInput { what, image: 0 });
+        if options.dims == 0 || options.dims > MAX_PCA_DIMS {
+            return bad("landmark code dimensions must be 1..=32");
+        }
+        if options.min_seen == 0 || options.leaf == 0 {
+            return bad("landmarks need at least one view and one code per leaf");
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !(positive(f64::from(options.radius_px))
+            && positive(f64::from(options.max_angle))
+            && positive(options.cell_side))
+        {
+            return bad("landmark radius, angle and cell side must be finite and positive");
+        }
+        self.landmarks = Some(options);
+        Ok(self)
+    }
+
     /// Number of images added.
     pub fn len(&self) -> usize {
         self.poses.len()
@@ -259,6 +295,8 @@ impl MapBuilder {
             .extend(image.keypoints.iter().map(|k| [k.x, k.y]));
         self.responses
             .extend(image.keypoints.iter().map(|k| k.response));
+        self.angles.extend(image.keypoints.iter().map(|k| k.angle));
+        self.sizes.extend(image.keypoints.iter().map(|k| k.size));
         self.descriptors.extend_from_slice(image.descriptors);
         self.offsets.push(total);
         Ok(())
@@ -292,6 +330,7 @@ impl MapBuilder {
             .vote
             .map(|v| v.dims)
             .max(self.compress.map(|c| c.dims))
+            .max(self.landmarks.map(|l| l.dims))
             .unwrap_or(0);
         let pca: Option<TrainedPca> = (pca_dims > 0).then(|| {
             let all: Vec<[u8; DESC_LEN]> = self.descriptors.iter().map(|d| d.0).collect();
@@ -340,8 +379,14 @@ impl MapBuilder {
         if let (Some(v), Some(pca)) = (self.vote, &pca) {
             sections.push((tag::VIDX, self.vote_section(v, pca)?));
         }
+        if let (Some(options), Some(pca)) = (self.landmarks, &pca) {
+            let (lmrk, lcel) = self.landmark_sections(&options, pca)?;
+            sections.push((tag::LMRK, lmrk));
+            sections.push((tag::LCEL, lcel));
+        }
         if let Some(side) = self.cell_side {
-            sections.push((tag::CELL, cells::emit(&self.poses, side)?));
+            let points: Vec<[f64; 2]> = self.poses.iter().map(|p| [p[0], p[1]]).collect();
+            sections.push((tag::CELL, cells::emit(tag::CELL, &points, side)?));
         }
         if let Some((lists, seed, layout)) = self.ivf {
             sections.push((layout.tag(), self.ivf_section(lists, seed, layout)?));
@@ -379,6 +424,56 @@ impl MapBuilder {
         vote::emit(v.dims, depth, &nodes, &codes, &owners, &order)
     }
 
+    /// The `lmrk` and `lcel` sections.
+    fn landmark_sections(
+        &self,
+        options: &LandmarkOptions,
+        pca: &TrainedPca,
+    ) -> Result<(Vec<u8>, Vec<u8>), MapError> {
+        let merged = self.merge_landmarks(options);
+        let mut codes = Vec::with_capacity(merged.len() * options.dims);
+        for m in &merged {
+            pca.project(&m.descriptor, options.dims, &mut codes);
+        }
+        if u32::try_from(merged.len()).is_err() {
+            return Err(MapError::Container(
+                floor_graph::container::ContainerError::TooLarge,
+            ));
+        }
+        let landmarks: Vec<_> = merged.iter().map(|m| m.landmark).collect();
+        let depth = kd_depth(landmarks.len(), options.leaf);
+        let (nodes, order) = kd_tree(&codes, options.dims, depth);
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for l in &landmarks {
+            for a in 0..2 {
+                lo[a] = lo[a].min(l.position[a]);
+                hi[a] = hi[a].max(l.position[a]);
+            }
+        }
+        if landmarks.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        // The finest quantum (0.1 um) that keeps every offset within i32.
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let quantum = (extent / f64::from(1u32 << 30)).max(LANDMARK_QUANTUM);
+        let lmrk = landmark_section::emit(
+            &landmarks,
+            &codes,
+            options.dims,
+            depth,
+            &nodes,
+            &order,
+            quantum,
+            lo,
+        )?;
+        let points: Vec<[f64; 2]> = order
+            .iter()
+            .map(|&e| landmarks[e as usize].position)
+            .collect();
+        let lcel = cells::emit(tag::LCEL, &points, options.cell_side)?;
+        Ok((lmrk, lcel))
+    }
+
     /// The inverted file of `layout`: `lists` k-means centroids (at most one per image)
     /// trained with `seed`, each image in the list of its nearest.
     fn ivf_section(&self, lists: usize, seed: u64, layout: Layout) -> Result<Vec<u8>, MapError> {
@@ -393,6 +488,9 @@ impl MapBuilder {
         ivf::emit(layout, dim, &self.embeddings, &centroids, &assigned)
     }
 }
+
+/// The finest landmark position quantum, metres.
+const LANDMARK_QUANTUM: f64 = 1e-7;
 
 /// Lloyd iterations of the coarse quantizer.
 const KMEANS_ITERATIONS: usize = 10;

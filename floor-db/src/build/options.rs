@@ -89,6 +89,40 @@ impl Default for CompressOptions {
     }
 }
 
+/// The landmark map (sections `lmrk`, `lcel`): see [`MapBuilder::landmarks`](crate::MapBuilder::landmarks).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LandmarkOptions {
+    /// PCA code bytes per landmark, `1..=MAX_PCA_DIMS`.
+    pub dims: usize,
+    /// Fewest map images that must have seen a feature for it to become a landmark, `>= 1`.
+    pub min_seen: usize,
+    /// Floor distance, pixels of the map camera, within which two keypoints may be the same
+    /// feature, `> 0`.
+    pub radius_px: f32,
+    /// Largest difference of orientation in the map frame, radians, between two keypoints of
+    /// the same feature, `> 0`.
+    pub max_angle: f32,
+    /// Codes per kd-tree leaf, about.
+    pub leaf: usize,
+    /// Side of the floor cells that list the landmarks, metres, `> 0`.
+    pub cell_side: f64,
+}
+
+impl Default for LandmarkOptions {
+    /// 16 code bytes; features seen by at least 3 images; 1.5 px and 0.35 rad (20 degrees) to
+    /// merge; leaves of 8; cells of 1 cm.
+    fn default() -> Self {
+        Self {
+            dims: 16,
+            min_seen: 3,
+            radius_px: 1.5,
+            max_angle: 0.35,
+            leaf: 8,
+            cell_side: 0.01,
+        }
+    }
+}
+
 /// One mapped image as the builder takes it.
 #[derive(Clone, Copy, Debug)]
 pub struct MapImage<'a> {

@@ -315,7 +315,7 @@ pub(crate) fn kd_tree(codes: &[u8], dims: usize, depth: u8) -> (Vec<[u8; 2]>, Ve
 /// The depth giving leaves of about `leaf` entries (each leaf keeps at least one).
 pub(crate) fn kd_depth(entries: usize, leaf: usize) -> u8 {
     let mut depth = 0u8;
-    while depth < crate::section::vote::MAX_DEPTH && (entries >> (depth + 1)) >= leaf.max(1) {
+    while depth < crate::section::kd::MAX_DEPTH && (entries >> (depth + 1)) >= leaf.max(1) {
         depth += 1;
     }
     depth

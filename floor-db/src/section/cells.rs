@@ -132,14 +132,19 @@ impl<'a> Cells<'a> {
     }
 }
 
-/// The `cell` section (feature `alloc`): a grid of cells of `side` metres from the lowest
-/// pose coordinates, listing each of `poses` (by index) in the cell of its position, cells
-/// row-major and each in increasing image order.
+/// A cells section (feature `alloc`; `cell` for the images, `lcel` for the landmarks): a
+/// grid of cells of `side` metres from the lowest coordinates of `points`, listing each point
+/// (by index) in the cell of its position, cells row-major and each in increasing order.
 ///
 /// # Errors
 /// [`MapError::BadInput`] for a grid of more than `2^24` cells.
 #[cfg(feature = "alloc")]
-pub(crate) fn emit(poses: &[[f64; 3]], side: f64) -> Result<alloc::vec::Vec<u8>, MapError> {
+pub(crate) fn emit(
+    tag: Tag,
+    points: &[[f64; 2]],
+    side: f64,
+) -> Result<alloc::vec::Vec<u8>, MapError> {
+    let poses = points;
     use alloc::vec;
 
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -160,7 +165,7 @@ pub(crate) fn emit(poses: &[[f64; 3]], side: f64) -> Result<alloc::vec::Vec<u8>,
             image: 0,
         });
     }
-    let cell_of = |p: &[f64; 3]| {
+    let cell_of = |p: &[f64; 2]| {
         let c = (libm::floor((p[0] - lo[0]) / side) as usize).min(columns - 1);
         let r = (libm::floor((p[1] - lo[1]) / side) as usize).min(rows - 1);
         r * columns + c
@@ -179,7 +184,7 @@ pub(crate) fn emit(poses: &[[f64; 3]], side: f64) -> Result<alloc::vec::Vec<u8>,
         ids[fill[c] as usize] = i as u32;
         fill[c] += 1;
     }
-    let mut body = crate::fmap::header(crate::fmap::tag::CELL, field::OFFSETS, |out| {
+    let mut body = crate::fmap::header(tag, field::OFFSETS, |out| {
         field::ORIGIN.nth(0).set(out, lo[0])?;
         field::ORIGIN.nth(1).set(out, lo[1])?;
         field::SIDE.set(out, side)?;

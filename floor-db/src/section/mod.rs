@@ -12,6 +12,8 @@
 //! | [`vote`] | `vidx` |
 //! | [`cells`] | `cell` |
 //! | [`ivf`] | `ivfq`, `ivfl` |
+//! | [`landmarks`] | `lmrk`, `lcel` |
+//! | [`kd`] | the kd-tree inside `vidx` and `lmrk` |
 //!
 //! A section module imports [`fmap`](crate::fmap) (tags and shared checks) and sections
 //! below it, never the map or the searches.
@@ -20,7 +22,9 @@ pub(crate) mod cells;
 pub(crate) mod embeddings;
 pub(crate) mod info;
 pub(crate) mod ivf;
+pub(crate) mod kd;
 pub(crate) mod keypoints;
+pub(crate) mod landmarks;
 pub(crate) mod pca;
 pub(crate) mod poses;
 pub(crate) mod vote;

@@ -1,21 +1,16 @@
 //! `vidx`: the descriptor index for feature-voting retrieval, PCA codes of a subset of each
-//! map image's descriptors in a flat, implicit kd-tree, each entry naming its image. The
-//! search over it, [`VoteIndex::nearest`], is in `search/vote.rs`.
+//! map image's descriptors in a kd-tree ([`KdTree`](super::kd::KdTree)), each entry naming
+//! its image. The search over it, [`VoteIndex::nearest`], is in `search/vote.rs`.
 //!
-//! Layout: a header, `2^depth - 1` split nodes in heap order (root 0, children `2n + 1`,
-//! `2n + 2`), the entries' codes in leaf order, and their image indices. The entries under
-//! the node at level `l`, position `p` are `[p * entries >> l, (p + 1) * entries >> l)`, so
-//! leaf bounds are implied and need no table. A node's left half has values `<= threshold`
-//! in its split dimension, its right half `>= threshold`.
+//! Layout: an 8-byte header, the tree (split nodes, then the codes in leaf order), then the
+//! entries' image indices in leaf order.
 
 use floor_graph::container::Tag;
-use floor_graph::wire::{Array, Cursor, values};
+use floor_graph::wire::{Array, Cursor};
 
 use crate::MapError;
 use crate::fmap::{Len, check_images, check_len};
-
-/// Deepest tree a map may have.
-pub(crate) const MAX_DEPTH: u8 = 24;
+use crate::section::kd::{self, KdTree};
 
 pub(crate) mod field {
     use floor_graph::wire::Field;
@@ -30,10 +25,9 @@ pub(crate) mod field {
 
 /// Section length for `entries` codes of `dims` bytes in a tree of `depth`.
 pub(crate) fn vote_len(entries: usize, dims: usize, depth: u8) -> Option<usize> {
-    let nodes = (1usize << depth) - 1;
     field::NODES
-        .checked_add(nodes.checked_mul(2)?)?
-        .checked_add(entries.checked_mul(dims.checked_add(4)?)?)
+        .checked_add(kd::tree_len(entries, dims, depth)?)?
+        .checked_add(entries.checked_mul(4)?)
 }
 
 /// The `vidx` section (feature `alloc`) of a tree of `depth` with split `nodes` in heap
@@ -53,11 +47,7 @@ pub(crate) fn emit(
         field::DIMS.set(out, dims as u16)?;
         field::DEPTH.set(out, depth)
     })?;
-    body.extend(nodes.iter().flatten());
-    for &e in order {
-        let e = e as usize;
-        body.extend_from_slice(&codes[e * dims..(e + 1) * dims]);
-    }
+    kd::emit(&mut body, nodes, codes, dims, order);
     for &e in order {
         body.extend_from_slice(&owners[e as usize].to_le_bytes());
     }
@@ -67,12 +57,8 @@ pub(crate) fn emit(
 /// The checked descriptor index of a map.
 #[derive(Clone, Copy, Debug)]
 pub struct VoteIndex<'a> {
-    nodes: &'a [u8],
-    codes: &'a [u8],
+    tree: KdTree<'a>,
     images: Array<'a, u32>,
-    entries: usize,
-    dims: usize,
-    depth: u8,
 }
 
 impl<'a> VoteIndex<'a> {
@@ -95,80 +81,49 @@ impl<'a> VoteIndex<'a> {
         if field::RESERVED.get(body).map_err(&short)? != 0 {
             return Err(bad("reserved"));
         }
-        // Every leaf holds at least one entry.
-        if depth > MAX_DEPTH || (1usize << depth) > entries.max(1) {
+        if !kd::depth_fits(depth, entries) {
             return Err(bad("tree depth"));
         }
         let expected = vote_len(entries, dims, depth).ok_or(bad("entries overflow"))?;
         check_len(tag, body, Len::Exactly(expected))?;
         let mut cursor = Cursor::new(body);
         cursor.take("header", field::NODES).map_err(&short)?;
-        let nodes = cursor
-            .take("split nodes", 2 * ((1usize << depth) - 1))
-            .map_err(&short)?;
-        let codes = cursor.take("codes", entries * dims).map_err(&short)?;
+        let tree = KdTree::read(tag, &mut cursor, entries, dims, depth)?;
         let image_ids = cursor
             .array::<u32>("image indices", entries)
             .map_err(&short)?;
-        // A node is its split dimension and threshold, one byte each.
-        if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
-            return Err(MapError::BadEntry { tag, index });
-        }
         check_images(tag, image_ids, images)?;
         Ok(Self {
-            nodes,
-            codes,
+            tree,
             images: image_ids,
-            entries,
-            dims,
-            depth,
         })
     }
 
     /// Number of entries.
     pub const fn len(&self) -> usize {
-        self.entries
+        self.tree.len()
     }
     /// Whether there are none.
     pub const fn is_empty(&self) -> bool {
-        self.entries == 0
+        self.tree.is_empty()
     }
     /// Code bytes per entry (the first `dims` PCA components).
     pub const fn dims(&self) -> usize {
-        self.dims
+        self.tree.dims()
     }
     /// Tree depth (leaves = `2^depth`).
     pub const fn depth(&self) -> u8 {
-        self.depth
+        self.tree.depth()
+    }
+
+    /// The kd-tree of the entries' codes.
+    pub const fn tree(&self) -> &KdTree<'a> {
+        &self.tree
     }
 
     /// Entry `e`: its code and image.
     #[inline]
     pub fn entry(&self, e: usize) -> Option<(&'a [u8], u32)> {
-        let code = self
-            .codes
-            .get(e.checked_mul(self.dims)?..)?
-            .get(..self.dims)?;
-        Some((code, self.images.get(e)?))
-    }
-
-    /// Split node `n` (heap order): its dimension and threshold.
-    #[inline]
-    pub(crate) fn node(&self, n: usize) -> Option<(usize, u8)> {
-        match self.nodes.get(n.checked_mul(2)?..)?.get(..2)? {
-            &[d, t] => Some((usize::from(d), t)),
-            _ => None,
-        }
-    }
-
-    /// The entries `lo..hi` of leaf `leaf`.
-    #[inline]
-    pub(crate) fn leaf_range(&self, leaf: usize) -> (usize, usize) {
-        let n = self.entries as u64;
-        let d = u32::from(self.depth);
-        (
-            ((leaf as u64 * n) >> d) as usize,
-            (((leaf as u64 + 1) * n) >> d) as usize,
-        )
+        Some((self.tree.code(e)?, self.images.get(e)?))
     }
 }

@@ -1,0 +1,262 @@
+//! The landmark map (`lmrk`, `lcel`): the builder merges what several images see of one
+//! floor feature into one landmark, the reader gives it back, and a damaged or incomplete
+//! landmark map is refused whole.
+#![cfg(feature = "alloc")]
+
+use std::f64::consts::TAU;
+
+use floor_db::{FORMAT, LandmarkOptions, Map, MapBuilder, MapError, MapImage, Quantization, tag};
+use floor_graph::container::{Container, ContainerError, Tag, Writer, encoded_len};
+use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
+
+const CAMERA: Camera = Camera::ideal(200, 150, 0.0005);
+
+/// Feature `i`: floor position, orientation, descriptor.
+fn feature(i: usize) -> ([f64; 2], f64, Descriptor) {
+    let x = (i % 10) as f64 * 0.004 - 0.018;
+    let y = (i / 10) as f64 * 0.003 - 0.0105;
+    let orientation = (i as f64 * 0.618_033_988_749_895).fract() * TAU;
+    let d = Descriptor(core::array::from_fn(|k| ((i * 37 + k * 11) % 120) as u8));
+    ([x, y], orientation, d)
+}
+
+/// Six images around the origin of the 80 features; feature `i` is missing from image
+/// `i % 6` when `i % 7 == 0`, so those are seen five times, the others six.
+fn map(options: Option<LandmarkOptions>) -> Vec<u8> {
+    let mut b = MapBuilder::new(CAMERA, 7, 128, 4, Quantization::SymmetricI8).unwrap();
+    if let Some(o) = options {
+        b.landmarks(o).unwrap();
+    }
+    let (cu, cv) = (99.5, 74.5);
+    for image in 0..6 {
+        let pose = Pose2::new(
+            0.001 * image as f64,
+            -0.0007 * image as f64,
+            0.4 * image as f64 - 1.0,
+        );
+        let (s, c) = pose.yaw.sin_cos();
+        let mut keypoints = Vec::new();
+        let mut descriptors = Vec::new();
+        for i in 0..80 {
+            if i % 7 == 0 && i % 6 == image {
+                continue;
+            }
+            let (p, orientation, d) = feature(i);
+            let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
+            let (a, b) = ((c * dx + s * dy) / 0.0005, (-s * dx + c * dy) / 0.0005);
+            let angle = (pose.yaw - orientation).rem_euclid(TAU);
+            keypoints.push(Keypoint {
+                size: 5.0,
+                angle: angle as f32,
+                ..Keypoint::at((cu + a) as f32, (cv - b) as f32, 1.0)
+            });
+            descriptors.push(d);
+        }
+        b.add(&MapImage {
+            pose: [pose.x, pose.y, pose.yaw],
+            embedding: &[0.1, 0.2, 0.3, 0.4],
+            keypoints: &keypoints,
+            descriptors: &descriptors,
+        })
+        .unwrap();
+    }
+    b.build().unwrap()
+}
+
+fn turn(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(TAU);
+    d.min(TAU - d)
+}
+
+#[test]
+fn every_feature_becomes_one_landmark() {
+    let bytes = map(Some(LandmarkOptions::default()));
+    let map = Map::parse(&bytes).unwrap();
+    assert_eq!(map.version(), (1, floor_db::VERSION_MINOR));
+    let landmarks = map.landmarks().unwrap();
+    assert_eq!(landmarks.len(), 80);
+    let mut found = [false; 80];
+    for k in 0..landmarks.len() {
+        let l = landmarks.get(k).unwrap();
+        let i = (0..80)
+            .min_by(|&a, &b| {
+                let d = |i| {
+                    let p = feature(i).0;
+                    (p[0] - l.position[0]).hypot(p[1] - l.position[1])
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let (p, orientation, _) = feature(i);
+        assert!((p[0] - l.position[0]).hypot(p[1] - l.position[1]) < 2e-7);
+        assert!(turn(orientation, l.orientation) < 1e-4);
+        assert_eq!(l.size, 5.0);
+        assert_eq!(l.seen, if i % 7 == 0 { 5 } else { 6 });
+        assert_eq!(landmarks.code(k).unwrap().len(), 16);
+        found[i] = true;
+    }
+    assert!(found.iter().all(|&f| f));
+    // The cells list every landmark once.
+    let cells = landmarks.cells();
+    let (columns, rows) = cells.size();
+    let listed: usize = (0..rows)
+        .flat_map(|r| (0..columns).map(move |c| (c, r)))
+        .map(|(c, r)| cells.cell(c, r).count())
+        .sum();
+    assert_eq!(listed, 80);
+    // The code of a landmark finds it in the tree.
+    for k in [0, 17, 79] {
+        let hits = landmarks
+            .tree()
+            .nearest(landmarks.code(k).unwrap(), 1, 1 << 10);
+        assert_eq!(hits[0].distance, 0);
+    }
+}
+
+#[test]
+fn features_seen_too_rarely_are_left_out() {
+    let strict = LandmarkOptions {
+        min_seen: 6,
+        ..LandmarkOptions::default()
+    };
+    let bytes = map(Some(strict));
+    let map = Map::parse(&bytes).unwrap();
+    // The features missing from one image.
+    assert_eq!(map.landmarks().unwrap().len(), 80 - 12);
+    // A misplaced merge radius finds nothing to merge.
+    let no_merge = LandmarkOptions {
+        radius_px: 1e-6,
+        min_seen: 2,
+        ..LandmarkOptions::default()
+    };
+    let bytes = self::map(Some(no_merge));
+    assert!(Map::parse(&bytes).unwrap().landmarks().unwrap().len() < 80);
+}
+
+#[test]
+fn bad_options_are_refused() {
+    let mut b = MapBuilder::new(CAMERA, 7, 16, 4, Quantization::SymmetricI8).unwrap();
+    for o in [
+        LandmarkOptions {
+            dims: 0,
+            ..LandmarkOptions::default()
+        },
+        LandmarkOptions {
+            dims: 33,
+            ..LandmarkOptions::default()
+        },
+        LandmarkOptions {
+            min_seen: 0,
+            ..LandmarkOptions::default()
+        },
+        LandmarkOptions {
+            radius_px: f32::NAN,
+            ..LandmarkOptions::default()
+        },
+        LandmarkOptions {
+            cell_side: 0.0,
+            ..LandmarkOptions::default()
+        },
+    ] {
+        assert!(
+            matches!(b.landmarks(o), Err(MapError::BadInput { .. })),
+            "{o:?}"
+        );
+    }
+}
+
+/// The file with section `tag`'s body replaced by `edit` of it (`None`: the section left
+/// out), re-sealed so that its checksums hold.
+fn rewrite(bytes: &[u8], tag: Tag, edit: impl Fn(&mut Vec<u8>) -> bool) -> Vec<u8> {
+    let container = Container::parse(bytes, &FORMAT).unwrap();
+    let mut sections: Vec<(Tag, Vec<u8>)> = Vec::new();
+    for (t, body) in container.sections() {
+        let mut body = body.to_vec();
+        if t == tag && !edit(&mut body) {
+            continue;
+        }
+        sections.push((t, body));
+    }
+    let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
+    let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1)).unwrap()];
+    let mut w = Writer::new(&mut out, &FORMAT, floor_db::VERSION_MINOR, &layout).unwrap();
+    for (i, (_, body)) in sections.iter().enumerate() {
+        w.body_mut(i).unwrap().copy_from_slice(body);
+    }
+    w.finish();
+    out
+}
+
+#[test]
+fn a_damaged_landmark_map_is_refused_whole() {
+    let bytes = map(Some(LandmarkOptions::default()));
+    assert!(Map::parse(&rewrite(&bytes, tag::LMRK, |_| true)).is_ok());
+    let missing = |t| MapError::Container(ContainerError::MissingSection { tag: t });
+    assert_eq!(
+        Map::parse(&rewrite(&bytes, tag::LCEL, |_| false)).unwrap_err(),
+        missing(tag::LCEL)
+    );
+    assert_eq!(
+        Map::parse(&rewrite(&bytes, tag::LMRK, |_| false)).unwrap_err(),
+        missing(tag::LMRK)
+    );
+    assert_eq!(
+        Map::parse(&rewrite(&bytes, tag::PCAB, |_| false)).unwrap_err(),
+        missing(tag::PCAB)
+    );
+    let field = |f| MapError::BadField {
+        tag: tag::LMRK,
+        field: f,
+    };
+    // Reserved byte, quantum, origin, code dimensions, depth.
+    let cases: [(usize, &[u8], MapError); 5] = [
+        (7, &[1], field("reserved")),
+        (8, &0.0f64.to_le_bytes(), field("position quantum")),
+        (16, &f64::NAN.to_le_bytes(), field("origin")),
+        (
+            4,
+            &40u16.to_le_bytes(),
+            field("code dimensions (1..=PCA components)"),
+        ),
+        (6, &[30], field("tree depth")),
+    ];
+    for (at, value, error) in cases {
+        let damaged = rewrite(&bytes, tag::LMRK, |b| {
+            b[at..at + value.len()].copy_from_slice(value);
+            true
+        });
+        assert_eq!(Map::parse(&damaged).unwrap_err(), error, "offset {at}");
+    }
+    // A landmark seen by no image.
+    let damaged = rewrite(&bytes, tag::LMRK, |b| {
+        let last = b.len() - 1;
+        b[last] = 0;
+        true
+    });
+    assert_eq!(
+        Map::parse(&damaged).unwrap_err(),
+        MapError::BadEntry {
+            tag: tag::LMRK,
+            index: 79
+        }
+    );
+    // Cut short.
+    let damaged = rewrite(&bytes, tag::LMRK, |b| {
+        b.pop();
+        true
+    });
+    assert!(matches!(
+        Map::parse(&damaged).unwrap_err(),
+        MapError::SectionLength { .. }
+    ));
+    // Cells that list a landmark the map does not have.
+    let damaged = rewrite(&bytes, tag::LCEL, |b| {
+        let last = b.len() - 4;
+        b[last..].copy_from_slice(&80u32.to_le_bytes());
+        true
+    });
+    assert!(matches!(
+        Map::parse(&damaged).unwrap_err(),
+        MapError::BadEntry { tag: t, .. } if t == tag::LCEL
+    ));
+}
