@@ -449,7 +449,7 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
         };
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        let name = args.locate.describe();
+        let name = args.locate.describe_for(&map);
         println!(
             "{} query frames against {} map images, k = {k}\n\n{}\n{}\n\n{}",
             rep.frames,

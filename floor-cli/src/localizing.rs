@@ -186,6 +186,18 @@ impl LocateArgs {
 }
 
 impl LocateArgs {
+    /// [`describe`](Self::describe) for a run against `map_bytes`: a map of landmarks only is
+    /// localized through its landmarks whatever the flags.
+    pub fn describe_for(&self, map_bytes: &[u8]) -> String {
+        let landmark_map = floor_db::Map::parse(map_bytes)
+            .is_ok_and(|m| m.landmarks().is_some() && m.keypoint_count() == 0);
+        if landmark_map && !self.landmarks {
+            "landmarks (a landmark map)".to_owned()
+        } else {
+            self.describe()
+        }
+    }
+
     /// A short name of the configuration, for table rows.
     pub fn describe(&self) -> String {
         if self.baseline {

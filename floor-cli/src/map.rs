@@ -484,14 +484,41 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
                 .map(|(_, len)| len)
                 .sum::<usize>()
         };
-        let landmark_bytes = section(floor_db::tag::LMRK) + section(floor_db::tag::LCEL);
+        let landmark_bytes = section(floor_db::tag::LMRK);
+        let per_landmark = landmark_bytes as f64 / landmarks.len().max(1) as f64;
         eprintln!(
             "  {} landmarks in {} bytes ({:.1} per landmark, {:.1} per image)",
             landmarks.len(),
             landmark_bytes,
-            landmark_bytes as f64 / landmarks.len().max(1) as f64,
+            per_landmark,
             landmarks.len() as f64 / images.max(1) as f64
         );
+        if let Some(density) = interior_density(&map, landmarks) {
+            eprintln!(
+                "  {:.0} landmarks per m^2 among the image centres: {:.2} MB/m^2 of landmarks",
+                density,
+                density * per_landmark / 1e6
+            );
+        }
     }
     Ok(())
+}
+
+/// Landmarks per square metre within the bounding box of the map images' centres, where
+/// every point of the floor is seen by the images around it (`None` for a box of no area).
+fn interior_density(map: &floor_db::Map<'_>, landmarks: &floor_db::Landmarks<'_>) -> Option<f64> {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for i in 0..map.len() {
+        let p = map.pose(i)?;
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
+    let inside = (0..landmarks.len())
+        .filter_map(|i| landmarks.get(i))
+        .filter(|l| (0..2).all(|a| l.position[a] >= lo[a] && l.position[a] <= hi[a]))
+        .count();
+    (area > 0.0).then(|| inside as f64 / area)
 }

@@ -67,8 +67,13 @@ pub struct MapOptions {
     /// see of the same floor feature merged into one landmark in floor coordinates.
     #[arg(long)]
     pub landmarks: bool,
+    /// A landmark map only: `--landmarks` without the images' own keypoints and without the
+    /// descriptor index (localization then goes through the landmarks; a fraction of the
+    /// size).
+    #[arg(long)]
+    pub landmarks_only: bool,
     /// PCA code bytes per landmark.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 8)]
     pub landmark_dims: usize,
     /// Fewest map images that must see a feature for it to become a landmark.
     #[arg(long, default_value_t = 3)]
@@ -88,7 +93,8 @@ impl Default for MapOptions {
             cells: None,
             ivf: None,
             landmarks: false,
-            landmark_dims: 16,
+            landmarks_only: false,
+            landmark_dims: 8,
             landmark_min_seen: 3,
         }
     }
@@ -106,7 +112,7 @@ impl MapOptions {
                 .into()
             }
         };
-        if !self.no_vote_index {
+        if !self.no_vote_index && !self.landmarks_only {
             builder
                 .vote_index(floor_db::VoteOptions {
                     per_image: self.vote_per_image,
@@ -140,7 +146,10 @@ impl MapOptions {
                 .spatial_cells(side)
                 .map_err(flags(format!("--cells {}", floor_io::flags::show(side))))?;
         }
-        if self.landmarks {
+        if self.landmarks_only {
+            builder.image_keypoints(false);
+        }
+        if self.landmarks || self.landmarks_only {
             builder
                 .landmarks(floor_db::LandmarkOptions {
                     dims: self.landmark_dims,

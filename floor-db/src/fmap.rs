@@ -23,8 +23,7 @@ pub const FORMAT: Format = Format {
 /// Minor 2 writes the inverted file as `ivfq` (per-list, per-dimension residual codes)
 /// instead of `ivfl`; `ivfl` sections of minor 1 files are still read.
 ///
-/// Minor 3 adds the optional landmark map: `lmrk` (the landmarks and their kd-tree) and
-/// `lcel` (the landmarks by floor cell).
+/// Minor 3 adds the optional landmark map `lmrk`.
 pub const VERSION_MINOR: u16 = 3;
 
 /// Section tags of the map file.
@@ -61,10 +60,8 @@ pub mod tag {
     /// written instead of `ivfl`.
     pub const IVFQ: Tag = Tag(*b"ivfq");
     /// Optional (minor 3): the landmarks, one per floor feature that several images saw,
-    /// with their codes in a kd-tree (needs `pcab` and `lcel`).
+    /// stored by floor cell, with their codes in a kd-tree (needs `pcab`).
     pub const LMRK: Tag = Tag(*b"lmrk");
-    /// Optional (minor 3): the landmarks by floor cell (the `cell` layout).
-    pub const LCEL: Tag = Tag(*b"lcel");
 
     /// Every required section this version reads.
     pub const KNOWN: [Tag; 8] = [INFO, CAMR, POSE, EMBD, KOFF, KPTS, DESC, KCOD];

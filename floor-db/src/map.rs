@@ -105,19 +105,12 @@ impl<'a> Map<'a> {
             None => None,
         };
 
-        let landmarks = match (container.section(tag::LMRK), container.section(tag::LCEL)) {
-            (Some(body), Some(cells)) => {
+        let landmarks = match container.section(tag::LMRK) {
+            Some(body) => {
                 let pca_dims = pca_dims.ok_or(missing(tag::PCAB))?;
-                Some(Landmarks::parse(
-                    tag::LMRK,
-                    body,
-                    (tag::LCEL, cells),
-                    pca_dims,
-                )?)
+                Some(Landmarks::parse(tag::LMRK, body, pca_dims)?)
             }
-            (Some(_), None) => return Err(missing(tag::LCEL)),
-            (None, Some(_)) => return Err(missing(tag::LMRK)),
-            (None, None) => None,
+            None => None,
         };
 
         poses.validate()?;

@@ -88,21 +88,30 @@ fn every_feature_becomes_one_landmark() {
             })
             .unwrap();
         let (p, orientation, _) = feature(i);
-        assert!((p[0] - l.position[0]).hypot(p[1] - l.position[1]) < 2e-7);
-        assert!(turn(orientation, l.orientation) < 1e-4);
-        assert_eq!(l.size, 5.0);
+        // Positions to 1/65536 of a 2 cm cell (a unit at worst, at the cell edge),
+        // orientations to 1/256 turn, sizes to 1/16 octave.
+        let off = (p[0] - l.position[0]).hypot(p[1] - l.position[1]);
+        assert!(off < 4.5e-7, "landmark {k} {off} m from feature {i}");
+        assert!(turn(orientation, l.orientation) < 0.013);
+        assert!((l.size / 5.0 - 1.0).abs() < 0.025, "{}", l.size);
         assert_eq!(l.seen, if i % 7 == 0 { 5 } else { 6 });
-        assert_eq!(landmarks.code(k).unwrap().len(), 16);
+        assert_eq!(landmarks.code(k).unwrap().len(), 8);
         found[i] = true;
     }
     assert!(found.iter().all(|&f| f));
-    // The cells list every landmark once.
-    let cells = landmarks.cells();
-    let (columns, rows) = cells.size();
-    let listed: usize = (0..rows)
-        .flat_map(|r| (0..columns).map(move |c| (c, r)))
-        .map(|(c, r)| cells.cell(c, r).count())
-        .sum();
+    // The cells hold every landmark once, each within its cell.
+    let (columns, rows) = landmarks.grid_size();
+    let side = landmarks.cell_side();
+    let mut listed = 0;
+    for r in 0..rows {
+        for c in 0..columns {
+            for (i, l) in landmarks.in_cell(c, r) {
+                assert_eq!(l, landmarks.get(i).unwrap());
+                listed += 1;
+            }
+            let _ = side;
+        }
+    }
     assert_eq!(listed, 80);
     // The code of a landmark finds it in the tree.
     for k in [0, 17, 79] {
@@ -192,13 +201,11 @@ fn a_damaged_landmark_map_is_refused_whole() {
     let bytes = map(Some(LandmarkOptions::default()));
     assert!(Map::parse(&rewrite(&bytes, tag::LMRK, |_| true)).is_ok());
     let missing = |t| MapError::Container(ContainerError::MissingSection { tag: t });
-    assert_eq!(
-        Map::parse(&rewrite(&bytes, tag::LCEL, |_| false)).unwrap_err(),
-        missing(tag::LCEL)
-    );
-    assert_eq!(
-        Map::parse(&rewrite(&bytes, tag::LMRK, |_| false)).unwrap_err(),
-        missing(tag::LMRK)
+    assert!(
+        Map::parse(&rewrite(&bytes, tag::LMRK, |_| false))
+            .unwrap()
+            .landmarks()
+            .is_none()
     );
     assert_eq!(
         Map::parse(&rewrite(&bytes, tag::PCAB, |_| false)).unwrap_err(),
@@ -208,11 +215,14 @@ fn a_damaged_landmark_map_is_refused_whole() {
         tag: tag::LMRK,
         field: f,
     };
-    // Reserved byte, quantum, origin, code dimensions, depth.
-    let cases: [(usize, &[u8], MapError); 5] = [
+    // Reserved bytes, cell side, origin, grid, code dimensions, depth.
+    let cases: [(usize, &[u8], MapError); 8] = [
         (7, &[1], field("reserved")),
-        (8, &0.0f64.to_le_bytes(), field("position quantum")),
+        (40, &[1], field("reserved")),
+        (8, &0.0f64.to_le_bytes(), field("cell side")),
         (16, &f64::NAN.to_le_bytes(), field("origin")),
+        (32, &0u32.to_le_bytes(), field("grid size")),
+        (36, &u32::MAX.to_le_bytes(), field("grid size")),
         (
             4,
             &40u16.to_le_bytes(),
@@ -227,19 +237,41 @@ fn a_damaged_landmark_map_is_refused_whole() {
         });
         assert_eq!(Map::parse(&damaged).unwrap_err(), error, "offset {at}");
     }
-    // A landmark seen by no image.
+    // A landmark seen by no image, decreasing cell offsets, a tree entry past the end.
+    let cells = {
+        let map = Map::parse(&bytes).unwrap();
+        let (c, r) = map.landmarks().unwrap().grid_size();
+        c * r
+    };
+    let records = 48 + 4 * (cells + 1);
     let damaged = rewrite(&bytes, tag::LMRK, |b| {
-        let last = b.len() - 1;
-        b[last] = 0;
+        b[records + 7 * 5 + 6] = 0;
         true
     });
     assert_eq!(
         Map::parse(&damaged).unwrap_err(),
         MapError::BadEntry {
             tag: tag::LMRK,
-            index: 79
+            index: 5
         }
     );
+    let damaged = rewrite(&bytes, tag::LMRK, |b| {
+        b[48..52].copy_from_slice(&3u32.to_le_bytes());
+        true
+    });
+    assert!(matches!(
+        Map::parse(&damaged).unwrap_err(),
+        MapError::BadEntry { tag: t, index: 0 } if t == tag::LMRK
+    ));
+    let damaged = rewrite(&bytes, tag::LMRK, |b| {
+        let last = b.len() - 4;
+        b[last..].copy_from_slice(&80u32.to_le_bytes());
+        true
+    });
+    assert!(matches!(
+        Map::parse(&damaged).unwrap_err(),
+        MapError::BadEntry { tag: t, .. } if t == tag::LMRK
+    ));
     // Cut short.
     let damaged = rewrite(&bytes, tag::LMRK, |b| {
         b.pop();
@@ -248,15 +280,5 @@ fn a_damaged_landmark_map_is_refused_whole() {
     assert!(matches!(
         Map::parse(&damaged).unwrap_err(),
         MapError::SectionLength { .. }
-    ));
-    // Cells that list a landmark the map does not have.
-    let damaged = rewrite(&bytes, tag::LCEL, |b| {
-        let last = b.len() - 4;
-        b[last..].copy_from_slice(&80u32.to_le_bytes());
-        true
-    });
-    assert!(matches!(
-        Map::parse(&damaged).unwrap_err(),
-        MapError::BadEntry { tag: t, .. } if t == tag::LCEL
     ));
 }

@@ -45,7 +45,9 @@ pub struct Options {
     /// Localize against the map's landmarks ([`LandmarkLocalizer`]) instead of its images:
     /// the global search matches keypoints to landmarks directly, tracking matches the
     /// landmarks in the predicted view. The map must have landmarks (`floor map
-    /// --landmarks`); `config` still gives the pose stage.
+    /// --landmarks`); `config` still gives the pose stage. A map of landmarks only (no image
+    /// keypoints, `floor map --landmarks-only`) is localized this way with the default
+    /// [`LandmarkConfig`] when this is `None`.
     pub landmarks: Option<LandmarkConfig>,
 }
 
@@ -143,7 +145,12 @@ impl<'a> FrameLocalizer<'a> {
             localizer = Localizer::new(weights, map, config).map_err(Error::Localize)?;
         }
         let engine = AnyEngine::new(nodes, localizer).ok_or(Error::Nodes(nodes))?;
-        let landmarks = match options.landmarks {
+        // A landmark map without image keypoints localizes through its landmarks.
+        let landmark_map = map.landmarks().is_some() && map.keypoint_count() == 0;
+        let landmark_config = options
+            .landmarks
+            .or(landmark_map.then(LandmarkConfig::default));
+        let landmarks = match landmark_config {
             Some(landmark) => Some((
                 LandmarkLocalizer::new(map, options.config, landmark).map_err(Error::Localize)?,
                 Box::new(LandmarkScratch::new()),

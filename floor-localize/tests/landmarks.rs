@@ -65,7 +65,8 @@ fn landmarks_merge_the_features_each_image_sees() {
             nearest.1
         );
         let turn = floor_localize_angle(l.orientation, common::Floor::orientation(nearest.0));
-        assert!(turn < 1e-3, "landmark {i} orientation off by {turn} rad");
+        // Stored to 1/256 turn.
+        assert!(turn < 0.013, "landmark {i} orientation off by {turn} rad");
         assert!(l.seen >= 3);
     }
 }

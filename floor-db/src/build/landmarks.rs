@@ -1,4 +1,4 @@
-//! The landmark map (sections `lmrk`, `lcel`): the keypoints that different map images see of
+//! The landmark map (section `lmrk`): the keypoints that different map images see of
 //! the same floor point merged into one landmark in floor coordinates.
 //!
 //! Each stored keypoint is placed on the floor through its image's pose. Two keypoints of

@@ -48,6 +48,7 @@ pub struct MapBuilder {
     cell_side: Option<f64>,
     ivf: Option<(usize, u64, Layout)>,
     landmarks: Option<LandmarkOptions>,
+    image_keypoints: bool,
 }
 
 impl MapBuilder {
@@ -100,6 +101,7 @@ impl MapBuilder {
             cell_side: None,
             ivf: None,
             landmarks: None,
+            image_keypoints: true,
         })
     }
 
@@ -212,8 +214,7 @@ impl MapBuilder {
         Ok(self)
     }
 
-    /// Also write the landmark map (sections `lmrk`, `lcel`, and the PCA basis its codes
-    /// need): the stored keypoints that several images see of the same floor feature merged
+    /// Also write the landmark map (section `lmrk`, and the PCA basis its codes need): the stored keypoints that several images see of the same floor feature merged
     /// into one landmark in floor coordinates, for localization against the floor directly.
     /// The images' poses must be the map's (ground truth or a survey's adjustment).
     ///
@@ -237,6 +238,15 @@ impl MapBuilder {
         }
         self.landmarks = Some(options);
         Ok(self)
+    }
+
+    /// Whether to store each image's keypoints (the default). Without them the map holds its
+    /// images' poses and embeddings and the landmarks ([`landmarks`](Self::landmarks), which
+    /// are still merged from every keypoint added): a landmark map, a fraction of the size,
+    /// which localizes through its landmarks only.
+    pub fn image_keypoints(&mut self, store: bool) -> &mut Self {
+        self.image_keypoints = store;
+        self
     }
 
     /// Number of images added.
@@ -314,11 +324,14 @@ impl MapBuilder {
         let mut offsets: Vec<u32> = Vec::with_capacity(images + 1);
         offsets.push(0);
         let repeats = match self.compress.map(|c| c.selection) {
-            Some(Selection::Repeatable { radius }) => Some(self.repeatability(radius)),
+            Some(Selection::Repeatable { radius }) if self.image_keypoints => {
+                Some(self.repeatability(radius))
+            }
             _ => None,
         };
         for i in 0..images {
             match (self.compress, &repeats) {
+                _ if !self.image_keypoints => {}
                 (Some(c), Some(r)) => kept.extend(self.most_repeatable(i, c.max_keypoints, r)),
                 (Some(c), None) => kept.extend(self.strongest(i, c.max_keypoints)),
                 (None, _) => kept.extend(self.offsets[i] as usize..self.offsets[i + 1] as usize),
@@ -380,9 +393,7 @@ impl MapBuilder {
             sections.push((tag::VIDX, self.vote_section(v, pca)?));
         }
         if let (Some(options), Some(pca)) = (self.landmarks, &pca) {
-            let (lmrk, lcel) = self.landmark_sections(&options, pca)?;
-            sections.push((tag::LMRK, lmrk));
-            sections.push((tag::LCEL, lcel));
+            sections.push((tag::LMRK, self.landmark_section(&options, pca)?));
         }
         if let Some(side) = self.cell_side {
             let points: Vec<[f64; 2]> = self.poses.iter().map(|p| [p[0], p[1]]).collect();
@@ -424,12 +435,12 @@ impl MapBuilder {
         vote::emit(v.dims, depth, &nodes, &codes, &owners, &order)
     }
 
-    /// The `lmrk` and `lcel` sections.
-    fn landmark_sections(
+    /// The `lmrk` section.
+    fn landmark_section(
         &self,
         options: &LandmarkOptions,
         pca: &TrainedPca,
-    ) -> Result<(Vec<u8>, Vec<u8>), MapError> {
+    ) -> Result<Vec<u8>, MapError> {
         let merged = self.merge_landmarks(options);
         let mut codes = Vec::with_capacity(merged.len() * options.dims);
         for m in &merged {
@@ -443,35 +454,13 @@ impl MapBuilder {
         let landmarks: Vec<_> = merged.iter().map(|m| m.landmark).collect();
         let depth = kd_depth(landmarks.len(), options.leaf);
         let (nodes, order) = kd_tree(&codes, options.dims, depth);
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for l in &landmarks {
-            for a in 0..2 {
-                lo[a] = lo[a].min(l.position[a]);
-                hi[a] = hi[a].max(l.position[a]);
-            }
-        }
-        if landmarks.is_empty() {
-            (lo, hi) = ([0.0; 2], [0.0; 2]);
-        }
-        // The finest quantum (0.1 um) that keeps every offset within i32.
-        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let quantum = (extent / f64::from(1u32 << 30)).max(LANDMARK_QUANTUM);
-        let lmrk = landmark_section::emit(
+        landmark_section::emit(
             &landmarks,
             &codes,
             options.dims,
-            depth,
-            &nodes,
-            &order,
-            quantum,
-            lo,
-        )?;
-        let points: Vec<[f64; 2]> = order
-            .iter()
-            .map(|&e| landmarks[e as usize].position)
-            .collect();
-        let lcel = cells::emit(tag::LCEL, &points, options.cell_side)?;
-        Ok((lmrk, lcel))
+            options.cell_side,
+            (depth, &nodes, &order),
+        )
     }
 
     /// The inverted file of `layout`: `lists` k-means centroids (at most one per image)
@@ -488,9 +477,6 @@ impl MapBuilder {
         ivf::emit(layout, dim, &self.embeddings, &centroids, &assigned)
     }
 }
-
-/// The finest landmark position quantum, metres.
-const LANDMARK_QUANTUM: f64 = 1e-7;
 
 /// Lloyd iterations of the coarse quantizer.
 const KMEANS_ITERATIONS: usize = 10;

@@ -89,7 +89,7 @@ impl Default for CompressOptions {
     }
 }
 
-/// The landmark map (sections `lmrk`, `lcel`): see [`MapBuilder::landmarks`](crate::MapBuilder::landmarks).
+/// The landmark map (section `lmrk`): see [`MapBuilder::landmarks`](crate::MapBuilder::landmarks).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LandmarkOptions {
     /// PCA code bytes per landmark, `1..=MAX_PCA_DIMS`.
@@ -104,21 +104,22 @@ pub struct LandmarkOptions {
     pub max_angle: f32,
     /// Codes per kd-tree leaf, about.
     pub leaf: usize,
-    /// Side of the floor cells that list the landmarks, metres, `> 0`.
+    /// Side of the floor cells the landmarks are stored by, metres, `> 0` (positions are
+    /// stored to `1 / 65536` of it).
     pub cell_side: f64,
 }
 
 impl Default for LandmarkOptions {
-    /// 16 code bytes; features seen by at least 3 images; 1.5 px and 0.35 rad (20 degrees) to
-    /// merge; leaves of 8; cells of 1 cm.
+    /// 8 code bytes; features seen by at least 3 images; 1.5 px and 0.35 rad (20 degrees) to
+    /// merge; leaves of 8; cells of 2 cm (positions to 0.3 um).
     fn default() -> Self {
         Self {
-            dims: 16,
+            dims: 8,
             min_seen: 3,
             radius_px: 1.5,
             max_angle: 0.35,
             leaf: 8,
-            cell_side: 0.01,
+            cell_side: 0.02,
         }
     }
 }

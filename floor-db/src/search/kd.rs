@@ -13,7 +13,8 @@ const PENDING: usize = 64;
 /// One tree entry near a query code.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KdHit {
-    /// The entry (leaf order).
+    /// The entry: its leaf-order position, or for a tree whose leaves list indices (the
+    /// landmarks), the index listed ([`KdTree::item`]).
     pub entry: u32,
     /// Squared distance between the codes.
     pub distance: u32,
@@ -91,7 +92,9 @@ impl KdTree<'_> {
                 if best.len() == m {
                     best.pop();
                 }
-                let entry = e as u32;
+                let Some(entry) = self.item(e) else {
+                    continue;
+                };
                 let _ = best.insert(at.min(best.len()), KdHit { entry, distance });
             }
             visited += 1;

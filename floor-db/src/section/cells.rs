@@ -117,6 +117,32 @@ impl<'a> Cells<'a> {
 
     /// Column and row ranges of the cells that meet the square `centre +- radius`.
     pub fn cover(&self, centre: [f64; 2], radius: f64) -> Option<([usize; 2], [usize; 2])> {
+        self.grid().cover(centre, radius)
+    }
+
+    fn grid(&self) -> Grid {
+        Grid {
+            origin: self.origin,
+            side: self.side,
+            columns: self.columns,
+            rows: self.rows,
+        }
+    }
+}
+
+/// A grid of square cells over the floor, row-major from its origin (the lower left corner
+/// of cell 0): the layout of the image cells (`cell`) and of the landmarks (`lmrk`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Grid {
+    pub(crate) origin: [f64; 2],
+    pub(crate) side: f64,
+    pub(crate) columns: usize,
+    pub(crate) rows: usize,
+}
+
+impl Grid {
+    /// Column and row ranges of the cells that meet the square `centre +- radius`.
+    pub(crate) fn cover(&self, centre: [f64; 2], radius: f64) -> Option<([usize; 2], [usize; 2])> {
         let span = |v: f64, origin: f64, count: usize| -> Option<[usize; 2]> {
             let lo = libm::floor((v - radius - origin) / self.side);
             let hi = libm::floor((v + radius - origin) / self.side);
@@ -130,11 +156,48 @@ impl<'a> Cells<'a> {
             span(centre[1], self.origin[1], self.rows)?,
         ))
     }
+
+    /// The grid of cells of `side` over `points` (from their lowest coordinates), or `None`
+    /// for more than [`MAX_CELLS`] cells.
+    #[cfg(feature = "alloc")]
+    pub(crate) fn over(points: &[[f64; 2]], side: f64) -> Option<Self> {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        if points.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        let span = |a: usize| libm::floor((hi[a] - lo[a]) / side) as usize + 1;
+        let (columns, rows) = (span(0), span(1));
+        columns
+            .checked_mul(rows)
+            .filter(|&c| c <= MAX_CELLS)
+            .map(|_| Self {
+                origin: lo,
+                side,
+                columns,
+                rows,
+            })
+    }
+
+    /// The cell (column, row) holding `p` (clamped to the grid).
+    #[cfg(feature = "alloc")]
+    pub(crate) fn cell_of(&self, p: [f64; 2]) -> (usize, usize) {
+        let c = (libm::floor((p[0] - self.origin[0]) / self.side).max(0.0) as usize)
+            .min(self.columns - 1);
+        let r =
+            (libm::floor((p[1] - self.origin[1]) / self.side).max(0.0) as usize).min(self.rows - 1);
+        (c, r)
+    }
 }
 
-/// A cells section (feature `alloc`; `cell` for the images, `lcel` for the landmarks): a
-/// grid of cells of `side` metres from the lowest coordinates of `points`, listing each point
-/// (by index) in the cell of its position, cells row-major and each in increasing order.
+/// A cells section `tag` (feature `alloc`): a grid of cells of `side` metres from the lowest
+/// coordinates of `points`, listing each point (by index) in the cell of its position, cells
+/// row-major and each in increasing order.
 ///
 /// # Errors
 /// [`MapError::BadInput`] for a grid of more than `2^24` cells.
@@ -144,30 +207,16 @@ pub(crate) fn emit(
     points: &[[f64; 2]],
     side: f64,
 ) -> Result<alloc::vec::Vec<u8>, MapError> {
-    let poses = points;
     use alloc::vec;
 
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in poses {
-        for a in 0..2 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    if poses.is_empty() {
-        (lo, hi) = ([0.0; 2], [0.0; 2]);
-    }
-    let span = |a: usize| libm::floor((hi[a] - lo[a]) / side) as usize + 1;
-    let (columns, rows) = (span(0), span(1));
-    if columns.checked_mul(rows).is_none_or(|c| c > MAX_CELLS) {
-        return Err(MapError::BadInput {
-            what: "more than 2^24 spatial cells: choose a larger cell side",
-            image: 0,
-        });
-    }
+    let grid = Grid::over(points, side).ok_or(MapError::BadInput {
+        what: "more than 2^24 spatial cells: choose a larger cell side",
+        image: 0,
+    })?;
+    let (columns, rows, lo) = (grid.columns, grid.rows, grid.origin);
+    let poses = points;
     let cell_of = |p: &[f64; 2]| {
-        let c = (libm::floor((p[0] - lo[0]) / side) as usize).min(columns - 1);
-        let r = (libm::floor((p[1] - lo[1]) / side) as usize).min(rows - 1);
+        let (c, r) = grid.cell_of(*p);
         r * columns + c
     };
     let mut counts = vec![0u32; columns * rows + 1];

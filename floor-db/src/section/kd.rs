@@ -10,12 +10,18 @@
 //! `>= threshold`.
 
 use floor_graph::container::Tag;
-use floor_graph::wire::{Cursor, values};
+use floor_graph::wire::{Array, Cursor, values};
 
 use crate::MapError;
 
 /// Deepest tree a map may have.
 pub(crate) const MAX_DEPTH: u8 = 24;
+
+/// Bytes of a tree of `entries` indices at `depth` (codes stored elsewhere).
+pub(crate) fn indexed_tree_len(entries: usize, depth: u8) -> Option<usize> {
+    let nodes = (1usize << depth) - 1;
+    nodes.checked_mul(2)?.checked_add(entries.checked_mul(4)?)
+}
 
 /// Bytes of a tree of `entries` codes of `dims` bytes at `depth`.
 pub(crate) fn tree_len(entries: usize, dims: usize, depth: u8) -> Option<usize> {
@@ -30,11 +36,13 @@ pub(crate) fn depth_fits(depth: u8, entries: usize) -> bool {
     depth <= MAX_DEPTH && (1usize << depth) <= entries.max(1)
 }
 
-/// A checked kd-tree: split nodes and the codes in leaf order.
+/// A checked kd-tree: split nodes and the codes in leaf order (or their indices).
 #[derive(Clone, Copy, Debug)]
 pub struct KdTree<'a> {
     nodes: &'a [u8],
     codes: &'a [u8],
+    /// Leaf order to code index, when the codes are stored in another order.
+    index: Option<Array<'a, u32>>,
     entries: usize,
     dims: usize,
     depth: u8,
@@ -76,6 +84,51 @@ impl<'a> KdTree<'a> {
         Ok(Self {
             nodes,
             codes,
+            index: None,
+            entries,
+            dims,
+            depth,
+        })
+    }
+
+    /// Reads a tree of `entries` entries at `depth` from `cursor` whose leaves list indices
+    /// into `codes` (`entries` codes of `dims` bytes, stored in another order), and checks
+    /// every node and index.
+    pub(crate) fn read_indexed(
+        tag: Tag,
+        cursor: &mut Cursor<'a>,
+        codes: &'a [u8],
+        entries: usize,
+        dims: usize,
+        depth: u8,
+    ) -> Result<Self, MapError> {
+        let short = MapError::short(tag);
+        if !depth_fits(depth, entries) {
+            return Err(MapError::BadField {
+                tag,
+                field: "tree depth",
+            });
+        }
+        let nodes = cursor
+            .take("split nodes", 2 * ((1usize << depth) - 1))
+            .map_err(&short)?;
+        let index = cursor
+            .array::<u32>("tree entries", entries)
+            .map_err(&short)?;
+        if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
+            return Err(MapError::BadEntry { tag, index });
+        }
+        crate::fmap::check_images(tag, index, entries)?;
+        if codes.len() != entries.saturating_mul(dims) {
+            return Err(MapError::BadField {
+                tag,
+                field: "codes",
+            });
+        }
+        Ok(Self {
+            nodes,
+            codes,
+            index: Some(index),
             entries,
             dims,
             depth,
@@ -99,11 +152,21 @@ impl<'a> KdTree<'a> {
         self.depth
     }
 
-    /// The code of entry `e` (leaf order).
+    /// The item at leaf-order position `e`: `e` itself, or the index it lists.
+    #[inline]
+    pub fn item(&self, e: usize) -> Option<u32> {
+        match self.index {
+            Some(index) => index.get(e),
+            None => u32::try_from(e).ok().filter(|_| e < self.entries),
+        }
+    }
+
+    /// The code of the entry at leaf-order position `e`.
     #[inline]
     pub fn code(&self, e: usize) -> Option<&'a [u8]> {
+        let i = self.item(e)? as usize;
         self.codes
-            .get(e.checked_mul(self.dims)?..)?
+            .get(i.checked_mul(self.dims)?..)?
             .get(..self.dims)
     }
 
@@ -125,6 +188,15 @@ impl<'a> KdTree<'a> {
             ((leaf as u64 * n) >> d) as usize,
             (((leaf as u64 + 1) * n) >> d) as usize,
         )
+    }
+}
+
+/// Appends a tree of indices (feature `alloc`): its split `nodes` and the leaf `order`.
+#[cfg(feature = "alloc")]
+pub(crate) fn emit_indexed(body: &mut alloc::vec::Vec<u8>, nodes: &[[u8; 2]], order: &[u32]) {
+    body.extend(nodes.iter().flatten());
+    for &e in order {
+        body.extend_from_slice(&e.to_le_bytes());
     }
 }
 

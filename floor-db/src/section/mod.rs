@@ -12,7 +12,7 @@
 //! | [`vote`] | `vidx` |
 //! | [`cells`] | `cell` |
 //! | [`ivf`] | `ivfq`, `ivfl` |
-//! | [`landmarks`] | `lmrk`, `lcel` |
+//! | [`landmarks`] | `lmrk` |
 //! | [`kd`] | the kd-tree inside `vidx` and `lmrk` |
 //!
 //! A section module imports [`fmap`](crate::fmap) (tags and shared checks) and sections

@@ -4,7 +4,7 @@
 
 use core::f64::consts::TAU;
 
-use floor_db::Landmarks;
+use floor_db::{Landmark, Landmarks};
 use floor_graph::{Descriptor, Keypoint};
 use floor_pose::{Camera, Pose2};
 
@@ -23,8 +23,8 @@ pub(crate) fn gather(
     let capacity = keypoints.len().min(descriptors.len());
     // How many landmarks in view were seen at least `s` times, for each `s`.
     let mut by_seen = [0usize; 256];
-    for_each_in_view(landmarks, camera, pose, margin_px, |_, _, seen| {
-        by_seen[usize::from(seen)] += 1;
+    for_each_in_view(landmarks, camera, pose, margin_px, |_, _, l| {
+        by_seen[usize::from(l.seen)] += 1;
     });
     let mut floor = 1u8;
     let mut total: usize = by_seen.iter().sum();
@@ -34,11 +34,11 @@ pub(crate) fn gather(
     }
     let dims = landmarks.dims();
     let mut n = 0;
-    for_each_in_view(landmarks, camera, pose, margin_px, |i, [u, v], seen| {
-        if seen < floor || n >= capacity {
+    for_each_in_view(landmarks, camera, pose, margin_px, |i, [u, v], l| {
+        if l.seen < floor || n >= capacity {
             return;
         }
-        let (Some(l), Some(code)) = (landmarks.get(i), landmarks.code(i)) else {
+        let Some(code) = landmarks.code(i) else {
             return;
         };
         let angle = pose.yaw - l.orientation;
@@ -58,33 +58,28 @@ pub(crate) fn gather(
     n
 }
 
-/// Calls `visit(landmark, pixel, seen)` for every landmark within `margin_px` of the
+/// Calls `visit(index, pixel, landmark)` for every landmark within `margin_px` of the
 /// footprint of a camera at `pose`.
 fn for_each_in_view(
     landmarks: &Landmarks<'_>,
     camera: &Camera,
     pose: &Pose2,
     margin_px: f64,
-    mut visit: impl FnMut(usize, [f64; 2], u8),
+    mut visit: impl FnMut(usize, [f64; 2], &Landmark),
 ) {
     let (w, h) = (f64::from(camera.width - 1), f64::from(camera.height - 1));
     let reach = (0.5 * libm::hypot(w, h) + margin_px) * camera.metres_per_pixel;
-    let cells = landmarks.cells();
-    let Some(([c0, c1], [r0, r1])) = cells.cover([pose.x, pose.y], reach) else {
+    let Some(([c0, c1], [r0, r1])) = landmarks.cover([pose.x, pose.y], reach) else {
         return;
     };
     for row in r0..=r1 {
         for column in c0..=c1 {
-            for id in cells.cell(column, row) {
-                let i = id as usize;
-                let Some(l) = landmarks.get(i) else {
-                    continue;
-                };
+            for (i, l) in landmarks.in_cell(column, row) {
                 let Some([u, v]) = camera.world_to_pixel(pose, l.position) else {
                     continue;
                 };
                 if u >= -margin_px && u <= w + margin_px && v >= -margin_px && v <= h + margin_px {
-                    visit(i, [u, v], l.seen);
+                    visit(i, [u, v], &l);
                 }
             }
         }
