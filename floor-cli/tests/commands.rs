@@ -590,3 +590,52 @@ fn the_papers_pipeline_runs_against_a_map_of_its_own_model() {
     ]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn a_landmark_map_is_small_and_localizes_through_its_landmarks() {
+    let dir = TempDir::new("landmarks");
+    let root = synth_floor(&dir, "0.08", &["--queries", "8"]);
+    let images = dir.join("images.fmap");
+    let landmarks = dir.join("landmarks.fmap");
+    let query = format!("{root}/query");
+    map_floor(&root, &images, &["--fast"]);
+    map_floor(&root, &landmarks, &["--fast", "--landmarks-only"]);
+    let size = |p: &str| std::fs::metadata(p).unwrap().len();
+    assert!(
+        size(&landmarks) * 10 < size(&images),
+        "{} against {} bytes",
+        size(&landmarks),
+        size(&images)
+    );
+    let eval = |map: &str, flags: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "eval",
+            "--map",
+            map,
+            "--dataset",
+            &query,
+            "--fast",
+            "--json",
+        ];
+        args.extend_from_slice(flags);
+        args.push("--quiet");
+        serde_json::from_str(&ok(&args)).unwrap()
+    };
+    // The landmark map needs no flag; the image map with landmarks takes --landmarks.
+    let rep = eval(&landmarks, &[]);
+    assert_eq!(rep["frames"], 8);
+    assert!(rep["success_rate"].as_f64().unwrap() >= 0.875, "{rep}");
+    assert!(rep["median_position_mm"].as_f64().unwrap() < 0.05, "{rep}");
+    // An image map without landmarks is refused by --landmarks, naming the section.
+    let err = fails(&[
+        "eval",
+        "--map",
+        &images,
+        "--dataset",
+        &query,
+        "--fast",
+        "--landmarks",
+        "--quiet",
+    ]);
+    assert!(err.contains("lmrk"), "{err}");
+}
