@@ -202,6 +202,12 @@ impl<'a> FrameLocalizer<'a> {
         &self.options
     }
 
+    /// Whether frames are localized against the map's landmarks ([`Options::landmarks`], or
+    /// a map of landmarks only).
+    pub const fn uses_landmarks(&self) -> bool {
+        self.landmarks.is_some()
+    }
+
     /// Graph nodes per frame.
     pub fn nodes(&self) -> usize {
         self.engine.get().nodes()

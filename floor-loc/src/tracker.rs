@@ -175,6 +175,11 @@ impl Tracker {
                 position_m,
                 yaw_rad: c.guide_yaw_rad,
             }),
+            bound: Prediction {
+                camera_pose: predicted,
+                position_m: gate_m,
+                yaw_rad: gate_yaw_rad,
+            },
             gate_m,
             gate_yaw_rad,
         })
@@ -215,9 +220,15 @@ impl Tracker {
         let plan = self.plan(t);
         let located = match &plan {
             None => localizer.locate(frame),
-            Some(plan) => localizer.track(frame, &plan.prior, plan.guide.as_ref(), |fix| {
-                plan.admits(&fix.camera_pose)
-            }),
+            Some(plan) => {
+                let guide = match plan.guide {
+                    None if localizer.uses_landmarks() => Some(plan.bound),
+                    guide => guide,
+                };
+                localizer.track(frame, &plan.prior, guide.as_ref(), |fix| {
+                    plan.admits(&fix.camera_pose)
+                })
+            }
         };
         let mode = match (located.ok_fix(), located.search, &plan) {
             (None, _, _) => Mode::Lost,
@@ -243,6 +254,9 @@ struct Plan {
     predicted: Pose2,
     prior: Prior,
     guide: Option<Prediction>,
+    /// The prediction with the gate's error: what a landmark search needs when there is no
+    /// guide yet (it has no nearby images to verify, only the view it predicts).
+    bound: Prediction,
     gate_m: f64,
     gate_yaw_rad: f64,
 }
