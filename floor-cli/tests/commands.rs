@@ -594,7 +594,11 @@ fn the_papers_pipeline_runs_against_a_map_of_its_own_model() {
 #[test]
 fn a_landmark_map_is_small_and_localizes_through_its_landmarks() {
     let dir = TempDir::new("landmarks");
-    let root = synth_floor(&dir, "0.08", &["--queries", "8"]);
+    let root = synth_floor(
+        &dir,
+        "0.08",
+        &["--queries", "30", "--query-path", "trajectory"],
+    );
     let images = dir.join("images.fmap");
     let landmarks = dir.join("landmarks.fmap");
     let query = format!("{root}/query");
@@ -623,9 +627,24 @@ fn a_landmark_map_is_small_and_localizes_through_its_landmarks() {
     };
     // The landmark map needs no flag; the image map with landmarks takes --landmarks.
     let rep = eval(&landmarks, &[]);
-    assert_eq!(rep["frames"], 8);
+    assert_eq!(rep["frames"], 30);
     assert!(rep["success_rate"].as_f64().unwrap() >= 0.875, "{rep}");
     assert!(rep["median_position_mm"].as_f64().unwrap() < 0.05, "{rep}");
+    // Tracking: after the first frame every frame is tracked through the landmarks.
+    let run = dir.join("run");
+    ok(&[
+        "run",
+        "--map",
+        &landmarks,
+        "--dataset",
+        &query,
+        "--fast",
+        "--out",
+        &run,
+    ]);
+    let frames = std::fs::read_to_string(format!("{run}/frames.csv")).unwrap();
+    let tracked = frames.lines().filter(|l| l.ends_with(",tracked")).count();
+    assert!(tracked >= 5, "{frames}");
     // An image map without landmarks is refused by --landmarks, naming the section.
     let err = fails(&[
         "eval",
