@@ -176,7 +176,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let started = Instant::now();
     for i in 0..map_set.len() {
         let g = graph(&mut sift, &map_set.load_image(i)?)?;
-        let e = floor_gcn::embed(&weights, &g, &mut gcn)?;
+        let e = floor_gcn::embed(&weights, g.view(), &mut gcn)?;
         let p = map_set.camera_pose(i).ok_or("map frame without pose")?;
         let image = MapImage {
             pose: [p.x, p.y, p.yaw],
@@ -277,16 +277,16 @@ fn main() -> Result<(), Box<dyn Error>> {
             .camera_pose(i)
             .ok_or("query frame without ground truth")?;
         let t = Instant::now();
-        let fix = localizer.locate(&g, &mut scratch, &mut rng)?;
+        let fix = localizer.locate(g.view(), &mut *scratch, &mut rng)?;
         ours.add(&fix, &truth, t.elapsed().as_secs_f64());
         ours.recall(&fix, &truth, &map_poses, &camera);
         let t = Instant::now();
-        let fix = baseline.locate(&g, &mut scratch, &mut rng)?;
+        let fix = baseline.locate(g.view(), &mut *scratch, &mut rng)?;
         paper.add(&fix, &truth, t.elapsed().as_secs_f64());
         paper.recall(&fix, &truth, &map_poses, &camera);
         for (_, l, tally) in &mut extra {
             let t = Instant::now();
-            let fix = l.locate(&g, &mut scratch, &mut rng)?;
+            let fix = l.locate(g.view(), &mut *scratch, &mut rng)?;
             tally.add(&fix, &truth, t.elapsed().as_secs_f64());
             tally.recall(&fix, &truth, &map_poses, &camera);
         }

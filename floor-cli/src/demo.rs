@@ -226,7 +226,8 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         height_sigma: 0.03,
     };
     let MapFrames { frames, survey } = map_frames(&survey_set, &survey_args, true)?;
-    let map = build_survey_map::<256>(
+    let map = build_survey_map(
+        256,
         None,
         &survey_set,
         &frames,
@@ -246,7 +247,8 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     let paper_map = match &paper_model {
         Some(paper_model) => {
             eprintln!("    and a map of the same frames with the paper's model");
-            let bytes = build_survey_map::<256>(
+            let bytes = build_survey_map(
+                256,
                 None,
                 &survey_set,
                 &frames,
@@ -288,7 +290,8 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
             "   and against a map of {} images with exact poses",
             map_set.len()
         );
-        let gt_map = build_map::<256>(
+        let gt_map = build_map(
+            256,
             &map_set,
             &ground_truth_frames(&map_set)?,
             &model,
@@ -299,7 +302,8 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         floor_io::write_bytes_atomic(&root.join("floor-groundtruth.fmap"), &gt_map)?;
         let mut gt_rows = three_rows(&gt_map, &model, &query_set, args, None, None)?.to_vec();
         if let Some(paper_model) = &paper_model {
-            let gt_paper = build_map::<256>(
+            let gt_paper = build_map(
+                256,
                 &map_set,
                 &ground_truth_frames(&map_set)?,
                 paper_model,

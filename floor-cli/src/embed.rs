@@ -8,7 +8,7 @@ use serde_json::json;
 
 use crate::CliError;
 use crate::frontend::{FeatureArgs, features, graph};
-use crate::weights::{Model, with_nodes};
+use crate::weights::{MAX_NODES, Model, check_nodes};
 
 /// Arguments of `floor embed`.
 #[derive(Debug, Args)]
@@ -26,16 +26,22 @@ pub struct EmbedArgs {
     pub features: FeatureArgs,
 }
 
-fn embed_n<const N: usize>(args: &EmbedArgs) -> Result<(), CliError> {
+/// Runs `floor embed`.
+///
+/// # Errors
+/// The image or model cannot be read, the image has too few keypoints, or `--nodes` is not
+/// supported.
+pub fn run(args: &EmbedArgs) -> Result<(), CliError> {
+    let nodes = check_nodes(args.nodes)?;
     let model = Model::load(args.model.as_deref())?;
     let weights = model.weights()?;
     let image = floor_io::image::load_grey(&args.image)?;
-    let mut sift = args.features.sift(N)?;
+    let mut sift = args.features.sift(nodes)?;
     let name = args.image.display().to_string();
     let feats = features(&mut sift, &image, None).map_err(|e| format!("{name}: {e}"))?;
-    let g = graph::<N>(image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
-    let mut scratch = Box::new(Scratch::<N>::new());
-    let e = floor_gcn::embed(&weights, &g, &mut scratch)?;
+    let g = graph(nodes, image.dimensions(), &feats).map_err(|e| format!("{name}: {e}"))?;
+    let mut scratch = Box::new(Scratch::<MAX_NODES>::new());
+    let e = floor_gcn::embed(&weights, g.view(), &mut scratch)?;
     let nodes: Vec<_> = g
         .keypoints()
         .iter()
@@ -57,12 +63,4 @@ fn embed_n<const N: usize>(args: &EmbedArgs) -> Result<(), CliError> {
     });
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
-}
-
-/// Runs `floor embed`.
-///
-/// # Errors
-/// The image or model cannot be read, or the image has too few keypoints.
-pub fn run(args: &EmbedArgs) -> Result<(), CliError> {
-    with_nodes!(args.nodes, embed_n(args))
 }

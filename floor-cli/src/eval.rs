@@ -428,9 +428,14 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
             Some(n) => n,
             None => crate::map_file::map_nodes(&map)?,
         };
-        Some(crate::weights::with_nodes!(
+        let nodes = crate::weights::check_nodes(nodes)?;
+        Some(index_recall(
             nodes,
-            index_recall(&map, &model, &dataset, &args.locate, !args.quiet)
+            &map,
+            &model,
+            &dataset,
+            &args.locate,
+            !args.quiet,
         )?)
     } else {
         None

@@ -8,6 +8,7 @@ use floor_io::GrayImage;
 use floor_loc::Frame;
 
 use crate::CliError;
+use crate::weights::MAX_NODES;
 
 /// Options of the feature front end.
 #[derive(Clone, Copy, Debug, Args)]
@@ -89,19 +90,24 @@ pub fn rectify(
     }
 }
 
-/// The graph of the `N` strongest keypoints.
+/// The graph of the `nodes` strongest keypoints (`nodes` at most [`MAX_NODES`], the
+/// storage's capacity).
 ///
 /// # Errors
-/// Fewer than 3 usable keypoints, or keypoints off the image.
-pub fn graph<const N: usize>(
+/// Fewer than 3 usable keypoints, keypoints off the image, or `nodes` out of range.
+pub fn graph(
+    nodes: usize,
     size: (u32, u32),
     features: &Features,
-) -> Result<Box<Graph<N>>, CliError> {
-    Ok(Box::new(Graph::from_features(
+) -> Result<Box<Graph<MAX_NODES>>, CliError> {
+    let mut graph = Box::new(Graph::new());
+    graph.rebuild_with_capacity(
+        nodes,
         ImageSize::new(size.0, size.1),
         &features.keypoints,
         &features.descriptors,
-    )?))
+    )?;
+    Ok(graph)
 }
 
 /// An 8-bit grey image as a frame.

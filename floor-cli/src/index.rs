@@ -17,7 +17,7 @@ use crate::frontend::{features, graph};
 use crate::localizing::LocateArgs;
 use crate::mapping::stored_graph;
 use crate::progress::progress;
-use crate::weights::Model;
+use crate::weights::{MAX_NODES, Model};
 
 /// Ranks compared (recall@1, @3, @5, @15).
 pub const RANKS: [usize; 4] = [1, 3, 5, 15];
@@ -59,7 +59,8 @@ fn exact_top(table: &[Vec<f32>], q: &[f32], k: usize) -> Vec<usize> {
 /// # Errors
 /// The map or model is refused, a map image cannot be re-embedded (compressed keypoints),
 /// or a query image cannot be read.
-pub fn index_recall<const N: usize>(
+pub fn index_recall(
+    nodes: usize,
     map_bytes: &[u8],
     model: &Model,
     dataset: &Dataset,
@@ -86,10 +87,10 @@ pub fn index_recall<const N: usize>(
     let table: Vec<Vec<f32>> = (0..map.len())
         .into_par_iter()
         .map_init(
-            || Box::new(floor_gcn::Scratch::<N>::new()),
+            || Box::new(floor_gcn::Scratch::<MAX_NODES>::new()),
             |scratch, i| {
-                let g = stored_graph::<N>(&map, i)?;
-                let e = floor_gcn::embed(&weights, &g, scratch)
+                let g = stored_graph(&map, i, nodes)?;
+                let e = floor_gcn::embed(&weights, g.view(), scratch)
                     .map_err(|e| format!("map image {i}: embedding: {e}"))?;
                 bar.inc(1);
                 Ok(e.as_slice().to_vec())
@@ -102,8 +103,8 @@ pub fn index_recall<const N: usize>(
         .map_init(
             || {
                 (
-                    args.features.sift(N),
-                    Box::new(floor_gcn::Scratch::<N>::new()),
+                    args.features.sift(nodes),
+                    Box::new(floor_gcn::Scratch::<MAX_NODES>::new()),
                 )
             },
             |(sift, scratch), i| {
@@ -121,11 +122,11 @@ pub fn index_recall<const N: usize>(
                 // A frame without enough keypoints has no embedding: it is left out, as
                 // `floor eval` counts it failed.
                 let Ok(g) = features(sift, &image, Some(&floor_camera))
-                    .and_then(|f| graph::<N>(image.dimensions(), &f))
+                    .and_then(|f| graph(nodes, image.dimensions(), &f))
                 else {
                     return Ok(None);
                 };
-                let e = floor_gcn::embed(&weights, &g, scratch)?;
+                let e = floor_gcn::embed(&weights, g.view(), scratch)?;
                 let quantized = map
                     .search(e.as_slice(), deepest)?
                     .iter()

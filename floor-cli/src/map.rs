@@ -15,7 +15,7 @@ use crate::frontend::{FeatureArgs, Features};
 use crate::localizing::{LocateArgs, localize_dataset};
 use crate::mapping::{MapOptions, build_map_corrected, build_map_onto};
 use crate::progress::progress;
-use crate::weights::{Model, with_nodes};
+use crate::weights::{Model, check_nodes};
 
 /// Arguments of `floor map`.
 #[derive(Debug, Args)]
@@ -294,7 +294,8 @@ pub fn map_frames_anchored(
 /// # Errors
 /// As [`build_map_onto`].
 #[allow(clippy::too_many_arguments)]
-pub fn build_survey_map<const N: usize>(
+pub fn build_survey_map(
+    nodes: usize,
     old: Option<&floor_db::Map<'_>>,
     dataset: &Dataset,
     frames: &[(usize, Pose2)],
@@ -311,7 +312,8 @@ pub fn build_survey_map<const N: usize>(
             .any(|p| *p != floor_survey::Perturbation::NONE)
     });
     let Some(survey) = perturbed else {
-        return build_map_onto::<N>(
+        return build_map_onto(
+            nodes,
             old,
             dataset,
             frames,
@@ -346,7 +348,8 @@ pub fn build_survey_map<const N: usize>(
             descriptors,
         }
     };
-    build_map_corrected::<N>(
+    build_map_corrected(
+        nodes,
         old,
         dataset,
         frames,
@@ -451,18 +454,16 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
     };
     let MapFrames { frames, survey } =
         map_frames_anchored(&dataset, &args.survey, anchors, !args.quiet)?;
-    let bytes = with_nodes!(
-        args.nodes,
-        build_survey_map(
-            old.as_ref(),
-            &dataset,
-            &frames,
-            survey.as_ref(),
-            &model,
-            &args.features,
-            &args.sections,
-            !args.quiet
-        )
+    let bytes = build_survey_map(
+        check_nodes(args.nodes)?,
+        old.as_ref(),
+        &dataset,
+        &frames,
+        survey.as_ref(),
+        &model,
+        &args.features,
+        &args.sections,
+        !args.quiet,
     )?;
     floor_io::write_bytes_atomic(&args.out, &bytes)?;
     let images = frames.len() + old.map_or(0, |m| m.len());

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::CliError;
 use crate::frontend::{FeatureArgs, Features, features, graph};
 use crate::progress::progress;
-use crate::weights::Model;
+use crate::weights::{MAX_NODES, Model};
 
 /// The camera a map of `dataset` stores: the ideal camera of the dataset's size and scale,
 /// which its keypoints are rectified into.
@@ -177,7 +177,8 @@ impl MapOptions {
 /// # Errors
 /// An image cannot be read or has too few keypoints, or the map builder refuses an entry;
 /// the message names the image.
-pub fn build_map<const N: usize>(
+pub fn build_map(
+    nodes: usize,
     dataset: &Dataset,
     frames: &[(usize, Pose2)],
     model: &Model,
@@ -185,7 +186,8 @@ pub fn build_map<const N: usize>(
     options: &MapOptions,
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
-    build_map_onto::<N>(
+    build_map_onto(
+        nodes,
         None,
         dataset,
         frames,
@@ -203,7 +205,9 @@ pub fn build_map<const N: usize>(
 /// # Errors
 /// As [`build_map`]; the old map keeps no full descriptors (`--compress`), has another node
 /// count, or was built with another model.
-pub fn build_map_onto<const N: usize>(
+#[allow(clippy::too_many_arguments)] // the map's inputs, each its own value
+pub fn build_map_onto(
+    nodes: usize,
     old: Option<&Map<'_>>,
     dataset: &Dataset,
     frames: &[(usize, Pose2)],
@@ -212,7 +216,8 @@ pub fn build_map_onto<const N: usize>(
     options: &MapOptions,
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
-    build_map_corrected::<N>(
+    build_map_corrected(
+        nodes,
         old,
         dataset,
         frames,
@@ -234,7 +239,8 @@ pub type Correction<'a> = &'a (dyn Fn(usize, Features) -> Features + Sync);
 /// # Errors
 /// As [`build_map_onto`].
 #[allow(clippy::too_many_arguments)]
-pub fn build_map_corrected<const N: usize>(
+pub fn build_map_corrected(
+    nodes: usize,
     old: Option<&Map<'_>>,
     dataset: &Dataset,
     frames: &[(usize, Pose2)],
@@ -247,11 +253,11 @@ pub fn build_map_corrected<const N: usize>(
     let weights = model.weights()?;
     let camera = dataset.meta().camera;
     let dim = weights.config().embedding_len();
-    let nodes = u16::try_from(N).map_err(|_| "node count too large")?;
+    let stored_nodes = u16::try_from(nodes).map_err(|_| "node count too large")?;
     let mut builder = MapBuilder::new(
         map_camera(dataset),
         weights.identity(),
-        nodes,
+        stored_nodes,
         dim,
         Quantization::SymmetricI8,
     )?;
@@ -262,11 +268,17 @@ pub fn build_map_corrected<const N: usize>(
     } else {
         ProgressBar::hidden()
     };
-    type Entry<const N: usize> = (Box<Graph<N>>, Vec<f32>, Pose2);
-    let entries: Vec<Result<Entry<N>, CliError>> = frames
+    // The graph's nodes (keypoints, descriptors), embedding and pose of each frame.
+    type Entry = (Vec<Keypoint>, Vec<Descriptor>, Vec<f32>, Pose2);
+    let entries: Vec<Result<Entry, CliError>> = frames
         .par_iter()
         .map_init(
-            || (feature_args.sift(N), Box::new(GcnScratch::<N>::new())),
+            || {
+                (
+                    feature_args.sift(nodes),
+                    Box::new(GcnScratch::<MAX_NODES>::new()),
+                )
+            },
             |(sift, scratch), &(i, pose)| {
                 let name = dataset.root().join(&dataset.frames()[i].image);
                 let name = name.display();
@@ -275,24 +287,25 @@ pub fn build_map_corrected<const N: usize>(
                 let feats =
                     features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
                 let feats = correct(i, feats);
-                let g = graph::<N>(image.dimensions(), &feats).map_err(|e| {
+                let g = graph(nodes, image.dimensions(), &feats).map_err(|e| {
                     format!(
                         "{name}: {e}; every map image needs floor texture (leave this frame out \
                          of images.csv, or check its exposure and focus)"
                     )
                 })?;
-                let e = floor_gcn::embed(&weights, &g, scratch)
+                let e = floor_gcn::embed(&weights, g.view(), scratch)
                     .map_err(|e| format!("{name}: embedding: {e}"))?;
                 bar.inc(1);
-                Ok((g, e.as_slice().to_vec(), pose))
+                let (keypoints, descriptors) = (g.keypoints().to_vec(), g.descriptors().to_vec());
+                Ok((keypoints, descriptors, e.as_slice().to_vec(), pose))
             },
         )
         .collect();
     bar.finish_and_clear();
     if let Some(old) = old {
-        if usize::from(old.nodes()) != N {
+        if usize::from(old.nodes()) != nodes {
             return Err(format!(
-                "--nodes {N}: the map to extend has {} nodes per image; pass --nodes {}",
+                "--nodes {nodes}: the map to extend has {} nodes per image; pass --nodes {}",
                 old.nodes(),
                 old.nodes()
             )
@@ -306,10 +319,10 @@ pub fn build_map_corrected<const N: usize>(
             )
             .into());
         }
-        let mut scratch = Box::new(GcnScratch::<N>::new());
+        let mut scratch = Box::new(GcnScratch::<MAX_NODES>::new());
         for i in 0..old.len() {
-            let g = stored_graph::<N>(old, i)?;
-            let e = floor_gcn::embed(&weights, &g, &mut scratch)
+            let g = stored_graph(old, i, nodes)?;
+            let e = floor_gcn::embed(&weights, g.view(), &mut scratch)
                 .map_err(|e| format!("map image {i}: embedding: {e}"))?;
             let pose = old
                 .pose(i)
@@ -325,13 +338,13 @@ pub fn build_map_corrected<const N: usize>(
         }
     }
     for (&(i, _), entry) in frames.iter().zip(entries) {
-        let (g, embedding, pose) = entry?;
+        let (keypoints, descriptors, embedding, pose) = entry?;
         builder
             .add(&MapImage {
                 pose: [pose.x, pose.y, pose.yaw],
                 embedding: &embedding,
-                keypoints: g.keypoints(),
-                descriptors: g.descriptors(),
+                keypoints: &keypoints,
+                descriptors: &descriptors,
             })
             .map_err(|e| {
                 let path = dataset.root().join(&dataset.frames()[i].image);
@@ -341,9 +354,13 @@ pub fn build_map_corrected<const N: usize>(
     Ok(builder.build()?)
 }
 
-/// The graph of map image `i` of `map` rebuilt from the map's stored keypoints (strongest first, as
-/// the builder wrote them) and full descriptors.
-pub fn stored_graph<const N: usize>(map: &Map<'_>, i: usize) -> Result<Graph<N>, CliError> {
+/// The graph of capacity `nodes` of map image `i` of `map`, rebuilt from the map's stored
+/// keypoints (strongest first, as the builder wrote them) and full descriptors.
+pub fn stored_graph(
+    map: &Map<'_>,
+    i: usize,
+    nodes: usize,
+) -> Result<Box<Graph<MAX_NODES>>, CliError> {
     let kps = map
         .keypoints(i)
         .ok_or_else(|| format!("map image {i}: no keypoints"))?;
@@ -363,17 +380,23 @@ pub fn stored_graph<const N: usize>(map: &Map<'_>, i: usize) -> Result<Graph<N>,
             y,
             size: 1.0,
             angle: 0.0,
-            // Stored strongest first: keep that order when the graph picks its N nodes.
+            // Stored strongest first: keep that order when the graph picks its nodes.
             response: (n - j) as f32,
             octave: 0,
         });
         descriptors.push(Descriptor(*d));
     }
     let c = map.camera();
-    Ok(
-        Graph::from_features(ImageSize::new(c.width, c.height), &keypoints, &descriptors)
-            .map_err(|e| format!("map image {i}: {e}"))?,
-    )
+    let mut graph = Box::new(Graph::new());
+    graph
+        .rebuild_with_capacity(
+            nodes,
+            ImageSize::new(c.width, c.height),
+            &keypoints,
+            &descriptors,
+        )
+        .map_err(|e| format!("map image {i}: {e}"))?;
+    Ok(graph)
 }
 
 /// Every frame of a map set with its ground-truth camera pose.

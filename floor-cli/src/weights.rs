@@ -1,5 +1,5 @@
 //! The encoder's weights: the built-in models, a weights file read from disk, and the node
-//! counts the commands are compiled for.
+//! counts the commands accept.
 
 use std::path::Path;
 
@@ -15,31 +15,28 @@ pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.fgcn");
 /// pairs), built into the binary for `--paper`.
 pub const PAPER_MODEL: &[u8] = include_bytes!("../../models/paper.fgcn");
 
-/// Node counts the commands are compiled for (`Graph<N>` is sized at compile time).
+/// Node counts the commands accept (those floor-loc localizes with).
 pub use floor_loc::NODE_COUNTS;
 
-/// Calls `$f::<N>($args)` for the runtime node count `$n`, or returns an error naming the
-/// supported counts.
-macro_rules! with_nodes {
-    ($n:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
-        match $n {
-            16 => $f::<16>($($arg),*),
-            32 => $f::<32>($($arg),*),
-            64 => $f::<64>($($arg),*),
-            128 => $f::<128>($($arg),*),
-            192 => $f::<192>($($arg),*),
-            256 => $f::<256>($($arg),*),
-            320 => $f::<320>($($arg),*),
-            512 => $f::<512>($($arg),*),
-            n => Err(format!(
-                "--nodes {n}: not supported; use one of {}",
-                $crate::weights::node_counts()
-            )
-            .into()),
-        }
-    };
+/// The capacity of the commands' graph and encoder storage: every node count is built in a
+/// `Graph<MAX_NODES>` with that count as its capacity, through one compiled path.
+pub use floor_localize::MAX_NODES;
+
+/// `nodes` if it is one of [`NODE_COUNTS`].
+///
+/// # Errors
+/// Any other count, naming the supported ones.
+pub fn check_nodes(nodes: usize) -> Result<usize, CliError> {
+    if NODE_COUNTS.contains(&nodes) {
+        Ok(nodes)
+    } else {
+        Err(format!(
+            "--nodes {nodes}: not supported; use one of {}",
+            node_counts()
+        )
+        .into())
+    }
 }
-pub(crate) use with_nodes;
 
 /// The supported node counts as a reader writes them: `16, 32, ..., 512`.
 pub fn node_counts() -> String {

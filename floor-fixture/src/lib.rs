@@ -183,7 +183,7 @@ pub fn map_file<const N: usize>(
                 &kps,
                 &descs,
             )?);
-            let e = embed(&w, &graph, &mut scratch)?;
+            let e = embed(&w, graph.view(), &mut scratch)?;
             builder.add(&MapImage {
                 pose,
                 embedding: e.as_slice(),

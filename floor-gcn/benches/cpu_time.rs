@@ -35,24 +35,25 @@ fn main() {
         let weights = Weights::parse(&bytes).unwrap();
         let mut scratch = Box::new(Scratch::<N>::new());
         median_cpu_ns(name, || {
-            black_box(embed(black_box(&weights), black_box(&g), &mut scratch).unwrap());
+            black_box(embed(black_box(&weights), black_box(g.view()), &mut scratch).unwrap());
         });
     }
     let mut rng = Pcg64::seed_from_u64(N as u64);
     let g = data::graph::<N>(&mut rng);
+    let mut buffer = vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
     let input: Vec<f32> = (0..N * 64).map(|_| data::unit(&mut rng)).collect();
     let mut output = vec![0.0f32; N * 64];
     median_cpu_ns("propagation_gaussian_256", || {
-        let adj = NormalizedAdjacency::new(black_box(&g), gaussian).unwrap();
+        let mut adj = NormalizedAdjacency::new(black_box(g.view()), gaussian, &mut buffer).unwrap();
         for cols in [64, 32, 16] {
             adj.apply(&input, &mut output, cols, 64).unwrap();
         }
         black_box(&output);
     });
     median_cpu_ns("adjacency_new_gaussian_256", || {
-        black_box(NormalizedAdjacency::new(black_box(&g), gaussian).unwrap());
+        black_box(NormalizedAdjacency::new(black_box(g.view()), gaussian, &mut buffer).unwrap());
     });
-    let adj = NormalizedAdjacency::new(&g, gaussian).unwrap();
+    let mut adj = NormalizedAdjacency::new(g.view(), gaussian, &mut buffer).unwrap();
     median_cpu_ns("apply_gaussian_cols64_256", || {
         adj.apply(black_box(&input), &mut output, 64, 64).unwrap();
         black_box(&output);

@@ -21,7 +21,7 @@ fn bench_n<const N: usize>(c: &mut Criterion, name: &str, edge: EdgeWeight) {
     let weights = Weights::parse(&bytes).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
     c.bench_with_input(BenchmarkId::new(name, N), &N, |b, _| {
-        b.iter(|| embed(black_box(&weights), black_box(&g), &mut scratch).unwrap())
+        b.iter(|| embed(black_box(&weights), black_box(g.view()), &mut scratch).unwrap())
     });
 }
 
@@ -29,11 +29,12 @@ fn bench_n<const N: usize>(c: &mut Criterion, name: &str, edge: EdgeWeight) {
 fn bench_propagation<const N: usize>(c: &mut Criterion, edge: EdgeWeight) {
     let mut rng = Pcg64::seed_from_u64(N as u64);
     let g = graph::<N>(&mut rng);
+    let mut buffer = vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
     let input: Vec<f32> = (0..N * 64).map(|_| unit(&mut rng)).collect();
     let mut output = vec![0.0f32; N * 64];
     c.bench_with_input(BenchmarkId::new("propagation_gaussian", N), &N, |b, _| {
         b.iter(|| {
-            let adj = NormalizedAdjacency::new(black_box(&g), edge).unwrap();
+            let mut adj = NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer).unwrap();
             for cols in [64, 32, 16] {
                 adj.apply(&input, &mut output, cols, 64).unwrap();
             }
@@ -41,9 +42,13 @@ fn bench_propagation<const N: usize>(c: &mut Criterion, edge: EdgeWeight) {
         })
     });
     c.bench_with_input(BenchmarkId::new("adjacency_new_gaussian", N), &N, |b, _| {
-        b.iter(|| NormalizedAdjacency::new(black_box(&g), edge).unwrap())
+        b.iter(|| {
+            NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer)
+                .map(|a| a.len())
+                .unwrap()
+        })
     });
-    let adj = NormalizedAdjacency::new(&g, edge).unwrap();
+    let mut adj = NormalizedAdjacency::new(g.view(), edge, &mut buffer).unwrap();
     for cols in [64, 16] {
         let name = format!("apply_gaussian_cols{cols}");
         c.bench_with_input(BenchmarkId::new(name, N), &N, |b, _| {

@@ -21,6 +21,7 @@ fn cpu_seconds() -> f64 {
 fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
     let mut rng = Pcg64::seed_from_u64(N as u64);
     let g = data::graph::<N>(&mut rng);
+    let mut buffer = vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
     let bytes = data::weights_file(edge, &mut rng);
     let w = Weights::parse(&bytes).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
@@ -29,11 +30,11 @@ fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
 
     let t0 = cpu_seconds();
     for _ in 0..iterations {
-        black_box(embed(black_box(&w), black_box(&g), &mut scratch).unwrap());
+        black_box(embed(black_box(&w), black_box(g.view()), &mut scratch).unwrap());
     }
     let t1 = cpu_seconds();
     for _ in 0..iterations {
-        let adj = NormalizedAdjacency::new(black_box(&g), edge).unwrap();
+        let mut adj = NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer).unwrap();
         for cols in [64, 32, 16] {
             adj.apply(&input, &mut output, cols, 64).unwrap();
         }
@@ -42,7 +43,7 @@ fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
     let t2 = cpu_seconds();
     let mut dense = vec![0.0f32; N * N];
     for _ in 0..iterations {
-        let adj = NormalizedAdjacency::new(black_box(&g), edge).unwrap();
+        let adj = NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer).unwrap();
         adj.fill_dense(&mut dense).unwrap();
         for cols in [64, 32, 16] {
             adj.apply_dense(&dense, &input, &mut output, cols, 64)
@@ -52,7 +53,7 @@ fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
     }
     let t3 = cpu_seconds();
     for _ in 0..iterations {
-        let adj = NormalizedAdjacency::new(black_box(&g), edge).unwrap();
+        let adj = NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer).unwrap();
         adj.fill_dense(&mut dense).unwrap();
         for cols in [64, 32, 16] {
             blocked_dense::<N>(&dense, &input, &mut output, cols, 64);
@@ -61,7 +62,7 @@ fn run<const N: usize>(edge: EdgeWeight, iterations: usize) {
     }
     let t4 = cpu_seconds();
     for _ in 0..iterations {
-        black_box(NormalizedAdjacency::new(black_box(&g), edge).unwrap());
+        black_box(NormalizedAdjacency::new(black_box(g.view()), edge, &mut buffer).unwrap());
     }
     let t5 = cpu_seconds();
     println!(

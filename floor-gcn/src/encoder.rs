@@ -1,13 +1,19 @@
 //! The encoder: GCN layers, pooling and output, over caller-provided scratch.
 
-use floor_graph::{Graph, GraphError, MIN_NODES, NormalizedAdjacency};
+use floor_graph::{GraphError, GraphView, MIN_NODES, NormalizedAdjacency};
 
 use crate::layer::{bias_activation, descriptor_product, feature_product};
 use crate::pool::{normalise, pool};
 use crate::{Activation, EMBEDDING_CAPACITY, EmbedError, Weights};
 
-/// Working memory of [`embed`] for graphs of capacity `N` and layers up to `W` wide: two
-/// `N x W` `f32` node-feature buffers (`8 N W` bytes; 128 KiB for `Scratch<256>`).
+/// Adjacency buffer values per node (floor-graph's
+/// [`NormalizedAdjacency::FLOATS_PER_NODE`]).
+const ADJACENCY: usize = NormalizedAdjacency::FLOATS_PER_NODE;
+
+/// Working memory of [`embed`] for graphs of up to `N` nodes and layers up to `W` wide: two
+/// `N x W` `f32` node-feature buffers and the adjacency's buffer (`(8 W + 32) N` bytes;
+/// 136 KiB for `Scratch<256>`). A graph of any capacity up to `N` runs in it; the encoder
+/// itself is compiled once (see [`embed_rows`]).
 ///
 /// Large: keep one in a `static`, a long-lived struct or a `Box`, not in a deep stack frame.
 pub struct Scratch<const N: usize, const W: usize = 64> {
@@ -15,6 +21,8 @@ pub struct Scratch<const N: usize, const W: usize = 64> {
     product: [[f32; W]; N],
     /// `Â (H W) + b` (and activation) of the current layer; the last layer's node features.
     features: [[f32; W]; N],
+    /// The normalised adjacency's numbers.
+    adjacency: [[f32; ADJACENCY]; N],
     /// Rows and columns of `features` that the last [`embed`] filled.
     filled: (usize, usize),
 }
@@ -32,6 +40,7 @@ impl<const N: usize, const W: usize> Scratch<N, W> {
         Self {
             product: [[0.0; W]; N],
             features: [[0.0; W]; N],
+            adjacency: [[0.0; ADJACENCY]; N],
             filled: (0, 0),
         }
     }
@@ -96,59 +105,67 @@ impl Embedding {
 /// file's pooling over the graph's `len()` nodes (padding is never read) and its output
 /// normalisation.
 ///
-/// No allocation; besides `scratch` it uses about `36 N` bytes of stack (the adjacency and,
-/// while it is applied, five rows of it) plus about 4 KiB of fixed arrays.
+/// No allocation; besides `scratch` it uses about 4 KiB of fixed arrays on the stack.
 ///
 /// # Errors
 /// - [`EmbedError::LayerTooWide`] if a layer is wider than `W`;
 /// - [`EmbedError::NonFinite`] if the result overflowed (absurdly large weights);
-/// - [`EmbedError::Graph`] if the graph layer refuses the adjacency (cannot happen for a checked
-///   file, which holds valid edge-weight parameters).
+/// - [`EmbedError::Graph`] with `BadMatrix` if the graph has more than `N` nodes, or if the
+///   graph layer refuses the adjacency (cannot happen for a checked file, which holds valid
+///   edge-weight parameters).
 pub fn embed<const N: usize, const W: usize>(
     weights: &Weights<'_>,
-    graph: &Graph<N>,
+    graph: GraphView<'_>,
     scratch: &mut Scratch<N, W>,
 ) -> Result<Embedding, EmbedError> {
     scratch.filled = (0, 0);
     let Scratch {
-        product, features, ..
+        product,
+        features,
+        adjacency,
+        ..
     } = scratch;
-    let embedding = embed_rows(weights, graph, product, features)?;
+    let embedding = embed_rows(
+        weights,
+        graph,
+        product,
+        features,
+        adjacency.as_flattened_mut(),
+    )?;
     scratch.filled = (graph.len(), embedding.len());
     Ok(embedding)
 }
 
-/// [`embed`] over node-feature buffers the caller lends: `product` and `features` of at least
-/// `N` rows each (what [`Scratch`] holds), so that the memory can serve other stages before
-/// and after. On return `features[..graph.len()]` holds the last layer's node features
-/// (their first `d` columns). Same result as [`embed`], bit for bit.
+/// [`embed`] over buffers the caller lends: `product` and `features` of at least
+/// `graph.len()` rows each and `adjacency` of at least
+/// [`NormalizedAdjacency::FLOATS_PER_NODE`]` * graph.len()` values (what [`Scratch`] holds),
+/// so that the memory can serve other stages before and after. On return
+/// `features[..graph.len()]` holds the last layer's node features (their first `d` columns).
+/// Same result as [`embed`], bit for bit; rows past `graph.len()` are not touched.
+///
+/// The encoder proper: compiled once per `W`, for graphs of every capacity.
 ///
 /// # Errors
-/// As [`embed`], and [`EmbedError::Graph`] with `BadMatrix` if a buffer has fewer than `N` rows.
-pub fn embed_rows<const N: usize, const W: usize>(
+/// As [`embed`], and [`EmbedError::Graph`] with `BadMatrix` if a buffer is too short.
+pub fn embed_rows<const W: usize>(
     weights: &Weights<'_>,
-    graph: &Graph<N>,
+    graph: GraphView<'_>,
     product: &mut [[f32; W]],
     features: &mut [[f32; W]],
+    adjacency: &mut [f32],
 ) -> Result<Embedding, EmbedError> {
-    // As arrays of exactly `N` rows: the loops below then have constant trip counts and
-    // lengths, as with `Scratch`'s own arrays (with slices of unknown length the bounds checks
-    // stay in the propagation's inner loops: measured 30 % slower on x86-64).
+    let len = graph.len();
+    // Cut to exactly `len` rows once: every loop below then runs over slices of one known
+    // length, zipped, so the bounds checks leave the inner loops.
     let rows = |given: usize| {
         EmbedError::Graph(GraphError::BadMatrix {
-            needed: N.saturating_mul(W),
+            needed: len.saturating_mul(W),
             given: given.saturating_mul(W),
         })
     };
     let (product_rows, features_rows) = (product.len(), features.len());
-    let product: &mut [[f32; W]; N] = product
-        .get_mut(..N)
-        .and_then(|p| p.try_into().ok())
-        .ok_or(rows(product_rows))?;
-    let features: &mut [[f32; W]; N] = features
-        .get_mut(..N)
-        .and_then(|f| f.try_into().ok())
-        .ok_or(rows(features_rows))?;
+    let product = product.get_mut(..len).ok_or(rows(product_rows))?;
+    let features = features.get_mut(..len).ok_or(rows(features_rows))?;
     let config = weights.config();
     for (layer, &width) in config.widths().iter().enumerate().skip(1) {
         if width as usize > W {
@@ -159,8 +176,7 @@ pub fn embed_rows<const N: usize, const W: usize>(
             });
         }
     }
-    let adjacency = NormalizedAdjacency::new(graph, config.edge_weight)?;
-    let len = graph.len();
+    let mut adjacency = NormalizedAdjacency::new(graph, config.edge_weight, adjacency)?;
     let layers = config.layers();
     for l in 0..layers {
         let Some(layer) = weights.layer(l) else {

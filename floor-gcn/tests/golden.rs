@@ -114,7 +114,7 @@ fn run<const N: usize>(case: &Case) -> Vec<f32> {
     repr.emit(&mut bytes).unwrap();
     let weights = Weights::parse(&bytes).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
-    embed(&weights, &graph, &mut scratch)
+    embed(&weights, graph.view(), &mut scratch)
         .unwrap()
         .as_slice()
         .to_vec()

@@ -34,7 +34,7 @@ fn check_all<const N: usize>(count: usize, widths: &[usize], seed: u64) {
                 let t = tensors(&config, &mut rng);
                 let bytes = file(config, &t);
                 let weights = Weights::parse(&bytes).unwrap();
-                let e = embed(&weights, &graph, &mut scratch).unwrap();
+                let e = embed(&weights, graph.view(), &mut scratch).unwrap();
                 let (nodes, expected) = reference(&config, &t, &graph);
                 let what = format!("N={N} len={} {edge:?} {pooling:?} {output:?}", graph.len());
 

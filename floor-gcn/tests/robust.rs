@@ -20,7 +20,7 @@ fn layer_wider_than_scratch_is_an_error() {
     let g = graph::<8>(&mut rng(2), 8);
     let mut narrow = Scratch::<8, 10>::new();
     assert_eq!(
-        embed(&w, &g, &mut narrow),
+        embed(&w, g.view(), &mut narrow),
         Err(EmbedError::LayerTooWide {
             layer: 2,
             width: 12,
@@ -29,7 +29,7 @@ fn layer_wider_than_scratch_is_an_error() {
     );
     assert_eq!(narrow.node_features().len(), 0);
     let mut wide = Scratch::<8, 12>::new();
-    assert_eq!(embed(&w, &g, &mut wide).unwrap().len(), 4);
+    assert_eq!(embed(&w, g.view(), &mut wide).unwrap().len(), 4);
     assert_eq!(wide.node_features().len(), 8);
 }
 
@@ -46,7 +46,7 @@ fn overflow_is_an_error_not_a_wrong_embedding() {
     let w = Weights::parse(&bytes).unwrap();
     let g = graph::<8>(&mut rng(3), 8);
     assert_eq!(
-        embed(&w, &g, &mut Scratch::<8>::new()),
+        embed(&w, g.view(), &mut Scratch::<8>::new()),
         Err(EmbedError::NonFinite)
     );
 }
@@ -75,7 +75,7 @@ fn identical_nodes_and_zero_descriptors() {
             let t = tensors(&c, &mut rng(4));
             let bytes = file(c, &t);
             let w = Weights::parse(&bytes).unwrap();
-            let e = embed(&w, &g, &mut Scratch::<8>::new()).unwrap();
+            let e = embed(&w, g.view(), &mut Scratch::<8>::new()).unwrap();
             let (_, expected) = reference(&c, &t, &g);
             for (a, b) in e.as_slice().iter().zip(&expected) {
                 assert!((f64::from(*a) - b).abs() < 1e-5, "{edge:?} {output:?}");
@@ -161,7 +161,7 @@ proptest! {
         reseal(&mut bytes);
         if let Ok(w) = Weights::parse(&bytes) {
             let g = graph::<16>(&mut rng(seed), 12);
-            match embed(&w, &g, &mut Scratch::<16, 8>::new()) {
+            match embed(&w, g.view(), &mut Scratch::<16, 8>::new()) {
                 Ok(e) => prop_assert!(e.as_slice().iter().all(|v| v.is_finite())),
                 Err(EmbedError::NonFinite | EmbedError::LayerTooWide { .. }) => {}
                 Err(other) => prop_assert!(false, "unexpected error {other}"),
@@ -184,7 +184,7 @@ proptest! {
         let t: Vec<f32> = tensors(&config, &mut rng(seed)).iter().map(|v| v * magnitude).collect();
         let bytes = file(config, &t);
         let w = Weights::parse(&bytes).unwrap();
-        match embed(&w, &g, &mut Scratch::<32, 16>::new()) {
+        match embed(&w, g.view(), &mut Scratch::<32, 16>::new()) {
             Ok(e) => {
                 prop_assert_eq!(e.len(), 4);
                 prop_assert!(e.as_slice().iter().all(|v| v.is_finite()));

@@ -28,11 +28,16 @@ fn bench_size<const N: usize>(c: &mut Criterion) {
         ("knn16", EdgeWeight::Knn { k: 16, sigma: 0.1 }),
     ];
     let mut group = c.benchmark_group(format!("adjacency/N={N}"));
+    let mut buffer = vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
     for (name, weight) in weights {
         group.bench_function(BenchmarkId::new("new", name), |b| {
-            b.iter(|| NormalizedAdjacency::new(black_box(&graph), weight).unwrap())
+            b.iter(|| {
+                NormalizedAdjacency::new(black_box(graph.view()), weight, &mut buffer)
+                    .map(|a| a.len())
+                    .unwrap()
+            })
         });
-        let adj = NormalizedAdjacency::new(&graph, weight).unwrap();
+        let mut adj = NormalizedAdjacency::new(graph.view(), weight, &mut buffer).unwrap();
         for cols in [16usize, 64] {
             let x = vec![0.5f32; N * cols];
             let mut y = vec![0.0f32; N * cols];
@@ -41,7 +46,8 @@ fn bench_size<const N: usize>(c: &mut Criterion) {
             });
         }
     }
-    let adj = NormalizedAdjacency::new(&graph, EdgeWeight::Gaussian { sigma: 0.1 }).unwrap();
+    let gaussian = EdgeWeight::Gaussian { sigma: 0.1 };
+    let adj = NormalizedAdjacency::new(graph.view(), gaussian, &mut buffer).unwrap();
     let mut dense = vec![0.0f32; N * N];
     adj.fill_dense(&mut dense).unwrap();
     let x = vec![0.5f32; N * 64];

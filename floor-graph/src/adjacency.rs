@@ -1,106 +1,175 @@
 //! The GCN-normalised adjacency `D^-1/2 (A + I) D^-1/2` of a graph, applied without storing it.
 
 use crate::cpu::{Isa, Kernel, dispatch};
-use crate::{EdgeWeight, Graph, GraphError};
+use crate::propagate::{ROW_BLOCK, accumulate_row, propagate_rows};
+use crate::{EdgeWeight, GraphError, GraphView};
 
-/// The normalised adjacency `Â = D^-1/2 (A + I) D^-1/2` of a [`Graph`], as PyTorch Geometric's
-/// `gcn_norm` computes it: self-loops of weight 1, `D_ii` the row sum of `A + I`, padding slots
-/// neither counted in degrees nor given any coefficient.
+/// The normalised adjacency `Â = D^-1/2 (A + I) D^-1/2` of a graph, as PyTorch Geometric's
+/// `gcn_norm` computes it: self-loops of weight 1, `D_ii` the row sum of `A + I`.
 ///
-/// Only `O(N)` numbers are stored (positions, `D^-1/2`, k-NN radii); the `N x N` weights are
-/// recomputed from positions four rows at a time whenever `Â` is applied, so applying it
-/// needs no buffer beyond five rows (`20 N` bytes) on the stack.
-/// [`fill_dense`](Self::fill_dense) and [`apply_dense`](Self::apply_dense) trade `4 N^2`
+/// Only `O(len)` numbers are kept (positions, `D^-1/2`, k-NN radii), in memory the caller
+/// lends: [`FLOATS_PER_NODE`](Self::FLOATS_PER_NODE) `f32` per node (`32 len` bytes), which
+/// also holds the four coefficient rows [`apply`](Self::apply) works on. The `len x len`
+/// weights are recomputed from positions four rows at a time whenever `Â` is applied.
+/// [`fill_dense`](Self::fill_dense) and [`apply_dense`](Self::apply_dense) trade `4 len^2`
 /// bytes of caller memory for not recomputing.
 ///
-/// Feature matrices are row-major `f32` slices with one row per slot: row `i` starts at
-/// `i * stride` and its first `cols` entries are used. Rows of padding slots are written as zero.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NormalizedAdjacency<const N: usize> {
+/// Everything runs over the graph's `len()` nodes, a run-time value: one compiled kernel
+/// serves graphs of every capacity. Feature matrices are row-major `f32` slices with one row
+/// per node: row `i` starts at `i * stride` and its first `cols` entries are used; rows past
+/// `len()` are neither read nor written.
+#[derive(Debug)]
+pub struct NormalizedAdjacency<'a> {
     /// Node coordinates in the edge function's unit (pixels, or diagonal units).
-    xs: [f32; N],
-    ys: [f32; N],
-    /// `1 / sqrt(D_ii)`; zero for padding.
-    inv_sqrt_degree: [f32; N],
-    /// Squared distance to the k-th nearest other node (k-NN graphs), else unused.
-    knn_radius_sq: [f32; N],
-    len: usize,
+    xs: &'a [f32],
+    ys: &'a [f32],
+    /// `1 / sqrt(D_ii)`.
+    inv_sqrt_degree: &'a [f32],
+    /// Squared distance to the k-th nearest other node (k-NN graphs), else `+inf`.
+    knn_radius_sq: &'a [f32],
+    /// [`ROW_BLOCK`] rows of `len` coefficients, for [`apply`](Self::apply).
+    block: &'a mut [f32],
     weight: EdgeWeight,
     inv_two_sigma_sq: f32,
 }
 
-impl<const N: usize> NormalizedAdjacency<N> {
-    /// Computes degrees (and k-NN radii) of `graph` under `weight`.
+/// The per-node arrays of an adjacency, read by the row kernels.
+#[derive(Clone, Copy)]
+struct Nodes<'a> {
+    xs: &'a [f32],
+    ys: &'a [f32],
+    inv_sqrt_degree: &'a [f32],
+    knn_radius_sq: &'a [f32],
+    weight: EdgeWeight,
+    inv_two_sigma_sq: f32,
+}
+
+impl<'a> NormalizedAdjacency<'a> {
+    /// `f32` values of the caller's buffer per graph node: positions, `D^-1/2`, k-NN radius
+    /// and [`ROW_BLOCK`] coefficient rows.
+    pub const FLOATS_PER_NODE: usize = 4 + ROW_BLOCK;
+
+    /// Computes degrees (and k-NN radii) of `graph` under `weight`, in `buffer`, which must
+    /// hold at least [`FLOATS_PER_NODE`](Self::FLOATS_PER_NODE)` * graph.len()` values (its
+    /// contents do not matter; a `static` or a slice of a larger arena will do).
     ///
     /// # Errors
-    /// [`GraphError::BadEdgeWeight`] if `weight`'s parameters are out of range.
-    pub fn new(graph: &Graph<N>, weight: EdgeWeight) -> Result<Self, GraphError> {
+    /// [`GraphError::BadEdgeWeight`] if `weight`'s parameters are out of range;
+    /// [`GraphError::BadMatrix`] if `buffer` is too short.
+    pub fn new(
+        graph: GraphView<'_>,
+        weight: EdgeWeight,
+        buffer: &'a mut [f32],
+    ) -> Result<Self, GraphError> {
         weight.validate()?;
-        Ok(dispatch(New { graph, weight }))
+        let needed = Self::FLOATS_PER_NODE.saturating_mul(graph.len());
+        let given = buffer.len();
+        let Some(buffer) = buffer.get_mut(..needed) else {
+            return Err(GraphError::BadMatrix { needed, given });
+        };
+        Ok(dispatch(New {
+            graph,
+            weight,
+            buffer,
+        }))
     }
 
-    /// [`new`](Self::new) with a valid `weight`, compiled for `isa`.
+    /// [`new`](Self::new) with a valid `weight` and a buffer of exactly
+    /// `FLOATS_PER_NODE * len` values, compiled for `isa`.
     #[inline(always)]
-    fn new_valid<I: Isa>(graph: &Graph<N>, weight: EdgeWeight, _isa: I) -> Self {
+    fn new_valid<I: Isa>(
+        graph: GraphView<'_>,
+        weight: EdgeWeight,
+        buffer: &'a mut [f32],
+        _isa: I,
+    ) -> Self {
         let len = graph.len();
         let scale = if weight.normalises_coordinates() {
             1.0 / graph.image().diagonal()
         } else {
             1.0
         };
-        let mut adj = Self {
-            xs: [0.0; N],
-            ys: [0.0; N],
-            inv_sqrt_degree: [0.0; N],
-            knn_radius_sq: [f32::INFINITY; N],
-            len,
-            weight,
-            inv_two_sigma_sq: weight.inv_two_sigma_sq(),
-        };
-        for (i, kp) in graph.keypoints().iter().enumerate() {
-            adj.xs[i] = kp.x * scale;
-            adj.ys[i] = kp.y * scale;
+        let (xs, rest) = buffer.split_at_mut(len);
+        let (ys, rest) = rest.split_at_mut(len);
+        let (inv_sqrt_degree, rest) = rest.split_at_mut(len);
+        let (knn_radius_sq, block) = rest.split_at_mut(len);
+        let (row, rest) = block.split_at_mut(len);
+        let degree = rest.get_mut(..len).unwrap_or_default();
+        for ((x, y), kp) in xs.iter_mut().zip(ys.iter_mut()).zip(graph.keypoints()) {
+            *x = kp.x * scale;
+            *y = kp.y * scale;
         }
-        let mut row = [0.0f32; N];
+        knn_radius_sq.fill(f32::INFINITY);
+        // Read by the unscaled rows below only as an unused factor.
+        inv_sqrt_degree.fill(0.0);
+        let inv_two_sigma_sq = weight.inv_two_sigma_sq();
         if let EdgeWeight::Knn { k, .. } = weight {
             let k = usize::from(k);
             if k < len.saturating_sub(1) {
-                for i in 0..len {
-                    adj.distances_sq(i, &mut row);
+                for (i, radius) in knn_radius_sq.iter_mut().enumerate() {
+                    distances_sq(xs, ys, i, row);
                     // Row i holds 0 at i itself, so the k-th nearest other node is element k.
-                    let used = &mut row[..len];
-                    let (_, kth, _) = used.select_nth_unstable_by(k, f32::total_cmp);
-                    adj.knn_radius_sq[i] = *kth;
+                    let (_, kth, _) = row.select_nth_unstable_by(k, f32::total_cmp);
+                    *radius = *kth;
                 }
             }
         }
         // Degrees from the upper triangle only (the weights are symmetric): each weight is
         // computed once and added to both of its nodes.
-        let mut degree = [1.0f32; N];
+        degree.fill(1.0);
+        let nodes = Nodes {
+            xs,
+            ys,
+            inv_sqrt_degree,
+            knn_radius_sq,
+            weight,
+            inv_two_sigma_sq,
+        };
         for i in 0..len {
-            adj.weight_row_from(i, i + 1, &mut row);
+            nodes.row_from::<false>(i, i + 1, row);
             let upper = &row[i + 1..len];
             degree[i] += upper.iter().sum::<f32>();
             for (d, &w) in degree[i + 1..len].iter_mut().zip(upper) {
                 *d += w;
             }
         }
-        for (s, &d) in adj.inv_sqrt_degree[..len].iter_mut().zip(&degree[..len]) {
+        for (s, &d) in inv_sqrt_degree.iter_mut().zip(&*degree) {
             // The vectorising square root: libm's is legacy-SSE inline assembly, and one call per
             // node inside AVX code cost more than the whole loop should.
             *s = 1.0 / crate::math::sqrt(d);
         }
-        adj
+        Self {
+            xs,
+            ys,
+            inv_sqrt_degree,
+            knn_radius_sq,
+            block,
+            weight,
+            inv_two_sigma_sq,
+        }
+    }
+
+    /// The per-node arrays, for the row kernels.
+    #[inline(always)]
+    fn nodes(&self) -> Nodes<'_> {
+        Nodes {
+            xs: self.xs,
+            ys: self.ys,
+            inv_sqrt_degree: self.inv_sqrt_degree,
+            knn_radius_sq: self.knn_radius_sq,
+            weight: self.weight,
+            inv_two_sigma_sq: self.inv_two_sigma_sq,
+        }
     }
 
     /// Number of nodes.
     pub const fn len(&self) -> usize {
-        self.len
+        self.xs.len()
     }
 
-    /// Always `false` for an adjacency built from a [`Graph`].
+    /// Always `false` for an adjacency built from a graph.
     pub const fn is_empty(&self) -> bool {
-        self.len == 0
+        self.xs.is_empty()
     }
 
     /// The edge-weight function.
@@ -108,7 +177,7 @@ impl<const N: usize> NormalizedAdjacency<N> {
         self.weight
     }
 
-    /// The degree `D_ii` of node `i` (including its self-loop); `0` for padding.
+    /// The degree `D_ii` of node `i` (including its self-loop); `0` past the last node.
     pub fn degree(&self, i: usize) -> f32 {
         match self.inv_sqrt_degree.get(i) {
             Some(&d) if d > 0.0 => 1.0 / (d * d),
@@ -116,112 +185,39 @@ impl<const N: usize> NormalizedAdjacency<N> {
         }
     }
 
-    /// The coefficient `Â_ij`; `0` if either index is padding or out of range.
+    /// The coefficient `Â_ij`; `0` if either index is past the last node.
     pub fn coefficient(&self, i: usize, j: usize) -> f32 {
-        if i >= self.len || j >= self.len {
+        let len = self.len();
+        if i >= len || j >= len {
             return 0.0;
         }
-        let mut row = [0.0f32; N];
-        self.coefficient_row(i, &mut row);
-        row[j]
-    }
-
-    /// Squared distances from node `i` to every slot (padding gets +inf, `i` itself 0).
-    #[inline(always)]
-    fn distances_sq(&self, i: usize, row: &mut [f32; N]) {
-        let (xi, yi) = (self.xs[i], self.ys[i]);
-        let len = self.len;
-        for ((r, &x), &y) in row[..len]
-            .iter_mut()
-            .zip(&self.xs[..len])
-            .zip(&self.ys[..len])
-        {
-            let (dx, dy) = (x - xi, y - yi);
-            *r = dx * dx + dy * dy;
+        // Row `i` from `j` on, as the kernels compute it; the first value is `Â_ij`.
+        let mut one = [0.0f32; 1];
+        let nodes = self.nodes();
+        if i == j {
+            return nodes.inv_sqrt_degree[i] * nodes.inv_sqrt_degree[i];
         }
-        row[len..].fill(f32::INFINITY);
-    }
-
-    /// The raw weights `w_ij` of row `i` of `A` for `j` in `start..len` (no self-loop:
-    /// `row[i] = 0` if `i >= start`); the rest of `row` is left as it was.
-    #[inline(always)]
-    fn weight_row_from(&self, i: usize, start: usize, row: &mut [f32; N]) {
-        self.row_from::<false>(i, start, row);
-    }
-
-    /// Row `i` of `Â` (padding 0).
-    #[inline(always)]
-    fn coefficient_row(&self, i: usize, row: &mut [f32; N]) {
-        self.row_from::<true>(i, 0, row);
-        row[self.len..].fill(0.0);
-    }
-
-    /// Weights of row `i` for `j` in `start..len`, times `D_ii^-1/2 D_jj^-1/2` if `SCALED`
-    /// (and then with the self-loop coefficient `1 / D_ii` at `i`), else with `0` at `i`.
-    /// One loop per edge function, so that each vectorises with its scaling fused in.
-    #[inline(always)]
-    fn row_from<const SCALED: bool>(&self, i: usize, start: usize, row: &mut [f32; N]) {
-        let len = self.len;
-        if start >= len {
-            return;
-        }
-        let (xi, yi) = (self.xs[i], self.ys[i]);
-        let a = self.inv_two_sigma_sq;
-        let di = self.inv_sqrt_degree[i];
-        // `w * (di * dj)`, or `w` unscaled.
-        let scale = |w: f32, dj: f32| if SCALED { w * (di * dj) } else { w };
-        let pairs = row[start..len]
-            .iter_mut()
-            .zip(self.xs[start..len].iter().zip(&self.ys[start..len]))
-            .zip(&self.inv_sqrt_degree[start..len]);
-        match self.weight {
-            EdgeWeight::Distance => {
-                for ((r, (&x, &y)), &dj) in pairs {
-                    let (dx, dy) = (x - xi, y - yi);
-                    *r = scale(crate::math::sqrt(dx * dx + dy * dy), dj);
-                }
-            }
-            EdgeWeight::Gaussian { .. } => {
-                for ((r, (&x, &y)), &dj) in pairs {
-                    let (dx, dy) = (x - xi, y - yi);
-                    *r = scale(crate::math::exp_nonpositive(-(dx * dx + dy * dy) * a), dj);
-                }
-            }
-            EdgeWeight::Knn { .. } => {
-                let ri = self.knn_radius_sq[i];
-                for (((r, (&x, &y)), &dj), &rj) in pairs.zip(&self.knn_radius_sq[start..len]) {
-                    let (dx, dy) = (x - xi, y - yi);
-                    let d2 = dx * dx + dy * dy;
-                    let w = crate::math::exp_nonpositive(-d2 * a);
-                    *r = if d2 <= ri || d2 <= rj {
-                        scale(w, dj)
-                    } else {
-                        0.0
-                    };
-                }
-            }
-        }
-        if i >= start {
-            row[i] = if SCALED { di * di } else { 0.0 };
-        }
+        nodes.row_range::<true>(i, j, j + 1, &mut one);
+        one[0]
     }
 
     /// `output = Â input`, recomputing the weights from positions.
     ///
     /// # Errors
-    /// [`GraphError::BadMatrix`] if `stride < cols` or a buffer is shorter than `N * stride`.
+    /// [`GraphError::BadMatrix`] if `stride < cols` or a buffer is shorter than
+    /// `len() * stride`.
     pub fn apply(
-        &self,
+        &mut self,
         input: &[f32],
         output: &mut [f32],
         cols: usize,
         stride: usize,
     ) -> Result<(), GraphError> {
-        check_matrix::<N>(input.len(), cols, stride)?;
-        check_matrix::<N>(output.len(), cols, stride)?;
+        let len = self.len();
+        let input = check_matrix(input, len, cols, stride)?;
+        let output = check_matrix_mut(output, len, cols, stride)?;
         dispatch(Apply {
             adjacency: self,
-            dense: None,
             input,
             output,
             cols,
@@ -230,67 +226,55 @@ impl<const N: usize> NormalizedAdjacency<N> {
         Ok(())
     }
 
-    /// [`apply`](Self::apply) on checked buffers, compiled for `isa`.
+    /// [`apply`](Self::apply) on buffers of exactly `len * stride` values, compiled for `isa`.
     #[inline(always)]
     fn apply_checked<I: Isa>(
-        &self,
+        &mut self,
         input: &[f32],
         output: &mut [f32],
         cols: usize,
         stride: usize,
         isa: I,
     ) {
-        let mut row = [0.0f32; N];
-        let mut block = [[0.0f32; N]; ROW_BLOCK];
-        for (b, rows) in output
-            .chunks_exact_mut(stride * ROW_BLOCK)
-            .take(N / ROW_BLOCK)
-            .enumerate()
-        {
+        let len = self.len();
+        let nodes = Nodes {
+            xs: self.xs,
+            ys: self.ys,
+            inv_sqrt_degree: self.inv_sqrt_degree,
+            knn_radius_sq: self.knn_radius_sq,
+            weight: self.weight,
+            inv_two_sigma_sq: self.inv_two_sigma_sq,
+        };
+        let Some(block) = self.block.get_mut(..ROW_BLOCK * len) else {
+            return;
+        };
+        let (b0, rest) = block.split_at_mut(len);
+        let (b1, rest) = rest.split_at_mut(len);
+        let (b2, b3) = rest.split_at_mut(len);
+        let mut block = [b0, b1, b2, b3];
+        for (b, rows) in output.chunks_mut(stride * ROW_BLOCK).enumerate() {
             let i0 = b * ROW_BLOCK;
-            if i0 >= self.len {
-                for out in rows.chunks_exact_mut(stride) {
-                    out[..cols].fill(0.0);
-                }
-                continue;
-            }
             for (r, coefficients) in block.iter_mut().enumerate() {
-                if i0 + r < self.len {
-                    self.coefficient_row(i0 + r, coefficients);
+                if i0 + r < len {
+                    nodes.coefficient_row(i0 + r, coefficients);
                 } else {
                     coefficients.fill(0.0);
                 }
             }
-            propagate_rows(rows, &block, self.len, input, cols, stride, isa);
-        }
-        // N not a multiple of ROW_BLOCK: the last rows one at a time.
-        for i in (N / ROW_BLOCK) * ROW_BLOCK..N {
-            let Some(out) = output.get_mut(i * stride..(i + 1) * stride) else {
-                break;
-            };
-            if i < self.len {
-                self.coefficient_row(i, &mut row);
-                accumulate_row(&mut out[..cols], &row[..self.len], input, stride, isa);
-            } else {
-                out[..cols].fill(0.0);
-            }
+            propagate_rows(rows, &block, len, input, cols, stride, isa);
         }
     }
 
-    /// Writes `Â` as a dense row-major `N x N` matrix (padding rows and columns zero).
+    /// Writes `Â` as a dense row-major `len() x len()` matrix.
     ///
     /// # Errors
-    /// [`GraphError::BadMatrix`] if `dense` holds fewer than `N * N` elements.
+    /// [`GraphError::BadMatrix`] if `dense` holds fewer than `len() * len()` elements.
     pub fn fill_dense(&self, dense: &mut [f32]) -> Result<(), GraphError> {
-        check_matrix::<N>(dense.len(), N, N)?;
-        let mut row = [0.0f32; N];
-        for (i, out) in dense.chunks_exact_mut(N).take(N).enumerate() {
-            if i < self.len {
-                self.coefficient_row(i, &mut row);
-                out.copy_from_slice(&row);
-            } else {
-                out.fill(0.0);
-            }
+        let len = self.len();
+        let dense = check_matrix_mut(dense, len, len, len)?;
+        let nodes = self.nodes();
+        for (i, out) in dense.chunks_exact_mut(len.max(1)).enumerate() {
+            nodes.coefficient_row(i, out);
         }
         Ok(())
     }
@@ -307,12 +291,13 @@ impl<const N: usize> NormalizedAdjacency<N> {
         cols: usize,
         stride: usize,
     ) -> Result<(), GraphError> {
-        check_matrix::<N>(dense.len(), N, N)?;
-        check_matrix::<N>(input.len(), cols, stride)?;
-        check_matrix::<N>(output.len(), cols, stride)?;
-        dispatch(Apply {
-            adjacency: self,
-            dense: Some(dense),
+        let len = self.len();
+        let dense = check_matrix(dense, len, len, len)?;
+        let input = check_matrix(input, len, cols, stride)?;
+        let output = check_matrix_mut(output, len, cols, stride)?;
+        dispatch(ApplyDense {
+            len,
+            dense,
             input,
             output,
             cols,
@@ -320,246 +305,191 @@ impl<const N: usize> NormalizedAdjacency<N> {
         });
         Ok(())
     }
+}
 
-    /// [`apply_dense`](Self::apply_dense) on checked buffers, compiled for `isa`.
+impl Nodes<'_> {
+    /// Row `i` of `Â` into `row` (`len` values).
     #[inline(always)]
-    fn apply_dense_checked<I: Isa>(
-        &self,
-        dense: &[f32],
-        input: &[f32],
-        output: &mut [f32],
-        cols: usize,
-        stride: usize,
-        isa: I,
-    ) {
-        for (i, (out, row)) in output
-            .chunks_exact_mut(stride)
-            .zip(dense.chunks_exact(N))
-            .enumerate()
-        {
-            let out = &mut out[..cols];
-            if i < self.len {
-                accumulate_row(out, &row[..self.len], input, stride, isa);
-            } else {
-                out.fill(0.0);
+    fn coefficient_row(&self, i: usize, row: &mut [f32]) {
+        self.row_from::<true>(i, 0, row);
+    }
+
+    /// Weights of row `i` for `j` in `start..len` into `row[start..len]` (`row` holds `len`
+    /// values; the rest is left as it was), times `D_ii^-1/2 D_jj^-1/2` if `SCALED` (and then
+    /// with the self-loop coefficient `1 / D_ii` at `i`), else with `0` at `i`.
+    #[inline(always)]
+    fn row_from<const SCALED: bool>(&self, i: usize, start: usize, row: &mut [f32]) {
+        let len = self.xs.len();
+        if start >= len {
+            return;
+        }
+        let Some(row) = row.get_mut(..len) else {
+            return;
+        };
+        self.row_range::<SCALED>(i, start, len, &mut row[start..]);
+        if i >= start {
+            let di = self.inv_sqrt_degree[i];
+            row[i] = if SCALED { di * di } else { 0.0 };
+        }
+    }
+
+    /// Weights of row `i` for `j` in `start..end` into `out` (`end - start` values; `j == i`
+    /// gets the plain weight formula, the callers overwrite it). One loop per edge function,
+    /// so that each vectorises with its scaling fused in.
+    #[inline(always)]
+    fn row_range<const SCALED: bool>(&self, i: usize, start: usize, end: usize, out: &mut [f32]) {
+        let (xi, yi) = (self.xs[i], self.ys[i]);
+        let a = self.inv_two_sigma_sq;
+        let di = self.inv_sqrt_degree[i];
+        // `w * (di * dj)`, or `w` unscaled.
+        let scale = |w: f32, dj: f32| if SCALED { w * (di * dj) } else { w };
+        let pairs = out
+            .iter_mut()
+            .zip(self.xs[start..end].iter().zip(&self.ys[start..end]))
+            .zip(&self.inv_sqrt_degree[start..end]);
+        match self.weight {
+            EdgeWeight::Distance => {
+                for ((r, (&x, &y)), &dj) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = scale(crate::math::sqrt(dx * dx + dy * dy), dj);
+                }
+            }
+            EdgeWeight::Gaussian { .. } => {
+                for ((r, (&x, &y)), &dj) in pairs {
+                    let (dx, dy) = (x - xi, y - yi);
+                    *r = scale(crate::math::exp_nonpositive(-(dx * dx + dy * dy) * a), dj);
+                }
+            }
+            EdgeWeight::Knn { .. } => {
+                let ri = self.knn_radius_sq[i];
+                for (((r, (&x, &y)), &dj), &rj) in pairs.zip(&self.knn_radius_sq[start..end]) {
+                    let (dx, dy) = (x - xi, y - yi);
+                    let d2 = dx * dx + dy * dy;
+                    let w = crate::math::exp_nonpositive(-d2 * a);
+                    *r = if d2 <= ri || d2 <= rj {
+                        scale(w, dj)
+                    } else {
+                        0.0
+                    };
+                }
             }
         }
     }
 }
 
-/// [`NormalizedAdjacency::new`] as a [`Kernel`].
-struct New<'a, const N: usize> {
-    graph: &'a Graph<N>,
-    weight: EdgeWeight,
-}
-
-impl<const N: usize> Kernel for New<'_, N> {
-    type Output = NormalizedAdjacency<N>;
-
-    #[inline(always)]
-    fn run<I: Isa>(self, isa: I) -> Self::Output {
-        NormalizedAdjacency::new_valid(self.graph, self.weight, isa)
+/// Squared distances from node `i` to every node (`i` itself 0) into `row` (`xs.len()`
+/// values).
+#[inline(always)]
+fn distances_sq(xs: &[f32], ys: &[f32], i: usize, row: &mut [f32]) {
+    let (xi, yi) = (xs[i], ys[i]);
+    for ((r, &x), &y) in row.iter_mut().zip(xs).zip(ys) {
+        let (dx, dy) = (x - xi, y - yi);
+        *r = dx * dx + dy * dy;
     }
 }
 
-/// [`NormalizedAdjacency::apply`] (or, with `dense`, `apply_dense`) as a [`Kernel`].
-struct Apply<'a, const N: usize> {
-    adjacency: &'a NormalizedAdjacency<N>,
-    dense: Option<&'a [f32]>,
-    input: &'a [f32],
-    output: &'a mut [f32],
+/// [`NormalizedAdjacency::new`] as a [`Kernel`].
+struct New<'g, 'a> {
+    graph: GraphView<'g>,
+    weight: EdgeWeight,
+    buffer: &'a mut [f32],
+}
+
+impl<'a> Kernel for New<'_, 'a> {
+    type Output = NormalizedAdjacency<'a>;
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) -> Self::Output {
+        NormalizedAdjacency::new_valid(self.graph, self.weight, self.buffer, isa)
+    }
+}
+
+/// [`NormalizedAdjacency::apply`] as a [`Kernel`].
+struct Apply<'s, 'a> {
+    adjacency: &'s mut NormalizedAdjacency<'a>,
+    input: &'s [f32],
+    output: &'s mut [f32],
     cols: usize,
     stride: usize,
 }
 
-impl<const N: usize> Kernel for Apply<'_, N> {
+impl Kernel for Apply<'_, '_> {
     type Output = ();
 
     #[inline(always)]
     fn run<I: Isa>(self, isa: I) {
         let Self {
             adjacency,
+            input,
+            output,
+            cols,
+            stride,
+        } = self;
+        adjacency.apply_checked(input, output, cols, stride, isa);
+    }
+}
+
+/// [`NormalizedAdjacency::apply_dense`] as a [`Kernel`].
+struct ApplyDense<'s> {
+    len: usize,
+    dense: &'s [f32],
+    input: &'s [f32],
+    output: &'s mut [f32],
+    cols: usize,
+    stride: usize,
+}
+
+impl Kernel for ApplyDense<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<I: Isa>(self, isa: I) {
+        let Self {
+            len,
             dense,
             input,
             output,
             cols,
             stride,
         } = self;
-        match dense {
-            Some(dense) => {
-                adjacency.apply_dense_checked(dense, input, output, cols, stride, isa);
-            }
-            None => adjacency.apply_checked(input, output, cols, stride, isa),
+        for (out, row) in output
+            .chunks_exact_mut(stride)
+            .zip(dense.chunks_exact(len.max(1)))
+        {
+            accumulate_row(&mut out[..cols], row, input, stride, isa);
         }
     }
 }
 
-/// Output rows per register block of [`propagate_rows`].
-const ROW_BLOCK: usize = 4;
-/// Output columns per register block of [`propagate_rows`]: two AVX registers.
-const COL_BLOCK: usize = 16;
-
-/// `rows[r][..cols] = sum_{j < len} block[r][j] * input[j][..cols]` for the [`ROW_BLOCK`]
-/// rows of `rows` (row `r` at `r * stride`). Rows whose coefficients are all zero (padding)
-/// come out zero.
+/// `matrix` cut to `rows * stride` values.
 ///
-/// A register block of [`ROW_BLOCK`] x [`COL_BLOCK`] accumulators (8 AVX registers) runs
-/// down the input rows: each loaded input segment is used by four output rows, so the input
-/// is streamed a quarter as often as row by row, and the eight independent accumulators keep
-/// both floating-point units busy. Each sum runs over `j` in order.
-#[inline(always)]
-fn propagate_rows<const N: usize, I: Isa>(
-    rows: &mut [f32],
-    block: &[[f32; N]; ROW_BLOCK],
-    len: usize,
-    input: &[f32],
+/// # Errors
+/// [`GraphError::BadMatrix`] if it is shorter or `stride` is zero or below `cols`.
+fn check_matrix(
+    matrix: &[f32],
+    rows: usize,
     cols: usize,
     stride: usize,
-    isa: I,
-) {
-    let len = len.min(N);
-    let mut c0 = 0;
-    while c0 + COL_BLOCK <= cols {
-        propagate_block::<N, COL_BLOCK, I>(rows, block, len, input, stride, c0, isa);
-        c0 += COL_BLOCK;
-    }
-    while c0 + 8 <= cols {
-        propagate_block::<N, 8, I>(rows, block, len, input, stride, c0, isa);
-        c0 += 8;
-    }
-    while c0 < cols {
-        propagate_block::<N, 1, I>(rows, block, len, input, stride, c0, isa);
-        c0 += 1;
+) -> Result<&[f32], GraphError> {
+    let needed = rows.saturating_mul(stride);
+    let given = matrix.len();
+    match matrix.get(..needed) {
+        Some(m) if stride >= cols && stride > 0 => Ok(m),
+        _ => Err(GraphError::BadMatrix { needed, given }),
     }
 }
 
-#[inline(always)]
-fn propagate_block<const N: usize, const C: usize, I: Isa>(
-    rows: &mut [f32],
-    block: &[[f32; N]; ROW_BLOCK],
-    len: usize,
-    input: &[f32],
-    stride: usize,
-    c0: usize,
-    isa: I,
-) {
-    let mut acc = [[0.0f32; C]; ROW_BLOCK];
-    let [b0, b1, b2, b3] = block;
-    let coefficients = b0[..len]
-        .iter()
-        .zip(&b1[..len])
-        .zip(&b2[..len])
-        .zip(&b3[..len]);
-    for ((((&w0, &w1), &w2), &w3), x) in coefficients.zip(input.chunks_exact(stride)) {
-        // Always `Some`: `c0 + C <= cols <= stride`.
-        let Some(x) = x
-            .get(c0..c0 + C)
-            .and_then(|x| <&[f32; C]>::try_from(x).ok())
-        else {
-            continue;
-        };
-        for (acc, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
-            for (a, &v) in acc.iter_mut().zip(x) {
-                *a = isa.mul_add(w, v, *a);
-            }
-        }
-    }
-    for (r, acc) in acc.iter().enumerate() {
-        if let Some(out) = rows.get_mut(r * stride + c0..r * stride + c0 + C) {
-            out.copy_from_slice(acc);
-        }
-    }
-}
-
-/// `out = sum_j row[j] * input[j]` over the first `out.len()` columns.
-///
-/// Columns go in blocks whose accumulators stay in registers for the whole sum, and four
-/// coefficients are taken at a time into separate accumulators, so that the multiply-adds of
-/// one block do not wait on each other: enough independent chains to keep both FMA units of
-/// an x86-64-v3 core busy even at 8 columns.
-#[inline(always)]
-fn accumulate_row<I: Isa>(out: &mut [f32], row: &[f32], input: &[f32], stride: usize, isa: I) {
-    let cols = out.len();
-    let mut c0 = 0;
-    while c0 + 32 <= cols {
-        accumulate_block::<32, I>(out, row, input, stride, c0, isa);
-        c0 += 32;
-    }
-    while c0 + 16 <= cols {
-        accumulate_block::<16, I>(out, row, input, stride, c0, isa);
-        c0 += 16;
-    }
-    while c0 + 8 <= cols {
-        accumulate_block::<8, I>(out, row, input, stride, c0, isa);
-        c0 += 8;
-    }
-    while c0 < cols {
-        accumulate_block::<1, I>(out, row, input, stride, c0, isa);
-        c0 += 1;
-    }
-}
-
-/// Coefficients taken at a time, each into its own accumulator.
-const UNROLL: usize = 4;
-
-#[inline(always)]
-fn accumulate_block<const C: usize, I: Isa>(
-    out: &mut [f32],
-    row: &[f32],
-    input: &[f32],
-    stride: usize,
-    c0: usize,
-    isa: I,
-) {
-    // Always `Some` where called: `c0 + C <= cols <= stride` and `input` holds `N` rows.
-    #[inline(always)]
-    fn block<const C: usize>(x: &[f32], at: usize) -> Option<&[f32; C]> {
-        x.get(at..at + C)
-            .and_then(|x| <&[f32; C]>::try_from(x).ok())
-    }
-    let mut acc = [[0.0f32; C]; UNROLL];
-    let rows = input.chunks_exact(stride * UNROLL);
-    let full = row.len() / UNROLL;
-    for (w, x) in row.chunks_exact(UNROLL).zip(rows) {
-        for (u, (acc, &w)) in acc.iter_mut().zip(w).enumerate() {
-            let Some(x) = block::<C>(x, u * stride + c0) else {
-                continue;
-            };
-            for (a, &v) in acc.iter_mut().zip(x) {
-                *a = isa.mul_add(w, v, *a);
-            }
-        }
-    }
-    let tail = input.get(full * UNROLL * stride..).unwrap_or_default();
-    for (u, &w) in row
-        .get(full * UNROLL..)
-        .unwrap_or_default()
-        .iter()
-        .enumerate()
-    {
-        let Some(x) = block::<C>(tail, u * stride + c0) else {
-            continue;
-        };
-        for (a, &v) in acc[0].iter_mut().zip(x) {
-            *a = isa.mul_add(w, v, *a);
-        }
-    }
-    let [a0, a1, a2, a3] = acc;
-    if let Some(out) = out.get_mut(c0..c0 + C) {
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = (a0[k] + a1[k]) + (a2[k] + a3[k]);
-        }
-    }
-}
-
-fn check_matrix<const N: usize>(
-    given: usize,
+/// [`check_matrix`] for an output.
+fn check_matrix_mut(
+    matrix: &mut [f32],
+    rows: usize,
     cols: usize,
     stride: usize,
-) -> Result<(), GraphError> {
-    let needed = N.saturating_mul(stride);
-    if stride < cols || stride == 0 || given < needed {
-        return Err(GraphError::BadMatrix { needed, given });
+) -> Result<&mut [f32], GraphError> {
+    let needed = rows.saturating_mul(stride);
+    let given = matrix.len();
+    match matrix.get_mut(..needed) {
+        Some(m) if stride >= cols && stride > 0 => Ok(m),
+        _ => Err(GraphError::BadMatrix { needed, given }),
     }
-    Ok(())
 }

@@ -39,6 +39,13 @@ pub enum GraphError {
     EmptyImage,
     /// The edge-weight parameters are not usable (non-positive or non-finite `sigma`, `k = 0`).
     BadEdgeWeight,
+    /// A graph capacity below [`MIN_NODES`](crate::MIN_NODES) or above its storage.
+    BadCapacity {
+        /// The capacity asked for.
+        capacity: usize,
+        /// The storage's capacity `N`.
+        storage: usize,
+    },
     /// A feature matrix or output buffer is too small for the graph, or its stride is smaller
     /// than its column count.
     BadMatrix {
@@ -67,6 +74,11 @@ impl fmt::Display for GraphError {
             Self::EmptyImage => f.write_str("the image has a zero width or height"),
             Self::BadEdgeWeight => f.write_str(
                 "edge-weight parameters out of range (sigma must be finite and positive, k at least 1)",
+            ),
+            Self::BadCapacity { capacity, storage } => write!(
+                f,
+                "graph capacity {capacity} not in {}..={storage} (the storage holds {storage} nodes)",
+                crate::MIN_NODES
             ),
             Self::BadMatrix { needed, given } => write!(
                 f,

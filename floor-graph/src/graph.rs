@@ -2,17 +2,23 @@
 
 use core::cmp::Ordering;
 
-use crate::{Descriptor, GraphError, ImageSize, Keypoint};
+use crate::{Descriptor, GraphError, GraphView, ImageSize, Keypoint};
 
 /// The fewest nodes a graph may have.
 pub const MIN_NODES: usize = 3;
 
-/// A graph of at most `N` keypoints of one image, with their descriptors.
+/// Storage for a graph of at most `N` keypoints of one image, with their descriptors.
 ///
-/// Nodes are the `N` strongest keypoints by response; ties go to the keypoint that comes first
-/// in the input, so the same input always gives the same graph. Used slots come first, ordered
-/// from strongest to weakest; slots `len()..N` are padding (see [`Graph::mask`]) and hold
-/// default values that no computation reads.
+/// Nodes are the [`capacity`](Self::capacity) strongest keypoints by response (`N`, or the
+/// smaller capacity given to [`rebuild_with_capacity`](Self::rebuild_with_capacity)); ties go
+/// to the keypoint that comes first in the input, so the same input always gives the same
+/// graph. Used slots come first, ordered from strongest to weakest; slots `len()..N` are
+/// padding (see [`Graph::mask`]) and hold default values that no computation reads.
+///
+/// The stages (embedding, retrieval, pose) take the graph as a [`GraphView`]
+/// ([`view`](Self::view)), whose length is a run-time value: they are compiled once for every
+/// capacity. `Graph<N>` is only the fixed-capacity, allocation-free storage, for a `static`
+/// or a `Box`.
 ///
 /// The graph is complete: its edges and their weights follow from the node positions and an
 /// [`EdgeWeight`](crate::EdgeWeight), see [`NormalizedAdjacency`](crate::NormalizedAdjacency).
@@ -22,6 +28,7 @@ pub struct Graph<const N: usize> {
     descriptors: [Descriptor; N],
     source: [u32; N],
     len: usize,
+    capacity: usize,
     image: ImageSize,
 }
 
@@ -66,6 +73,7 @@ impl<const N: usize> Graph<N> {
             descriptors: [Descriptor::ZERO; N],
             source: [0; N],
             len: 0,
+            capacity: N,
             image: ImageSize::new(0, 0),
         }
     }
@@ -81,7 +89,32 @@ impl<const N: usize> Graph<N> {
         keypoints: &[Keypoint],
         descriptors: &[Descriptor],
     ) -> Result<(), GraphError> {
+        self.rebuild_with_capacity(N, image, keypoints, descriptors)
+    }
+
+    /// Builds the graph of the `capacity` strongest keypoints in place (`capacity <= N`): the
+    /// graph [`Graph::<capacity>::rebuild`](Self::rebuild) would build, bit for bit, held in
+    /// storage of `N`. One `Graph<N>` thus serves every capacity up to `N` chosen at run time
+    /// (a map's node count).
+    ///
+    /// # Errors
+    /// [`GraphError::BadCapacity`] if `capacity` is below [`MIN_NODES`] or above `N`, else as
+    /// [`from_features`](Self::from_features); the graph is then left with no nodes.
+    pub fn rebuild_with_capacity(
+        &mut self,
+        capacity: usize,
+        image: ImageSize,
+        keypoints: &[Keypoint],
+        descriptors: &[Descriptor],
+    ) -> Result<(), GraphError> {
         self.len = 0;
+        if !(MIN_NODES..=N).contains(&capacity) {
+            return Err(GraphError::BadCapacity {
+                capacity,
+                storage: N,
+            });
+        }
+        self.capacity = capacity;
         if image.width == 0 || image.height == 0 {
             return Err(GraphError::EmptyImage);
         }
@@ -112,7 +145,7 @@ impl<const N: usize> Graph<N> {
         }
 
         // The chosen indices go into `source` first, then are sorted there.
-        let len = select_strongest(keypoints, &mut self.source);
+        let len = select_strongest(keypoints, &mut self.source[..capacity]);
         let chosen = self.source.get_mut(..len).unwrap_or_default();
         chosen.sort_unstable_by(|&a, &b| stronger(keypoints, a, b));
         self.source[len..].fill(u32::MAX);
@@ -131,9 +164,26 @@ impl<const N: usize> Graph<N> {
         Ok(())
     }
 
+    /// The graph as the stages take it: its nodes, image and capacity, borrowed.
+    pub fn view(&self) -> GraphView<'_> {
+        GraphView::new(
+            self.keypoints(),
+            self.descriptors(),
+            self.source_indices(),
+            self.image,
+            self.capacity,
+        )
+    }
+
     /// Number of used slots (nodes).
     pub const fn len(&self) -> usize {
         self.len
+    }
+
+    /// The most nodes the last build kept: `N`, or the capacity given to
+    /// [`rebuild_with_capacity`](Self::rebuild_with_capacity).
+    pub const fn capacity(&self) -> usize {
+        self.capacity
     }
 
     /// `false` for a built graph (at least [`MIN_NODES`] nodes); `true` only for
@@ -186,15 +236,16 @@ fn stronger(keypoints: &[Keypoint], a: u32, b: u32) -> Ordering {
     rb.total_cmp(&ra).then(a.cmp(&b))
 }
 
-/// Writes the indices of the `min(N, len)` strongest keypoints into `out` (in no particular
-/// order) and returns how many were written. A binary heap whose root is the weakest kept
-/// keypoint: O(M log N) time, no allocation.
-fn select_strongest<const N: usize>(keypoints: &[Keypoint], out: &mut [u32; N]) -> usize {
+/// Writes the indices of the `min(out.len(), keypoints.len())` strongest keypoints into `out`
+/// (in no particular order) and returns how many were written. A binary heap whose root is
+/// the weakest kept keypoint: O(M log N) time, no allocation.
+fn select_strongest(keypoints: &[Keypoint], out: &mut [u32]) -> usize {
+    let n = out.len();
     // `weaker(a, b)`: a would be evicted before b.
     let weaker = |a: u32, b: u32| stronger(keypoints, a, b) == Ordering::Greater;
     let mut len = 0usize;
     for index in 0..keypoints.len() as u32 {
-        if len < N {
+        if len < n {
             // Sift up.
             let mut child = len;
             out[child] = index;
@@ -263,6 +314,29 @@ mod tests {
             g.mask(),
             [true, true, true, true, true, false, false, false]
         );
+    }
+
+    #[test]
+    fn a_smaller_capacity_builds_the_graph_of_that_capacity() {
+        let kps: [Keypoint; 9] =
+            core::array::from_fn(|i| kp(i as f32, 2.0 * i as f32, ((i * 7) % 5) as f32));
+        let descs: [Descriptor; 9] = core::array::from_fn(|i| Descriptor([i as u8; 128]));
+        let small = Graph::<4>::from_features(IMG, &kps, &descs).unwrap();
+        let mut big = Graph::<8>::new();
+        big.rebuild_with_capacity(4, IMG, &kps, &descs).unwrap();
+        assert_eq!((big.capacity(), small.capacity()), (4, 4));
+        assert_eq!(big.view(), small.view());
+        assert_eq!(
+            big.rebuild_with_capacity(9, IMG, &kps, &descs),
+            Err(GraphError::BadCapacity {
+                capacity: 9,
+                storage: 8
+            })
+        );
+        assert!(big.is_empty());
+        assert!(big.rebuild_with_capacity(2, IMG, &kps, &descs).is_err());
+        big.rebuild(IMG, &kps, &descs).unwrap();
+        assert_eq!((big.capacity(), big.len()), (8, 8));
     }
 
     #[test]

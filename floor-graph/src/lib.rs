@@ -22,8 +22,10 @@ mod keypoint;
 pub mod math;
 pub mod names;
 mod pose;
+mod propagate;
 pub mod random;
 pub mod stats;
+mod view;
 pub mod wire;
 
 pub use adjacency::NormalizedAdjacency;
@@ -33,3 +35,4 @@ pub use error::GraphError;
 pub use graph::{Graph, MIN_NODES};
 pub use keypoint::{DESCRIPTOR_LEN, Descriptor, ImageSize, Keypoint};
 pub use pose::{Pose2, wrap_angle};
+pub use view::GraphView;

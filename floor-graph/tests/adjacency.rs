@@ -87,7 +87,8 @@ fn check_against_reference<const N: usize>(rng: &mut TestRng, n: usize, weight: 
     // Strongest first equals input order here, as responses decrease.
     let used = &kps[..graph.len()];
     let reference = dense_reference(used, IMAGE, weight);
-    let adj = NormalizedAdjacency::new(&graph, weight).unwrap();
+    let mut buffer = vec![f32::NAN; NormalizedAdjacency::FLOATS_PER_NODE * N];
+    let mut adj = NormalizedAdjacency::new(graph.view(), weight, &mut buffer).unwrap();
     let len = graph.len();
 
     for i in 0..N {
@@ -112,25 +113,22 @@ fn check_against_reference<const N: usize>(rng: &mut TestRng, n: usize, weight: 
         .collect();
     let mut y = vec![f32::NAN; N * stride];
     adj.apply(&x, &mut y, cols, stride).unwrap();
-    let mut dense = vec![0.0; N * N];
+    let mut dense = vec![0.0; len * len];
     adj.fill_dense(&mut dense).unwrap();
     let mut y_dense = vec![f32::NAN; N * stride];
     adj.apply_dense(&dense, &x, &mut y_dense, cols, stride)
         .unwrap();
     for i in 0..N {
         for c in 0..cols {
-            let want: f64 = if i < len {
-                (0..len)
-                    .map(|j| reference[i][j] * f64::from(x[j * stride + c]))
-                    .sum()
-            } else {
-                0.0
-            };
-            let scale: f64 = if i < len {
-                (0..len).map(|j| reference[i][j].abs()).sum()
-            } else {
-                1.0
-            };
+            if i >= len {
+                // Rows past the graph are neither read nor written.
+                assert!(y[i * stride + c].is_nan() && y_dense[i * stride + c].is_nan());
+                continue;
+            }
+            let want: f64 = (0..len)
+                .map(|j| reference[i][j] * f64::from(x[j * stride + c]))
+                .sum();
+            let scale: f64 = (0..len).map(|j| reference[i][j].abs()).sum();
             for (name, got) in [
                 ("apply", y[i * stride + c]),
                 ("apply_dense", y_dense[i * stride + c]),
@@ -175,8 +173,11 @@ fn knn_with_large_k_is_the_gaussian_graph() {
     let mut rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
     let kps = random_keypoints(&mut rng, 20);
     let graph = Graph::<20>::from_features(IMAGE, &kps, &[Descriptor::ZERO; 20]).unwrap();
-    let g = NormalizedAdjacency::new(&graph, EdgeWeight::Gaussian { sigma: 0.1 }).unwrap();
-    let k = NormalizedAdjacency::new(&graph, EdgeWeight::Knn { k: 19, sigma: 0.1 }).unwrap();
+    let (mut gb, mut kb) = ([0.0; 160], [0.0; 160]);
+    let gauss = EdgeWeight::Gaussian { sigma: 0.1 };
+    let g = NormalizedAdjacency::new(graph.view(), gauss, &mut gb).unwrap();
+    let knn = EdgeWeight::Knn { k: 19, sigma: 0.1 };
+    let k = NormalizedAdjacency::new(graph.view(), knn, &mut kb).unwrap();
     for i in 0..20 {
         for j in 0..20 {
             assert_eq!(g.coefficient(i, j), k.coefficient(i, j));
@@ -194,7 +195,9 @@ fn rows_of_degree_normalised_self_loops() {
         Keypoint::at(807.0, 607.0, 1.0),
     ];
     let graph = Graph::<3>::from_features(IMAGE, &kps, &[Descriptor::ZERO; 3]).unwrap();
-    let adj = NormalizedAdjacency::new(&graph, EdgeWeight::Gaussian { sigma: 0.05 }).unwrap();
+    let mut buffer = [0.0; 24];
+    let weight = EdgeWeight::Gaussian { sigma: 0.05 };
+    let adj = NormalizedAdjacency::new(graph.view(), weight, &mut buffer).unwrap();
     assert!((adj.degree(0) - 2.0).abs() < 1e-6);
     assert!((adj.degree(2) - 1.0).abs() < 1e-6);
     assert!((adj.coefficient(0, 1) - 0.5).abs() < 1e-6);
@@ -219,25 +222,36 @@ fn bad_parameters_and_buffers_are_refused() {
         EdgeWeight::Knn { k: 0, sigma: 0.1 },
         EdgeWeight::Knn { k: 3, sigma: -1.0 },
     ] {
+        let mut buffer = [0.0; 24];
         assert_eq!(
-            NormalizedAdjacency::new(&graph, bad),
-            Err(GraphError::BadEdgeWeight)
+            NormalizedAdjacency::new(graph.view(), bad, &mut buffer).err(),
+            Some(GraphError::BadEdgeWeight)
         );
     }
-    let adj = NormalizedAdjacency::new(&graph, EdgeWeight::Distance).unwrap();
+    let mut short = [0.0; 23];
+    assert_eq!(
+        NormalizedAdjacency::new(graph.view(), EdgeWeight::Distance, &mut short).err(),
+        Some(GraphError::BadMatrix {
+            needed: 24,
+            given: 23
+        })
+    );
+    let mut buffer = [0.0; 24];
+    let mut adj =
+        NormalizedAdjacency::new(graph.view(), EdgeWeight::Distance, &mut buffer).unwrap();
     let x = [0.0f32; 16];
     let mut y = [0.0f32; 16];
     assert!(adj.apply(&x, &mut y, 4, 4).is_ok());
     assert_eq!(
-        adj.apply(&x[..15], &mut y, 4, 4),
+        adj.apply(&x[..11], &mut y, 4, 4),
         Err(GraphError::BadMatrix {
-            needed: 16,
-            given: 15
+            needed: 12,
+            given: 11
         })
     );
     assert!(adj.apply(&x, &mut y, 5, 4).is_err());
     assert!(adj.apply(&x, &mut y, 0, 0).is_err());
-    assert!(adj.fill_dense(&mut y[..15]).is_err());
+    assert!(adj.fill_dense(&mut y[..8]).is_err());
 }
 
 #[test]

@@ -1,158 +1,79 @@
-//! The part of a [`FrameLocalizer`](crate::FrameLocalizer) that depends on the graph's node
-//! count: the graph, the scratch buffers and the Localizer for one `N`, chosen at run time.
+//! The part of a [`FrameLocalizer`](crate::FrameLocalizer) that holds per-node memory: the
+//! graph, the scratch buffers and the Localizer, for the node count read from the map.
 //!
-//! A graph's node count is a compile-time constant (`Graph<N>`, `Scratch<N>`), a map's is
-//! read from its file. [`AnyEngine`] holds the engine of one of the [`NODE_COUNTS`] and
-//! lends it as an [`Engine`] trait object, so only its three matches name the counts.
-//!
-//! The engine is owned as an enum of the concrete types rather than a `Box<dyn Engine + 'a>`:
-//! the compiler assumes a trait object's destructor may use `'a`, so callers would have to
-//! keep the map and weights bytes borrowed until the `FrameLocalizer` is dropped. The enum's
-//! variants have no destructor that reads them, so the borrow may end with the last use.
+//! The stages take the graph as a [`GraphView`](floor_graph::GraphView) and the scratch as a
+//! [`ScratchView`](floor_localize::ScratchView), whose lengths are run-time values: one
+//! storage of [`MAX_NODES`] serves every one of the [`NODE_COUNTS`], the graph built with
+//! the map's count as its capacity, through one compiled path.
 
 use floor_gcn::{Scratch as GcnScratch, Weights};
 use floor_graph::{Descriptor, Graph, GraphError, ImageSize, Keypoint};
-use floor_localize::{Fix, LocalizeError, Localizer, Prediction, Prior, Scratch};
+use floor_localize::{Fix, LocalizeError, Localizer, MAX_NODES, Prediction, Prior, Scratch};
 use rand_pcg::Pcg64;
 
 use crate::located::Search;
 
-/// Node counts a [`FrameLocalizer`](crate::FrameLocalizer) is compiled for (a graph's size is
-/// a compile-time constant); a map built with another count is refused.
+/// Node counts a [`FrameLocalizer`](crate::FrameLocalizer) accepts (those maps are built
+/// with); a map built with another count is refused.
 pub const NODE_COUNTS: [usize; 8] = [16, 32, 64, 128, 192, 256, 320, 512];
 
-/// One frame's graph and Localizer calls, for the node count the engine was made for.
-pub(crate) trait Engine<'a> {
-    /// Graph nodes per frame.
-    fn nodes(&self) -> usize;
+// Every supported count fits the storage.
+const _: () = assert!(NODE_COUNTS[NODE_COUNTS.len() - 1] <= MAX_NODES);
 
-    /// Builds the frame's graph from its keypoints and descriptors.
-    fn graph(
-        &mut self,
-        size: ImageSize,
-        keypoints: &[Keypoint],
-        descriptors: &[Descriptor],
-    ) -> Result<(), GraphError>;
-
-    /// Embeds the graph once more, for timing only (the Localizer embeds again and reports
-    /// any error itself).
-    fn embed(&mut self, weights: &Weights<'_>);
-
-    /// Localizes the graph: the whole map, near `prior`, or tracked from `prior` and
-    /// `prediction`.
-    fn solve(
-        &mut self,
-        search: Search,
-        prior: &Prior,
-        prediction: Option<&Prediction>,
-        rng: &mut Pcg64,
-    ) -> Result<Fix, LocalizeError>;
+/// One frame's graph and Localizer calls, for graphs of `nodes` nodes.
+pub(crate) struct Engine<'a> {
+    localizer: Localizer<'a>,
+    nodes: usize,
+    graph: Box<Graph<MAX_NODES>>,
+    scratch: Box<Scratch<MAX_NODES>>,
+    gcn: Box<GcnScratch<MAX_NODES>>,
 }
 
-/// The engine of one of the [`NODE_COUNTS`].
-pub(crate) enum AnyEngine<'a> {
-    N16(Box<Nodes<'a, 16>>),
-    N32(Box<Nodes<'a, 32>>),
-    N64(Box<Nodes<'a, 64>>),
-    N128(Box<Nodes<'a, 128>>),
-    N192(Box<Nodes<'a, 192>>),
-    N256(Box<Nodes<'a, 256>>),
-    N320(Box<Nodes<'a, 320>>),
-    N512(Box<Nodes<'a, 512>>),
-}
-
-impl<'a> AnyEngine<'a> {
+impl<'a> Engine<'a> {
     /// The engine of `nodes` nodes per graph, or `None` if that is not one of
     /// [`NODE_COUNTS`].
     pub(crate) fn new(nodes: usize, localizer: Localizer<'a>) -> Option<Self> {
-        Some(match nodes {
-            16 => Self::N16(Nodes::boxed(localizer)),
-            32 => Self::N32(Nodes::boxed(localizer)),
-            64 => Self::N64(Nodes::boxed(localizer)),
-            128 => Self::N128(Nodes::boxed(localizer)),
-            192 => Self::N192(Nodes::boxed(localizer)),
-            256 => Self::N256(Nodes::boxed(localizer)),
-            320 => Self::N320(Nodes::boxed(localizer)),
-            512 => Self::N512(Nodes::boxed(localizer)),
-            _ => return None,
-        })
-    }
-
-    /// The engine, to read.
-    pub(crate) fn get(&self) -> &dyn Engine<'a> {
-        match self {
-            Self::N16(e) => &**e,
-            Self::N32(e) => &**e,
-            Self::N64(e) => &**e,
-            Self::N128(e) => &**e,
-            Self::N192(e) => &**e,
-            Self::N256(e) => &**e,
-            Self::N320(e) => &**e,
-            Self::N512(e) => &**e,
-        }
-    }
-
-    /// The engine, to run.
-    pub(crate) fn get_mut(&mut self) -> &mut dyn Engine<'a> {
-        match self {
-            Self::N16(e) => &mut **e,
-            Self::N32(e) => &mut **e,
-            Self::N64(e) => &mut **e,
-            Self::N128(e) => &mut **e,
-            Self::N192(e) => &mut **e,
-            Self::N256(e) => &mut **e,
-            Self::N320(e) => &mut **e,
-            Self::N512(e) => &mut **e,
-        }
-    }
-}
-
-/// The graph, the scratch buffers and the Localizer for graphs of `N` nodes.
-pub(crate) struct Nodes<'a, const N: usize> {
-    localizer: Localizer<'a>,
-    graph: Box<Graph<N>>,
-    scratch: Box<Scratch<N>>,
-    gcn: Box<GcnScratch<N>>,
-}
-
-impl<'a, const N: usize> Nodes<'a, N> {
-    fn boxed(localizer: Localizer<'a>) -> Box<Self> {
-        Box::new(Self {
+        NODE_COUNTS.contains(&nodes).then(|| Self {
             localizer,
+            nodes,
             graph: Box::new(Graph::new()),
             scratch: Box::new(Scratch::new()),
             gcn: Box::new(GcnScratch::new()),
         })
     }
-}
 
-impl<'a, const N: usize> Engine<'a> for Nodes<'a, N> {
-    fn nodes(&self) -> usize {
-        N
+    /// Graph nodes per frame.
+    pub(crate) fn nodes(&self) -> usize {
+        self.nodes
     }
 
-    fn graph(
+    /// Builds the frame's graph from its keypoints and descriptors.
+    pub(crate) fn graph(
         &mut self,
         size: ImageSize,
         keypoints: &[Keypoint],
         descriptors: &[Descriptor],
     ) -> Result<(), GraphError> {
-        *self.graph = Graph::from_features(size, keypoints, descriptors)?;
-        Ok(())
+        self.graph
+            .rebuild_with_capacity(self.nodes, size, keypoints, descriptors)
     }
 
-    fn embed(&mut self, weights: &Weights<'_>) {
-        let _ = floor_gcn::embed(weights, &self.graph, &mut self.gcn);
+    /// Embeds the graph once more, for timing only (the Localizer embeds again and reports
+    /// any error itself).
+    pub(crate) fn embed(&mut self, weights: &Weights<'_>) {
+        let _ = floor_gcn::embed(weights, self.graph.view(), &mut self.gcn);
     }
 
-    fn solve(
+    /// Localizes the graph: the whole map, near `prior`, or tracked from `prior` and
+    /// `prediction`.
+    pub(crate) fn solve(
         &mut self,
         search: Search,
         prior: &Prior,
         prediction: Option<&Prediction>,
         rng: &mut Pcg64,
     ) -> Result<Fix, LocalizeError> {
-        let (graph, scratch) = (&*self.graph, &mut *self.scratch);
+        let (graph, scratch) = (self.graph.view(), &mut *self.scratch);
         match search {
             Search::Tracked => self.localizer.track(graph, prior, prediction, scratch, rng),
             Search::Near => self.localizer.locate_near(graph, prior, scratch, rng),
@@ -182,11 +103,11 @@ mod tests {
         )
         .unwrap();
         for nodes in NODE_COUNTS {
-            let engine = AnyEngine::new(nodes, localizer).unwrap();
-            assert_eq!(engine.get().nodes(), nodes);
+            let engine = Engine::new(nodes, localizer).unwrap();
+            assert_eq!(engine.nodes(), nodes);
         }
         for nodes in [0, 8, 100, 257, 1024] {
-            assert!(AnyEngine::new(nodes, localizer).is_none(), "{nodes}");
+            assert!(Engine::new(nodes, localizer).is_none(), "{nodes}");
         }
     }
 

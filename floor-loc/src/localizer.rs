@@ -16,7 +16,7 @@ use rand_core::SeedableRng;
 use rand_pcg::Pcg64;
 
 use crate::camera::{SCALE_TOLERANCE, check_camera, rectify_in_place};
-use crate::engine::AnyEngine;
+use crate::engine::Engine;
 use crate::error::Error;
 use crate::frame::Frame;
 use crate::located::{Failure, Located, Search, Timings};
@@ -85,7 +85,7 @@ impl Default for Options {
 /// # }
 /// ```
 pub struct FrameLocalizer<'a> {
-    engine: AnyEngine<'a>,
+    engine: Engine<'a>,
     landmarks: Option<(LandmarkLocalizer<'a>, Box<LandmarkScratch>)>,
     weights: Weights<'a>,
     map: Map<'a>,
@@ -102,7 +102,7 @@ pub struct FrameLocalizer<'a> {
 impl fmt::Debug for FrameLocalizer<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("FrameLocalizer")
-            .field("nodes", &self.engine.get().nodes())
+            .field("nodes", &self.engine.nodes())
             .field("camera", &self.camera)
             .field("mount", &self.mount)
             .field("options", &self.options)
@@ -144,7 +144,7 @@ impl<'a> FrameLocalizer<'a> {
             };
             localizer = Localizer::new(weights, map, config).map_err(Error::Localize)?;
         }
-        let engine = AnyEngine::new(nodes, localizer).ok_or(Error::Nodes(nodes))?;
+        let engine = Engine::new(nodes, localizer).ok_or(Error::Nodes(nodes))?;
         // A landmark map without image keypoints localizes through its landmarks.
         let landmark_map = map.landmarks().is_some() && map.keypoint_count() == 0;
         let landmark_config = options
@@ -210,7 +210,7 @@ impl<'a> FrameLocalizer<'a> {
 
     /// Graph nodes per frame.
     pub fn nodes(&self) -> usize {
-        self.engine.get().nodes()
+        self.engine.nodes()
     }
 
     /// Localizes one frame against the whole map: every frame a kidnapped-robot solution.
@@ -266,10 +266,7 @@ impl<'a> FrameLocalizer<'a> {
         }
         let t = Instant::now();
         let size = ImageSize::new(self.camera.width, self.camera.height);
-        let graph = self
-            .engine
-            .get_mut()
-            .graph(size, &self.keypoints, &self.descriptors);
+        let graph = self.engine.graph(size, &self.keypoints, &self.descriptors);
         timings.graph_s = t.elapsed().as_secs_f64();
         match graph {
             Err(GraphError::TooFewNodes { found, .. }) => {
@@ -281,7 +278,7 @@ impl<'a> FrameLocalizer<'a> {
         }
         if self.options.time_embedding && !self.options.baseline {
             let t = Instant::now();
-            self.engine.get_mut().embed(&self.weights);
+            self.engine.embed(&self.weights);
             timings.embed_s = t.elapsed().as_secs_f64();
         }
         let global = Some((Search::Global, NO_PRIOR));
@@ -292,10 +289,7 @@ impl<'a> FrameLocalizer<'a> {
         let t = Instant::now();
         let mut answer = None;
         for (search, prior) in searches.into_iter().flatten() {
-            let fix = self
-                .engine
-                .get_mut()
-                .solve(search, &prior, prediction, &mut self.rng);
+            let fix = self.engine.solve(search, &prior, prediction, &mut self.rng);
             let done = match &fix {
                 Ok(f) if search == Search::Tracked => {
                     let kept = f.status.is_ok() && accept(f).unwrap_or(true);

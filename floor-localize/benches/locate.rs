@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % queries.len();
             localizer
-                .locate(black_box(&queries[i]), &mut scratch, &mut rng)
+                .locate(black_box(queries[i].view()), &mut *scratch, &mut rng)
                 .unwrap()
         })
     });
@@ -61,7 +61,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % queries.len();
             baseline
-                .locate(black_box(&queries[i]), &mut scratch, &mut rng)
+                .locate(black_box(queries[i].view()), &mut *scratch, &mut rng)
                 .unwrap()
         })
     });

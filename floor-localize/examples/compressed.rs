@@ -128,7 +128,9 @@ fn main() {
         let (mut errors, mut cpu) = (Vec::new(), Vec::new());
         for (truth, graph) in &frames {
             let c0 = thread_cpu_ms();
-            let fix = localizer.locate(graph, &mut scratch, &mut qrng).unwrap();
+            let fix = localizer
+                .locate(graph.view(), &mut *scratch, &mut qrng)
+                .unwrap();
             cpu.push(thread_cpu_ms() - c0);
             if fix
                 .neighbours

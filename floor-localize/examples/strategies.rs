@@ -261,12 +261,14 @@ fn main() {
                 radius,
             });
             let t = Instant::now();
-            let _ = localizer.retrieve(graph, &mut scratch, p.as_ref()).unwrap();
+            let _ = localizer
+                .retrieve(graph.view(), &mut *scratch, p.as_ref())
+                .unwrap();
             row.retrieve_ms.push(1000.0 * t.elapsed().as_secs_f64());
             let t = Instant::now();
             let fix = match &p {
-                Some(p) => localizer.locate_near(graph, p, &mut scratch, &mut qrng),
-                None => localizer.locate(graph, &mut scratch, &mut qrng),
+                Some(p) => localizer.locate_near(graph.view(), p, &mut *scratch, &mut qrng),
+                None => localizer.locate(graph.view(), &mut *scratch, &mut qrng),
             }
             .unwrap();
             row.add(&fix, *truth, &poses, 1000.0 * t.elapsed().as_secs_f64());
@@ -279,7 +281,9 @@ fn main() {
     ));
     for (truth, graph) in frames.iter().take(baseline_queries) {
         let t = Instant::now();
-        let fix = baseline.locate(graph, &mut scratch, &mut qrng).unwrap();
+        let fix = baseline
+            .locate(graph.view(), &mut *scratch, &mut qrng)
+            .unwrap();
         row.add(&fix, *truth, &poses, 1000.0 * t.elapsed().as_secs_f64());
     }
     row.print();

@@ -48,6 +48,14 @@ pub enum LocalizeError {
         /// The `k` asked for.
         k: usize,
     },
+    /// The graph's capacity is above what the scratch holds, or above
+    /// [`MAX_NODES`](crate::MAX_NODES).
+    TooManyNodes {
+        /// The graph's capacity.
+        capacity: usize,
+        /// The most the scratch (or the pose stage) takes.
+        max: usize,
+    },
 }
 
 impl fmt::Display for LocalizeError {
@@ -71,6 +79,10 @@ impl fmt::Display for LocalizeError {
             Self::BadParameter { name } => write!(f, "{name} out of range"),
             // `MAX_NEIGHBOURS` is floor-db's `MAX_K`.
             Self::BadK { k } => write!(f, "k = {k} out of range 1..={}", floor_db::MAX_K),
+            Self::TooManyNodes { capacity, max } => write!(
+                f,
+                "a graph of capacity {capacity}, the scratch or the pose stage takes at most {max}"
+            ),
         }
     }
 }

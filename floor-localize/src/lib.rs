@@ -27,12 +27,13 @@ pub use landmark::{
     MAX_FRAME_KEYPOINTS, MAX_VIEW,
 };
 pub use localizer::{BaselineLocalizer, Localizer};
+pub use pose::MAX_NODES;
 pub use retrieval::Retrieval;
 pub use retrieval::baseline::BaselineScan;
 pub use retrieval::embedding::{EmbeddingKnn, EncoderBuffers};
 pub use retrieval::nearest::Nearest;
 pub use retrieval::voting::VotingBuffers;
-pub use scratch::Scratch;
+pub use scratch::{Scratch, ScratchInner, ScratchView, Slot};
 pub use vocabulary::config::{
     Config, EstimatorKind, FeatureVoting, MAX_NEIGHBOURS, MAX_VOTES_PER_NODE, PositionKind,
     RetrievalKind, Strategy,

@@ -3,17 +3,18 @@
 
 use floor_db::Map;
 use floor_gcn::Weights;
-use floor_graph::Graph;
+use floor_graph::GraphView;
 use heapless::Vec as HVec;
 use rand_core::RngCore;
 
 use crate::error::LocalizeError;
+use crate::pose::MAX_NODES;
 use crate::pose::{candidates, fuse_candidates, rerank};
 use crate::retrieval::Retrieval;
 use crate::retrieval::baseline::BaselineScan;
 use crate::retrieval::embedding::EmbeddingKnn;
 use crate::retrieval::nearest::Nearest;
-use crate::scratch::Scratch;
+use crate::scratch::ScratchView;
 use crate::vocabulary::config::{Config, FeatureVoting, MAX_NEIGHBOURS, Strategy};
 use crate::vocabulary::fix::Fix;
 use crate::vocabulary::prior::{Prediction, Prior};
@@ -96,31 +97,37 @@ impl<'a> Localizer<'a> {
     ///
     /// # Errors
     /// As [`locate`](Self::locate).
-    pub fn retrieve<const N: usize>(
+    pub fn retrieve(
         &self,
-        graph: &Graph<N>,
-        scratch: &mut Scratch<N>,
+        graph: GraphView<'_>,
+        scratch: &mut ScratchView,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
         let count = self.config.retrieved();
         check_frame(&self.map, graph, count)?;
         let map = &self.map;
+        let nodes = graph.capacity();
         match &self.retrieval {
-            Retriever::Embedding(e) => e.retrieve(map, graph, scratch.encoder(), count, prior),
-            Retriever::Voting(v) => v.retrieve(map, graph, scratch.voting(), count, prior),
+            Retriever::Embedding(e) => {
+                e.retrieve(map, graph, scratch.encoder(nodes)?, count, prior)
+            }
+            Retriever::Voting(v) => v.retrieve(map, graph, scratch.voting(nodes)?, count, prior),
             Retriever::Baseline(b) => b.retrieve(map, graph, (), count, prior),
         }
     }
 
-    /// Localizes one frame.
+    /// Localizes one frame: `graph` (a [`Graph`](floor_graph::Graph)'s view) in `scratch`
+    /// (a `&mut Scratch<N>` coerces to it), whose arena must hold the graph's capacity.
     ///
     /// # Errors
-    /// Bad input only ([`LocalizeError::CameraMismatch`], encoder or pose-stage refusals); a
-    /// frame that cannot be placed is `Ok` with a failed [`Status`](crate::Status) saying why.
-    pub fn locate<const N: usize, R: RngCore>(
+    /// Bad input only ([`LocalizeError::CameraMismatch`], [`LocalizeError::TooManyNodes`] for
+    /// a graph whose capacity is above the scratch's or [`MAX_NODES`], encoder or pose-stage
+    /// refusals); a frame that cannot be placed is `Ok` with a failed
+    /// [`Status`](crate::Status) saying why.
+    pub fn locate<R: RngCore>(
         &self,
-        graph: &Graph<N>,
-        scratch: &mut Scratch<N>,
+        graph: GraphView<'_>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         self.locate_prior(graph, None, scratch, rng)
@@ -131,11 +138,11 @@ impl<'a> Localizer<'a> {
     ///
     /// # Errors
     /// As [`locate`](Self::locate).
-    pub fn locate_near<const N: usize, R: RngCore>(
+    pub fn locate_near<R: RngCore>(
         &self,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         prior: &Prior,
-        scratch: &mut Scratch<N>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         self.locate_prior(graph, Some(prior), scratch, rng)
@@ -151,12 +158,12 @@ impl<'a> Localizer<'a> {
     ///
     /// # Errors
     /// As [`locate`](Self::locate).
-    pub fn track<const N: usize, R: RngCore>(
+    pub fn track<R: RngCore>(
         &self,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         prior: &Prior,
         prediction: Option<&Prediction>,
-        scratch: &mut Scratch<N>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         check_frame(&self.map, graph, self.config.k)?;
@@ -167,7 +174,7 @@ impl<'a> Localizer<'a> {
             &retrieved,
             prediction,
             &self.config,
-            scratch.pose(),
+            scratch.pose(graph.capacity())?,
             rng,
         )?;
         fuse_candidates(&self.map, &found, retrieved, &self.config)
@@ -183,11 +190,11 @@ impl<'a> Localizer<'a> {
         &self.map
     }
 
-    fn locate_prior<const N: usize, R: RngCore>(
+    fn locate_prior<R: RngCore>(
         &self,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         prior: Option<&Prior>,
-        scratch: &mut Scratch<N>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         let retrieved = self.retrieve(graph, scratch, prior)?;
@@ -197,7 +204,7 @@ impl<'a> Localizer<'a> {
             &retrieved,
             None,
             &self.config,
-            scratch.pose(),
+            scratch.pose(graph.capacity())?,
             rng,
         )?;
         let neighbours = if self.config.rerank.is_some() {
@@ -235,10 +242,10 @@ impl<'a> BaselineLocalizer<'a> {
     ///
     /// # Errors
     /// As [`Localizer::locate`].
-    pub fn locate<const N: usize, R: RngCore>(
+    pub fn locate<R: RngCore>(
         &self,
-        graph: &Graph<N>,
-        scratch: &mut Scratch<N>,
+        graph: GraphView<'_>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         self.0.locate(graph, scratch, rng)
@@ -248,11 +255,11 @@ impl<'a> BaselineLocalizer<'a> {
     ///
     /// # Errors
     /// As [`Localizer::locate`].
-    pub fn locate_near<const N: usize, R: RngCore>(
+    pub fn locate_near<R: RngCore>(
         &self,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         prior: &Prior,
-        scratch: &mut Scratch<N>,
+        scratch: &mut ScratchView,
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         self.0.locate_near(graph, prior, scratch, rng)
@@ -265,12 +272,14 @@ impl<'a> BaselineLocalizer<'a> {
 }
 
 /// Checks a frame before any stage touches it: the map has images, `k` is in range, the
-/// frame has the map camera's size.
-fn check_frame<const N: usize>(
-    map: &Map<'_>,
-    graph: &Graph<N>,
-    k: usize,
-) -> Result<(), LocalizeError> {
+/// graph's capacity is at most [`MAX_NODES`], the frame has the map camera's size.
+fn check_frame(map: &Map<'_>, graph: GraphView<'_>, k: usize) -> Result<(), LocalizeError> {
+    if graph.capacity() > MAX_NODES {
+        return Err(LocalizeError::TooManyNodes {
+            capacity: graph.capacity(),
+            max: MAX_NODES,
+        });
+    }
     if map.is_empty() {
         return Err(LocalizeError::EmptyMap);
     }

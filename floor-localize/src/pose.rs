@@ -4,7 +4,7 @@
 use core::mem::size_of;
 
 use floor_db::{Map, Projector};
-use floor_graph::{Descriptor, Graph, Keypoint};
+use floor_graph::{Descriptor, GraphView, Keypoint};
 use floor_pose::{
     Camera, Candidate, ErrorKind, FeaturesRef, Guide, HomographyEstimator, ModelKind, Pose2,
     RigidEstimator, SimilarityEstimator, candidate, fit_neighbour, fit_neighbour_auto, fuse,
@@ -17,6 +17,12 @@ use crate::error::LocalizeError;
 use crate::vocabulary::config::{Config, EstimatorKind, MAX_NEIGHBOURS};
 use crate::vocabulary::fix::{Fix, Status, base_pose};
 use crate::vocabulary::prior::Prediction;
+
+/// The largest graph capacity the pose stage takes: the capacity floor-pose's matching and
+/// fits are compiled for (their stack buffers and outputs, sized by a compile-time
+/// capacity; one instantiation serves every graph up to it). floor-loc's and floor-train's
+/// node counts go up to it.
+pub const MAX_NODES: usize = 512;
 
 /// The pose stage's working memory, carved from the scratch arena: one entry per graph node
 /// in each slice.
@@ -67,9 +73,9 @@ fn map_camera(map: &Map<'_>) -> Result<(Camera, Pose2), LocalizeError> {
 
 /// Fits `graph` against each of `images`; the images with a trustworthy fit and their pose
 /// candidates, in the order given.
-pub(crate) fn candidates<const N: usize, R: RngCore>(
+pub(crate) fn candidates<R: RngCore>(
     map: &Map<'_>,
-    graph: &Graph<N>,
+    graph: GraphView<'_>,
     images: &[u32],
     prediction: Option<&Prediction>,
     config: &Config,
@@ -89,7 +95,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
     let query_descriptors: &[Descriptor] = match (code_dims, map.pca()) {
         (Some(dims), Some(pca)) => {
             projector.load(pca);
-            let n = graph.len().min(N);
+            let n = graph.len().min(query_codes.len());
             for (q, d) in query_codes.iter_mut().zip(graph.descriptors()).take(n) {
                 *q = Descriptor::ZERO;
                 projector.project(&d.0, &mut q.0[..dims.min(floor_db::MAX_PCA_DIMS)]);
@@ -131,7 +137,7 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
         let pose = Pose2::new(p[0], p[1], p[2]);
         let guide =
             prediction.and_then(|q| guide(&camera, &q.camera_pose, &pose, q.radius_px(&camera)));
-        let fit = fit_against::<N, R>(
+        let fit = fit_against(
             &query,
             &neighbour,
             &pose,
@@ -153,9 +159,10 @@ pub(crate) fn candidates<const N: usize, R: RngCore>(
 }
 
 /// Matches `query` against `neighbour` (the keypoints of a map image at `pose`, or the
-/// landmarks seen from a hypothesis at `pose`, in that camera's pixels), fits the configured
-/// model robustly and turns the fit into a pose candidate.
-pub(crate) fn fit_against<const N: usize, R: RngCore>(
+/// landmarks seen from a hypothesis at `pose`, in that camera's pixels; at most
+/// [`MAX_NODES`] on each side), fits the configured model robustly and turns the fit into a
+/// pose candidate.
+pub(crate) fn fit_against<R: RngCore>(
     query: &FeaturesRef<'_>,
     neighbour: &FeaturesRef<'_>,
     pose: &Pose2,
@@ -168,7 +175,7 @@ pub(crate) fn fit_against<const N: usize, R: RngCore>(
     match config.estimator {
         EstimatorKind::Auto => {
             let side = f64::from(camera.width.max(camera.height));
-            fit_neighbour_auto::<_, N>(
+            fit_neighbour_auto::<_, MAX_NODES>(
                 query,
                 neighbour,
                 &config.matching,
@@ -181,17 +188,17 @@ pub(crate) fn fit_against<const N: usize, R: RngCore>(
             .and_then(|(fit, kind)| candidate(&fit, camera, pose, camera).map(with_kind(kind)))
         }
         EstimatorKind::Rigid => {
-            fit_candidate::<_, _, N>(&RigidEstimator, query, neighbour, guide, config, rng)
+            fit_candidate(&RigidEstimator, query, neighbour, guide, config, rng)
                 .and_then(|fit| candidate(&fit, camera, pose, camera))
         }
         EstimatorKind::Similarity => {
             let estimator = SimilarityEstimator::new(0.9, 1.1)?;
-            fit_candidate::<_, _, N>(&estimator, query, neighbour, guide, config, rng)
+            fit_candidate(&estimator, query, neighbour, guide, config, rng)
                 .and_then(|fit| candidate(&fit, camera, pose, camera))
                 .map(with_kind(ModelKind::Similarity))
         }
         EstimatorKind::Homography => {
-            fit_candidate::<_, _, N>(&HomographyEstimator, query, neighbour, guide, config, rng)
+            fit_candidate(&HomographyEstimator, query, neighbour, guide, config, rng)
                 .and_then(|fit| candidate(&fit, camera, pose, camera))
                 .map(with_kind(ModelKind::Homography))
         }
@@ -261,7 +268,7 @@ fn dominant_model(found: &[(u32, Candidate)]) -> ModelKind {
     best
 }
 
-fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
+fn fit_candidate<E: floor_pose::Estimator, R: RngCore>(
     estimator: &E,
     query: &FeaturesRef<'_>,
     neighbour: &FeaturesRef<'_>,
@@ -269,7 +276,7 @@ fn fit_candidate<E: floor_pose::Estimator, R: RngCore, const N: usize>(
     config: &Config,
     rng: &mut R,
 ) -> Result<floor_pose::Fit<E::Model>, floor_pose::PoseError> {
-    fit_neighbour::<E, R, N>(
+    fit_neighbour::<E, R, MAX_NODES>(
         estimator,
         query,
         neighbour,

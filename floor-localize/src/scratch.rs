@@ -6,6 +6,7 @@ use core::mem::size_of;
 use floor_db::Projector;
 
 use crate::arena::{Arena, Word};
+use crate::error::LocalizeError;
 use crate::pose::PoseBuffers;
 use crate::retrieval::embedding::EncoderBuffers;
 use crate::retrieval::voting::VotingBuffers;
@@ -23,59 +24,96 @@ const BYTES_PER_NODE: usize = max(
 /// Arena words per graph node.
 const WORDS_PER_NODE: usize = BYTES_PER_NODE.div_ceil(size_of::<Word>());
 
-/// Working memory of a localizer for graphs of `N` nodes.
+/// One graph node's share of a scratch arena: words only the stages read and write.
+pub type Slot = [Word; WORDS_PER_NODE];
+
+/// A localizer's working memory over an arena of type `A`: `[Slot; N]` for [`Scratch<N>`],
+/// `[Slot]` for [`ScratchView`]. The stages take a `&mut ScratchView`, to which a
+/// `&mut Scratch<N>` coerces (as heapless's `&mut Vec<T, N>` does to `&mut VecView<T>`), so
+/// they are compiled once for every capacity.
 ///
 /// The stages of [`locate`](crate::Localizer::locate) never hold memory at the same time, so
 /// they share one arena, sized for the largest of them: first the retrieval's (the encoder's
-/// two `N x 64` activation buffers, dead once the embedding exists, or feature voting's
-/// votes), then the pose stage's (the frame's descriptors as PCA codes, one map image's
-/// keypoints and descriptors). Besides it only the decoded PCA basis is kept.
+/// two `N x 64` activation buffers and the normalised adjacency's, dead once the embedding
+/// exists, or feature voting's votes), then the pose stage's (the frame's descriptors as PCA
+/// codes, one map image's keypoints and descriptors). Besides it only the decoded PCA basis
+/// is kept. A stage carves its buffers for the graph's capacity
+/// ([`GraphView::capacity`](floor_graph::GraphView::capacity)), which must not exceed the
+/// arena's.
+pub struct ScratchInner<A: ?Sized> {
+    projector: Projector,
+    arena: A,
+}
+
+/// Working memory of a localizer for graphs of up to `N` nodes: fixed-capacity storage.
 ///
 /// [`Scratch::new`] is `const` and all zero bytes: a `static` of it lands in `.bss` and is
 /// never built on a stack. Keep it in a `static` or on the heap rather than on a small stack.
-pub struct Scratch<const N: usize> {
-    arena: [[Word; WORDS_PER_NODE]; N],
-    projector: Projector,
-}
+pub type Scratch<const N: usize> = ScratchInner<[Slot; N]>;
+
+/// A [`Scratch`] of any capacity, as the stages take it (`&mut Scratch<N>` coerces to
+/// `&mut ScratchView`).
+pub type ScratchView = ScratchInner<[Slot]>;
 
 impl<const N: usize> Scratch<N> {
     /// Fresh scratch.
     pub const fn new() -> Self {
         Self {
-            arena: [[0; WORDS_PER_NODE]; N],
             projector: Projector::new(),
+            arena: [[0; WORDS_PER_NODE]; N],
         }
-    }
-
-    /// The whole arena for graphs of `N` nodes, and the PCA basis.
-    fn parts(&mut self) -> (Arena<'_>, &mut Projector) {
-        (
-            Arena::new(self.arena.as_flattened_mut(), N),
-            &mut self.projector,
-        )
-    }
-
-    /// The buffers of [`EmbeddingKnn`](crate::EmbeddingKnn) (the encoder's).
-    pub fn encoder(&mut self) -> EncoderBuffers<'_> {
-        EncoderBuffers::carve(&mut self.parts().0)
-    }
-
-    /// The buffers of [`FeatureVoting`](crate::FeatureVoting).
-    pub fn voting(&mut self) -> VotingBuffers<'_> {
-        let (mut arena, projector) = self.parts();
-        VotingBuffers::carve(&mut arena, projector)
-    }
-
-    /// The pose stage's buffers.
-    pub(crate) fn pose(&mut self) -> PoseBuffers<'_> {
-        let (mut arena, projector) = self.parts();
-        PoseBuffers::carve(&mut arena, projector)
     }
 }
 
 impl<const N: usize> Default for Scratch<N> {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+impl ScratchView {
+    /// The most graph nodes the arena holds.
+    pub const fn capacity(&self) -> usize {
+        self.arena.len()
+    }
+
+    /// The arena for graphs of `nodes` nodes, and the PCA basis.
+    fn parts(&mut self, nodes: usize) -> Result<(Arena<'_>, &mut Projector), LocalizeError> {
+        if nodes > self.arena.len() {
+            return Err(LocalizeError::TooManyNodes {
+                capacity: nodes,
+                max: self.arena.len(),
+            });
+        }
+        let words = self.arena.get_mut(..nodes).unwrap_or_default();
+        Ok((
+            Arena::new(words.as_flattened_mut(), nodes),
+            &mut self.projector,
+        ))
+    }
+
+    /// The buffers of [`EmbeddingKnn`](crate::EmbeddingKnn) (the encoder's) for graphs of
+    /// `nodes` nodes.
+    ///
+    /// # Errors
+    /// [`LocalizeError::TooManyNodes`] if `nodes` is above [`capacity`](Self::capacity).
+    pub fn encoder(&mut self, nodes: usize) -> Result<EncoderBuffers<'_>, LocalizeError> {
+        Ok(EncoderBuffers::carve(&mut self.parts(nodes)?.0))
+    }
+
+    /// The buffers of [`FeatureVoting`](crate::FeatureVoting) for graphs of `nodes` nodes.
+    ///
+    /// # Errors
+    /// [`LocalizeError::TooManyNodes`] if `nodes` is above [`capacity`](Self::capacity).
+    pub fn voting(&mut self, nodes: usize) -> Result<VotingBuffers<'_>, LocalizeError> {
+        let (mut arena, projector) = self.parts(nodes)?;
+        Ok(VotingBuffers::carve(&mut arena, projector))
+    }
+
+    /// The pose stage's buffers for graphs of `nodes` nodes.
+    pub(crate) fn pose(&mut self, nodes: usize) -> Result<PoseBuffers<'_>, LocalizeError> {
+        let (mut arena, projector) = self.parts(nodes)?;
+        Ok(PoseBuffers::carve(&mut arena, projector))
     }
 }
 
@@ -93,11 +131,20 @@ mod tests {
             size_of::<Scratch<256>>(),
             256 * EncoderBuffers::BYTES_PER_NODE + size_of::<Projector>()
         );
-        // The README's 128 KiB arena at N = 256.
-        assert_eq!(256 * BYTES_PER_NODE, 128 * 1024);
-        let mut scratch = Box::new(Scratch::<32>::new());
-        assert_eq!(scratch.encoder().rows(), [32; 2]);
-        assert_eq!(scratch.voting().rows(), [32; 1]);
-        assert_eq!(scratch.pose().rows(), [32; 3]);
+        // The README's 136 KiB arena at N = 256.
+        assert_eq!(256 * BYTES_PER_NODE, 136 * 1024);
+        let mut storage = Box::new(Scratch::<32>::new());
+        let scratch: &mut ScratchView = &mut *storage;
+        assert_eq!(scratch.capacity(), 32);
+        assert_eq!(scratch.encoder(32).unwrap().rows(), [32; 3]);
+        assert_eq!(scratch.voting(20).unwrap().rows(), [20; 1]);
+        assert_eq!(scratch.pose(32).unwrap().rows(), [32; 3]);
+        assert_eq!(
+            scratch.pose(33).err(),
+            Some(LocalizeError::TooManyNodes {
+                capacity: 33,
+                max: 32
+            })
+        );
     }
 }

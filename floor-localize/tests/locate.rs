@@ -75,11 +75,15 @@ fn both_localizers_recover_random_poses() {
         for (name, fix) in [
             (
                 "localizer",
-                localizer.locate(&graph, &mut scratch, &mut rng).unwrap(),
+                localizer
+                    .locate(graph.view(), &mut *scratch, &mut rng)
+                    .unwrap(),
             ),
             (
                 "baseline",
-                baseline.locate(&graph, &mut scratch, &mut rng).unwrap(),
+                baseline
+                    .locate(graph.view(), &mut *scratch, &mut rng)
+                    .unwrap(),
             ),
         ] {
             assert_eq!(fix.status, Status::Ok, "{name}");
@@ -108,7 +112,9 @@ fn paper_position_mode_is_bounded_by_the_map_spacing() {
     let mut scratch = Box::new(Scratch::<N>::new());
     let mut rng = Pcg64::seed_from_u64(4);
     let (truth, graph) = query(&setup, &mut rng);
-    let fix = baseline.locate(&graph, &mut scratch, &mut rng).unwrap();
+    let fix = baseline
+        .locate(graph.view(), &mut *scratch, &mut rng)
+        .unwrap();
     assert_eq!(fix.status, Status::Ok);
     let error = ((fix.pose.x - truth[0]).powi(2) + (fix.pose.y - truth[1]).powi(2)).sqrt();
     // The mean of neighbour positions: within the grid spacing, far above the refined mode.
@@ -134,7 +140,7 @@ fn every_estimator_agrees() {
         };
         let fix = BaselineLocalizer::new(map, config)
             .unwrap()
-            .locate(&graph, &mut scratch, &mut rng)
+            .locate(graph.view(), &mut *scratch, &mut rng)
             .unwrap();
         let error = ((fix.pose.x - truth[0]).powi(2) + (fix.pose.y - truth[1]).powi(2)).sqrt();
         assert!(error < 4.0 * POSITION_TOL_M, "{estimator:?}: {error} m");
@@ -150,7 +156,9 @@ fn the_camera_mount_is_taken_out() {
     let mut scratch = Box::new(Scratch::<N>::new());
     let mut rng = Pcg64::seed_from_u64(9);
     let (camera_truth, graph) = query(&setup, &mut rng);
-    let fix = baseline.locate(&graph, &mut scratch, &mut rng).unwrap();
+    let fix = baseline
+        .locate(graph.view(), &mut *scratch, &mut rng)
+        .unwrap();
     // base_link = camera o mount^-1, so base o mount = camera.
     let (s, c) = fix.pose.yaw.sin_cos();
     let x = fix.pose.x + c * mount[0] - s * mount[1];
@@ -197,7 +205,7 @@ fn bad_frames_and_maps_are_refused_or_failed() {
         Graph::<N>::from_features(floor_graph::ImageSize::new(808, 608), &kps, &descs).unwrap();
     let localizer = Localizer::new(weights, map, Config::default()).unwrap();
     assert!(matches!(
-        localizer.locate(&wrong, &mut scratch, &mut rng),
+        localizer.locate(wrong.view(), &mut *scratch, &mut rng),
         Err(LocalizeError::CameraMismatch {
             frame: (808, 608),
             map: (404, 304)
@@ -209,7 +217,9 @@ fn bad_frames_and_maps_are_refused_or_failed() {
     let elsewhere = square_floor(&mut elsewhere_rng, 0.1, 6000);
     let (kps, descs) = elsewhere.view(&CAMERA, [0.05, 0.05, 0.0], 0.0, N, &mut rng);
     let graph = Graph::<N>::from_features(IMAGE, &kps, &descs).unwrap();
-    let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
+    let fix = localizer
+        .locate(graph.view(), &mut *scratch, &mut rng)
+        .unwrap();
     assert!(!fix.status.is_ok(), "{:?}", fix.status);
     // Re-ranking (on by default) keeps only images with a fit: here none, or a few spurious.
     assert!(fix.neighbours.len() <= 3);
@@ -236,9 +246,9 @@ fn the_baseline_strategy_is_the_baseline_localizer() {
         let (_, graph) = query(&setup, &mut rng);
         let seed = rng.next_u64();
         let fixes = [
-            baseline.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
-            weighted.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
-            unweighted.locate(&graph, &mut scratch, &mut Pcg64::seed_from_u64(seed)),
+            baseline.locate(graph.view(), &mut *scratch, &mut Pcg64::seed_from_u64(seed)),
+            weighted.locate(graph.view(), &mut *scratch, &mut Pcg64::seed_from_u64(seed)),
+            unweighted.locate(graph.view(), &mut *scratch, &mut Pcg64::seed_from_u64(seed)),
         ]
         .map(Result::unwrap);
         assert_eq!(fixes[0].status, Status::Ok);

@@ -106,7 +106,9 @@ fn voting_reranking_and_prior_recover_random_poses() {
         let localizer = Localizer::new(weights, map, config).unwrap();
         for _ in 0..6 {
             let (truth, graph) = query(&s.floor, &mut rng);
-            let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
+            let fix = localizer
+                .locate(graph.view(), &mut *scratch, &mut rng)
+                .unwrap();
             assert_eq!(fix.status, Status::Ok, "{name}");
             assert!(
                 error(&fix, truth) < POSITION_TOL_M,
@@ -121,7 +123,7 @@ fn voting_reranking_and_prior_recover_random_poses() {
                 radius: 0.03,
             };
             let fix = localizer
-                .locate_near(&graph, &prior, &mut scratch, &mut rng)
+                .locate_near(graph.view(), &prior, &mut *scratch, &mut rng)
                 .unwrap();
             assert_eq!(fix.status, Status::Ok, "{name} with prior");
             assert!(error(&fix, truth) < POSITION_TOL_M);
@@ -156,7 +158,7 @@ fn a_prior_far_away_fails_rather_than_guesses() {
             radius: 0.01,
         };
         let fix = localizer
-            .locate_near(&graph, &prior, &mut scratch, &mut rng)
+            .locate_near(graph.view(), &prior, &mut *scratch, &mut rng)
             .unwrap();
         assert_eq!(fix.status, Status::NoVerifiedCandidate);
         assert!(fix.neighbours.is_empty());
@@ -182,7 +184,10 @@ fn inverted_file_with_every_list_probed_scores_every_image() {
     let mut rng = Pcg64::seed_from_u64(6);
     for _ in 0..3 {
         let (_, graph) = query(&s.floor, &mut rng);
-        let mut got: Vec<u32> = ivf.retrieve(&graph, &mut scratch, None).unwrap().to_vec();
+        let mut got: Vec<u32> = ivf
+            .retrieve(graph.view(), &mut *scratch, None)
+            .unwrap()
+            .to_vec();
         got.sort_unstable();
         assert_eq!(got, (0..map.len() as u32).collect::<Vec<_>>());
     }
@@ -209,7 +214,9 @@ fn compressed_keypoints_keep_the_pose_exact() {
     let mut rng = Pcg64::seed_from_u64(7);
     for _ in 0..6 {
         let (truth, graph) = query(&s.floor, &mut rng);
-        let fix = localizer.locate(&graph, &mut scratch, &mut rng).unwrap();
+        let fix = localizer
+            .locate(graph.view(), &mut *scratch, &mut rng)
+            .unwrap();
         assert_eq!(fix.status, Status::Ok);
         assert!(
             error(&fix, truth) < 2.0 * POSITION_TOL_M,
@@ -268,8 +275,8 @@ fn the_default_votes_where_the_map_has_an_index_and_embeds_elsewhere() {
         };
         let same = Localizer::new(weights, map, config).unwrap();
         assert_eq!(
-            auto.retrieve(&graph, &mut scratch, None).unwrap(),
-            same.retrieve(&graph, &mut scratch, None).unwrap()
+            auto.retrieve(graph.view(), &mut *scratch, None).unwrap(),
+            same.retrieve(graph.view(), &mut *scratch, None).unwrap()
         );
     }
 }
@@ -291,7 +298,7 @@ fn tracking_verifies_the_images_nearest_the_prior_with_or_without_cells() {
             radius: 0.05,
         };
         let fix = localizer
-            .track(&graph, &prior, None, &mut scratch, &mut rng)
+            .track(graph.view(), &prior, None, &mut *scratch, &mut rng)
             .unwrap();
         assert_eq!(fix.status, Status::Ok, "cells: {}", map.cells().is_some());
         assert!(error(&fix, truth) < POSITION_TOL_M);
@@ -314,7 +321,7 @@ fn tracking_verifies_the_images_nearest_the_prior_with_or_without_cells() {
             radius: 0.05,
         };
         let fix = localizer
-            .track(&graph, &away, None, &mut scratch, &mut rng)
+            .track(graph.view(), &away, None, &mut *scratch, &mut rng)
             .unwrap();
         assert_eq!(fix.status, Status::NoVerifiedCandidate);
         assert!(fix.neighbours.is_empty());
@@ -343,10 +350,10 @@ fn guided_tracking_agrees_with_exhaustive_matching_and_refuses_a_wrong_predictio
             yaw_rad: 0.035,
         };
         let exhaustive = localizer
-            .track(&graph, &prior, None, &mut scratch, &mut rng)
+            .track(graph.view(), &prior, None, &mut *scratch, &mut rng)
             .unwrap();
         let guided = localizer
-            .track(&graph, &prior, Some(&near), &mut scratch, &mut rng)
+            .track(graph.view(), &prior, Some(&near), &mut *scratch, &mut rng)
             .unwrap();
         assert_eq!(exhaustive.status, Status::Ok);
         assert_eq!(guided.status, Status::Ok);
@@ -372,7 +379,7 @@ fn guided_tracking_agrees_with_exhaustive_matching_and_refuses_a_wrong_predictio
             yaw_rad: 0.0,
         };
         let fix = localizer
-            .track(&graph, &prior, Some(&wrong), &mut scratch, &mut rng)
+            .track(graph.view(), &prior, Some(&wrong), &mut *scratch, &mut rng)
             .unwrap();
         assert!(
             fix.status != Status::Ok || error(&fix, truth) < POSITION_TOL_M,

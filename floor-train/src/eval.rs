@@ -4,14 +4,14 @@
 
 use std::ops::Range;
 
-use floor_gcn::{Scratch, Weights};
-use floor_graph::Graph;
+use floor_gcn::Weights;
+use floor_graph::{Graph, NormalizedAdjacency};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::TrainError;
 use crate::data::{Floor, Frame};
-use crate::graph::{dense_graph, mean_descriptor};
+use crate::graph::{MAX_NODES, check_nodes, dense_graph, mean_descriptor};
 use crate::model::Model;
 
 /// The `k` of every recall table.
@@ -72,56 +72,39 @@ pub enum Embedder<'a> {
     MeanSift,
 }
 
-fn embed_weights<const N: usize, const W: usize>(
+/// `floor_gcn::embed_rows` on each frame's graph of `nodes` nodes, with layers up to `W`
+/// wide: one compiled encoder for every node count, the buffers allocated for `nodes`.
+fn embed_weights<const W: usize>(
     weights: &Weights<'_>,
     floor: &Floor,
     frames: &[&Frame],
+    nodes: usize,
 ) -> Result<Vec<Vec<f32>>, TrainError> {
+    check_nodes(nodes)?;
     let size = floor.image_size();
     frames
         .par_iter()
         .map_init(
-            || Box::new(Scratch::<N, W>::new()),
-            |scratch, f| {
-                let g = Box::new(Graph::<N>::from_features(
+            || {
+                (
+                    Box::new(Graph::<MAX_NODES>::new()),
+                    vec![[0.0f32; W]; nodes],
+                    vec![[0.0f32; W]; nodes],
+                    vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * nodes],
+                )
+            },
+            |(graph, product, features, adjacency), f| {
+                graph.rebuild_with_capacity(
+                    nodes,
                     size,
                     &f.features.keypoints,
                     &f.features.descriptors,
-                )?);
-                Ok(floor_gcn::embed(weights, &g, scratch)?.as_slice().to_vec())
+                )?;
+                let e = floor_gcn::embed_rows(weights, graph.view(), product, features, adjacency)?;
+                Ok(e.as_slice().to_vec())
             },
         )
         .collect()
-}
-
-macro_rules! dispatch_weights {
-    ($nodes:expr, $wide:expr, $w:expr, $floor:expr, $frames:expr) => {{
-        macro_rules! arm {
-            ($n:literal) => {
-                if $wide {
-                    embed_weights::<$n, 256>($w, $floor, $frames)
-                } else {
-                    embed_weights::<$n, 64>($w, $floor, $frames)
-                }
-            };
-        }
-        match $nodes {
-            16 => arm!(16),
-            32 => arm!(32),
-            48 => arm!(48),
-            64 => arm!(64),
-            96 => arm!(96),
-            128 => arm!(128),
-            192 => arm!(192),
-            256 => arm!(256),
-            320 => arm!(320),
-            384 => arm!(384),
-            512 => arm!(512),
-            other => Err(TrainError::invalid(format!(
-                "unsupported graph size {other}"
-            ))),
-        }
-    }};
 }
 
 /// Embeds `frames` of `floor` with graphs of `nodes` nodes.
@@ -147,8 +130,12 @@ pub fn embed_frames(
                 .collect()
         }
         Embedder::Weights(w) => {
-            let wide = w.config().widths().iter().skip(1).any(|&x| x > 64);
-            dispatch_weights!(nodes, wide, w, floor, frames)
+            // The one choice left to compile time: the encoder's row width.
+            if w.config().widths().iter().skip(1).any(|&x| x > 64) {
+                embed_weights::<256>(w, floor, frames, nodes)
+            } else {
+                embed_weights::<64>(w, floor, frames, nodes)
+            }
         }
         Embedder::MeanSift => frames
             .par_iter()

@@ -5,7 +5,7 @@
 //! before the `N` strongest are chosen, as a different camera view would.
 
 use faer::Mat;
-use floor_graph::{EdgeWeight, Graph, ImageSize, Keypoint, NormalizedAdjacency};
+use floor_graph::{EdgeWeight, Graph, GraphView, ImageSize, Keypoint, NormalizedAdjacency};
 use rand_core::RngCore;
 
 use crate::TrainError;
@@ -102,47 +102,45 @@ pub fn augment(
     out
 }
 
-/// Builds the [`Graph`] of capacity `nodes` (one of [`SUPPORTED_NODES`]) and hands it to
-/// `f`.
-macro_rules! with_graph {
-    ($nodes:expr, $size:expr, $kp:expr, $desc:expr, |$g:ident| $body:expr) => {{
-        macro_rules! arm {
-            ($n:literal) => {{
-                let $g: Box<Graph<$n>> = Box::new(Graph::<$n>::from_features($size, $kp, $desc)?);
-                $body
-            }};
-        }
-        match $nodes {
-            16 => arm!(16),
-            32 => arm!(32),
-            48 => arm!(48),
-            64 => arm!(64),
-            96 => arm!(96),
-            128 => arm!(128),
-            192 => arm!(192),
-            256 => arm!(256),
-            320 => arm!(320),
-            384 => arm!(384),
-            512 => arm!(512),
-            other => {
-                return Err(TrainError::invalid(format!(
-                    "unsupported graph size {other}; use one of {SUPPORTED_NODES:?}"
-                )));
-            }
-        }
-    }};
+/// The capacity of the trainer's graph storage: the largest of [`SUPPORTED_NODES`]. Every
+/// node count is built in a `Graph<MAX_NODES>` with that count as its capacity.
+pub const MAX_NODES: usize = 512;
+
+const _: () = assert!(SUPPORTED_NODES[SUPPORTED_NODES.len() - 1] <= MAX_NODES);
+
+/// `nodes` checked against [`SUPPORTED_NODES`].
+///
+/// # Errors
+/// [`TrainError::Invalid`] for another count.
+pub(crate) fn check_nodes(nodes: usize) -> Result<(), TrainError> {
+    if SUPPORTED_NODES.contains(&nodes) {
+        Ok(())
+    } else {
+        Err(TrainError::invalid(format!(
+            "unsupported graph size {nodes}; use one of {SUPPORTED_NODES:?}"
+        )))
+    }
 }
 
-fn dense<const N: usize>(
-    g: &Graph<N>,
-    edge: EdgeWeight,
-    input_scale: f32,
-) -> Result<DenseGraph, TrainError> {
+/// The [`Graph`] of capacity `nodes` (one of [`SUPPORTED_NODES`]) of `f`.
+fn graph(
+    f: &ImageFeatures,
+    size: ImageSize,
+    nodes: usize,
+) -> Result<Box<Graph<MAX_NODES>>, TrainError> {
+    check_nodes(nodes)?;
+    let mut g = Box::new(Graph::new());
+    g.rebuild_with_capacity(nodes, size, &f.keypoints, &f.descriptors)?;
+    Ok(g)
+}
+
+fn dense(g: GraphView<'_>, edge: EdgeWeight, input_scale: f32) -> Result<DenseGraph, TrainError> {
     let n = g.len();
-    let adjacency = NormalizedAdjacency::new(g, edge)?;
-    let mut full = vec![0.0f32; N * N];
+    let mut buffer = vec![0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * n];
+    let adjacency = NormalizedAdjacency::new(g, edge, &mut buffer)?;
+    let mut full = vec![0.0f32; n * n];
     adjacency.fill_dense(&mut full)?;
-    let adj = Mat::from_fn(n, n, |i, j| full[i * N + j]);
+    let adj = Mat::from_fn(n, n, |i, j| full[i * n + j]);
     let descs = g.descriptors();
     let x = Mat::from_fn(n, floor_graph::DESCRIPTOR_LEN, |i, j| {
         f32::from(descs[i].0[j]) * input_scale
@@ -162,11 +160,7 @@ pub fn dense_graph(
     edge: EdgeWeight,
     input_scale: f32,
 ) -> Result<DenseGraph, TrainError> {
-    with_graph!(nodes, size, &f.keypoints, &f.descriptors, |g| dense(
-        &g,
-        edge,
-        input_scale
-    ))
+    dense(graph(f, size, nodes)?.view(), edge, input_scale)
 }
 
 /// The mean of the `nodes` strongest descriptors (as bytes, not scaled): the reference
@@ -179,15 +173,14 @@ pub fn mean_descriptor(
     size: ImageSize,
     nodes: usize,
 ) -> Result<Vec<f32>, TrainError> {
-    with_graph!(nodes, size, &f.keypoints, &f.descriptors, |g| {
-        let mut m = vec![0.0f32; floor_graph::DESCRIPTOR_LEN];
-        for d in g.descriptors() {
-            for (s, &b) in m.iter_mut().zip(&d.0) {
-                *s += f32::from(b);
-            }
+    let g = graph(f, size, nodes)?;
+    let mut m = vec![0.0f32; floor_graph::DESCRIPTOR_LEN];
+    for d in g.descriptors() {
+        for (s, &b) in m.iter_mut().zip(&d.0) {
+            *s += f32::from(b);
         }
-        let inv = 1.0 / g.len().max(1) as f32;
-        m.iter_mut().for_each(|v| *v *= inv);
-        Ok(m)
-    })
+    }
+    let inv = 1.0 / g.len().max(1) as f32;
+    m.iter_mut().for_each(|v| *v *= inv);
+    Ok(m)
 }

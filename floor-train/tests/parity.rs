@@ -60,7 +60,7 @@ fn check<const N: usize>(keypoints: usize, seed: u64) {
         let model = Model::init(config, &mut Pcg64::seed_from_u64(seed + i as u64)).unwrap();
         let bytes = model.to_fgcn().unwrap();
         let weights = Weights::parse(&bytes).unwrap();
-        let expected = floor_gcn::embed(&weights, &graph, &mut scratch).unwrap();
+        let expected = floor_gcn::embed(&weights, graph.view(), &mut scratch).unwrap();
         let g = dense_graph(&f, common::SIZE, N, config.edge_weight, config.input_scale).unwrap();
         let ours = model.forward(&g).embedding;
         assert_eq!(ours.len(), expected.len());

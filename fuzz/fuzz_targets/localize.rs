@@ -158,8 +158,8 @@ fuzz_target!(|input: Input| {
     let fix = SCRATCH.with(|scratch| {
         let scratch = &mut **scratch.borrow_mut();
         match localizer {
-            Any::Baseline(b) => b.locate(&graph, scratch, &mut rng),
-            Any::Embedding(l) => l.locate(&graph, scratch, &mut rng),
+            Any::Baseline(b) => b.locate(graph.view(), scratch, &mut rng),
+            Any::Embedding(l) => l.locate(graph.view(), scratch, &mut rng),
         }
     });
     let Ok(fix) = fix else { return };

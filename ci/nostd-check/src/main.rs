@@ -96,7 +96,10 @@ fn graph_api() -> f32 {
         EdgeWeight::Gaussian { sigma: 0.1 },
         EdgeWeight::Knn { k: 4, sigma: 0.1 },
     ] {
-        let Ok(adj) = NormalizedAdjacency::new(&graph, black_box(weight)) else {
+        // The adjacency's numbers in a buffer the caller lends (here the stack).
+        let mut buffer = [0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
+        let Ok(mut adj) = NormalizedAdjacency::new(graph.view(), black_box(weight), &mut buffer)
+        else {
             return -1.0;
         };
         let x = [1.0f32; N * 4];
@@ -145,7 +148,7 @@ fn gcn_api(graph: &Graph<N>) -> f32 {
         return -1.0;
     };
     let mut scratch = Scratch::<N>::new();
-    match embed(&weights, graph, &mut scratch) {
+    match embed(&weights, graph.view(), &mut scratch) {
         Ok(e) => e.as_slice().iter().sum::<f32>() + (weights.identity() as f32),
         Err(_) => -1.0,
     }
@@ -181,7 +184,7 @@ fn localize_api(weights_file: &[u8], graph: &Graph<N>) -> f32 {
     let mut rng = XorShift(black_box(7));
     let mut total = 0.0;
     if let Ok(localizer) = Localizer::new(weights, map, Config::default()) {
-        if let Ok(fix) = localizer.locate(graph, &mut scratch, &mut rng) {
+        if let Ok(fix) = localizer.locate(graph.view(), &mut scratch, &mut rng) {
             total += fix.pose.x as f32;
         }
     }
@@ -197,12 +200,12 @@ fn localize_api(weights_file: &[u8], graph: &Graph<N>) -> f32 {
             y: 0.0,
             radius: black_box(0.05),
         };
-        if let Ok(fix) = localizer.locate_near(graph, &prior, &mut scratch, &mut rng) {
+        if let Ok(fix) = localizer.locate_near(graph.view(), &prior, &mut scratch, &mut rng) {
             total += fix.pose.yaw as f32;
         }
     }
     if let Ok(baseline) = BaselineLocalizer::new(map, Config::default()) {
-        if let Ok(fix) = baseline.locate(graph, &mut scratch, &mut rng) {
+        if let Ok(fix) = baseline.locate(graph.view(), &mut scratch, &mut rng) {
             total += fix.pose.y as f32;
         }
     }

@@ -29,8 +29,9 @@ use hypothesis::{Correspondence, consensus, correspond};
 
 /// Most frame keypoints a fix uses (the strongest come first).
 pub const MAX_FRAME_KEYPOINTS: usize = 512;
-/// Most landmarks in one view (the virtual map image the frame is fitted against).
-pub const MAX_VIEW: usize = 512;
+/// Most landmarks in one view (the virtual map image the frame is fitted against): the pose
+/// stage's capacity.
+pub const MAX_VIEW: usize = crate::pose::MAX_NODES;
 /// Most keypoint-landmark correspondences the global search weighs.
 pub const MAX_CORRESPONDENCES: usize = 2048;
 
@@ -324,7 +325,7 @@ impl<'a> LandmarkLocalizer<'a> {
             affine: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             radius_px: window_px,
         };
-        let fit = fit_against::<MAX_VIEW, R>(
+        let fit = fit_against(
             &query,
             &view,
             pose,

@@ -1,7 +1,7 @@
 //! The paper's baseline retrieval: every map image scored by descriptor distances.
 
 use floor_db::Map;
-use floor_graph::{Descriptor, Graph};
+use floor_graph::{Descriptor, GraphView};
 use heapless::Vec as HVec;
 
 use super::{Retrieval, insert_ranked};
@@ -20,15 +20,17 @@ pub struct BaselineScan;
 impl Retrieval for BaselineScan {
     type Buffers<'s> = ();
 
-    fn retrieve<const N: usize>(
+    fn retrieve(
         &self,
         map: &Map<'_>,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         (): (),
         k: usize,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
         let mut best: HVec<(f32, u32), MAX_NEIGHBOURS> = HVec::new();
+        // A map image's keypoints past the graph's capacity are not compared.
+        let capacity = graph.capacity();
         for image in 0..map.len() {
             if prior.is_some_and(|p| !p.admits(map, image as u32)) {
                 continue;
@@ -41,7 +43,7 @@ impl Retrieval for BaselineScan {
             }
             let mut total = 0.0f32;
             for q in graph.descriptors() {
-                let nearest = (0..stored.len().min(N))
+                let nearest = (0..stored.len().min(capacity))
                     .filter_map(|j| stored.descriptor(j))
                     .map(|d| q.distance_squared(&Descriptor(*d)))
                     .min()

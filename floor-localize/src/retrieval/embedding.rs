@@ -4,7 +4,8 @@ use core::mem::size_of;
 
 use floor_db::Map;
 use floor_gcn::{Weights, embed_rows};
-use floor_graph::Graph;
+use floor_graph::GraphView;
+use floor_graph::NormalizedAdjacency;
 use heapless::Vec as HVec;
 
 use super::Retrieval;
@@ -30,45 +31,61 @@ pub struct EmbeddingKnn<'w> {
     pub probes: Option<usize>,
 }
 
+/// One node's share of the normalised adjacency's buffer.
+type AdjacencyRow = [f32; NormalizedAdjacency::FLOATS_PER_NODE];
+
 /// The encoder's working memory ([`Scratch::encoder`](crate::Scratch::encoder)): its two
-/// activation buffers, one row per graph node each.
+/// activation buffers and the normalised adjacency's buffer, one row per graph node each.
 #[derive(Debug)]
 pub struct EncoderBuffers<'s> {
     product: &'s mut [EncoderRow],
     features: &'s mut [EncoderRow],
+    adjacency: &'s mut [AdjacencyRow],
 }
 
 impl<'s> EncoderBuffers<'s> {
     /// Bytes of the arena per graph node.
-    pub(crate) const BYTES_PER_NODE: usize = 2 * size_of::<EncoderRow>();
+    pub(crate) const BYTES_PER_NODE: usize =
+        2 * size_of::<EncoderRow>() + size_of::<AdjacencyRow>();
 
     /// The buffers, carved from `arena`.
     pub(crate) fn carve(arena: &mut Arena<'s>) -> Self {
         Self {
             product: arena.per_node(),
             features: arena.per_node(),
+            adjacency: arena.per_node(),
         }
     }
 
     /// Rows of each buffer.
     #[cfg(test)]
-    pub(crate) fn rows(&self) -> [usize; 2] {
-        [self.product.len(), self.features.len()]
+    pub(crate) fn rows(&self) -> [usize; 3] {
+        [
+            self.product.len(),
+            self.features.len(),
+            self.adjacency.len(),
+        ]
     }
 }
 
 impl Retrieval for EmbeddingKnn<'_> {
     type Buffers<'s> = EncoderBuffers<'s>;
 
-    fn retrieve<const N: usize>(
+    fn retrieve(
         &self,
         map: &Map<'_>,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         buffers: EncoderBuffers<'_>,
         k: usize,
         prior: Option<&Prior>,
     ) -> Result<HVec<u32, MAX_NEIGHBOURS>, LocalizeError> {
-        let embedding = embed_rows(&self.weights, graph, buffers.product, buffers.features)?;
+        let EncoderBuffers {
+            product,
+            features,
+            adjacency,
+        } = buffers;
+        let adjacency = adjacency.as_flattened_mut();
+        let embedding = embed_rows(&self.weights, graph, product, features, adjacency)?;
         let hits = match (prior, self.probes) {
             (Some(p), _) => map.search_near(embedding.as_slice(), k, [p.x, p.y], p.radius)?,
             (None, Some(probes)) => map.search_ivf(embedding.as_slice(), k, probes)?,

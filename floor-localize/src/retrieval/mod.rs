@@ -10,7 +10,7 @@
 //!   none.
 
 use floor_db::Map;
-use floor_graph::Graph;
+use floor_graph::GraphView;
 use heapless::Vec as HVec;
 
 use crate::error::LocalizeError;
@@ -33,10 +33,10 @@ pub trait Retrieval {
     ///
     /// # Errors
     /// Whatever the strategy's stages refuse (encoder, map search, a missing index).
-    fn retrieve<const N: usize>(
+    fn retrieve(
         &self,
         map: &Map<'_>,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         buffers: Self::Buffers<'_>,
         k: usize,
         prior: Option<&Prior>,

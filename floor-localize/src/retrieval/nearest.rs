@@ -1,7 +1,7 @@
 //! Tracking retrieval: the map images nearest a pose prior, no descriptor touched.
 
 use floor_db::Map;
-use floor_graph::Graph;
+use floor_graph::GraphView;
 use heapless::Vec as HVec;
 
 use super::{Retrieval, insert_ranked};
@@ -53,10 +53,10 @@ impl Nearest {
 impl Retrieval for Nearest {
     type Buffers<'s> = ();
 
-    fn retrieve<const N: usize>(
+    fn retrieve(
         &self,
         map: &Map<'_>,
-        _graph: &Graph<N>,
+        _graph: GraphView<'_>,
         (): (),
         k: usize,
         prior: Option<&Prior>,

@@ -4,7 +4,7 @@
 use core::mem::size_of;
 
 use floor_db::{Map, Projector, tag};
-use floor_graph::Graph;
+use floor_graph::GraphView;
 use heapless::Vec as HVec;
 
 use super::{Retrieval, insert_ranked};
@@ -47,10 +47,10 @@ impl<'s> VotingBuffers<'s> {
 impl Retrieval for FeatureVoting {
     type Buffers<'s> = VotingBuffers<'s>;
 
-    fn retrieve<const N: usize>(
+    fn retrieve(
         &self,
         map: &Map<'_>,
-        graph: &Graph<N>,
+        graph: GraphView<'_>,
         buffers: VotingBuffers<'_>,
         k: usize,
         prior: Option<&Prior>,

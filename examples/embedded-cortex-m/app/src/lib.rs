@@ -140,7 +140,7 @@ impl<'a> Inputs<'a> {
             .rebuild(self.frames.image(), &work.keypoints[..n], descriptors)
             .map_err(|e| AppError::Frames(FramesError::Graph(e)))?;
         self.localizer
-            .locate(&work.graph, &mut work.scratch, &mut rng(i))
+            .locate(work.graph.view(), &mut work.scratch, &mut rng(i))
             .map_err(AppError::Localize)
     }
 }
