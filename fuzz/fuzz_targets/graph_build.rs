@@ -58,7 +58,8 @@ fuzz_target!(|input: Input| {
         1 => EdgeWeight::Gaussian { sigma },
         _ => EdgeWeight::Knn { k, sigma },
     };
-    let Ok(adj) = NormalizedAdjacency::new(&graph, weight) else {
+    let mut buffer = [0.0f32; NormalizedAdjacency::FLOATS_PER_NODE * N];
+    let Ok(mut adj) = NormalizedAdjacency::new(graph.view(), weight, &mut buffer) else {
         return;
     };
     let x = [1.0f32; N * 2];
