@@ -6,6 +6,7 @@
 #
 #   bash scripts/survey.sh [OUT]
 #   LARGE=1 adds the 1 m x 1 m survey (about 2300 frames; 4 min to render, 2-3 min to map).
+#   STRIPS=0 leaves out the featureless-strip surveys.
 #   FLOOR=path uses that binary instead of building one.
 #   Each table ends with the paper's pipeline on the default keyframes: the same survey, the map
 #   built with `--paper` (its model) and the queries located with `--paper`.
@@ -70,10 +71,13 @@ survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
 survey_row "keyframes, overlap below 0.8" "$D" "$D/survey" --keyframe-overlap 0.8
 survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
 survey_row "default keyframes, compressed keypoints (16-byte codes)" "$D" "$D/survey" --compress 16 --vote-dims 8
+survey_row "default keyframes, landmark map (every posed frame merged)" "$D" "$D/survey" --landmarks-only
+survey_row "every frame a map image, landmark map" "$D" "$D/survey" --keyframe-overlap 1 --landmarks-only
 PAPER=1 survey_row "default keyframes, the paper's pipeline (--paper)" "$D" "$D/survey"
 
 # A featureless strip across the lanes, with and without wheel odometry.
 for w in 0.03 0.12; do
+    [ "${STRIPS:-1}" = 1 ] || break
     D=$OUT/strip$w
     [ -f "$D/survey/dataset.toml" ] || "$FLOOR" synth --out "$D" --area 0.3 --survey --odometry --strip "0.12:$w" --queries 100 --seed 7 "${EFFECTS[@]}" --quiet > /dev/null
     if [ ! -d "$D/no-odometry/survey" ]; then
@@ -95,5 +99,6 @@ if [ "${LARGE:-0}" = 1 ]; then
     header
     survey_row "every frame a map image" "$D" "$D/survey" --keyframe-overlap 1
     survey_row "default: keyframes, overlap below 0.6" "$D" "$D/survey"
+    survey_row "default keyframes, landmark map (every posed frame merged)" "$D" "$D/survey" --landmarks-only
     PAPER=1 survey_row "default keyframes, the paper's pipeline (--paper)" "$D" "$D/survey"
 fi

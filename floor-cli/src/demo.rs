@@ -14,7 +14,7 @@ use floor_io::synth::{Capture, TextureKind};
 use crate::eval::{Report, align_results, map_alignment, report};
 use crate::frontend::FeatureArgs;
 use crate::localizing::{FrameResult, LocateArgs, localize_dataset};
-use crate::map::{MapFrames, SurveyArgs, build_survey_map, map_frames};
+use crate::map::{SurveyArgs, build_survey_map, map_frames};
 use crate::mapping::{MapOptions, build_map, ground_truth_frames};
 use crate::synth::parse_capture;
 use crate::weights::Model;
@@ -225,13 +225,12 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         tilt_sigma_deg: 2.0,
         height_sigma: 0.03,
     };
-    let MapFrames { frames, survey } = map_frames(&survey_set, &survey_args, true)?;
+    let frames = map_frames(&survey_set, &survey_args, true)?;
     let map = build_survey_map(
         256,
         None,
         &survey_set,
         &frames,
-        survey.as_ref(),
         &model,
         &args.features,
         &MapOptions::default(),
@@ -252,7 +251,6 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
                 None,
                 &survey_set,
                 &frames,
-                survey.as_ref(),
                 paper_model,
                 &args.features,
                 &MapOptions::default(),
@@ -324,7 +322,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} keyframes as map images, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, capture {}, SIFT {}, k = {}\n",
         texture,
         survey_set.len(),
-        frames.len(),
+        frames.frames.len(),
         map.len(),
         query_set.len(),
         cam.width,
@@ -362,7 +360,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         ours.graph_to_pose.median_ms,
         base.graph_to_pose.median_ms,
         base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms,
-        frames.len()
+        frames.frames.len()
     );
     println!("{}", ours.stages());
     println!(

@@ -13,7 +13,7 @@ use crate::outputs::{self, Input, Output};
 
 use crate::frontend::{FeatureArgs, Features};
 use crate::localizing::{LocateArgs, localize_dataset};
-use crate::mapping::{MapOptions, build_map_corrected, build_map_onto};
+use crate::mapping::{MapOptions, build_map_corrected};
 use crate::progress::progress;
 use crate::weights::{Model, check_nodes};
 
@@ -175,8 +175,12 @@ pub fn check_paths(args: &MapArgs) -> Result<(), CliError> {
 /// The frames of a map, `(frame index, camera pose)`, and the survey that posed them.
 #[derive(Debug)]
 pub struct MapFrames {
-    /// The frames.
+    /// The frames stored as map images.
     pub frames: Vec<(usize, Pose2)>,
+    /// The posed frames left out as images by the keyframe rule: their keypoints still join
+    /// the landmark merge (`--landmarks`), so a landmark is the mean of every frame that saw
+    /// it.
+    pub views: Vec<(usize, Pose2)>,
     /// The survey, when the poses were estimated.
     pub survey: Option<Survey>,
 }
@@ -265,6 +269,7 @@ pub fn map_frames_anchored(
         floor_io::tum::write_tum(path, &poses)?;
     }
     let mut frames = frames;
+    let mut views = Vec::new();
     let keyframe_overlap = args
         .keyframe_overlap
         .or(survey.is_some().then_some(DEFAULT_KEYFRAME_OVERLAP));
@@ -272,6 +277,16 @@ pub fn map_frames_anchored(
         let camera = dataset.meta().camera;
         let before = frames.len();
         let kept = floor_survey::keyframes::keyframes(&camera, &frames, max_overlap);
+        let mut is_kept = vec![false; frames.len()];
+        for &k in &kept {
+            is_kept[k] = true;
+        }
+        views = frames
+            .iter()
+            .zip(&is_kept)
+            .filter(|&(_, &kept)| !kept)
+            .map(|(f, _)| *f)
+            .collect();
         frames = kept.into_iter().map(|k| frames[k]).collect();
         let poses: Vec<Pose2> = frames.iter().map(|f| f.1).collect();
         let area = floor_survey::keyframes::covered_area(&camera, &poses, 1e-3);
@@ -281,15 +296,20 @@ pub fn map_frames_anchored(
             frames.len() as f64 / area
         );
     }
-    Ok(MapFrames { frames, survey })
+    Ok(MapFrames {
+        frames,
+        views,
+        survey,
+    })
 }
 
 /// [`build_map_onto`] with each survey frame's keypoints corrected by its estimated camera
 /// perturbation (its tilt and height of that moment, [`Survey::corrected`]): each keypoint is
 /// moved to where the ideal camera at the frame's pose sees that floor point, so that the
 /// localizer, which projects the map's keypoints through the ideal camera at the image's
-/// pose, finds them where the floor has them. Without a survey, or when every perturbation
-/// is nil, this is [`build_map_onto`].
+/// pose, finds them where the floor has them. The frames' views (the posed frames that are not
+/// keyframes) join the landmark merge. Without a survey, or when every perturbation is nil,
+/// no keypoint is moved.
 ///
 /// # Errors
 /// As [`build_map_onto`].
@@ -298,29 +318,29 @@ pub fn build_survey_map(
     nodes: usize,
     old: Option<&floor_db::Map<'_>>,
     dataset: &Dataset,
-    frames: &[(usize, Pose2)],
-    survey: Option<&Survey>,
+    frames: &MapFrames,
     model: &Model,
     feature_args: &FeatureArgs,
     options: &MapOptions,
     show_progress: bool,
 ) -> Result<Vec<u8>, CliError> {
-    let perturbed = survey.filter(|s| {
+    let perturbed = frames.survey.as_ref().filter(|s| {
         s.perturbations
             .iter()
             .flatten()
             .any(|p| *p != floor_survey::Perturbation::NONE)
     });
     let Some(survey) = perturbed else {
-        return build_map_onto(
+        return build_map_corrected(
             nodes,
             old,
             dataset,
-            frames,
+            (&frames.frames, &frames.views),
             model,
             feature_args,
             options,
             show_progress,
+            &|_, features| features,
         );
     };
     let camera = dataset.meta().camera;
@@ -352,7 +372,7 @@ pub fn build_survey_map(
         nodes,
         old,
         dataset,
-        frames,
+        (&frames.frames, &frames.views),
         model,
         feature_args,
         options,
@@ -452,21 +472,19 @@ pub fn run(args: &MapArgs) -> Result<(), CliError> {
         (Some(bytes), Some(map)) => Some(localized_anchors(bytes, map, &dataset, &model, args)?),
         _ => None,
     };
-    let MapFrames { frames, survey } =
-        map_frames_anchored(&dataset, &args.survey, anchors, !args.quiet)?;
+    let frames = map_frames_anchored(&dataset, &args.survey, anchors, !args.quiet)?;
     let bytes = build_survey_map(
         check_nodes(args.nodes)?,
         old.as_ref(),
         &dataset,
         &frames,
-        survey.as_ref(),
         &model,
         &args.features,
         &args.sections,
         !args.quiet,
     )?;
     floor_io::write_bytes_atomic(&args.out, &bytes)?;
-    let images = frames.len() + old.map_or(0, |m| m.len());
+    let images = frames.frames.len() + old.map_or(0, |m| m.len());
     eprintln!(
         "{}: {} images, {} bytes ({} per image), {:.1} s, model {}",
         args.out.display(),

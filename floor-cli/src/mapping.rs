@@ -220,7 +220,7 @@ pub fn build_map_onto(
         nodes,
         old,
         dataset,
-        frames,
+        (frames, &[]),
         model,
         feature_args,
         options,
@@ -229,12 +229,17 @@ pub fn build_map_onto(
     )
 }
 
+/// Frames of a dataset with their camera poses, `(frame index, pose)`.
+pub type Posed<'a> = &'a [(usize, Pose2)];
+
 /// A frame's rectified features corrected before its graph is built: the dataset index of
 /// the frame and its features, strongest first.
 pub type Correction<'a> = &'a (dyn Fn(usize, Features) -> Features + Sync);
 
-/// [`build_map_onto`] with each frame's rectified features passed through `correct` first (a
-/// survey's per-frame camera estimate).
+/// [`build_map_onto`] of `frames.0` with each frame's rectified features passed through
+/// `correct` first (a survey's per-frame camera estimate). With landmarks, the frames
+/// `frames.1` (posed, not stored as images: a survey's frames between keyframes) are
+/// observed too: their keypoints join the landmark merge.
 ///
 /// # Errors
 /// As [`build_map_onto`].
@@ -243,7 +248,7 @@ pub fn build_map_corrected(
     nodes: usize,
     old: Option<&Map<'_>>,
     dataset: &Dataset,
-    frames: &[(usize, Pose2)],
+    (frames, views): (Posed<'_>, Posed<'_>),
     model: &Model,
     feature_args: &FeatureArgs,
     options: &MapOptions,
@@ -263,8 +268,13 @@ pub fn build_map_corrected(
     )?;
     builder.mount(dataset.meta().mount)?;
     options.apply(&mut builder)?;
+    let views = if options.landmarks || options.landmarks_only {
+        views
+    } else {
+        &[]
+    };
     let bar = if show_progress {
-        progress(frames.len(), "map")
+        progress(frames.len() + views.len(), "map")
     } else {
         ProgressBar::hidden()
     };
@@ -298,6 +308,26 @@ pub fn build_map_corrected(
                 bar.inc(1);
                 let (keypoints, descriptors) = (g.keypoints().to_vec(), g.descriptors().to_vec());
                 Ok((keypoints, descriptors, e.as_slice().to_vec(), pose))
+            },
+        )
+        .collect();
+    // The views' graph nodes, as a map image of theirs would hold them.
+    type View = (Vec<Keypoint>, Vec<Descriptor>, Pose2);
+    let observed: Vec<Result<View, CliError>> = views
+        .par_iter()
+        .map_init(
+            || feature_args.sift(nodes),
+            |sift, &(i, pose)| {
+                let name = dataset.root().join(&dataset.frames()[i].image);
+                let name = name.display();
+                let sift = sift.as_mut().map_err(|e| e.to_string())?;
+                let image = dataset.load_image(i)?;
+                let feats =
+                    features(sift, &image, Some(&camera)).map_err(|e| format!("{name}: {e}"))?;
+                let g = graph(nodes, image.dimensions(), &correct(i, feats))
+                    .map_err(|e| format!("{name}: {e}"))?;
+                bar.inc(1);
+                Ok((g.keypoints().to_vec(), g.descriptors().to_vec(), pose))
             },
         )
         .collect();
@@ -346,6 +376,15 @@ pub fn build_map_corrected(
                 keypoints: &keypoints,
                 descriptors: &descriptors,
             })
+            .map_err(|e| {
+                let path = dataset.root().join(&dataset.frames()[i].image);
+                format!("{}: {e}", path.display())
+            })?;
+    }
+    for (&(i, _), view) in views.iter().zip(observed) {
+        let (keypoints, descriptors, pose) = view?;
+        builder
+            .observe([pose.x, pose.y, pose.yaw], &keypoints, &descriptors)
             .map_err(|e| {
                 let path = dataset.root().join(&dataset.frames()[i].image);
                 format!("{}: {e}", path.display())

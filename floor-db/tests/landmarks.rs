@@ -23,6 +23,11 @@ fn feature(i: usize) -> ([f64; 2], f64, Descriptor) {
 /// Six images around the origin of the 80 features; feature `i` is missing from image
 /// `i % 6` when `i % 7 == 0`, so those are seen five times, the others six.
 fn map(options: Option<LandmarkOptions>) -> Vec<u8> {
+    map_with_views(options, 6)
+}
+
+/// [`map`] with only the first `stored` images stored, the others observed as views.
+fn map_with_views(options: Option<LandmarkOptions>, stored: usize) -> Vec<u8> {
     let mut b = MapBuilder::new(CAMERA, 7, 128, 4, Quantization::SymmetricI8).unwrap();
     if let Some(o) = options {
         b.landmarks(o).unwrap();
@@ -52,14 +57,20 @@ fn map(options: Option<LandmarkOptions>) -> Vec<u8> {
             });
             descriptors.push(d);
         }
-        b.add(&MapImage {
-            pose: [pose.x, pose.y, pose.yaw],
-            embedding: &[0.1, 0.2, 0.3, 0.4],
-            keypoints: &keypoints,
-            descriptors: &descriptors,
-        })
-        .unwrap();
+        if image < stored {
+            b.add(&MapImage {
+                pose: [pose.x, pose.y, pose.yaw],
+                embedding: &[0.1, 0.2, 0.3, 0.4],
+                keypoints: &keypoints,
+                descriptors: &descriptors,
+            })
+            .unwrap();
+        } else {
+            b.observe([pose.x, pose.y, pose.yaw], &keypoints, &descriptors)
+                .unwrap();
+        }
     }
+    assert_eq!((b.len(), b.views()), (stored, 6 - stored));
     b.build().unwrap()
 }
 
@@ -281,4 +292,48 @@ fn a_damaged_landmark_map_is_refused_whole() {
         Map::parse(&damaged).unwrap_err(),
         MapError::SectionLength { .. }
     ));
+}
+
+#[test]
+fn views_join_the_merge_but_are_not_images() {
+    // Seen six times only with the views: the 68 features no image misses.
+    let six = LandmarkOptions {
+        min_seen: 6,
+        ..LandmarkOptions::default()
+    };
+    let bytes = map_with_views(Some(six), 3);
+    let map = Map::parse(&bytes).unwrap();
+    assert_eq!(map.len(), 3);
+    let landmarks = map.landmarks().unwrap();
+    assert_eq!(landmarks.len(), 68);
+    assert!((0..68).all(|k| landmarks.get(k).unwrap().seen == 6));
+    // Each landmark where the same map with every image stored has it.
+    let all = map_with_views(Some(six), 6);
+    let all = Map::parse(&all).unwrap();
+    let all = all.landmarks().unwrap();
+    assert_eq!(all.len(), 68);
+    for k in 0..68 {
+        let (a, b) = (landmarks.get(k).unwrap(), all.get(k).unwrap());
+        assert!((a.position[0] - b.position[0]).hypot(a.position[1] - b.position[1]) < 1e-6);
+    }
+}
+
+#[test]
+fn a_bad_view_is_refused_naming_it() {
+    let mut b = MapBuilder::new(CAMERA, 7, 128, 4, Quantization::SymmetricI8).unwrap();
+    let k = [Keypoint::at(10.0, 10.0, 1.0)];
+    let d = [Descriptor::ZERO];
+    b.observe([0.0, 0.0, 0.0], &k, &d).unwrap();
+    let refused = |e: MapError| match e {
+        MapError::BadInput { image, .. } => image,
+        e => panic!("{e}"),
+    };
+    let e = b.observe([f64::NAN, 0.0, 0.0], &k, &d).unwrap_err();
+    assert_eq!(refused(e), 1);
+    let e = b.observe([0.0; 3], &k, &[]).unwrap_err();
+    assert_eq!(refused(e), 1);
+    let off = [Keypoint::at(200.0, 10.0, 1.0)];
+    let e = b.observe([0.0; 3], &off, &d).unwrap_err();
+    assert_eq!(refused(e), 1);
+    assert_eq!(b.views(), 1);
 }

@@ -11,7 +11,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use floor_graph::container::{Tag, Writer, encoded_len};
-use floor_graph::{Camera, Descriptor, Pose2};
+use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 
 pub use options::{
     CompressOptions, LandmarkOptions, MapImage, REPEAT_DISTANCE, Selection, VoteOptions,
@@ -24,6 +24,7 @@ use crate::section::ivf::{self, Layout, MAX_LISTS};
 use crate::section::keypoints::{self, DESC_LEN};
 use crate::section::pca::{self, MAX_PCA_DIMS};
 use crate::section::{cells, embeddings, landmarks as landmark_section, poses, vote};
+use landmarks::Views;
 use train::{TrainedPca, kd_depth, kd_tree, kmeans, train_pca};
 
 /// Collects mapped images and writes a `.fmap` file.
@@ -49,6 +50,7 @@ pub struct MapBuilder {
     ivf: Option<(usize, u64, Layout)>,
     landmarks: Option<LandmarkOptions>,
     image_keypoints: bool,
+    views: Views,
 }
 
 impl MapBuilder {
@@ -102,6 +104,7 @@ impl MapBuilder {
             ivf: None,
             landmarks: None,
             image_keypoints: true,
+            views: Views::default(),
         })
     }
 
@@ -249,6 +252,67 @@ impl MapBuilder {
         self
     }
 
+    /// Adds the keypoints of a frame seen from the camera pose `pose` (`x, y, yaw`) that is not
+    /// stored as a map image: they join the landmark merge ([`landmarks`](Self::landmarks)) as
+    /// one more view, and nothing else. A survey keeps a few keyframes as images and observes
+    /// every other frame it posed, so each landmark is the mean of all the views that saw it
+    /// and a feature seen by too few keyframes can still become one. Without landmarks the
+    /// views are kept but unused.
+    ///
+    /// # Errors
+    /// [`MapError::BadInput`] naming the view (counted from 0 in the order observed) for a
+    /// non-finite pose, keypoint and descriptor counts that differ, more keypoints than the
+    /// builder's graph `nodes`, a keypoint off the image, or more than `u32::MAX` keypoints
+    /// observed in all.
+    pub fn observe(
+        &mut self,
+        pose: [f64; 3],
+        keypoints: &[Keypoint],
+        descriptors: &[Descriptor],
+    ) -> Result<(), MapError> {
+        let index = self.views.len();
+        let bad = |what| Err(MapError::BadInput { what, image: index });
+        if !pose.iter().all(|v| v.is_finite()) {
+            return bad("view pose is not finite");
+        }
+        self.check_keypoints(keypoints, descriptors).or_else(bad)?;
+        if u32::try_from(self.views.keypoints() + keypoints.len()).is_err() {
+            return bad("more than u32::MAX keypoints observed");
+        }
+        self.views.push(pose, keypoints, descriptors);
+        Ok(())
+    }
+
+    /// Number of views observed ([`observe`](Self::observe)).
+    pub fn views(&self) -> usize {
+        self.views.len()
+    }
+
+    /// The checks every added image's or view's keypoints pass: what is wrong, if anything.
+    fn check_keypoints(
+        &self,
+        keypoints: &[Keypoint],
+        descriptors: &[Descriptor],
+    ) -> Result<(), &'static str> {
+        if keypoints.len() != descriptors.len() {
+            return Err("keypoint and descriptor counts differ");
+        }
+        if keypoints.len() > usize::from(self.nodes) {
+            return Err("more keypoints than the map's graph nodes");
+        }
+        let (xmax, ymax) = (
+            (self.camera.width - 1) as f32,
+            (self.camera.height - 1) as f32,
+        );
+        if keypoints
+            .iter()
+            .any(|k| !(k.x >= 0.0 && k.x <= xmax && k.y >= 0.0 && k.y <= ymax))
+        {
+            return Err("keypoint outside the pixel-centre grid [0, W-1] x [0, H-1]");
+        }
+        Ok(())
+    }
+
     /// Number of images added.
     pub fn len(&self) -> usize {
         self.poses.len()
@@ -278,23 +342,8 @@ impl MapBuilder {
         if self.quantization == Quantization::SqrtU8 && image.embedding.iter().any(|&v| v < 0.0) {
             return bad("square-root quantization needs non-negative embeddings");
         }
-        if image.keypoints.len() != image.descriptors.len() {
-            return bad("keypoint and descriptor counts differ");
-        }
-        if image.keypoints.len() > usize::from(self.nodes) {
-            return bad("more keypoints than the map's graph nodes");
-        }
-        let (xmax, ymax) = (
-            (self.camera.width - 1) as f32,
-            (self.camera.height - 1) as f32,
-        );
-        if image
-            .keypoints
-            .iter()
-            .any(|k| !(k.x >= 0.0 && k.x <= xmax && k.y >= 0.0 && k.y <= ymax))
-        {
-            return bad("keypoint outside the pixel-centre grid [0, W-1] x [0, H-1]");
-        }
+        self.check_keypoints(image.keypoints, image.descriptors)
+            .or_else(bad)?;
         let total = self.positions.len() + image.keypoints.len();
         let Ok(total) = u32::try_from(total) else {
             return bad("more than u32::MAX keypoints in the map");
