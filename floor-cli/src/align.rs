@@ -39,9 +39,9 @@ pub fn run(args: &AlignArgs) -> Result<(), CliError> {
             alignment: [alignment.x, alignment.y, alignment.yaw],
             errors,
         };
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!(
+        outln!(
             "{} poses after one rigid alignment (x {:.6} m, y {:.6} m, yaw {:.4} deg): position RMS {:.4} mm, median {:.4} mm, max {:.4} mm; rotation median {:.4} deg, max {:.4} deg",
             errors.count,
             alignment.x,

@@ -75,7 +75,7 @@ pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
         rows.push((name, map_path.display().to_string(), rep));
     }
     let first = rows.first().map(|r| &r.2).ok_or("nothing measured")?;
-    println!(
+    outln!(
         "{} frames ({}x{} px), {} map images, k = {}, one core\n",
         first.frames,
         dataset.meta().camera.width,
@@ -83,13 +83,13 @@ pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
         first.map_images,
         args.k
     );
-    println!(
+    outln!(
         "| run | map | failed | median position (mm) | features | graph | embedding | graph -> pose | image -> pose |"
     );
-    println!("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
+    outln!("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     for (name, map, r) in &rows {
         let cell = |l: crate::eval::Latency| format!("{:.3} / {:.3}", l.median_ms, l.p95_ms);
-        println!(
+        outln!(
             "| {name} | {map} | {:.1} % | {:.4} | {} | {} | {} | {} | {} |",
             100.0 * r.failure_rate,
             r.median_position_mm,
@@ -100,7 +100,7 @@ pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
             cell(r.total)
         );
     }
-    println!("\nlatencies: median / p95, ms");
+    outln!("\nlatencies: median / p95, ms");
     if let Some((name, _, r)) = rows.iter().find(|r| r.2.failure_rate > 0.05) {
         eprintln!(
             "warning: {name} failed {:.1} % of the frames: its latencies are not those of \
@@ -112,7 +112,7 @@ pub fn run(args: &BenchArgs) -> Result<Outcome, CliError> {
         rows.first(),
         rows.iter().find(|r| r.0.starts_with("baseline")),
     ) {
-        println!(
+        outln!(
             "baseline / ours, graph -> pose: {:.0}x",
             base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms
         );

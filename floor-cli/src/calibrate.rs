@@ -236,7 +236,7 @@ fn chessboard(args: &CalibrateArgs, images: &str) -> Result<(), CliError> {
                     "no --floor-frame: the scale (meters_per_pixel = height / fx) needs the height; \
                      the [camera.lens] block alone:"
                 );
-                print!("{}", lens_block(&cal.lens));
+                out!("{}", lens_block(&cal.lens));
                 return Ok(());
             };
             let camera = floor_graph::Camera::real(size.0, size.1, cal.lens, mount)
@@ -245,7 +245,7 @@ fn chessboard(args: &CalibrateArgs, images: &str) -> Result<(), CliError> {
             floor_io::dataset::meta_to_string(&meta)
         }
     };
-    print!("{}", camera_part(&text));
+    out!("{}", camera_part(&text));
     Ok(())
 }
 
@@ -393,7 +393,7 @@ pub fn check_scale(dataset: &Path, length: f64, keypoints: usize) -> Result<Scal
         corrected: mpp * length / measured,
     };
     let posed = survey.poses.iter().filter(|p| p.is_some()).count();
-    println!(
+    outln!(
         "drive {}: {posed} of {} frames posed; first to last {:.5} m at meters_per_pixel = {}, given {:.5} m",
         dataset.display(),
         ds.len(),
@@ -401,14 +401,14 @@ pub fn check_scale(dataset: &Path, length: f64, keypoints: usize) -> Result<Scal
         mpp,
         length
     );
-    println!(
+    outln!(
         "ratio measured / given = {:.5} ({:+.3} %); corrected meters_per_pixel = {:.6e}",
         check.ratio,
         (check.ratio - 1.0) * 100.0,
         check.corrected
     );
     if let Some((lens, mount)) = ds.meta().camera.optics {
-        println!(
+        outln!(
             "with the lens (fx {:.2} px): corrected mount height = {:.5} m (was {:.5} m)",
             lens.fx,
             mount.height * length / measured,

@@ -318,7 +318,7 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     };
 
     let cam = query_set.meta().camera;
-    println!(
+    outln!(
         "\nfloor demo: {} floor, a survey of {} frames mapped without ground truth ({} keyframes as map images, {} bytes, {map_s:.1} s), {} query frames, {}x{} px at {} mm/px, capture {}, SIFT {}, k = {}\n",
         texture,
         survey_set.len(),
@@ -336,34 +336,34 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         },
         args.k
     );
-    println!(
+    outln!(
         "survey map against its truth after one rigid alignment: position RMS {:.4} mm, max {:.4} mm, rotation median {:.4} deg\n",
         map_errors.rms_m * 1e3,
         map_errors.max_m * 1e3,
         map_errors.median_yaw_rad.to_degrees()
     );
-    println!("{}", Report::header());
+    outln!("{}", Report::header());
     for (name, r) in &rows {
-        println!("{}", r.row(name));
+        outln!("{}", r.row(name));
     }
     if let Some((images, gt)) = &gt_rows {
         for (name, r) in gt {
-            println!(
+            outln!(
                 "{}",
                 r.row(&format!("{name}, ground-truth map of {images} images"))
             );
         }
     }
     let (ours, base) = (&rows[0].1, &rows[2].1);
-    println!(
+    outln!(
         "\ngraph -> pose: ours {:.3} ms, baseline {:.3} ms median: {:.0}x faster on this {}-image map\n",
         ours.graph_to_pose.median_ms,
         base.graph_to_pose.median_ms,
         base.graph_to_pose.median_ms / ours.graph_to_pose.median_ms,
         frames.frames.len()
     );
-    println!("{}", ours.stages());
-    println!(
+    outln!("{}", ours.stages());
+    outln!(
         "the map frame is the survey's first frame; estimate.tum and frames.csv in {} are in it, \
          the survey's poses in {}, its report in {} and its picture in {}",
         root.join("run").display(),

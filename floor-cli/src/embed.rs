@@ -61,6 +61,6 @@ pub fn run(args: &EmbedArgs) -> Result<(), CliError> {
         "nodes": nodes,
         "embedding": e.as_slice(),
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }

@@ -452,10 +452,10 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
             report: &rep,
             index_recall: index.as_ref(),
         };
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         let name = args.locate.describe_for(&map);
-        println!(
+        outln!(
             "{} query frames against {} map images, k = {k}\n\n{}\n{}\n\n{}",
             rep.frames,
             rep.map_images,
@@ -464,7 +464,7 @@ pub fn run(args: &EvalArgs) -> Result<Outcome, CliError> {
             rep.stages()
         );
         if let Some(index) = &index {
-            println!("\n{}", index.table());
+            outln!("\n{}", index.table());
         }
     }
     if rep.unreadable > 0 {

@@ -50,6 +50,6 @@ pub fn run(args: &FeaturesArgs) -> Result<(), CliError> {
         "mode": if args.features.fast { "fast" } else { "upsampled" },
         "keypoints": list,
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }

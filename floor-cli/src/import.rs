@@ -51,7 +51,7 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
             rate_hz: args.rate,
         },
     )?;
-    println!(
+    outln!(
         "imported {} frames ({} unreliable skipped), {}x{} px at {:.4} mm/px (median transform scale {:.4}) -> {}",
         summary.frames,
         summary.skipped,

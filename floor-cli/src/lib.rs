@@ -1,6 +1,25 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+/// `println!` to stdout that returns a failed write as the function's error instead of
+/// panicking: `floor eval ... | head` closes the pipe, and the command stops quietly
+/// (`is_closed_pipe`).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
+
+/// `print!` as `outln!` does it (used by the OpenCV calibration only).
+#[cfg_attr(not(feature = "opencv"), allow(unused_macros))]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
+
 pub mod align;
 #[cfg(feature = "opencv")]
 pub mod baseline;
@@ -32,6 +51,14 @@ pub mod train;
 pub mod weights;
 
 use clap::{Parser, Subcommand};
+
+/// Whether `error` is a write to a closed pipe (stdout read by `head`, which stopped reading):
+/// the output was cut short by its reader, not by a fault, and the command ends quietly.
+pub fn is_closed_pipe(error: &CliError) -> bool {
+    error
+        .downcast_ref::<std::io::Error>()
+        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+}
 
 /// The error every command returns: anything printable.
 pub type CliError = Box<dyn std::error::Error + Send + Sync>;

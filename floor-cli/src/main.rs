@@ -24,6 +24,8 @@ fn main() -> ExitCode {
     floor_cli::interrupt::exit_if_interrupted();
     match result {
         Ok(outcome) => ExitCode::from(outcome.exit_code()),
+        // `floor eval | head`: the reader has what it wanted.
+        Err(e) if floor_cli::is_closed_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             let mut shown = e.to_string();
             eprintln!("floor: {shown}");

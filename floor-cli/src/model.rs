@@ -72,25 +72,25 @@ pub fn run(args: &ModelArgs) -> Result<(), CliError> {
             "parameters": params,
             "tensors": list,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!(
+        outln!(
             "file           {} ({} bytes)",
             model.name,
             model.bytes.len()
         );
-        println!("identity       {:016x}", w.identity());
-        println!(
+        outln!("identity       {:016x}", w.identity());
+        outln!(
             "layer widths   {widths:?} (embedding {})",
             c.embedding_len()
         );
-        println!("activation     {:?}", c.activation);
-        println!("pooling        {:?}", c.pooling);
-        println!("output         {:?}", c.output);
-        println!("edge weight    {:?}", c.edge_weight);
-        println!("trained nodes  {}", c.trained_nodes);
-        println!("input scale    {}", c.input_scale);
-        println!("parameters     {params}");
+        outln!("activation     {:?}", c.activation);
+        outln!("pooling        {:?}", c.pooling);
+        outln!("output         {:?}", c.output);
+        outln!("edge weight    {:?}", c.edge_weight);
+        outln!("trained nodes  {}", c.trained_nodes);
+        outln!("input scale    {}", c.input_scale);
+        outln!("parameters     {params}");
     }
     Ok(())
 }

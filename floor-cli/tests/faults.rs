@@ -1094,3 +1094,24 @@ fn ctrl_c_during_locate_keeps_the_earlier_run_and_the_frames_done() {
     assert!(stderr(&out).contains("run.partial"), "{}", stderr(&out));
     assert_eq!(staged_rows(&dir.0, "run"), 0, "no hidden folder left");
 }
+
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    // `floor align ... | head -0`: the reader is gone before the report is written.
+    let dir = TempDir::new("faults-pipe");
+    let tum = "0 0 0 0 0 0 0 1\n1 0.01 0 0 0 0 0 1\n2 0.01 0.01 0 0 0 0.0998 0.995\n";
+    std::fs::write(dir.path("a.tum"), tum).unwrap();
+    std::fs::write(dir.path("b.tum"), tum).unwrap();
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_floor"))
+        .args(["align", "--estimate"])
+        .arg(dir.path("a.tum"))
+        .arg("--truth")
+        .arg(dir.path("b.tum"))
+        .stdout(writer)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
+}

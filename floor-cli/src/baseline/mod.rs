@@ -209,7 +209,7 @@ pub fn run(args: &BaselineArgs) -> Result<(), CliError> {
     if let Some(path) = &args.frames_csv {
         write_frames_csv(path, &ours, &theirs)?;
     }
-    println!("{}", report.table());
+    outln!("{}", report.table());
     let mut times: Vec<f64> = theirs.iter().map(|r| 1e3 * r.total_s()).collect();
     eprintln!(
         "OpenCV: {} map images described in {:.2} s (once, not in the time per frame); \

@@ -120,7 +120,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
                 seed: args.seed ^ 0x0f1_00c4_a46e,
             };
             let share = altered.altered_share(area.to_array());
-            println!(
+            outln!(
                 "floor change for the query set: {:.1} % requested, {:.2} % of the area changed \
                  (marks {:.2} %, dust {:.2} %, missing patches {:.2} %)",
                 args.floor_change * 100.0,

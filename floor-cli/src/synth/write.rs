@@ -57,7 +57,7 @@ pub(super) fn commit_all(outputs: Vec<Rendered>) -> Result<(), CliError> {
         summaries.push(out.summary);
     }
     for line in summaries {
-        println!("{line}");
+        outln!("{line}");
     }
     Ok(())
 }
