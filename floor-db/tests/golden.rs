@@ -266,8 +266,10 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// FNV-1a of [`dump`] of the embedded example's map, as the reader gave it when this test
-/// was added (the dump itself is about 1 MB).
-const EMBEDDED_MAP_DUMP: u64 = 0x0783_a980_ea86_49c9;
+/// was added (the dump itself is about 1 MB); re-blessed when the example's host generator
+/// wrote the map again at format minor 3, the file differing only in its version byte and
+/// checksum.
+const EMBEDDED_MAP_DUMP: u64 = 0x7b05_0014_9d42_954e;
 
 /// The embedded example's map (written by its host generator from a rendered floor): read
 /// as before.
