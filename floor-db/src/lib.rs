@@ -24,7 +24,8 @@ mod section;
 
 #[cfg(feature = "alloc")]
 pub use build::{
-    CompressOptions, LandmarkOptions, MapBuilder, MapImage, REPEAT_DISTANCE, Selection, VoteOptions,
+    CompressOptions, DirectLandmarkMap, LandmarkOptions, MapBuilder, MapImage, REPEAT_DISTANCE,
+    Selection, VoteOptions, write_landmark_map,
 };
 pub use error::MapError;
 pub use fmap::{FORMAT, Quantization, VERSION_MINOR, tag};

@@ -2,6 +2,7 @@
 //! optional sections need ([`train`]: the descriptor PCA, the k-means lists, the kd-tree) and
 //! writes every section through its module's writer under [`section`](crate::section).
 
+mod direct;
 mod landmarks;
 mod options;
 mod select;
@@ -13,6 +14,7 @@ use alloc::vec::Vec;
 use floor_graph::container::{Tag, Writer, encoded_len};
 use floor_graph::{Camera, Descriptor, Keypoint, Pose2};
 
+pub use direct::{DirectLandmarkMap, write_landmark_map};
 pub use options::{
     CompressOptions, LandmarkOptions, MapImage, REPEAT_DISTANCE, Selection, VoteOptions,
 };
