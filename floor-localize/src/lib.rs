@@ -23,7 +23,7 @@ mod vocabulary;
 pub use error::LocalizeError;
 pub use floor_graph::names::ParseNameError;
 pub use landmark::{
-    Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, MAX_CORRESPONDENCES,
+    Consensus, Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, MAX_CORRESPONDENCES,
     MAX_FRAME_KEYPOINTS, MAX_VIEW,
 };
 pub use localizer::{BaselineLocalizer, Localizer};

@@ -7,8 +7,8 @@ mod common;
 use common::{CAMERA, IMAGE, N, map_file, square_floor, unit, weights_file};
 use floor_db::{LandmarkOptions, Map};
 use floor_localize::{
-    Config, Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, LocalizeError, Prediction,
-    Status,
+    Config, Consensus, Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, LocalizeError,
+    Prediction, Status,
 };
 use floor_pose::Pose2;
 use rand_core::SeedableRng;
@@ -115,6 +115,44 @@ fn kidnapped_and_tracked_frames_are_placed() {
 }
 
 #[test]
+fn the_cell_vote_with_early_stop_finds_the_exhaustive_fix() {
+    let setup = setup();
+    let map = Map::parse(&setup.map).unwrap();
+    let exhaustive = LandmarkConfig {
+        consensus: Consensus::Exhaustive,
+        stop_at: 0,
+        ..LandmarkConfig::default()
+    };
+    let voted = LandmarkConfig::default();
+    assert!(matches!(voted.consensus, Consensus::CellVote { .. }) && voted.stop_at > 0);
+    let a = LandmarkLocalizer::new(map, Config::default(), exhaustive).unwrap();
+    let b = LandmarkLocalizer::new(map, Config::default(), voted).unwrap();
+    let mut scratch = Box::new(LandmarkScratch::new());
+    let mut rng = Pcg64::seed_from_u64(13);
+    for _ in 0..8 {
+        let t = truth(&mut rng);
+        let (keypoints, descriptors) = setup.floor.view(&CAMERA, t, 0.05, N, &mut rng);
+        let frame = Frame {
+            image: IMAGE,
+            keypoints: &keypoints,
+            descriptors: &descriptors,
+        };
+        let fa = a
+            .locate(&frame, &mut scratch, &mut Pcg64::seed_from_u64(1))
+            .unwrap();
+        let fb = b
+            .locate(&frame, &mut scratch, &mut Pcg64::seed_from_u64(1))
+            .unwrap();
+        assert_eq!(fa.status, Status::Ok, "{t:?}");
+        assert_eq!(fb.status, Status::Ok, "{t:?}");
+        assert!(error_m(&fb, t) < 5e-5, "{t:?}: {} m", error_m(&fb, t));
+        let apart =
+            (fa.camera_pose.x - fb.camera_pose.x).hypot(fa.camera_pose.y - fb.camera_pose.y);
+        assert!(apart < 1e-5, "{t:?}: the fixes are {apart} m apart");
+    }
+}
+
+#[test]
 fn a_frame_of_another_floor_fails() {
     let setup = setup();
     let map = Map::parse(&setup.map).unwrap();
@@ -150,6 +188,34 @@ fn bad_input_is_refused() {
             name: "minimum consensus"
         }
     );
+    for (bad, name) in [
+        (
+            LandmarkConfig {
+                consensus: Consensus::CellVote { cell_m: 0.001 },
+                ..LandmarkConfig::default()
+            },
+            "consensus cell",
+        ),
+        (
+            LandmarkConfig {
+                stop_at: 3,
+                ..LandmarkConfig::default()
+            },
+            "early stop",
+        ),
+        (
+            LandmarkConfig {
+                stop_batch: 0,
+                ..LandmarkConfig::default()
+            },
+            "early stop",
+        ),
+    ] {
+        assert_eq!(
+            LandmarkLocalizer::new(map, Config::default(), bad).unwrap_err(),
+            LocalizeError::BadParameter { name }
+        );
+    }
     let localizer =
         LandmarkLocalizer::new(map, Config::default(), LandmarkConfig::default()).unwrap();
     let mut scratch = Box::new(LandmarkScratch::new());

@@ -15,14 +15,14 @@ use super::LandmarkConfig;
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Correspondence {
     /// The keypoint's offset from the image centre on the floor, camera frame, metres.
-    offset: [f64; 2],
+    pub(crate) offset: [f64; 2],
     /// The landmark's floor position.
-    target: [f64; 2],
+    pub(crate) target: [f64; 2],
     /// The implied camera position and yaw.
-    position: [f64; 2],
-    yaw: f64,
+    pub(crate) position: [f64; 2],
+    pub(crate) yaw: f64,
     /// The frame keypoint.
-    query: u16,
+    pub(crate) query: u16,
 }
 
 /// The keypoint's offset from the image centre in the camera's floor frame, metres.
@@ -41,19 +41,19 @@ pub(crate) fn angle_between(a: f64, b: f64) -> f64 {
     if d > TAU / 2.0 { TAU - d } else { d }
 }
 
-/// Fills `out` with the correspondences of the frame's first `config.voters` keypoints (the
-/// strongest, in graph order) to their nearest landmark codes; returns how many.
+/// Fills `out` with the correspondences of `keypoints` (the frame's from index `first` on,
+/// strongest first) to their nearest landmark codes; returns how many.
 pub(crate) fn correspond(
     landmarks: &Landmarks<'_>,
     camera: &Camera,
-    keypoints: &[Keypoint],
+    (first, keypoints): (usize, &[Keypoint]),
     codes: &[[u8; floor_db::MAX_PCA_DIMS]],
     config: &LandmarkConfig,
     out: &mut [Correspondence],
 ) -> usize {
     let dims = landmarks.dims();
     let mut count = 0;
-    for (q, (k, code)) in keypoints.iter().zip(codes).take(config.voters).enumerate() {
+    for (q, (k, code)) in (first..).zip(keypoints.iter().zip(codes)) {
         let hits = landmarks
             .tree()
             .nearest(&code[..dims], config.neighbours, config.leaves);
@@ -93,7 +93,7 @@ pub(crate) fn correspond(
 /// keypoint lands within `config.consensus_m` of its landmark and its own yaw is within
 /// `config.consensus_angle`.
 #[inline]
-fn agrees(
+pub(crate) fn agrees_with(
     c: &Correspondence,
     position: [f64; 2],
     sin: f64,
@@ -108,13 +108,18 @@ fn agrees(
 }
 
 /// Frame keypoints (each counted once) whose correspondences agree with the pose.
-fn support(all: &[Correspondence], position: [f64; 2], yaw: f64, config: &LandmarkConfig) -> usize {
+pub(crate) fn support(
+    all: &[Correspondence],
+    position: [f64; 2],
+    yaw: f64,
+    config: &LandmarkConfig,
+) -> usize {
     let (sin, cos) = (libm::sin(yaw), libm::cos(yaw));
     let mut count = 0;
     let mut last = u32::MAX;
     // Correspondences come grouped by keypoint.
     for c in all {
-        if u32::from(c.query) != last && agrees(c, position, sin, cos, yaw, config) {
+        if u32::from(c.query) != last && agrees_with(c, position, sin, cos, yaw, config) {
             count += 1;
             last = u32::from(c.query);
         }
@@ -145,7 +150,7 @@ pub(crate) fn consensus(all: &[Correspondence], config: &LandmarkConfig) -> Opti
 
 /// The rigid motion (least squares, 2-D Procrustes) that carries the offsets of the
 /// correspondences agreeing with `position`, `yaw` onto their landmarks.
-fn refine(
+pub(crate) fn refine(
     all: &[Correspondence],
     position: [f64; 2],
     yaw: f64,
@@ -156,7 +161,7 @@ fn refine(
     let (mut src, mut dst) = ([0.0f64; 2], [0.0f64; 2]);
     let agreeing = || {
         all.iter()
-            .filter(|c| agrees(c, position, sin, cos, yaw, config))
+            .filter(|c| agrees_with(c, position, sin, cos, yaw, config))
     };
     for c in agreeing() {
         n += 1.0;

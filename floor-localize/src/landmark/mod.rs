@@ -13,6 +13,7 @@
 
 mod hypothesis;
 mod view;
+mod vote;
 
 use floor_db::{Landmarks, Map, Projector, tag};
 use floor_graph::{Descriptor, ImageSize, Keypoint};
@@ -33,7 +34,24 @@ pub const MAX_FRAME_KEYPOINTS: usize = 512;
 /// stage's capacity.
 pub const MAX_VIEW: usize = crate::pose::MAX_NODES;
 /// Most keypoint-landmark correspondences the global search weighs.
-pub const MAX_CORRESPONDENCES: usize = 2048;
+pub const MAX_CORRESPONDENCES: usize = 4096;
+
+/// How the global search finds the camera pose most correspondences agree with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Consensus {
+    /// Each correspondence's pose is scored against every correspondence: exact, and
+    /// quadratic in their number.
+    Exhaustive,
+    /// Each correspondence votes for the floor cell (side `cell_m` metres, `> 0`, at least
+    /// twice `consensus_m`) of the camera position it implies, in four grids shifted by half
+    /// a cell; only the members of the most voted cells are scored: about `n log n`, for the
+    /// many correspondences a large map needs.
+    CellVote {
+        /// Cell side, metres.
+        cell_m: f64,
+    },
+}
 
 /// How the frame is matched to the landmarks.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,11 +76,22 @@ pub struct LandmarkConfig {
     pub min_consensus: usize,
     /// Guided-matching window around the refined global pose, pixels, `> 0`.
     pub window_px: f64,
+    /// How the correspondences' consensus is found.
+    pub consensus: Consensus,
+    /// Early stop: the voters are looked up `stop_batch` at a time, and the search stops once
+    /// `stop_at` keypoints agree (`>= min_consensus`, `stop_batch >= 1`); 0 looks up every
+    /// voter first.
+    pub stop_at: usize,
+    /// Voters per batch of the early stop.
+    pub stop_batch: usize,
 }
 
 impl Default for LandmarkConfig {
     /// 256 voters, 2 neighbours each, 8 leaves, size ratio 1.5, consensus within 3 mm and
-    /// 0.2 rad by at least 6 keypoints, a 4-pixel window.
+    /// 0.2 rad by at least 6 keypoints, a 4-pixel window; the cell vote in 1 cm cells, and an
+    /// early stop once 12 keypoints agree, looked up 32 at a time (on the synthetic floors of
+    /// floor-scale, 1 to 1 000 m^2, these cut the global search 3 to 5 times against the
+    /// exhaustive consensus over every voter, with the same fixes: BENCHMARKS.md).
     fn default() -> Self {
         Self {
             voters: 256,
@@ -73,6 +102,9 @@ impl Default for LandmarkConfig {
             consensus_angle: 0.2,
             min_consensus: 6,
             window_px: 4.0,
+            consensus: Consensus::CellVote { cell_m: 0.01 },
+            stop_at: 12,
+            stop_batch: 32,
         }
     }
 }
@@ -109,15 +141,24 @@ impl LandmarkConfig {
         if !positive(self.window_px) {
             return bad("window");
         }
+        if let Consensus::CellVote { cell_m } = self.consensus
+            && !(positive(cell_m) && cell_m >= 2.0 * self.consensus_m)
+        {
+            return bad("consensus cell");
+        }
+        if self.stop_at > 0 && (self.stop_at < self.min_consensus || self.stop_batch == 0) {
+            return bad("early stop");
+        }
         Ok(())
     }
 }
 
-/// Working memory of [`LandmarkLocalizer`] (about 300 KiB: keep it in a `static` or a `Box`).
+/// Working memory of [`LandmarkLocalizer`] (about 560 KiB: keep it in a `static` or a `Box`).
 pub struct LandmarkScratch {
     codes: [[u8; floor_db::MAX_PCA_DIMS]; MAX_FRAME_KEYPOINTS],
     query: [Descriptor; MAX_FRAME_KEYPOINTS],
     correspondences: [Correspondence; MAX_CORRESPONDENCES],
+    votes: [u64; vote::GRIDS * MAX_CORRESPONDENCES],
     keypoints: [Keypoint; MAX_VIEW],
     descriptors: [Descriptor; MAX_VIEW],
     projector: Projector,
@@ -130,6 +171,7 @@ impl LandmarkScratch {
             codes: [[0; floor_db::MAX_PCA_DIMS]; MAX_FRAME_KEYPOINTS],
             query: [Descriptor::ZERO; MAX_FRAME_KEYPOINTS],
             correspondences: [Correspondence::default(); MAX_CORRESPONDENCES],
+            votes: [0; vote::GRIDS * MAX_CORRESPONDENCES],
             keypoints: [Keypoint::default(); MAX_VIEW],
             descriptors: [Descriptor::ZERO; MAX_VIEW],
             projector: Projector::new(),
@@ -213,15 +255,41 @@ impl<'a> LandmarkLocalizer<'a> {
         rng: &mut R,
     ) -> Result<Fix, LocalizeError> {
         let n = self.load(frame, scratch)?;
-        let count = correspond(
-            &self.landmarks,
-            &self.camera,
-            &frame.keypoints[..n],
-            &scratch.codes[..n],
-            &self.landmark,
-            &mut scratch.correspondences,
-        );
-        let Some((pose, _)) = consensus(&scratch.correspondences[..count], &self.landmark) else {
+        let config = &self.landmark;
+        let voters = n.min(config.voters);
+        // Voters are looked up in batches of `stop_batch`; the search stops at the first batch
+        // after which `stop_at` keypoints agree (with `stop_at == 0`, one batch of all).
+        let batch = if config.stop_at == 0 {
+            voters.max(1)
+        } else {
+            config.stop_batch
+        };
+        let mut count = 0;
+        let mut first = 0;
+        let mut found = None;
+        while first < voters {
+            let end = (first + batch).min(voters);
+            count += correspond(
+                &self.landmarks,
+                &self.camera,
+                (first, &frame.keypoints[first..end]),
+                &scratch.codes[first..end],
+                config,
+                scratch.correspondences.get_mut(count..).unwrap_or_default(),
+            );
+            first = end;
+            let all = &scratch.correspondences[..count];
+            found = match config.consensus {
+                Consensus::Exhaustive => consensus(all, config),
+                Consensus::CellVote { cell_m } => {
+                    vote::cell_vote(all, config, cell_m, &mut scratch.votes)
+                }
+            };
+            if config.stop_at > 0 && found.is_some_and(|(_, support)| support >= config.stop_at) {
+                break;
+            }
+        }
+        let Some((pose, _)) = found else {
             return Ok(Fix::failed(Status::NoVerifiedCandidate, HVec::new()));
         };
         self.fit_view(frame, n, &pose, self.landmark.window_px, scratch, rng)
