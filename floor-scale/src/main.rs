@@ -206,7 +206,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn Error>> {
             eprintln!(
                 "{} landmarks/m^2 inside ({} over the centres' box); frames: {} keypoints at most, \
                  median matched fraction {:.3}, median distractors {}, pixel residual radius median {:.3}, \
-                 angle residual median |.| {:.4} rad, code residual radius median {:.2}",
+                 angle residual interquartile range {:.4} rad, code residual radius median {:.2}",
                 stats.density_per_m2.round(),
                 stats.density_box_per_m2.round(),
                 q.max_keypoints,
