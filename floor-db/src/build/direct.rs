@@ -7,12 +7,12 @@
 use alloc::vec;
 use alloc::vec::Vec;
 
-use floor_graph::container::{ContainerError, Tag, Writer, encoded_len};
+use floor_graph::container::{ContainerError, Tag};
 use floor_graph::{Camera, Pose2};
 
 use super::train::{kd_depth, kd_tree};
 use crate::MapError;
-use crate::fmap::{FORMAT, Quantization, VERSION_MINOR, tag};
+use crate::fmap::{Quantization, tag};
 use crate::section::info::{self, Info, MAX_DIM};
 use crate::section::keypoints::{self, DESC_LEN};
 use crate::section::landmarks::{self as landmark_section, Landmark};
@@ -170,16 +170,7 @@ pub fn write_landmark_map(map: &DirectLandmarkMap<'_>) -> Result<Vec<u8>, MapErr
         ),
         (tag::LMRK, lmrk),
     ];
-    let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
-    let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1))?];
-    let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout)?;
-    for (i, (_, body)) in sections.iter().enumerate() {
-        if let Some(b) = w.body_mut(i) {
-            b.copy_from_slice(body);
-        }
-    }
-    w.finish();
-    Ok(out)
+    super::seal(&sections)
 }
 
 #[cfg(test)]

@@ -454,16 +454,7 @@ impl MapBuilder {
             sections.push((layout.tag(), self.ivf_section(lists, seed, layout)?));
         }
 
-        let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
-        let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1))?];
-        let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout)?;
-        for (i, (_, body)) in sections.iter().enumerate() {
-            if let Some(b) = w.body_mut(i) {
-                b.copy_from_slice(body);
-            }
-        }
-        w.finish();
-        Ok(out)
+        seal(&sections)
     }
 
     fn vote_section(&self, v: VoteOptions, pca: &TrainedPca) -> Result<Vec<u8>, MapError> {
@@ -531,3 +522,20 @@ impl MapBuilder {
 
 /// Lloyd iterations of the coarse quantizer.
 const KMEANS_ITERATIONS: usize = 10;
+
+/// The map file of `sections`, in order: the container's table, the bodies and the checksum.
+///
+/// # Errors
+/// [`MapError::Container`] if the file would exceed the 4 GiB the format addresses.
+pub(crate) fn seal(sections: &[(Tag, Vec<u8>)]) -> Result<Vec<u8>, MapError> {
+    let layout: Vec<(Tag, usize)> = sections.iter().map(|(t, b)| (*t, b.len())).collect();
+    let mut out = vec![0u8; encoded_len(layout.iter().map(|l| l.1))?];
+    let mut w = Writer::new(&mut out, &FORMAT, VERSION_MINOR, &layout)?;
+    for (i, (_, body)) in sections.iter().enumerate() {
+        if let Some(b) = w.body_mut(i) {
+            b.copy_from_slice(body);
+        }
+    }
+    w.finish();
+    Ok(out)
+}
