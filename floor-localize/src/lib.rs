@@ -24,7 +24,7 @@ pub use error::LocalizeError;
 pub use floor_graph::names::ParseNameError;
 pub use landmark::{
     Consensus, Frame, LandmarkConfig, LandmarkLocalizer, LandmarkScratch, MAX_CORRESPONDENCES,
-    MAX_FRAME_KEYPOINTS, MAX_VIEW,
+    MAX_FRAME_KEYPOINTS, MAX_VIEW, for_each_in_view,
 };
 pub use localizer::{BaselineLocalizer, Localizer};
 pub use pose::MAX_NODES;

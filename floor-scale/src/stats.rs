@@ -140,25 +140,9 @@ pub fn in_view(
     camera: &Camera,
     pose: &Pose2,
     border: f64,
-    mut visit: impl FnMut(usize, [f64; 2], &floor_db::Landmark),
+    visit: impl FnMut(usize, [f64; 2], &floor_db::Landmark),
 ) {
-    let (w, h) = (f64::from(camera.width - 1), f64::from(camera.height - 1));
-    let reach = 0.5 * w.hypot(h) * camera.metres_per_pixel;
-    let Some(([c0, c1], [r0, r1])) = landmarks.cover([pose.x, pose.y], reach) else {
-        return;
-    };
-    for row in r0..=r1 {
-        for column in c0..=c1 {
-            for (i, l) in landmarks.in_cell(column, row) {
-                let Some([u, v]) = camera.world_to_pixel(pose, l.position) else {
-                    continue;
-                };
-                if u >= border && u <= w - border && v >= border && v <= h - border {
-                    visit(i, [u, v], &l);
-                }
-            }
-        }
-    }
+    floor_localize::for_each_in_view(landmarks, camera, pose, -border, visit);
 }
 
 /// The landmark of keypoint `k` in a frame at `pose`: the nearest projection within

@@ -48,6 +48,30 @@ pub struct KdTree<'a> {
     depth: u8,
 }
 
+/// The split nodes of a tree of `entries` entries at `depth` over codes of `dims` bytes, each
+/// checked to split one of the `dims` dimensions.
+fn read_nodes<'a>(
+    tag: Tag,
+    cursor: &mut Cursor<'a>,
+    entries: usize,
+    dims: usize,
+    depth: u8,
+) -> Result<&'a [u8], MapError> {
+    if !depth_fits(depth, entries) {
+        return Err(MapError::BadField {
+            tag,
+            field: "tree depth",
+        });
+    }
+    let nodes = cursor
+        .take("split nodes", 2 * ((1usize << depth) - 1))
+        .map_err(MapError::short(tag))?;
+    if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
+        return Err(MapError::BadEntry { tag, index });
+    }
+    Ok(nodes)
+}
+
 impl<'a> KdTree<'a> {
     /// Reads a tree of `entries` codes of `dims` bytes at `depth` from `cursor` (whose
     /// section's length the caller has checked), and checks that every node splits one of
@@ -60,15 +84,7 @@ impl<'a> KdTree<'a> {
         depth: u8,
     ) -> Result<Self, MapError> {
         let short = MapError::short(tag);
-        if !depth_fits(depth, entries) {
-            return Err(MapError::BadField {
-                tag,
-                field: "tree depth",
-            });
-        }
-        let nodes = cursor
-            .take("split nodes", 2 * ((1usize << depth) - 1))
-            .map_err(&short)?;
+        let nodes = read_nodes(tag, cursor, entries, dims, depth)?;
         let codes = cursor
             .take(
                 "codes",
@@ -78,9 +94,6 @@ impl<'a> KdTree<'a> {
                 })?,
             )
             .map_err(&short)?;
-        if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
-            return Err(MapError::BadEntry { tag, index });
-        }
         Ok(Self {
             nodes,
             codes,
@@ -103,21 +116,10 @@ impl<'a> KdTree<'a> {
         depth: u8,
     ) -> Result<Self, MapError> {
         let short = MapError::short(tag);
-        if !depth_fits(depth, entries) {
-            return Err(MapError::BadField {
-                tag,
-                field: "tree depth",
-            });
-        }
-        let nodes = cursor
-            .take("split nodes", 2 * ((1usize << depth) - 1))
-            .map_err(&short)?;
+        let nodes = read_nodes(tag, cursor, entries, dims, depth)?;
         let index = cursor
             .array::<u32>("tree entries", entries)
             .map_err(&short)?;
-        if let Some(index) = values::<[u8; 2]>(nodes).position(|[d, _]| usize::from(d) >= dims) {
-            return Err(MapError::BadEntry { tag, index });
-        }
         crate::fmap::check_images(tag, index, entries)?;
         if codes.len() != entries.saturating_mul(dims) {
             return Err(MapError::BadField {

@@ -15,6 +15,8 @@ mod hypothesis;
 mod view;
 mod vote;
 
+pub use view::for_each_in_view;
+
 use floor_db::{Landmarks, Map, Projector, tag};
 use floor_graph::{Descriptor, ImageSize, Keypoint};
 use floor_pose::{Camera, FeaturesRef, Guide, Pose2};

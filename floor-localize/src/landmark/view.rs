@@ -59,8 +59,9 @@ pub(crate) fn gather(
 }
 
 /// Calls `visit(index, pixel, landmark)` for every landmark within `margin_px` of the
-/// footprint of a camera at `pose`.
-fn for_each_in_view(
+/// footprint of a camera at `pose` (a negative margin keeps only those at least that far
+/// inside the image), cell by cell.
+pub fn for_each_in_view(
     landmarks: &Landmarks<'_>,
     camera: &Camera,
     pose: &Pose2,
